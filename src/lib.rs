@@ -1,0 +1,29 @@
+//! pixtween: keyframe animation for pixel art that keeps outlines clean.
+//!
+//! An implementation of "Feature-Aware Pixel Art Animation" (Kuo, Yang, Chu,
+//! 2016). The modules follow the pipeline:
+//!
+//! 1. [`lines`]: dark feature pixels → feature lines and junctions → polylines
+//!    (paper §3 "Preprocessing", Appendix A);
+//! 2. [`mesh`]: constrained Delaunay mesh over the sprite (§3);
+//! 3. [`arap`]: as-rigid-as-possible keyframes (Igarashi 2005) and
+//!    interpolation (Alexa 2000);
+//! 4. [`raster`]: rasterize lines and fill colours (`nearest`, `bresenham`);
+//! 5. [`optimize`]: feature-aware optimization (§4);
+//! 6. [`pipeline`]: a request in, frames out; [`protocol`] and [`daemon`]
+//!    are the file interfaces, [`cli`] the command line.
+//!
+//! Coordinates are documented once, in [`geom`].
+
+pub mod arap;
+pub mod cli;
+pub mod daemon;
+pub mod error;
+pub mod geom;
+pub mod lines;
+pub mod mesh;
+pub mod optimize;
+pub mod protocol;
+pub mod raster;
+
+pub use error::{Error, ErrorKind, Result};

@@ -1,0 +1,1 @@
+//! (protocol) not yet written.

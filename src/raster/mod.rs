@@ -1,0 +1,6 @@
+//! Pixels in and out: the sprite buffer, PNG/GIF files, and the baseline
+//! rasterizers (`nearest`, `bresenham`).
+
+pub mod image;
+
+pub use image::{Rgba, Sprite, TRANSPARENT, is_opaque};
