@@ -4,6 +4,8 @@
 //! OWNER: lines helper. Public API below is the contract the rest of the
 //! crate codes against; extend it, do not break it.
 
+pub mod spans;
+
 use crate::error::Result;
 use crate::geom::{Pixel, Point};
 use crate::raster::Sprite;
