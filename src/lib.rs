@@ -23,6 +23,7 @@ pub mod geom;
 pub mod lines;
 pub mod mesh;
 pub mod optimize;
+pub mod pipeline;
 pub mod protocol;
 pub mod raster;
 
