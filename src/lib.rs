@@ -18,6 +18,7 @@
 pub mod arap;
 pub mod cli;
 pub mod daemon;
+pub mod demo;
 pub mod error;
 pub mod geom;
 pub mod lines;

@@ -4,6 +4,7 @@
 //! OWNER: lines helper. Public API below is the contract the rest of the
 //! crate codes against; extend it, do not break it.
 
+pub mod bresenham;
 pub mod spans;
 
 use crate::error::Result;
@@ -78,5 +79,7 @@ impl FeatureSet {
 
 /// Extracts the feature lines of `sprite`.
 pub fn extract(_sprite: &Sprite, _source: &FeatureSource) -> Result<FeatureSet> {
-    Err(crate::error::Error::Internal("lines::extract not implemented yet".into()))
+    Err(crate::error::Error::Internal(
+        "lines::extract not implemented yet".into(),
+    ))
 }
