@@ -135,48 +135,58 @@ impl Deformer {
             Role::Follow(_) => Dof::None,
         };
 
-        // Step 1: rows of the similarity-invariant error, 6 per triangle.
+        // Step 1: the similarity-invariant error, 6 rows per triangle,
+        // accumulated into one local 6×6 block (corner c, axis a → 2c + a).
         let mut g_ff = Vec::new();
         let mut g_fq = Vec::new();
         let p = &mesh.vertices;
         for tri in &solved_triangles {
+            let mut local = [[0.0f64; 6]; 6];
             for corner in 0..3 {
-                let (i0, i1, i2) = (tri[corner], tri[(corner + 1) % 3], tri[(corner + 2) % 3]);
-                let w = p[i2] - p[i1];
+                let (c0, c1, c2) = (corner, (corner + 1) % 3, (corner + 2) % 3);
+                let w = p[tri[c2]] - p[tri[c1]];
                 let len2 = w.length_squared();
                 if len2 <= f64::MIN_POSITIVE {
                     continue;
                 }
-                let d = p[i0] - p[i1];
+                let d = p[tri[c0]] - p[tri[c1]];
                 let x = d.dot(w) / len2;
                 let y = d.dot(w.perp()) / len2;
-                // err_x and err_y as (vertex, axis, coefficient).
+                // err_x and err_y as (local unknown, coefficient).
                 let rows = [
                     [
-                        (i0, 0, 1.0),
-                        (i1, 0, x - 1.0),
-                        (i1, 1, -y),
-                        (i2, 0, -x),
-                        (i2, 1, y),
+                        (2 * c0, 1.0),
+                        (2 * c1, x - 1.0),
+                        (2 * c1 + 1, -y),
+                        (2 * c2, -x),
+                        (2 * c2 + 1, y),
                     ],
                     [
-                        (i0, 1, 1.0),
-                        (i1, 1, x - 1.0),
-                        (i1, 0, y),
-                        (i2, 1, -x),
-                        (i2, 0, -y),
+                        (2 * c0 + 1, 1.0),
+                        (2 * c1 + 1, x - 1.0),
+                        (2 * c1, y),
+                        (2 * c2 + 1, -x),
+                        (2 * c2, -y),
                     ],
                 ];
                 for row in &rows {
-                    for &(va, aa, ca) in row {
-                        let Dof::Free(fa) = dof(va) else { continue };
-                        for &(vb, ab, cb) in row {
-                            match dof(vb) {
-                                Dof::Free(fb) => g_ff.push((2 * fa + aa, 2 * fb + ab, ca * cb)),
-                                Dof::Anchor(jb) => g_fq.push((2 * fa + aa, 2 * jb + ab, ca * cb)),
-                                Dof::None => {}
-                            }
+                    for &(a, ca) in row {
+                        for &(b, cb) in row {
+                            local[a][b] += ca * cb;
                         }
+                    }
+                }
+            }
+            for (a, local_row) in local.iter().enumerate() {
+                let Dof::Free(fa) = dof(tri[a / 2]) else {
+                    continue;
+                };
+                let ra = 2 * fa + a % 2;
+                for (b, &val) in local_row.iter().enumerate() {
+                    match dof(tri[b / 2]) {
+                        Dof::Free(fb) => g_ff.push((ra, 2 * fb + b % 2, val)),
+                        Dof::Anchor(jb) => g_fq.push((ra, 2 * jb + b % 2, val)),
+                        Dof::None => {}
                     }
                 }
             }
