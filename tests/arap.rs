@@ -1,6 +1,8 @@
 //! Integration tests of the ARAP keyframe deformation (Igarashi et al. 2005)
 //! and in-between interpolation (Alexa et al. 2000) on hand-built meshes.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use pixtween::Error;
 use pixtween::arap::{Deformer, Easing, Interpolator};
 use pixtween::geom::{Point, Vector};
@@ -246,7 +248,7 @@ fn non_rigid_nod_is_finite_exact_at_anchors_and_not_inverted() {
     // Fix the two left corners, move the top-right corner down and left.
     let anchors = [0, 66, 10];
     let mut t = targets(&mesh.vertices, &anchors);
-    t[2] = t[2] + Vector::new(-2.0, 4.0);
+    t[2] += Vector::new(-2.0, 4.0);
     let d = Deformer::new(&mesh, &anchors).unwrap();
     let out = d.deform(&t);
     assert!(out.iter().all(|p| p.is_finite()));
@@ -353,7 +355,7 @@ fn rigid_turn_from_a_deformed_first_keyframe() {
     let anchors = [0, 66, 10];
     let d = Deformer::new(&mesh, &anchors).unwrap();
     let mut t = targets(&mesh.vertices, &anchors);
-    t[2] = t[2] + Vector::new(-2.0, 4.0);
+    t[2] += Vector::new(-2.0, 4.0);
     let nod = d.deform(&t);
     let c = Point::new(5.0, 20.0);
     check_rigid_turn(&mesh, &nod, &anchors, c, &[0.0, 60.0, 150.0, 250.0]);
@@ -447,7 +449,7 @@ fn non_rigid_keyframes_are_reproduced_at_segment_ends() {
         .enumerate()
     {
         let mut t = targets(&mesh.vertices, &anchors);
-        t[1] = t[1] + shift;
+        t[1] += shift;
         t[2] = rotate_about(t[2], t[0], deg(20.0 * (k as f64 + 1.0)));
         keys.push(d.deform(&t));
     }
@@ -516,7 +518,7 @@ fn timing_400_vertices_12_keyframes_12_frames() {
         let mut keys = Vec::new();
         for k in 0..12 {
             let mut t = targets(&mesh.vertices, &anchors);
-            t[2] = t[2] + Vector::new(k as f64 * 0.5, -(k as f64) * 0.3);
+            t[2] += Vector::new(k as f64 * 0.5, -(k as f64) * 0.3);
             t[4] = rotate_about(t[4], t[0], deg(k as f64 * 3.0));
             keys.push(d.deform(&t));
         }

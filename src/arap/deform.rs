@@ -381,6 +381,7 @@ fn fit_rotation(p: [Point; 3], q: [Point; 3]) -> (f64, f64) {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 
@@ -450,11 +451,11 @@ mod tests {
             mesh.vertices[3] + shift,
             mesh.vertices[off + 1] + Vector::new(0.0, -3.0),
         ]);
-        for v in 0..off {
-            assert!((pos[v] - (mesh.vertices[v] + shift)).length() < 1e-12);
+        for (p, &r) in pos.iter().zip(&mesh.vertices).take(off) {
+            assert!((*p - (r + shift)).length() < 1e-12);
         }
-        for v in off..2 * off {
-            assert_eq!(pos[v], mesh.vertices[v] + Vector::new(0.0, -3.0));
+        for (p, &r) in pos.iter().zip(&mesh.vertices).take(2 * off).skip(off) {
+            assert_eq!(*p, r + Vector::new(0.0, -3.0));
         }
         assert_eq!(pos[2 * off], mesh.vertices[2 * off] + shift);
     }

@@ -274,10 +274,10 @@ impl Interpolator {
             }
         }
         for v in 0..n {
-            if let Some(c) = part[v] {
-                if !anchors.iter().any(|&a| part[a] == Some(c)) {
-                    placement[c].push(v);
-                }
+            if let Some(c) = part[v]
+                && !anchors.iter().any(|&a| part[a] == Some(c))
+            {
+                placement[c].push(v);
             }
         }
         let mut part_area = vec![0.0; nparts];
@@ -426,6 +426,7 @@ fn screw(c0: Point, c1: Point, turn: f64, s: f64) -> Point {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 
