@@ -2,6 +2,8 @@
 //! on authored fixtures: every fixture is also checked against
 //! `FeatureSet::check_invariants` and the Bresenham-reproduces-line property.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use pixtween::Error;
 use pixtween::geom::{Pixel, Point};
 use pixtween::lines::bresenham::bresenham;
@@ -25,7 +27,11 @@ fn checked(s: &Sprite, src: &FeatureSource) -> FeatureSet {
     let fs = extract(s, src).unwrap();
     fs.check_invariants().unwrap();
     for (i, l) in fs.lines.iter().enumerate() {
-        assert_eq!(rasterize_polyline(&l.polyline, l.closed), l.pixels, "line {i} not reproduced by Bresenham");
+        assert_eq!(
+            rasterize_polyline(&l.polyline, l.closed),
+            l.pixels,
+            "line {i} not reproduced by Bresenham"
+        );
     }
     let again = extract(s, src).unwrap();
     assert_eq!(fs, again, "extraction is not deterministic");
@@ -46,7 +52,11 @@ fn mask_count(fs: &FeatureSet) -> usize {
 
 fn fixture_file(name: &str) -> Vec<String> {
     let path = format!("{}/fixtures/lines/{name}", env!("CARGO_MANIFEST_DIR"));
-    std::fs::read_to_string(path).unwrap().lines().map(str::to_owned).collect()
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(str::to_owned)
+        .collect()
 }
 
 #[test]
@@ -67,7 +77,13 @@ fn ring_is_one_closed_line() {
 
 #[test]
 fn t_bar_merges_through_the_junction_and_stem_stays() {
-    let fs = lines_of(&["#########", "....#....", "....#....", "....#....", "....#...."]);
+    let fs = lines_of(&[
+        "#########",
+        "....#....",
+        "....#....",
+        "....#....",
+        "....#....",
+    ]);
     assert_eq!(fs.junctions.len(), 1);
     assert_eq!(fs.junctions[0].pixel, px(4, 0));
     assert_eq!(fs.lines.len(), 2);
@@ -104,10 +120,16 @@ fn shallow_fork_is_three_lines_at_one_junction() {
 
 #[test]
 fn plus_gives_two_crossing_lines() {
-    let fs = lines_of(&["...#...", "...#...", "...#...", "#######", "...#...", "...#...", "...#..."]);
+    let fs = lines_of(&[
+        "...#...", "...#...", "...#...", "#######", "...#...", "...#...", "...#...",
+    ]);
     assert_eq!(fs.junctions.len(), 1);
     assert_eq!(fs.lines.len(), 2);
-    assert!(fs.lines.iter().all(|l| l.through_junctions == vec![(3, 0)] && l.pixels.len() == 7));
+    assert!(
+        fs.lines
+            .iter()
+            .all(|l| l.through_junctions == vec![(3, 0)] && l.pixels.len() == 7)
+    );
 }
 
 #[test]
@@ -160,14 +182,7 @@ fn shallow_angle_merges_right_angle_does_not() {
     // Same, but B leaves straight down (90° from A): A and B stay apart (B
     // continues C instead, 0°).
     let fs = lines_of(&[
-        "......#",
-        "......#",
-        "......#",
-        "......#",
-        "#######",
-        "......#",
-        "......#",
-        "......#",
+        "......#", "......#", "......#", "......#", "#######", "......#", "......#", "......#",
     ]);
     assert_eq!(fs.lines.len(), 2);
     let a = line_containing(&fs, px(0, 4));
@@ -229,8 +244,14 @@ fn lollipop_loop_stays_an_open_line_from_its_junction() {
 fn line_along_the_border() {
     let fs = lines_of(&["#####"]);
     assert_eq!(fs.lines.len(), 1);
-    assert_eq!(fs.lines[0].pixels, (0..5).map(|x| px(x, 0)).collect::<Vec<_>>());
-    assert_eq!(fs.lines[0].polyline, vec![Point::new(0.0, 0.0), Point::new(4.0, 0.0)]);
+    assert_eq!(
+        fs.lines[0].pixels,
+        (0..5).map(|x| px(x, 0)).collect::<Vec<_>>()
+    );
+    assert_eq!(
+        fs.lines[0].polyline,
+        vec![Point::new(0.0, 0.0), Point::new(4.0, 0.0)]
+    );
     let fs = lines_of(&["#..", "#..", "###"]);
     assert_eq!(fs.lines.len(), 1);
     assert_eq!(fs.lines[0].pixels.len(), 5);
@@ -239,15 +260,12 @@ fn line_along_the_border() {
 #[test]
 fn adjacent_junctions_are_joined_and_bar_merges_through_both() {
     let fs = lines_of(&[
-        "...#....",
-        "...#....",
-        "...#....",
-        "########",
-        "....#...",
-        "....#...",
-        "....#...",
+        "...#....", "...#....", "...#....", "########", "....#...", "....#...", "....#...",
     ]);
-    assert_eq!(fs.junctions.iter().map(|j| j.pixel).collect::<Vec<_>>(), vec![px(3, 3), px(4, 3)]);
+    assert_eq!(
+        fs.junctions.iter().map(|j| j.pixel).collect::<Vec<_>>(),
+        vec![px(3, 3), px(4, 3)]
+    );
     assert_eq!(fs.lines.len(), 3);
     let bar = line_containing(&fs, px(0, 3));
     assert_eq!(bar.len(), 1);
@@ -269,7 +287,10 @@ fn dark_2x2_block_is_not_a_line() {
 fn line_sticking_out_of_a_blob_is_kept() {
     let fs = lines_of(&["####.....", "#########", "####.....", "####....."]);
     assert_eq!(fs.lines.len(), 1);
-    assert_eq!(fs.lines[0].pixels, (4..9).map(|x| px(x, 1)).collect::<Vec<_>>());
+    assert_eq!(
+        fs.lines[0].pixels,
+        (4..9).map(|x| px(x, 1)).collect::<Vec<_>>()
+    );
     assert_eq!(mask_count(&fs), 5);
     assert!(!fs.is_feature(px(3, 1)));
 }
@@ -333,7 +354,10 @@ fn mask_chooses_the_pixels() {
     let fs = checked(&s, &FeatureSource::Mask(mask));
     assert_eq!(fs.threshold, None);
     assert_eq!(fs.lines.len(), 1);
-    assert_eq!(fs.lines[0].pixels, (1..5).map(|x| px(x, 1)).collect::<Vec<_>>());
+    assert_eq!(
+        fs.lines[0].pixels,
+        (1..5).map(|x| px(x, 1)).collect::<Vec<_>>()
+    );
     let wrong = Sprite::new(5, 3);
     match extract(&s, &FeatureSource::Mask(wrong)) {
         Err(Error::Image { file, message }) => {
@@ -346,14 +370,21 @@ fn mask_chooses_the_pixels() {
 
 #[test]
 fn empty_and_light_sprites_have_no_lines() {
-    for s in [Sprite::new(0, 0), Sprite::new(5, 4), sprite(&["ooo", "ooo"])] {
+    for s in [
+        Sprite::new(0, 0),
+        Sprite::new(5, 4),
+        sprite(&["ooo", "ooo"]),
+    ] {
         let fs = checked(&s, &FeatureSource::Auto);
         assert!(fs.lines.is_empty() && fs.junctions.is_empty());
         assert_eq!(fs.threshold, None);
         assert_eq!(fs.feature_mask.len(), (s.width() * s.height()) as usize);
     }
     // Translucent-but-opaque dark pixels count; fully transparent black does not.
-    let s = Sprite::from_ascii(&["aaaa", "bbbb"], &[('a', [0, 0, 0, 0]), ('b', [0, 0, 0, 1])]);
+    let s = Sprite::from_ascii(
+        &["aaaa", "bbbb"],
+        &[('a', [0, 0, 0, 0]), ('b', [0, 0, 0, 1])],
+    );
     let fs = checked(&s, &FeatureSource::Threshold(20));
     assert_eq!(fs.lines.len(), 1);
     assert_eq!(fs.lines[0].pixels[0], px(0, 1));
@@ -361,7 +392,9 @@ fn empty_and_light_sprites_have_no_lines() {
 
 #[test]
 fn lines_are_ordered_by_first_pixel() {
-    let fs = lines_of(&["....###", ".......", "###....", ".......", "..#....", "..#...."]);
+    let fs = lines_of(&[
+        "....###", ".......", "###....", ".......", "..#....", "..#....",
+    ]);
     let firsts: Vec<Pixel> = fs.lines.iter().map(|l| l.pixels[0]).collect();
     assert_eq!(firsts, vec![px(4, 0), px(0, 2), px(2, 4)]);
 }
@@ -380,7 +413,11 @@ fn invariants_catch_broken_sets() {
     assert!(bad.check_invariants().is_err());
     let mut bad = good.clone();
     bad.lines[0].polyline.clear();
-    assert!(bad.check_invariants().unwrap_err().contains("empty polyline"));
+    assert!(
+        bad.check_invariants()
+            .unwrap_err()
+            .contains("empty polyline")
+    );
     let mut bad = good.clone();
     bad.lines[0].polyline[1] = Point::new(4.5, 0.0);
     assert!(bad.check_invariants().is_err());
@@ -402,7 +439,9 @@ fn polylines_are_compact_on_straight_runs() {
     assert!(l.closed);
     // Corners plus the centres of the four extremum spans, at most.
     assert!(l.polyline.len() <= 8, "{:?}", l.polyline);
-    assert!(l.polyline.contains(&Point::new(1.0, 1.0)) && l.polyline.contains(&Point::new(8.0, 3.0)));
+    assert!(
+        l.polyline.contains(&Point::new(1.0, 1.0)) && l.polyline.contains(&Point::new(8.0, 3.0))
+    );
     let _ = bresenham(px(0, 0), px(1, 1));
 }
 
@@ -412,6 +451,45 @@ fn load_png(path: &std::path::Path) -> Sprite {
     let img = image::open(path).unwrap().to_rgba8();
     let (w, h) = img.dimensions();
     Sprite::from_pixels(w, h, img.pixels().map(|p| p.0).collect()).unwrap()
+}
+
+/// Writes `/tmp/lines_overlay/<name>.png`: the sprite greyed out, each line in
+/// its own colour, junctions red, scaled ×8.
+fn save_overlay(s: &Sprite, fs: &FeatureSet, path: &std::path::Path) {
+    let mut out = Sprite::new(s.width(), s.height());
+    for p in s.positions().collect::<Vec<_>>() {
+        let c = s.get(p);
+        if c[3] != 0 {
+            let g = ((u32::from(c[0]) + u32::from(c[1]) + u32::from(c[2])) / 6 + 128) as u8;
+            out.set(p, [g, g, g, 255]);
+        }
+    }
+    let palette: [Rgba; 6] = [
+        [0, 90, 255, 255],
+        [0, 170, 0, 255],
+        [200, 0, 200, 255],
+        [0, 170, 170, 255],
+        [230, 140, 0, 255],
+        [90, 40, 160, 255],
+    ];
+    for (i, l) in fs.lines.iter().enumerate() {
+        for p in &l.pixels {
+            out.set(*p, palette[i % palette.len()]);
+        }
+    }
+    for j in &fs.junctions {
+        out.set(j.pixel, [255, 0, 0, 255]);
+    }
+    let big = out.scaled(8);
+    let dir = std::path::Path::new("/tmp/lines_overlay");
+    std::fs::create_dir_all(dir).unwrap();
+    let img = image::RgbaImage::from_raw(
+        big.width(),
+        big.height(),
+        big.pixels().iter().flatten().copied().collect(),
+    )
+    .unwrap();
+    img.save(dir.join(path.file_name().unwrap())).unwrap();
 }
 
 #[test]
@@ -425,7 +503,9 @@ fn shared_sprites_report() {
         .filter(|p| p.extension().is_some_and(|e| e == "png"))
         .collect();
     paths.sort();
-    println!("sprite\tsize\tthreshold\tfeature_px\tlines\tclosed\tjunctions\tthrough\tpoly_pts\tus");
+    println!(
+        "sprite\tsize\tthreshold\tfeature_px\tlines\tclosed\tjunctions\tthrough\tpoly_pts\tus"
+    );
     for p in paths {
         let s = load_png(&p);
         let t0 = std::time::Instant::now();
@@ -435,6 +515,7 @@ fn shared_sprites_report() {
         for l in &fs.lines {
             assert_eq!(rasterize_polyline(&l.polyline, l.closed), l.pixels);
         }
+        save_overlay(&s, &fs, &p);
         println!(
             "{}\t{}x{}\t{:?}\t{}\t{}\t{}\t{}\t{}\t{}\t{}",
             p.file_stem().unwrap().to_string_lossy(),
@@ -445,7 +526,10 @@ fn shared_sprites_report() {
             fs.lines.len(),
             fs.lines.iter().filter(|l| l.closed).count(),
             fs.junctions.len(),
-            fs.lines.iter().map(|l| l.through_junctions.len()).sum::<usize>(),
+            fs.lines
+                .iter()
+                .map(|l| l.through_junctions.len())
+                .sum::<usize>(),
             fs.lines.iter().map(|l| l.polyline.len()).sum::<usize>(),
             us
         );
@@ -474,5 +558,39 @@ fn timing_64x64() {
     let per = t0.elapsed().as_secs_f64() / f64::from(n) * 1e3;
     let fs = fs.unwrap();
     fs.check_invariants().unwrap();
-    println!("64x64: {per:.3} ms per extract, {} lines, {} junctions, {} feature px", fs.lines.len(), fs.junctions.len(), mask_count(&fs));
+    println!(
+        "64x64: {per:.3} ms per extract, {} lines, {} junctions, {} feature px",
+        fs.lines.len(),
+        fs.junctions.len(),
+        mask_count(&fs)
+    );
+}
+
+#[test]
+#[ignore]
+fn dump_sprite_ascii() {
+    let name = std::env::var("LINES_SPRITE").unwrap_or_else(|_| "cr_hippogriff".into());
+    let s = load_png(&std::path::Path::new("/work/shared/sprites").join(format!("{name}.png")));
+    let fs = extract(&s, &FeatureSource::Auto).unwrap();
+    let t = fs.threshold.unwrap_or(0);
+    for y in 0..s.height() as i32 {
+        let row: String = (0..s.width() as i32)
+            .map(|x| {
+                let p = px(x, y);
+                let c = s.get(p);
+                if fs.junctions.iter().any(|j| j.pixel == p) {
+                    'J'
+                } else if fs.is_feature(p) {
+                    '#'
+                } else if c[3] != 0 && c[0].max(c[1]).max(c[2]) <= t {
+                    'x'
+                } else if c[3] != 0 {
+                    'o'
+                } else {
+                    '.'
+                }
+            })
+            .collect();
+        println!("{y:2} {row}");
+    }
 }

@@ -31,10 +31,21 @@ pub fn bresenham(a: Pixel, b: Pixel) -> Vec<Pixel> {
     let mut out = Vec::with_capacity(n as usize + 1);
     for i in 0..=n {
         // Exact minor offset is i·d_minor/n; round half up: floor((2·i·d + n) / 2n).
-        let (major_step, minor_delta) = if x_major { (dx.signum() * i, dy) } else { (dy.signum() * i, dx) };
+        let (major_step, minor_delta) = if x_major {
+            (dx.signum() * i, dy)
+        } else {
+            (dy.signum() * i, dx)
+        };
         let minor = (2 * i * minor_delta + n).div_euclid(2 * n);
-        let (ox, oy) = if x_major { (major_step, minor) } else { (minor, major_step) };
-        out.push(Pixel::new((i64::from(a.x) + ox) as i32, (i64::from(a.y) + oy) as i32));
+        let (ox, oy) = if x_major {
+            (major_step, minor)
+        } else {
+            (minor, major_step)
+        };
+        out.push(Pixel::new(
+            (i64::from(a.x) + ox) as i32,
+            (i64::from(a.y) + oy) as i32,
+        ));
     }
     out
 }
@@ -49,9 +60,15 @@ mod tests {
 
     #[test]
     fn axis_aligned_and_diagonal() {
-        assert_eq!(bresenham(p(0, 0), p(3, 0)), vec![p(0, 0), p(1, 0), p(2, 0), p(3, 0)]);
+        assert_eq!(
+            bresenham(p(0, 0), p(3, 0)),
+            vec![p(0, 0), p(1, 0), p(2, 0), p(3, 0)]
+        );
         assert_eq!(bresenham(p(2, 5), p(2, 3)), vec![p(2, 5), p(2, 4), p(2, 3)]);
-        assert_eq!(bresenham(p(0, 0), p(-2, 2)), vec![p(0, 0), p(-1, 1), p(-2, 2)]);
+        assert_eq!(
+            bresenham(p(0, 0), p(-2, 2)),
+            vec![p(0, 0), p(-1, 1), p(-2, 2)]
+        );
         assert_eq!(bresenham(p(4, 4), p(4, 4)), vec![p(4, 4)]);
     }
 
@@ -66,7 +83,13 @@ mod tests {
 
     #[test]
     fn symmetric_connected_and_near_the_line() {
-        for (ax, ay, bx, by) in [(0, 0, 7, 3), (-3, 2, 5, -4), (1, 1, -6, 9), (0, 0, 5, 5), (2, 9, 3, -7)] {
+        for (ax, ay, bx, by) in [
+            (0, 0, 7, 3),
+            (-3, 2, 5, -4),
+            (1, 1, -6, 9),
+            (0, 0, 5, 5),
+            (2, 9, 3, -7),
+        ] {
             let (a, b) = (p(ax, ay), p(bx, by));
             let f = bresenham(a, b);
             let mut r = bresenham(b, a);
@@ -79,7 +102,11 @@ mod tests {
             for q in &f {
                 // Distance along the minor axis to the exact line is at most 1/2.
                 let (qx, qy) = (f64::from(q.x - ax), f64::from(q.y - ay));
-                let off = if dx.abs() >= dy.abs() { qy - dy * qx / dx } else { qx - dx * qy / dy };
+                let off = if dx.abs() >= dy.abs() {
+                    qy - dy * qx / dx
+                } else {
+                    qx - dx * qy / dy
+                };
                 assert!(off.abs() <= 0.5 + 1e-12, "{q:?} off {off}");
             }
         }

@@ -75,7 +75,11 @@ pub fn dark_mask(sprite: &Sprite, source: &FeatureSource) -> Result<(Vec<bool>, 
 
 /// Opaque pixels with `max(R, G, B) <= t`.
 pub fn threshold_mask(sprite: &Sprite, t: u8) -> Vec<bool> {
-    sprite.pixels().iter().map(|c| is_opaque(*c) && darkness(*c) <= t).collect()
+    sprite
+        .pixels()
+        .iter()
+        .map(|c| is_opaque(*c) && darkness(*c) <= t)
+        .collect()
 }
 
 /// Drops pixels of 2×2 dark blocks, then isolated pixels (module docs).
@@ -103,7 +107,12 @@ pub fn clean(mask: &[bool], width: u32, height: u32) -> Vec<bool> {
             let mut has_neighbour = false;
             for (dx, dy) in crate::geom::NEIGHBOURS8 {
                 let (nx, ny) = (x as i64 + i64::from(dx), y as i64 + i64::from(dy));
-                if nx >= 0 && ny >= 0 && (nx as usize) < w && (ny as usize) < h && kept[ny as usize * w + nx as usize] {
+                if nx >= 0
+                    && ny >= 0
+                    && (nx as usize) < w
+                    && (ny as usize) < h
+                    && kept[ny as usize * w + nx as usize]
+                {
                     has_neighbour = true;
                     break;
                 }
@@ -116,8 +125,12 @@ pub fn clean(mask: &[bool], width: u32, height: u32) -> Vec<bool> {
 
 /// The automatic threshold (module docs); `None` without dark colours.
 pub fn auto_threshold(sprite: &Sprite) -> Option<u8> {
-    let mut levels: Vec<u8> =
-        sprite.palette().into_iter().map(darkness).filter(|d| *d <= AUTO_MAX_CHANNEL).collect();
+    let mut levels: Vec<u8> = sprite
+        .palette()
+        .into_iter()
+        .map(darkness)
+        .filter(|d| *d <= AUTO_MAX_CHANNEL)
+        .collect();
     levels.sort_unstable();
     levels.dedup();
     // The threshold of each cluster: its lightest darkness level.
@@ -147,10 +160,17 @@ mod tests {
         // #000000 outline ring, a lone #0e0e0e pixel inside (gap 14 > 10), shading #202020.
         let s = Sprite::from_ascii(
             &["######", "#abbb#", "#bbbb#", "######"],
-            &[('#', [0, 0, 0, 255]), ('a', [14, 14, 14, 255]), ('b', [32, 32, 32, 255])],
+            &[
+                ('#', [0, 0, 0, 255]),
+                ('a', [14, 14, 14, 255]),
+                ('b', [32, 32, 32, 255]),
+            ],
         );
         assert_eq!(auto_threshold(&s), Some(0));
-        let none = Sprite::from_ascii(&["ab"], &[('a', [200, 10, 10, 255]), ('b', [97, 97, 97, 255])]);
+        let none = Sprite::from_ascii(
+            &["ab"],
+            &[('a', [200, 10, 10, 255]), ('b', [97, 97, 97, 255])],
+        );
         assert_eq!(auto_threshold(&none), None);
     }
 

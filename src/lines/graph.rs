@@ -55,7 +55,12 @@ pub struct PixelGraph {
 impl PixelGraph {
     /// Builds the graph of a row-major feature mask.
     pub fn new(mask: &[bool], width: u32, height: u32) -> Self {
-        let mut g = PixelGraph { width, height, links: vec![0; mask.len()], mask: mask.to_vec() };
+        let mut g = PixelGraph {
+            width,
+            height,
+            links: vec![0; mask.len()],
+            mask: mask.to_vec(),
+        };
         for y in 0..height as i32 {
             for x in 0..width as i32 {
                 let p = Pixel::new(x, y);
@@ -69,7 +74,9 @@ impl PixelGraph {
                         continue;
                     }
                     let diagonal = *dx != 0 && *dy != 0;
-                    if diagonal && (g.is_feature(p.offset(*dx, 0)) || g.is_feature(p.offset(0, *dy))) {
+                    if diagonal
+                        && (g.is_feature(p.offset(*dx, 0)) || g.is_feature(p.offset(0, *dy)))
+                    {
                         continue;
                     }
                     bits |= 1 << k;
@@ -153,7 +160,8 @@ pub fn trace(g: &PixelGraph) -> (Vec<Pixel>, Vec<Segment>) {
             visited[j] |= 1 << ((k + 4) % 8);
         }
     };
-    let unvisited = |visited: &Vec<u8>, p: Pixel| g.links(p) & !g.index(p).map_or(0, |i| visited[i]);
+    let unvisited =
+        |visited: &Vec<u8>, p: Pixel| g.links(p) & !g.index(p).map_or(0, |i| visited[i]);
     let terminals: Vec<Pixel> = g.pixels().filter(|p| g.is_terminal(*p)).collect();
     for t in terminals {
         for k in 0..8 {
@@ -176,7 +184,10 @@ pub fn trace(g: &PixelGraph) -> (Vec<Pixel>, Vec<Segment>) {
                     None => break, // unreachable for degree 2
                 }
             }
-            segments.push(Segment { pixels: path, closed: false });
+            segments.push(Segment {
+                pixels: path,
+                closed: false,
+            });
         }
     }
     // Remaining links form loops of degree-2 pixels.
@@ -186,7 +197,9 @@ pub fn trace(g: &PixelGraph) -> (Vec<Pixel>, Vec<Segment>) {
         if free == 0 {
             continue;
         }
-        let Some(k) = (0..8).find(|&j| free & (1 << j) != 0) else { continue };
+        let Some(k) = (0..8).find(|&j| free & (1 << j) != 0) else {
+            continue;
+        };
         let mut path = vec![s];
         let mut dir = k;
         let mut cur = s;
@@ -203,7 +216,10 @@ pub fn trace(g: &PixelGraph) -> (Vec<Pixel>, Vec<Segment>) {
                 None => break,
             }
         }
-        segments.push(Segment { pixels: path, closed: true });
+        segments.push(Segment {
+            pixels: path,
+            closed: true,
+        });
     }
     (junctions, segments)
 }
@@ -221,7 +237,11 @@ pub struct Chain {
 fn tangent(seg: &Segment, side: usize) -> (i64, i64) {
     let n = seg.pixels.len();
     let k = TANGENT_PIXELS.min(n - 1);
-    let (a, b) = if side == 0 { (seg.pixels[0], seg.pixels[k]) } else { (seg.pixels[n - 1], seg.pixels[n - 1 - k]) };
+    let (a, b) = if side == 0 {
+        (seg.pixels[0], seg.pixels[k])
+    } else {
+        (seg.pixels[n - 1], seg.pixels[n - 1 - k])
+    };
     (i64::from(b.x - a.x), i64::from(b.y - a.y))
 }
 
@@ -275,7 +295,10 @@ pub fn merge(junctions: &[Pixel], segments: &[Segment]) -> Vec<Chain> {
         }
         i = e;
     }
-    candidates.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2, x.3).cmp(&(y.1, y.2, y.3))));
+    candidates.sort_by(|x, y| {
+        y.0.total_cmp(&x.0)
+            .then((x.1, x.2, x.3).cmp(&(y.1, y.2, y.3)))
+    });
     let mut partner: Vec<Option<usize>> = vec![None; segments.len() * 2];
     let mut parent: Vec<usize> = (0..segments.len()).collect();
     for (_, _, ea, eb) in candidates {
@@ -299,7 +322,11 @@ pub fn merge(junctions: &[Pixel], segments: &[Segment]) -> Vec<Chain> {
         }
         if segments[s].closed {
             used[s] = true;
-            chains.push(Chain { pixels: segments[s].pixels.clone(), closed: true, through: Vec::new() });
+            chains.push(Chain {
+                pixels: segments[s].pixels.clone(),
+                closed: true,
+                through: Vec::new(),
+            });
             continue;
         }
         // Walk to a free end: the chain enters its first segment there.
@@ -312,7 +339,11 @@ pub fn merge(junctions: &[Pixel], segments: &[Segment]) -> Vec<Chain> {
                 break; // unreachable: merges never close a cycle
             }
         }
-        let mut chain = Chain { pixels: Vec::new(), closed: false, through: Vec::new() };
+        let mut chain = Chain {
+            pixels: Vec::new(),
+            closed: false,
+            through: Vec::new(),
+        };
         let mut entry = e;
         loop {
             let seg = entry / 2;
@@ -345,7 +376,10 @@ mod tests {
 
     fn graph(rows: &[&str]) -> PixelGraph {
         let w = rows[0].len() as u32;
-        let mask: Vec<bool> = rows.iter().flat_map(|r| r.chars().map(|c| c == '#')).collect();
+        let mask: Vec<bool> = rows
+            .iter()
+            .flat_map(|r| r.chars().map(|c| c == '#'))
+            .collect();
         PixelGraph::new(&mask, w, rows.len() as u32)
     }
 
@@ -366,9 +400,17 @@ mod tests {
         let g = graph(&[".#.", "#.#", ".#."]);
         let (j, s) = trace(&g);
         assert!(j.is_empty());
-        assert_eq!(s, vec![Segment {
-            pixels: vec![Pixel::new(1, 0), Pixel::new(2, 1), Pixel::new(1, 2), Pixel::new(0, 1)],
-            closed: true
-        }]);
+        assert_eq!(
+            s,
+            vec![Segment {
+                pixels: vec![
+                    Pixel::new(1, 0),
+                    Pixel::new(2, 1),
+                    Pixel::new(1, 2),
+                    Pixel::new(0, 1)
+                ],
+                closed: true
+            }]
+        );
     }
 }

@@ -8,7 +8,12 @@ use crate::lines::FeatureSet;
 pub(crate) fn check(fs: &FeatureSet) -> Result<(), String> {
     let (w, h) = (fs.width as usize, fs.height as usize);
     if fs.feature_mask.len() != w * h {
-        return Err(format!("feature_mask has {} entries, expected {}×{}", fs.feature_mask.len(), w, h));
+        return Err(format!(
+            "feature_mask has {} entries, expected {}×{}",
+            fs.feature_mask.len(),
+            w,
+            h
+        ));
     }
     for y in 0..h.saturating_sub(1) {
         for x in 0..w.saturating_sub(1) {
@@ -25,10 +30,16 @@ pub(crate) fn check(fs: &FeatureSet) -> Result<(), String> {
     let mut covered = vec![false; w * h];
     for (j, jn) in fs.junctions.iter().enumerate() {
         if !fs.is_feature(jn.pixel) {
-            return Err(format!("junction {j} at {:?} is not a feature pixel", jn.pixel));
+            return Err(format!(
+                "junction {j} at {:?} is not a feature pixel",
+                jn.pixel
+            ));
         }
         if j > 0 && key(fs.junctions[j - 1].pixel) >= key(jn.pixel) {
-            return Err(format!("junction {j} is not after junction {} in row-major order", j - 1));
+            return Err(format!(
+                "junction {j} is not after junction {} in row-major order",
+                j - 1
+            ));
         }
         is_junction[index(jn.pixel)] = true;
         covered[index(jn.pixel)] = true;
@@ -47,12 +58,18 @@ pub(crate) fn check(fs: &FeatureSet) -> Result<(), String> {
             }
             covered[index(*p)] = true;
             if i > 0 && !px[i - 1].is_8_neighbour(*p) {
-                return Err(format!("line {l} pixels {} and {i} are not 8-neighbours", i - 1));
+                return Err(format!(
+                    "line {l} pixels {} and {i} are not 8-neighbours",
+                    i - 1
+                ));
             }
         }
         let mut sorted: Vec<Pixel> = px.clone();
         sorted.sort_unstable_by_key(|p| key(*p));
-        if let Some(d) = sorted.windows(2).find(|d| d[0] == d[1] && !is_junction[index(d[0])]) {
+        if let Some(d) = sorted
+            .windows(2)
+            .find(|d| d[0] == d[1] && !is_junction[index(d[0])])
+        {
             return Err(format!("line {l} repeats non-junction pixel {:?}", d[0]));
         }
         if line.closed {
@@ -60,16 +77,25 @@ pub(crate) fn check(fs: &FeatureSet) -> Result<(), String> {
                 return Err(format!("closed line {l} has a terminal junction"));
             }
             if !px[n - 1].is_8_neighbour(px[0]) {
-                return Err(format!("closed line {l} does not close: last pixel does not neighbour the first"));
+                return Err(format!(
+                    "closed line {l} does not close: last pixel does not neighbour the first"
+                ));
             }
         } else {
-            for (name, jref, p) in [("start", line.start_junction, px[0]), ("end", line.end_junction, px[n - 1])] {
+            for (name, jref, p) in [
+                ("start", line.start_junction, px[0]),
+                ("end", line.end_junction, px[n - 1]),
+            ] {
                 match jref {
                     Some(j) if junction_at(j) != Some(p) => {
-                        return Err(format!("line {l} {name}_junction {j} is not at its {name} pixel {p:?}"));
+                        return Err(format!(
+                            "line {l} {name}_junction {j} is not at its {name} pixel {p:?}"
+                        ));
                     }
                     None if is_junction[index(p)] => {
-                        return Err(format!("line {l} {name} pixel {p:?} is a junction but {name}_junction is None"));
+                        return Err(format!(
+                            "line {l} {name} pixel {p:?} is a junction but {name}_junction is None"
+                        ));
                     }
                     _ => {}
                 }
@@ -82,25 +108,33 @@ pub(crate) fn check(fs: &FeatureSet) -> Result<(), String> {
             match listed.peek() {
                 Some(&&(ti, tj)) if ti == i => {
                     if !expected || junction_at(tj) != Some(*p) {
-                        return Err(format!("line {l} through_junctions entry ({ti}, {tj}) is wrong"));
+                        return Err(format!(
+                            "line {l} through_junctions entry ({ti}, {tj}) is wrong"
+                        ));
                     }
                     listed.next();
                 }
                 _ if expected => {
-                    return Err(format!("line {l} passes junction pixel {p:?} at {i} without listing it"));
+                    return Err(format!(
+                        "line {l} passes junction pixel {p:?} at {i} without listing it"
+                    ));
                 }
                 _ => {}
             }
         }
         if let Some(t) = listed.next() {
-            return Err(format!("line {l} through_junctions entry {t:?} is out of order or range"));
+            return Err(format!(
+                "line {l} through_junctions entry {t:?} is out of order or range"
+            ));
         }
         let poly = &line.polyline;
         let (Some(first), Some(last)) = (poly.first(), poly.last()) else {
             return Err(format!("line {l} has an empty polyline"));
         };
         if *first != px[0].center() {
-            return Err(format!("line {l} polyline does not start at its first pixel"));
+            return Err(format!(
+                "line {l} polyline does not start at its first pixel"
+            ));
         }
         if !line.closed && *last != px[n - 1].center() {
             return Err(format!("line {l} polyline does not end at its last pixel"));
@@ -111,19 +145,27 @@ pub(crate) fn check(fs: &FeatureSet) -> Result<(), String> {
         for (k, q) in poly.iter().enumerate() {
             let p = q.to_pixel();
             if p.center() != *q || sorted.binary_search_by_key(&key(p), |s| key(*s)).is_err() {
-                return Err(format!("line {l} polyline point {k} {q:?} is not a pixel centre of the line"));
+                return Err(format!(
+                    "line {l} polyline point {k} {q:?} is not a pixel centre of the line"
+                ));
             }
         }
         for &(ti, _) in &line.through_junctions {
             let c: Point = px[ti].center();
             if !poly.contains(&c) {
-                return Err(format!("line {l} polyline misses the junction it passes at {ti}"));
+                return Err(format!(
+                    "line {l} polyline misses the junction it passes at {ti}"
+                ));
             }
         }
     }
     for (i, m) in fs.feature_mask.iter().enumerate() {
         if *m && !covered[i] {
-            return Err(format!("feature pixel ({}, {}) is on no line and is not a junction", i % w, i / w));
+            return Err(format!(
+                "feature pixel ({}, {}) is on no line and is not a junction",
+                i % w,
+                i / w
+            ));
         }
     }
     Ok(())

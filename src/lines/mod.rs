@@ -143,11 +143,21 @@ pub fn extract(sprite: &Sprite, source: &FeatureSource) -> Result<FeatureSet> {
             } else {
                 (junction_index(c.pixels[0]), junction_index(c.pixels[n - 1]))
             };
-            let through_junctions: Vec<(usize, usize)> =
-                c.through.iter().filter_map(|&(i, p)| junction_index(p).map(|j| (i, j))).collect();
+            let through_junctions: Vec<(usize, usize)> = c
+                .through
+                .iter()
+                .filter_map(|&(i, p)| junction_index(p).map(|j| (i, j)))
+                .collect();
             let through_idx: Vec<usize> = through_junctions.iter().map(|t| t.0).collect();
             let polyline = vectorize::polyline(&c.pixels, c.closed, &through_idx);
-            FeatureLine { pixels: c.pixels, closed: c.closed, start_junction, end_junction, through_junctions, polyline }
+            FeatureLine {
+                pixels: c.pixels,
+                closed: c.closed,
+                start_junction,
+                end_junction,
+                through_junctions,
+                polyline,
+            }
         })
         .collect();
     Ok(FeatureSet {
@@ -155,7 +165,10 @@ pub fn extract(sprite: &Sprite, source: &FeatureSource) -> Result<FeatureSet> {
         height,
         threshold,
         feature_mask,
-        junctions: junction_pixels.into_iter().map(|pixel| Junction { pixel }).collect(),
+        junctions: junction_pixels
+            .into_iter()
+            .map(|pixel| Junction { pixel })
+            .collect(),
         lines,
     })
 }

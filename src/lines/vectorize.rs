@@ -56,7 +56,9 @@ pub fn polyline(pixels: &[Pixel], closed: bool, through: &[usize]) -> Vec<Point>
         } else {
             None
         };
-        let (Some(a), Some(b)) = (prev, next) else { continue };
+        let (Some(a), Some(b)) = (prev, next) else {
+            continue;
+        };
         let here = pixels[s.start];
         let extremum = match s.dir {
             SpanDir::Horizontal => (a.y - here.y).signum() * (b.y - here.y).signum() > 0,
@@ -88,17 +90,18 @@ pub fn polyline(pixels: &[Pixel], closed: bool, through: &[usize]) -> Vec<Point>
 /// pixel. For an undeformed line this is exactly its pixel path.
 pub fn rasterize_polyline(points: &[Point], closed: bool) -> Vec<Pixel> {
     let px: Vec<Pixel> = points.iter().map(|p| p.to_pixel()).collect();
-    let Some(&first) = px.first() else { return Vec::new() };
+    let Some(&first) = px.first() else {
+        return Vec::new();
+    };
     let mut out = vec![first];
-    let draw = |a: Pixel, b: Pixel, out: &mut Vec<Pixel>| out.extend(bresenham(a, b).into_iter().skip(1));
+    let draw =
+        |a: Pixel, b: Pixel, out: &mut Vec<Pixel>| out.extend(bresenham(a, b).into_iter().skip(1));
     for w in px.windows(2) {
         draw(w[0], w[1], &mut out);
     }
-    if closed && px.len() > 1 {
-        if let Some(&last) = px.last() {
-            draw(last, first, &mut out);
-            out.pop();
-        }
+    if let (true, Some(&last)) = (closed && px.len() > 1, px.last()) {
+        draw(last, first, &mut out);
+        out.pop();
     }
     out
 }
@@ -126,15 +129,37 @@ mod tests {
     #[test]
     fn extremum_span_gets_its_centre() {
         // A cap: up a diagonal, a flat top of 5, down a diagonal.
-        let p = px(&[(0, 2), (1, 1), (2, 0), (3, 0), (4, 0), (5, 0), (6, 0), (7, 1), (8, 2)]);
+        let p = px(&[
+            (0, 2),
+            (1, 1),
+            (2, 0),
+            (3, 0),
+            (4, 0),
+            (5, 0),
+            (6, 0),
+            (7, 1),
+            (8, 2),
+        ]);
         let poly = polyline(&p, false, &[]);
-        assert_eq!(poly, pts(&[(0, 2), (1, 1), (2, 0), (4, 0), (6, 0), (7, 1), (8, 2)]));
+        assert_eq!(
+            poly,
+            pts(&[(0, 2), (1, 1), (2, 0), (4, 0), (6, 0), (7, 1), (8, 2)])
+        );
         assert_eq!(rasterize_polyline(&poly, false), p);
     }
 
     #[test]
     fn closed_ring_does_not_repeat_and_reproduces() {
-        let p = px(&[(1, 0), (2, 0), (3, 1), (3, 2), (2, 3), (1, 3), (0, 2), (0, 1)]);
+        let p = px(&[
+            (1, 0),
+            (2, 0),
+            (3, 1),
+            (3, 2),
+            (2, 3),
+            (1, 3),
+            (0, 2),
+            (0, 1),
+        ]);
         let poly = polyline(&p, true, &[]);
         assert_ne!(poly.first(), poly.last());
         assert_eq!(rasterize_polyline(&poly, true), p);
