@@ -241,6 +241,64 @@ fn lollipop_loop_stays_an_open_line_from_its_junction() {
 }
 
 #[test]
+fn figure_eight_through_one_junction() {
+    let fs = lines_of(&[".#...#.", "#.#.#.#", "#..#..#", "#.#.#.#", ".#...#."]);
+    assert_eq!(fs.junctions.len(), 1);
+    assert_eq!(fs.junctions[0].pixel, px(3, 2));
+    // Both loops continue each other at the junction; the second merge would
+    // close the line on itself and is skipped.
+    assert_eq!(fs.lines.len(), 1);
+    let l = &fs.lines[0];
+    assert_eq!((l.start_junction, l.end_junction), (Some(0), Some(0)));
+    assert_eq!(l.through_junctions.len(), 1);
+    assert_eq!(l.pixels.len(), 17);
+}
+
+/// Deterministic pseudo-random masks (LCG): every result satisfies the
+/// invariants and the Bresenham property.
+#[test]
+fn random_masks_satisfy_invariants() {
+    let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut next = || {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (state >> 33) as u32
+    };
+    let (mut junctions, mut through, mut closed, mut loops) = (0, 0, 0, 0);
+    for round in 0..300 {
+        let (w, h) = (3 + next() % 14, 3 + next() % 14);
+        let density = 20 + next() % 40;
+        let mut s = Sprite::new(w, h);
+        for p in s.positions().collect::<Vec<_>>() {
+            if next() % 100 < density {
+                s.set(p, BLACK);
+            } else if next() % 3 == 0 {
+                s.set(p, FILL);
+            }
+        }
+        let fs = extract(&s, &FeatureSource::Threshold(0)).unwrap();
+        if let Err(e) = fs.check_invariants() {
+            panic!("round {round}: {e}");
+        }
+        for l in &fs.lines {
+            assert_eq!(
+                rasterize_polyline(&l.polyline, l.closed),
+                l.pixels,
+                "round {round}"
+            );
+            through += l.through_junctions.len();
+            closed += usize::from(l.closed);
+            loops += usize::from(!l.closed && l.pixels.first() == l.pixels.last());
+        }
+        junctions += fs.junctions.len();
+    }
+    // The masks exercise every case.
+    println!("junctions {junctions}, through {through}, closed {closed}, loops {loops}");
+    assert!(junctions > 100 && through > 50 && closed > 0 && loops > 0);
+}
+
+#[test]
 fn line_along_the_border() {
     let fs = lines_of(&["#####"]);
     assert_eq!(fs.lines.len(), 1);

@@ -72,7 +72,8 @@ pub struct FeatureLine {
 pub struct FeatureSet {
     pub width: u32,
     pub height: u32,
-    /// The threshold used (`None` when a mask chose the pixels).
+    /// The threshold used (`None` when a mask chose the pixels, or when
+    /// [`FeatureSource::Auto`] found no colour dark enough to be an outline).
     pub threshold: Option<u8>,
     /// `width × height`, row-major: true for pixels that belong to a feature
     /// line (after removing isolated pixels and non-line dark areas).
