@@ -12,7 +12,9 @@
 
 use std::path::Path;
 
-use spade::{AngleLimit, ConstrainedDelaunayTriangulation, Point2, RefinementParameters, Triangulation};
+use spade::{
+    AngleLimit, ConstrainedDelaunayTriangulation, Point2, RefinementParameters, Triangulation,
+};
 
 use super::Mesh;
 use super::domain::{domain_polygon, polygon_contains, signed_area};
@@ -36,7 +38,11 @@ pub struct MeshParams {
 
 impl Default for MeshParams {
     fn default() -> Self {
-        MeshParams { max_triangle_area: 6.0, min_angle_deg: 25.0, boundary_tolerance: 0.45 }
+        MeshParams {
+            max_triangle_area: 6.0,
+            min_angle_deg: 25.0,
+            boundary_tolerance: 0.45,
+        }
     }
 }
 
@@ -66,12 +72,18 @@ fn check_params(params: &MeshParams) -> Result<()> {
     }
     let g = params.min_angle_deg;
     if !g.is_finite() || !(0.0..=34.0).contains(&g) {
-        return Err(param_error("min_angle_deg", format!("must be between 0 and 34 degrees, got {g}")));
+        return Err(param_error(
+            "min_angle_deg",
+            format!("must be between 0 and 34 degrees, got {g}"),
+        ));
     }
     if !params.boundary_tolerance.is_finite() || params.boundary_tolerance < 0.0 {
         return Err(param_error(
             "boundary_tolerance",
-            format!("must be a non-negative number of px, got {}", params.boundary_tolerance),
+            format!(
+                "must be a non-negative number of px, got {}",
+                params.boundary_tolerance
+            ),
         ));
     }
     Ok(())
@@ -92,7 +104,10 @@ pub fn build(sprite: &Sprite, required: &[Point], params: &MeshParams) -> Result
             return Err(Error::request(
                 Path::new(""),
                 None,
-                format!("required point #{i} ({}, {}) is not a finite position", p.x, p.y),
+                format!(
+                    "required point #{i} ({}, {}) is not a finite position",
+                    p.x, p.y
+                ),
             ));
         }
         if !polygon_contains(&boundary, p) {
@@ -113,7 +128,9 @@ pub fn build(sprite: &Sprite, required: &[Point], params: &MeshParams) -> Result
     let mut conflicts = 0usize;
     let mut cdt: ConstrainedDelaunayTriangulation<Point2<f64>> =
         ConstrainedDelaunayTriangulation::try_bulk_load_cdt(verts, edges, |_| conflicts += 1)
-            .map_err(|e| Error::Internal(format!("mesh: cannot triangulate the boundary: {e:?}")))?;
+            .map_err(|e| {
+                Error::Internal(format!("mesh: cannot triangulate the boundary: {e:?}"))
+            })?;
     if conflicts > 0 || cdt.num_vertices() != n {
         return Err(Error::Internal(format!(
             "mesh: boundary polygon is not simple ({conflicts} crossing edges, {} of {n} distinct vertices)",
@@ -122,9 +139,12 @@ pub fn build(sprite: &Sprite, required: &[Point], params: &MeshParams) -> Result
     }
     let mut required_handles = Vec::with_capacity(required.len());
     for &p in required {
-        let h = cdt
-            .insert(Point2::new(p.x, p.y))
-            .map_err(|e| Error::Internal(format!("mesh: cannot insert point ({}, {}): {e:?}", p.x, p.y)))?;
+        let h = cdt.insert(Point2::new(p.x, p.y)).map_err(|e| {
+            Error::Internal(format!(
+                "mesh: cannot insert point ({}, {}): {e:?}",
+                p.x, p.y
+            ))
+        })?;
         required_handles.push(h.index());
     }
 
@@ -139,8 +159,9 @@ pub fn build(sprite: &Sprite, required: &[Point], params: &MeshParams) -> Result
         .with_max_additional_vertices(budget);
     // spade panics (instead of returning an error) if it loses precision;
     // turn that into an internal error rather than taking the caller down.
-    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| cdt.refine(refine_params)))
-        .map_err(|_| Error::Internal("mesh: Delaunay refinement failed".into()))?;
+    let result =
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| cdt.refine(refine_params)))
+            .map_err(|_| Error::Internal("mesh: Delaunay refinement failed".into()))?;
 
     let mut excluded = vec![false; cdt.num_all_faces()];
     for f in &result.excluded_faces {
@@ -176,12 +197,19 @@ pub fn build(sprite: &Sprite, required: &[Point], params: &MeshParams) -> Result
     for (h, p) in required_handles.iter().zip(required) {
         let v = new_index[*h];
         if v == usize::MAX {
-            return Err(Error::Internal(format!("mesh: required point ({}, {}) lost by the mesher", p.x, p.y)));
+            return Err(Error::Internal(format!(
+                "mesh: required point ({}, {}) lost by the mesher",
+                p.x, p.y
+            )));
         }
         required_vertices.push(v);
     }
-    let mesh = Mesh { vertices, triangles };
-    mesh.check_invariants().map_err(|e| Error::Internal(format!("mesh: invalid mesh built: {e}")))?;
+    let mesh = Mesh {
+        vertices,
+        triangles,
+    };
+    mesh.check_invariants()
+        .map_err(|e| Error::Internal(format!("mesh: invalid mesh built: {e}")))?;
     // Safety net for the inside/outside classification.
     if (mesh.total_area() - area).abs() > 1e-6 * area.max(1.0) {
         return Err(Error::Internal(format!(
@@ -189,5 +217,9 @@ pub fn build(sprite: &Sprite, required: &[Point], params: &MeshParams) -> Result
             mesh.total_area()
         )));
     }
-    Ok(BuiltMesh { mesh, required_vertices, boundary })
+    Ok(BuiltMesh {
+        mesh,
+        required_vertices,
+        boundary,
+    })
 }

@@ -7,10 +7,13 @@
 //!
 //! 1. **Dilate** the mask by one pixel (8-neighbourhood) into `D`.
 //! 2. **Bridge** floating parts: the 8-connected components of `D` are joined
-//!    along a minimum spanning tree of their closest-pixel distances (Kruskal;
-//!    ties broken by component and pixel order). Every tree edge is drawn as
-//!    a raster line between the closest pixel pair, stamped with a 2×2 brush,
-//!    so each bridge is about two pixels wide.
+//!    along a minimum spanning tree (Kruskal; ties broken by component order)
+//!    of their closest-pixel distances, found through a discrete Voronoi
+//!    partition of the background. Every tree edge is drawn as a raster line
+//!    between the closest pixel pair, stamped with a 2×2 brush, so each
+//!    bridge is about two pixels wide. Bridges are only needed for parts at
+//!    least three transparent pixels apart: closer parts already touch
+//!    after the dilation.
 //! 3. **Fill holes**: background pixels not 4-connected to the border join
 //!    `D`, so the domain is the silhouette without holes.
 //! 4. **Trace** the outline of `D` with marching squares (values at pixel
@@ -75,24 +78,39 @@ pub fn domain_polygon(sprite: &Sprite, tolerance: f64) -> Result<Vec<Point>> {
     bridge_components(&mut grid);
     fill_holes(&mut grid);
     let outline = trace_outline(&grid)?;
-    let eps = if tolerance.is_finite() { tolerance.clamp(0.0, 0.49) } else { 0.0 };
-    let mut eps_try = eps;
+    smooth_outline(&outline, tolerance)
+}
+
+/// Douglas–Peucker at `tolerance` (clamped to `[0, 0.49]`), halving it
+/// until the result is a simple polygon (at 0 only collinear points go).
+fn smooth_outline(outline: &[Point], tolerance: f64) -> Result<Vec<Point>> {
+    let mut eps = if tolerance.is_finite() {
+        tolerance.clamp(0.0, 0.49)
+    } else {
+        0.0
+    };
     loop {
-        let simplified = simplify_closed(&outline, eps_try);
+        let simplified = simplify_closed(outline, eps);
         if simplified.len() >= 3 && is_simple_polygon(&simplified) {
             return Ok(simplified);
         }
-        if eps_try == 0.0 {
-            return Err(Error::Internal("mesh domain outline is not a simple polygon".into()));
+        if eps == 0.0 {
+            return Err(Error::Internal(
+                "mesh domain outline is not a simple polygon".into(),
+            ));
         }
-        eps_try = if eps_try < 0.05 { 0.0 } else { eps_try / 2.0 };
+        eps = if eps < 0.05 { 0.0 } else { eps / 2.0 };
     }
 }
 
 fn opaque_grid(sprite: &Sprite) -> Result<Grid> {
     let w = sprite.width() as usize + 2 * PAD as usize;
     let h = sprite.height() as usize + 2 * PAD as usize;
-    let mut grid = Grid { w, h, cells: vec![false; w * h] };
+    let mut grid = Grid {
+        w,
+        h,
+        cells: vec![false; w * h],
+    };
     let mut any = false;
     for p in sprite.positions() {
         if sprite.is_opaque_at(p) {
@@ -110,7 +128,11 @@ fn opaque_grid(sprite: &Sprite) -> Result<Grid> {
 }
 
 fn dilate8(g: &Grid) -> Grid {
-    let mut out = Grid { w: g.w, h: g.h, cells: vec![false; g.w * g.h] };
+    let mut out = Grid {
+        w: g.w,
+        h: g.h,
+        cells: vec![false; g.w * g.h],
+    };
     for i in 0..g.cells.len() {
         if g.cells[i] {
             let (x, y) = g.xy(i);
@@ -165,52 +187,100 @@ fn find(parent: &mut [usize], mut i: usize) -> usize {
 }
 
 /// Joins the 8-connected components of `g` with 2-pixel-wide raster bridges
-/// along the minimum spanning tree of closest-pixel distances.
+/// along a minimum spanning tree of (near-)closest-pixel distances.
+///
+/// Every background pixel is assigned its nearest `D` pixel by a Dijkstra
+/// sweep (a discrete Voronoi partition); two components are candidates for
+/// a bridge when their Voronoi regions touch, with the distance between the
+/// two source pixels on either side of the border. This is linear in the
+/// grid size however many parts there are, and gives the exact closest
+/// pair in all but contrived cases.
 fn bridge_components(g: &mut Grid) {
+    use std::cmp::Reverse;
+    use std::collections::{BTreeMap, BinaryHeap};
     let (label, count) = components8(g);
     if count <= 1 {
         return;
     }
-    // Boundary pixels (a 4-neighbour outside) of each component, in scan
-    // order: the closest pair between two components is always a pair of
-    // boundary pixels.
-    let mut boundary: Vec<Vec<(i64, i64)>> = vec![Vec::new(); count];
-    for i in 0..g.cells.len() {
+    let n = g.cells.len();
+    let mut best = vec![i64::MAX; n];
+    let mut src = vec![usize::MAX; n];
+    let mut heap = BinaryHeap::new();
+    for i in 0..n {
         if g.cells[i] {
-            let (x, y) = g.xy(i);
-            if !(g.get(x + 1, y) && g.get(x - 1, y) && g.get(x, y + 1) && g.get(x, y - 1)) {
-                boundary[label[i]].push((x, y));
-            }
+            best[i] = 0;
+            src[i] = i;
+            heap.push(Reverse((0i64, i)));
         }
     }
-    // Closest pair for every pair of components (first pair in scan order
-    // wins ties).
-    let mut edges = Vec::new();
-    for a in 0..count {
-        for b in a + 1..count {
-            let mut best: Option<(i64, (i64, i64), (i64, i64))> = None;
-            for &pa in &boundary[a] {
-                for &pb in &boundary[b] {
-                    let d2 = (pa.0 - pb.0).pow(2) + (pa.1 - pb.1).pow(2);
-                    if best.is_none_or(|(bd, _, _)| d2 < bd) {
-                        best = Some((d2, pa, pb));
-                    }
+    let d2 = |g: &Grid, a: usize, b: usize| {
+        let ((ax, ay), (bx, by)) = (g.xy(a), g.xy(b));
+        (ax - bx).pow(2) + (ay - by).pow(2)
+    };
+    while let Some(Reverse((d, i))) = heap.pop() {
+        if d > best[i] {
+            continue;
+        }
+        let (x, y) = g.xy(i);
+        for dy in -1..=1 {
+            for dx in -1..=1 {
+                let (nx, ny) = (x + dx, y + dy);
+                if nx < 0 || ny < 0 || nx as usize >= g.w || ny as usize >= g.h {
+                    continue;
+                }
+                let j = ny as usize * g.w + nx as usize;
+                let nd = d2(g, j, src[i]);
+                if nd < best[j] {
+                    best[j] = nd;
+                    src[j] = src[i];
+                    heap.push(Reverse((nd, j)));
                 }
             }
-            if let Some((d2, pa, pb)) = best {
-                edges.push((d2, a, b, pa, pb));
+        }
+    }
+    // Closest source pair across every Voronoi border (first found wins
+    // ties; the scan order is fixed).
+    let mut pairs: BTreeMap<(usize, usize), (i64, usize, usize)> = BTreeMap::new();
+    for i in 0..n {
+        let (x, y) = g.xy(i);
+        for (nx, ny) in [(x + 1, y), (x, y + 1)] {
+            if nx as usize >= g.w || ny as usize >= g.h {
+                continue;
+            }
+            let j = ny as usize * g.w + nx as usize;
+            let (si, sj) = (src[i], src[j]);
+            if si == usize::MAX || sj == usize::MAX {
+                continue;
+            }
+            let (li, lj) = (label[si], label[sj]);
+            if li == lj {
+                continue;
+            }
+            let (key, a, b) = if li < lj {
+                ((li, lj), si, sj)
+            } else {
+                ((lj, li), sj, si)
+            };
+            let d = d2(g, a, b);
+            let e = pairs.entry(key).or_insert((d, a, b));
+            if d < e.0 {
+                *e = (d, a, b);
             }
         }
     }
-    edges.sort_by_key(|&(d2, a, b, _, _)| (d2, a, b));
+    let mut edges: Vec<(i64, usize, usize, usize, usize)> = pairs
+        .into_iter()
+        .map(|((la, lb), (d, a, b))| (d, la, lb, a, b))
+        .collect();
+    edges.sort_unstable();
     let mut parent: Vec<usize> = (0..count).collect();
-    for (_, a, b, pa, pb) in edges {
-        let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+    for (_, la, lb, a, b) in edges {
+        let (ra, rb) = (find(&mut parent, la), find(&mut parent, lb));
         if ra == rb {
             continue;
         }
         parent[ra.max(rb)] = ra.min(rb);
-        draw_bridge(g, pa, pb);
+        draw_bridge(g, g.xy(a), g.xy(b));
     }
 }
 
@@ -243,11 +313,11 @@ fn draw_bridge(g: &mut Grid, a: (i64, i64), b: (i64, i64)) {
 fn fill_holes(g: &mut Grid) {
     let mut outside = vec![false; g.cells.len()];
     let mut stack = Vec::new();
-    for i in 0..g.cells.len() {
+    for (i, out) in outside.iter_mut().enumerate() {
         let (x, y) = g.xy(i);
         let border = x == 0 || y == 0 || x as usize == g.w - 1 || y as usize == g.h - 1;
         if border && !g.cells[i] {
-            outside[i] = true;
+            *out = true;
             stack.push(i);
         }
     }
@@ -282,7 +352,11 @@ fn trace_outline(g: &Grid) -> Result<Vec<Point>> {
     // Adds the segment between two edge midpoints, oriented so that the
     // reference corner `c` is on the positive side iff `inside`.
     let mut add = |p: P2, q: P2, c: P2, inside: bool| {
-        let (p, q) = if (cross(p, q, c) > 0) == inside { (p, q) } else { (q, p) };
+        let (p, q) = if (cross(p, q, c) > 0) == inside {
+            (p, q)
+        } else {
+            (q, p)
+        };
         next.insert(p, q);
     };
     for cy in 0..g.h as i64 - 1 {
@@ -322,7 +396,9 @@ fn trace_outline(g: &Grid) -> Result<Vec<Point>> {
                     } else {
                         // Two adjacent inside corners k, k+1: the segment
                         // joins the midpoints of the two other edges.
-                        let k = (0..4).find(|&k| inside[k] && inside[(k + 1) % 4]).unwrap_or(0);
+                        let k = (0..4)
+                            .find(|&k| inside[k] && inside[(k + 1) % 4])
+                            .unwrap_or(0);
                         let (p, q) = (mid((k + 3) % 4), mid((k + 1) % 4));
                         add(p, q, c2[k], true);
                     }
@@ -360,7 +436,9 @@ fn trace_outline(g: &Grid) -> Result<Vec<Point>> {
         .map(|(x, y)| Point::new(x as f64 / 2.0 - PAD as f64, y as f64 / 2.0 - PAD as f64))
         .collect();
     if signed_area(&pts) <= 0.0 {
-        return Err(Error::Internal("mesh domain outline has the wrong orientation".into()));
+        return Err(Error::Internal(
+            "mesh domain outline has the wrong orientation".into(),
+        ));
     }
     Ok(pts)
 }
@@ -438,7 +516,11 @@ pub fn simplify_closed(poly: &[Point], eps: f64) -> Vec<Point> {
             stack.push((best, e));
         }
     }
-    (0..n).map(idx).filter(|&i| keep[i]).map(|i| poly[i]).collect()
+    (0..n)
+        .map(idx)
+        .filter(|&i| keep[i])
+        .map(|i| poly[i])
+        .collect()
 }
 
 fn orient(a: Point, b: Point, c: Point) -> f64 {
@@ -457,7 +539,9 @@ fn on_segment(p: Point, a: Point, b: Point) -> bool {
 fn segments_touch(a: Point, b: Point, c: Point, d: Point) -> bool {
     let (o1, o2) = (orient(a, b, c), orient(a, b, d));
     let (o3, o4) = (orient(c, d, a), orient(c, d, b));
-    if ((o1 > 0.0 && o2 < 0.0) || (o1 < 0.0 && o2 > 0.0)) && ((o3 > 0.0 && o4 < 0.0) || (o3 < 0.0 && o4 > 0.0)) {
+    if ((o1 > 0.0 && o2 < 0.0) || (o1 < 0.0 && o2 > 0.0))
+        && ((o3 > 0.0 && o4 < 0.0) || (o3 < 0.0 && o4 > 0.0))
+    {
         return true;
     }
     on_segment(c, a, b) || on_segment(d, a, b) || on_segment(a, c, d) || on_segment(b, c, d)
@@ -513,6 +597,7 @@ pub fn polygon_contains(poly: &[Point], p: Point) -> bool {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -538,15 +623,28 @@ mod tests {
         let poly = domain_polygon(&s, 0.45).unwrap();
         assert!(is_simple_polygon(&poly));
         assert!(polygon_contains(&poly, Point::new(1.0, 1.0)));
-        assert!(polygon_contains(&poly, Point::new(5.0, 0.5)), "bridge between the parts");
+        assert!(
+            polygon_contains(&poly, Point::new(5.0, 0.5)),
+            "bridge between the parts"
+        );
         assert!(!polygon_contains(&poly, Point::new(5.0, 3.0)));
     }
 
     #[test]
     fn simplicity_test_catches_crossings() {
-        let bow = [Point::new(0.0, 0.0), Point::new(2.0, 2.0), Point::new(2.0, 0.0), Point::new(0.0, 2.0)];
+        let bow = [
+            Point::new(0.0, 0.0),
+            Point::new(2.0, 2.0),
+            Point::new(2.0, 0.0),
+            Point::new(0.0, 2.0),
+        ];
         assert!(!is_simple_polygon(&bow));
-        let sq = [Point::new(0.0, 0.0), Point::new(2.0, 0.0), Point::new(2.0, 2.0), Point::new(0.0, 2.0)];
+        let sq = [
+            Point::new(0.0, 0.0),
+            Point::new(2.0, 0.0),
+            Point::new(2.0, 2.0),
+            Point::new(0.0, 2.0),
+        ];
         assert!(is_simple_polygon(&sq));
         assert!(polygon_contains(&sq, Point::new(2.0, 1.0)));
         assert!(!polygon_contains(&sq, Point::new(2.5, 1.0)));
@@ -556,5 +654,56 @@ mod tests {
     fn fully_transparent_is_an_image_error() {
         let s = Sprite::new(4, 4);
         assert!(matches!(domain_polygon(&s, 0.45), Err(Error::Image { .. })));
+    }
+
+    #[test]
+    fn diagonal_pinch_stays_simple() {
+        // Two pixels three apart on a diagonal: their dilations touch at one
+        // corner (a joined saddle), where the outline's two sides are only
+        // 0.7 px apart, less than 2ε.
+        let s = Sprite::from_ascii(&["#...", "....", "....", "...#"], &[('#', [0, 0, 0, 255])]);
+        let mut g = opaque_grid(&s).unwrap();
+        g = dilate8(&g);
+        assert_eq!(components8(&g).1, 1);
+        let outline = trace_outline(&g).unwrap();
+        let poly = smooth_outline(&outline, 0.45).unwrap();
+        assert!(is_simple_polygon(&poly));
+        for c in [Point::new(0.0, 0.0), Point::new(3.0, 3.0)] {
+            for (dx, dy) in [(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)] {
+                assert!(polygon_contains(&poly, Point::new(c.x + dx, c.y + dy)));
+            }
+        }
+    }
+
+    #[test]
+    fn smoothing_falls_back_when_it_would_self_intersect() {
+        // A spike from the top reaching just above a 0.4 px outward dent of the
+        // bottom edge: dropping the dent (within ε = 0.45) would cut the spike.
+        let p = |x, y| Point::new(x, y);
+        let poly = vec![
+            p(0.0, 0.0),
+            p(2.0, 0.0),
+            p(4.0, 0.0),
+            p(5.0, -0.4),
+            p(6.0, 0.0),
+            p(10.0, 0.0),
+            p(10.0, 3.0),
+            p(5.05, 3.0),
+            p(5.0, -0.2),
+            p(4.95, 3.0),
+            p(0.0, 3.0),
+        ];
+        // Orientation: positive signed area in the y-down convention.
+        let poly: Vec<Point> = if signed_area(&poly) > 0.0 {
+            poly
+        } else {
+            poly.into_iter().rev().collect()
+        };
+        assert!(is_simple_polygon(&poly));
+        assert!(!is_simple_polygon(&simplify_closed(&poly, 0.45)));
+        let smooth = smooth_outline(&poly, 0.45).unwrap();
+        assert!(is_simple_polygon(&smooth));
+        assert!(smooth.contains(&p(5.0, -0.4)));
+        assert!(!smooth.contains(&p(2.0, 0.0)), "collinear points still go");
     }
 }

@@ -51,9 +51,15 @@ impl Locator {
     /// `positions`, a non-finite corner or zero area are never returned.
     pub fn new(mesh: &Mesh, positions: &[Point]) -> Locator {
         let valid = |t: &[usize; 3]| {
-            t.iter().all(|&i| i < positions.len() && positions[i].is_finite())
-                && barycentric(positions[t[0]], positions[t[1]], positions[t[2]], positions[t[0]])
-                    .is_some()
+            t.iter()
+                .all(|&i| i < positions.len() && positions[i].is_finite())
+                && barycentric(
+                    positions[t[0]],
+                    positions[t[1]],
+                    positions[t[2]],
+                    positions[t[0]],
+                )
+                .is_some()
         };
         let mut min = Point::new(f64::INFINITY, f64::INFINITY);
         let mut max = Point::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
@@ -101,9 +107,18 @@ impl Locator {
             .map(|t| {
                 valid(t).then(|| {
                     let ps = t.map(|i| positions[i]);
-                    let lo = Point::new(ps.iter().map(|p| p.x).fold(f64::INFINITY, f64::min), ps.iter().map(|p| p.y).fold(f64::INFINITY, f64::min));
-                    let hi = Point::new(ps.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max), ps.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max));
-                    [range(lo.x - pad, hi.x + pad, origin.x, nx), range(lo.y - pad, hi.y + pad, origin.y, ny)]
+                    let lo = Point::new(
+                        ps.iter().map(|p| p.x).fold(f64::INFINITY, f64::min),
+                        ps.iter().map(|p| p.y).fold(f64::INFINITY, f64::min),
+                    );
+                    let hi = Point::new(
+                        ps.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max),
+                        ps.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max),
+                    );
+                    [
+                        range(lo.x - pad, hi.x + pad, origin.x, nx),
+                        range(lo.y - pad, hi.y + pad, origin.y, ny),
+                    ]
                 })
             })
             .collect();
@@ -163,10 +178,13 @@ impl Locator {
         for &t in &self.items[self.starts[c]..self.starts[c + 1]] {
             let [i, j, k] = self.triangles[t];
             let (a, b, cc) = (self.positions[i], self.positions[j], self.positions[k]);
-            if let Some(w) = barycentric(a, b, cc, p) {
-                if w.iter().all(|&x| x >= WEIGHT_TOLERANCE) {
-                    return Some(Bary { triangle: t, weights: w });
-                }
+            if let Some(w) = barycentric(a, b, cc, p)
+                && w.iter().all(|&x| x >= WEIGHT_TOLERANCE)
+            {
+                return Some(Bary {
+                    triangle: t,
+                    weights: w,
+                });
             }
         }
         None
@@ -179,12 +197,18 @@ impl Locator {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
     fn square() -> Mesh {
         Mesh {
-            vertices: vec![Point::new(0.0, 0.0), Point::new(1.0, 0.0), Point::new(1.0, 1.0), Point::new(0.0, 1.0)],
+            vertices: vec![
+                Point::new(0.0, 0.0),
+                Point::new(1.0, 0.0),
+                Point::new(1.0, 1.0),
+                Point::new(0.0, 1.0),
+            ],
             triangles: vec![[0, 1, 2], [0, 2, 3]],
         }
     }
@@ -193,11 +217,26 @@ mod tests {
     fn shared_edge_goes_to_lowest_triangle() {
         let m = square();
         let loc = Locator::new(&m, &m.vertices);
-        assert_eq!(loc.locate(Point::new(0.5, 0.5)).map(|b| b.triangle), Some(0));
-        assert_eq!(loc.locate(Point::new(0.0, 0.0)).map(|b| b.triangle), Some(0));
-        assert_eq!(loc.locate(Point::new(0.2, 0.7)).map(|b| b.triangle), Some(1));
-        assert_eq!(loc.locate(Point::new(1.0, 1.0)).map(|b| b.triangle), Some(0));
-        assert_eq!(loc.locate(Point::new(0.0, 1.0)).map(|b| b.triangle), Some(1));
+        assert_eq!(
+            loc.locate(Point::new(0.5, 0.5)).map(|b| b.triangle),
+            Some(0)
+        );
+        assert_eq!(
+            loc.locate(Point::new(0.0, 0.0)).map(|b| b.triangle),
+            Some(0)
+        );
+        assert_eq!(
+            loc.locate(Point::new(0.2, 0.7)).map(|b| b.triangle),
+            Some(1)
+        );
+        assert_eq!(
+            loc.locate(Point::new(1.0, 1.0)).map(|b| b.triangle),
+            Some(0)
+        );
+        assert_eq!(
+            loc.locate(Point::new(0.0, 1.0)).map(|b| b.triangle),
+            Some(1)
+        );
         assert!(loc.locate(Point::new(1.0 + 1e-6, 0.5)).is_none());
         assert!(loc.locate(Point::new(f64::NAN, 0.5)).is_none());
     }
@@ -205,7 +244,11 @@ mod tests {
     #[test]
     fn locates_in_deformed_positions() {
         let m = square();
-        let moved: Vec<Point> = m.vertices.iter().map(|p| Point::new(2.0 * p.x + 5.0, p.y - 3.0)).collect();
+        let moved: Vec<Point> = m
+            .vertices
+            .iter()
+            .map(|p| Point::new(2.0 * p.x + 5.0, p.y - 3.0))
+            .collect();
         let loc = Locator::new(&m, &moved);
         let q = Point::new(6.5, -2.8);
         let b = loc.locate(q).unwrap();

@@ -71,7 +71,8 @@ impl Mesh {
     /// `c + 2` (mod 3); `None` on the boundary. Assumes an edge-manifold mesh
     /// (if more than two triangles share an edge, the first two are paired).
     pub fn triangle_neighbours(&self) -> Vec<[Option<usize>; 3]> {
-        let mut edges: Vec<((usize, usize), usize, usize)> = Vec::with_capacity(3 * self.triangles.len());
+        let mut edges: Vec<((usize, usize), usize, usize)> =
+            Vec::with_capacity(3 * self.triangles.len());
         for (t, tri) in self.triangles.iter().enumerate() {
             for c in 0..3 {
                 let (a, b) = (tri[(c + 1) % 3], tri[(c + 2) % 3]);
@@ -120,7 +121,9 @@ impl Mesh {
             }
             let a = self.area(t);
             if a.is_nan() || a <= MIN_TRIANGLE_AREA {
-                return Err(format!("triangle {t} {tri:?} has area {a} (not counter-clockwise or degenerate)"));
+                return Err(format!(
+                    "triangle {t} {tri:?} has area {a} (not counter-clockwise or degenerate)"
+                ));
             }
             for &i in tri {
                 used[i] = true;
@@ -137,11 +140,15 @@ impl Mesh {
         });
         for w in order.windows(2) {
             if key(w[0]) == key(w[1]) {
-                return Err(format!("vertices {} and {} are at the same position", w[0], w[1]));
+                return Err(format!(
+                    "vertices {} and {} are at the same position",
+                    w[0], w[1]
+                ));
             }
         }
         let mut directed: Vec<(usize, usize, usize)> = Vec::with_capacity(3 * self.triangles.len());
-        let mut undirected: Vec<(usize, usize, usize)> = Vec::with_capacity(3 * self.triangles.len());
+        let mut undirected: Vec<(usize, usize, usize)> =
+            Vec::with_capacity(3 * self.triangles.len());
         for (t, tri) in self.triangles.iter().enumerate() {
             for c in 0..3 {
                 let (a, b) = (tri[c], tri[(c + 1) % 3]);
@@ -169,7 +176,10 @@ impl Mesh {
         }
         for w in undirected.windows(3) {
             if (w[0].0, w[0].1) == (w[2].0, w[2].1) {
-                return Err(format!("edge {}–{} is shared by three or more triangles", w[0].0, w[0].1));
+                return Err(format!(
+                    "edge {}–{} is shared by three or more triangles",
+                    w[0].0, w[0].1
+                ));
             }
         }
         for w in undirected.windows(2) {
@@ -178,7 +188,9 @@ impl Mesh {
                 parent[ra.max(rb)] = ra.min(rb);
             }
         }
-        let roots = (0..parent.len()).filter(|&t| find(&mut parent, t) == t).count();
+        let roots = (0..parent.len())
+            .filter(|&t| find(&mut parent, t) == t)
+            .count();
         if roots != 1 {
             return Err(format!("mesh has {roots} edge-connected pieces"));
         }
@@ -208,10 +220,19 @@ impl Mesh {
 /// `sprite` locate inside `mesh` (at rest).
 pub fn covers_all_opaque(mesh: &Mesh, sprite: &Sprite) -> bool {
     let loc = mesh.locator();
-    sprite.positions().filter(|&p| sprite.is_opaque_at(p)).all(|p| {
-        let c = p.center();
-        [(0.0, 0.0), (-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)]
+    sprite
+        .positions()
+        .filter(|&p| sprite.is_opaque_at(p))
+        .all(|p| {
+            let c = p.center();
+            [
+                (0.0, 0.0),
+                (-0.5, -0.5),
+                (0.5, -0.5),
+                (0.5, 0.5),
+                (-0.5, 0.5),
+            ]
             .iter()
             .all(|&(dx, dy)| loc.locate(Point::new(c.x + dx, c.y + dy)).is_some())
-    })
+        })
 }
