@@ -607,3 +607,31 @@ fn coverage_check_can_fail() {
     };
     assert!(covers_all_opaque(&grown, &s));
 }
+
+#[test]
+fn required_points_on_the_boundary() {
+    let s = l_shape();
+    let first = build(&s, &[], &MeshParams::default()).unwrap();
+    let corner = first.boundary[0];
+    let (a, b) = (first.boundary[1], first.boundary[2]);
+    let on_edge = a.lerp(b, 0.5);
+    let built = build(
+        &s,
+        &[corner, on_edge, Point::new(1.0, 1.0)],
+        &MeshParams::default(),
+    )
+    .unwrap();
+    built.mesh.check_invariants().unwrap();
+    assert!(covers_all_opaque(&built.mesh, &s));
+    for (p, &v) in [corner, on_edge].iter().zip(&built.required_vertices) {
+        assert_eq!(built.mesh.vertices[v], *p);
+    }
+    // Just outside the boundary edge is refused.
+    let n = (b - a).perp() * (1e-3 / (b - a).length());
+    let outside = [on_edge + n, on_edge - n];
+    let refused = outside
+        .iter()
+        .filter(|&&p| build(&s, &[p], &MeshParams::default()).is_err())
+        .count();
+    assert_eq!(refused, 1);
+}
