@@ -2,5 +2,6 @@
 //! rasterizers (`nearest`, `bresenham`).
 
 pub mod image;
+pub mod io;
 
 pub use image::{Rgba, Sprite, TRANSPARENT, is_opaque};

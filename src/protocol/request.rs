@@ -1,0 +1,922 @@
+//! The `pixtween/1` request: parsing, validation and canonical JSON.
+//!
+//! A request is a JSON object (see `docs/request-format.md`). Parsing goes
+//! through an order-preserving tree ([`super::json`]) and then validates by
+//! hand, so every error names the JSON path of the offending field and says
+//! what was expected. The result is a [`Request`] whose keyframes carry the
+//! **full pose** (every anchor, in [`Request::anchors`] order): a keyframe
+//! that omits an anchor keeps it where the previous keyframe put it, and the
+//! first keyframe starts from the rest pose (paper §3: keyframes are made by
+//! dragging anchors of the rest shape; intermediate frames are interpolated
+//! between consecutive keyframes).
+
+use std::collections::BTreeMap;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+use serde::ser::{SerializeMap, SerializeStruct};
+use serde::{Serialize, Serializer};
+
+use super::json::{self, Json, Num, ParseError, index_path, key_path, quote};
+use super::{Limits, MAX_ANCHOR_NAME_CHARS};
+use crate::error::{Error, Result};
+use crate::geom::Point;
+
+/// The `format` string of a request.
+pub const REQUEST_FORMAT: &str = "pixtween/1";
+
+/// How the deformed sprite is turned back into pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
+pub enum Method {
+    /// Nearest-neighbour resampling of the warped sprite.
+    Nearest,
+    /// Feature lines drawn with Bresenham's algorithm (paper §3, the
+    /// initial animation).
+    Bresenham,
+    /// Bresenham followed by the feature-aware optimization (paper §4).
+    #[default]
+    Optimized,
+    /// The coverage-based down-sampling of the paper's user study (§5 (ii)).
+    Downsample,
+    /// RotSprite-style upscale–rotate–downscale.
+    Rotsprite,
+}
+
+impl Method {
+    /// Every method, in the order of the documentation.
+    pub const ALL: [Method; 5] = [
+        Method::Nearest,
+        Method::Bresenham,
+        Method::Optimized,
+        Method::Downsample,
+        Method::Rotsprite,
+    ];
+
+    /// The name used in JSON and on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Method::Nearest => "nearest",
+            Method::Bresenham => "bresenham",
+            Method::Optimized => "optimized",
+            Method::Downsample => "downsample",
+            Method::Rotsprite => "rotsprite",
+        }
+    }
+
+    /// The method called `name`, if any.
+    pub fn parse(name: &str) -> Option<Method> {
+        Method::ALL.into_iter().find(|m| m.as_str() == name)
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl Serialize for Method {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Method {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        Method::parse(&name)
+            .ok_or_else(|| serde::de::Error::custom(format!("unknown method `{name}`")))
+    }
+}
+
+/// The timing curve of the segment that ends at a keyframe. The engine maps
+/// it to its own easing function.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
+pub enum EasingName {
+    #[default]
+    Linear,
+    EaseIn,
+    EaseOut,
+    EaseInOut,
+}
+
+impl EasingName {
+    pub const ALL: [EasingName; 4] = [
+        EasingName::Linear,
+        EasingName::EaseIn,
+        EasingName::EaseOut,
+        EasingName::EaseInOut,
+    ];
+
+    /// The name used in JSON.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EasingName::Linear => "linear",
+            EasingName::EaseIn => "ease-in",
+            EasingName::EaseOut => "ease-out",
+            EasingName::EaseInOut => "ease-in-out",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<EasingName> {
+        EasingName::ALL.into_iter().find(|e| e.as_str() == name)
+    }
+}
+
+/// Which pixels are feature (outline) pixels (paper §3 "Preprocessing").
+#[derive(Clone, Debug, PartialEq, Eq, Default)]
+pub enum FeatureSpec {
+    /// Choose the darkness threshold from the sprite.
+    #[default]
+    Auto,
+    /// Pixels whose R, G and B are all at most this value are feature
+    /// pixels (the paper uses 20).
+    Threshold(u8),
+    /// An image of the sprite's size whose opaque pixels are the feature
+    /// pixels (resolved against the request's folder).
+    Mask(PathBuf),
+}
+
+/// The output canvas: its size, and where the sprite's pixel (0, 0) lands on
+/// it in the rest pose.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Canvas {
+    pub width: u32,
+    pub height: u32,
+    pub offset_x: i32,
+    pub offset_y: i32,
+}
+
+impl Canvas {
+    /// The default canvas: the sprite's own size, no offset.
+    pub fn of_source(width: u32, height: u32) -> Canvas {
+        Canvas {
+            width,
+            height,
+            offset_x: 0,
+            offset_y: 0,
+        }
+    }
+}
+
+/// The weights of the optimizer's objective, paper Eq. 6:
+/// `E = w_so E_so + w_sc E_sc + w_qs E_qs + w_qj E_qj + w_tc E_tc`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Weights {
+    /// Shape orientation (turning functions, Eq. 1).
+    pub so: f64,
+    /// Shape coverage (Eq. 2).
+    pub sc: f64,
+    /// Spiky extrema (Eq. 3).
+    pub qs: f64,
+    /// Jaggy, non-monotonic spans (Eq. 4).
+    pub qj: f64,
+    /// Temporal coherence with the previous frame (Eq. 5).
+    pub tc: f64,
+}
+
+impl Default for Weights {
+    fn default() -> Self {
+        Weights {
+            so: 1.0,
+            sc: 0.5,
+            qs: 1.0,
+            qj: 0.5,
+            tc: 2.0,
+        }
+    }
+}
+
+/// One keyframe with its full pose.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Keyframe {
+    /// Output frame number (0-based).
+    pub frame: u32,
+    /// Position of every anchor, in [`Request::anchors`] order.
+    pub anchors: Vec<Point>,
+    /// Easing of the segment from the previous keyframe to this one
+    /// (meaningless on the first keyframe).
+    pub easing: EasingName,
+}
+
+/// A validated `pixtween/1` request.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Request {
+    /// The sprite, resolved against the request file's folder.
+    pub source: PathBuf,
+    /// Anchor names and rest positions, sorted by name (byte order).
+    pub anchors: Vec<(String, Point)>,
+    /// At least one; frames strictly increase and the first is frame 0.
+    pub keyframes: Vec<Keyframe>,
+    pub method: Method,
+    pub features: FeatureSpec,
+    /// `None`: the sprite's size, no offset (see [`Request::canvas_for`]).
+    pub canvas: Option<Canvas>,
+    pub weights: Weights,
+}
+
+impl Request {
+    /// Number of output frames: the last keyframe's frame + 1.
+    pub fn frame_count(&self) -> u32 {
+        self.keyframes.last().map_or(0, |k| k.frame + 1)
+    }
+
+    /// The index of the anchor called `name`.
+    pub fn anchor_index(&self, name: &str) -> Option<usize> {
+        self.anchors
+            .binary_search_by(|(n, _)| n.as_str().cmp(name))
+            .ok()
+    }
+
+    /// The rest positions, in anchor order.
+    pub fn rest_pose(&self) -> Vec<Point> {
+        self.anchors.iter().map(|(_, p)| *p).collect()
+    }
+
+    /// The canvas, once the sprite's size is known.
+    pub fn canvas_for(&self, source_width: u32, source_height: u32) -> Canvas {
+        self.canvas
+            .unwrap_or(Canvas::of_source(source_width, source_height))
+    }
+
+    /// The request as canonical JSON: every default spelled out, keyframes
+    /// with their full pose, anchors sorted, paths resolved; pretty-printed
+    /// with a trailing newline. Parsing it again (from a file in the current
+    /// folder, or with absolute paths) gives the same request.
+    pub fn to_canonical_json(&self) -> String {
+        let mut s = serde_json::to_string_pretty(self)
+            .unwrap_or_else(|e| format!("{{\"error\": {}}}", quote(&e.to_string())));
+        s.push('\n');
+        s
+    }
+}
+
+fn path_string(p: &Path) -> String {
+    p.to_string_lossy().into_owned()
+}
+
+struct PointJson(Point);
+
+impl Serialize for PointJson {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let mut st = s.serialize_struct("Point", 2)?;
+        st.serialize_field("x", &self.0.x)?;
+        st.serialize_field("y", &self.0.y)?;
+        st.end()
+    }
+}
+
+struct Pose<'a> {
+    names: &'a [(String, Point)],
+    points: Vec<Point>,
+}
+
+impl Serialize for Pose<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let mut m = s.serialize_map(Some(self.points.len()))?;
+        for ((name, _), p) in self.names.iter().zip(&self.points) {
+            m.serialize_entry(name, &PointJson(*p))?;
+        }
+        m.end()
+    }
+}
+
+struct KeyframeJson<'a> {
+    names: &'a [(String, Point)],
+    keyframe: &'a Keyframe,
+}
+
+impl Serialize for KeyframeJson<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let mut st = s.serialize_struct("Keyframe", 3)?;
+        st.serialize_field("frame", &self.keyframe.frame)?;
+        st.serialize_field(
+            "anchors",
+            &Pose {
+                names: self.names,
+                points: self.keyframe.anchors.clone(),
+            },
+        )?;
+        st.serialize_field("easing", self.keyframe.easing.as_str())?;
+        st.end()
+    }
+}
+
+impl Serialize for FeatureSpec {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let mut m = s.serialize_map(Some(1))?;
+        match self {
+            FeatureSpec::Auto => m.serialize_entry("threshold", "auto")?,
+            FeatureSpec::Threshold(t) => m.serialize_entry("threshold", t)?,
+            FeatureSpec::Mask(p) => m.serialize_entry("mask", &path_string(p))?,
+        }
+        m.end()
+    }
+}
+
+impl Serialize for Canvas {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        #[derive(Serialize)]
+        struct Offset {
+            x: i32,
+            y: i32,
+        }
+        let mut st = s.serialize_struct("Canvas", 3)?;
+        st.serialize_field("width", &self.width)?;
+        st.serialize_field("height", &self.height)?;
+        st.serialize_field(
+            "offset",
+            &Offset {
+                x: self.offset_x,
+                y: self.offset_y,
+            },
+        )?;
+        st.end()
+    }
+}
+
+impl Serialize for Weights {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let mut st = s.serialize_struct("Weights", 5)?;
+        st.serialize_field("so", &self.so)?;
+        st.serialize_field("sc", &self.sc)?;
+        st.serialize_field("qs", &self.qs)?;
+        st.serialize_field("qj", &self.qj)?;
+        st.serialize_field("tc", &self.tc)?;
+        st.end()
+    }
+}
+
+impl Serialize for Request {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let n = if self.canvas.is_some() { 8 } else { 7 };
+        let mut st = s.serialize_struct("Request", n)?;
+        st.serialize_field("format", REQUEST_FORMAT)?;
+        st.serialize_field("source", &path_string(&self.source))?;
+        st.serialize_field(
+            "anchors",
+            &Pose {
+                names: &self.anchors,
+                points: self.rest_pose(),
+            },
+        )?;
+        let keyframes: Vec<KeyframeJson<'_>> = self
+            .keyframes
+            .iter()
+            .map(|k| KeyframeJson {
+                names: &self.anchors,
+                keyframe: k,
+            })
+            .collect();
+        st.serialize_field("keyframes", &keyframes)?;
+        st.serialize_field("method", &self.method)?;
+        st.serialize_field("features", &self.features)?;
+        if let Some(c) = &self.canvas {
+            st.serialize_field("canvas", c)?;
+        }
+        st.serialize_field("weights", &self.weights)?;
+        st.end()
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Parsing
+
+/// Reads and validates the request file at `path`. Relative paths inside
+/// are resolved against the file's folder.
+pub fn parse_request(path: &Path, limits: &Limits) -> Result<Request> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    if len > limits.max_json_bytes {
+        return Err(too_big_json(path, len, limits));
+    }
+    let mut bytes = Vec::new();
+    // `take` guards against files that grow, or are not regular files.
+    file.take(limits.max_json_bytes.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::io(path, e))?;
+    if bytes.len() as u64 > limits.max_json_bytes {
+        return Err(too_big_json(path, bytes.len() as u64, limits));
+    }
+    let text = String::from_utf8(bytes).map_err(|e| {
+        Error::request(
+            path,
+            None,
+            format!(
+                "the file is not UTF-8 text (invalid byte at offset {})",
+                e.utf8_error().valid_up_to()
+            ),
+        )
+    })?;
+    parse_request_str(&text, path, limits)
+}
+
+fn too_big_json(path: &Path, len: u64, limits: &Limits) -> Error {
+    Error::too_large(
+        path,
+        None,
+        format!(
+            "the request is {len} bytes; at most {} bytes are accepted",
+            limits.max_json_bytes
+        ),
+    )
+}
+
+/// Validates request text as if read from `path` (used for error messages
+/// and to resolve relative paths; the file itself is not read).
+pub fn parse_request_str(text: &str, path: &Path, limits: &Limits) -> Result<Request> {
+    if text.len() as u64 > limits.max_json_bytes {
+        return Err(too_big_json(path, text.len() as u64, limits));
+    }
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let root = json::parse(text).map_err(|e| match e {
+        ParseError::Syntax(m) => Error::request(path, None, format!("invalid JSON: {m}")),
+        ParseError::Duplicate {
+            path: field,
+            message,
+        } => Error::request(path, Some(field), message),
+    })?;
+    Parser { file: path, limits }.request(&root)
+}
+
+struct Parser<'a> {
+    file: &'a Path,
+    limits: &'a Limits,
+}
+
+/// An object being validated: its path and members.
+struct Obj<'j> {
+    path: String,
+    members: &'j [(String, Json)],
+}
+
+impl<'j> Obj<'j> {
+    fn get(&self, key: &str) -> Option<&'j Json> {
+        self.members.iter().find(|(k, _)| k == key).map(|(_, v)| v)
+    }
+
+    fn child(&self, key: &str) -> String {
+        key_path(&self.path, key)
+    }
+}
+
+impl Parser<'_> {
+    fn err(&self, field: &str, message: impl Into<String>) -> Error {
+        let field = (!field.is_empty()).then(|| field.to_string());
+        Error::request(self.file, field, message)
+    }
+
+    fn too_large(&self, field: &str, message: impl Into<String>) -> Error {
+        Error::too_large(self.file, Some(field.to_string()), message)
+    }
+
+    fn type_err(&self, path: &str, expected: &str, found: &Json) -> Error {
+        self.err(
+            path,
+            format!("expected {expected}, found {}", found.describe()),
+        )
+    }
+
+    /// `value` as an object whose keys are all in `allowed`.
+    fn object<'j>(
+        &self,
+        path: String,
+        value: &'j Json,
+        what: &str,
+        allowed: &[&str],
+    ) -> Result<Obj<'j>> {
+        let Json::Obj(members) = value else {
+            return Err(self.type_err(&path, what, value));
+        };
+        for (key, _) in members {
+            if !allowed.contains(&key.as_str()) {
+                let mut message = format!("unknown field {}", quote(key));
+                if let Some(near) = nearest(key, allowed) {
+                    message.push_str(&format!(" (did you mean {}?)", quote(near)));
+                }
+                let list: Vec<String> = allowed.iter().map(|a| quote(a)).collect();
+                message.push_str(&format!("; expected one of {}", list.join(", ")));
+                return Err(self.err(&key_path(&path, key), message));
+            }
+        }
+        Ok(Obj { path, members })
+    }
+
+    fn required<'j>(&self, obj: &Obj<'j>, key: &str, what: &str) -> Result<&'j Json> {
+        obj.get(key).ok_or_else(|| {
+            self.err(
+                &obj.child(key),
+                format!("missing required field; expected {what}"),
+            )
+        })
+    }
+
+    fn string<'j>(&self, path: &str, value: &'j Json, what: &str) -> Result<&'j str> {
+        match value {
+            Json::Str(s) => Ok(s),
+            other => Err(self.type_err(path, what, other)),
+        }
+    }
+
+    fn number(&self, path: &str, value: &Json, what: &str) -> Result<Num> {
+        match value {
+            Json::Num(n) => Ok(*n),
+            other => Err(self.type_err(path, what, other)),
+        }
+    }
+
+    /// An integer in `lo..=hi`; `too_large` reports the upper bound as a
+    /// limit (TooLarge) rather than a malformed value.
+    fn integer(
+        &self,
+        path: &str,
+        value: &Json,
+        lo: i128,
+        hi: i128,
+        too_large: bool,
+    ) -> Result<i128> {
+        let what = format!("an integer in {lo}..={hi}");
+        let n = self.number(path, value, &what)?;
+        let i = n
+            .as_i128()
+            .ok_or_else(|| self.type_err(path, &what, value))?;
+        if i > hi && too_large {
+            return Err(self.too_large(path, format!("{i} is above the limit {hi}")));
+        }
+        if i < lo || i > hi {
+            return Err(self.type_err(path, &what, value));
+        }
+        Ok(i)
+    }
+
+    fn coordinate(&self, path: &str, value: &Json) -> Result<f64> {
+        let max = self.limits.max_coord;
+        let what = format!("a number in -{max}..={max}");
+        let v = self.number(path, value, &what)?.as_f64();
+        if !(v.is_finite() && v.abs() <= max) {
+            return Err(self.type_err(path, &what, value));
+        }
+        Ok(v)
+    }
+
+    fn point(&self, path: String, value: &Json) -> Result<Point> {
+        let obj = self.object(path, value, "a point {\"x\": …, \"y\": …}", &["x", "y"])?;
+        let x = self.coordinate(&obj.child("x"), self.required(&obj, "x", "a number")?)?;
+        let y = self.coordinate(&obj.child("y"), self.required(&obj, "y", "a number")?)?;
+        Ok(Point::new(x, y))
+    }
+
+    /// A relative or absolute file path, resolved against the request's
+    /// folder.
+    fn file_path(&self, path: &str, value: &Json) -> Result<PathBuf> {
+        let s = self.string(path, value, "a file path (string)")?;
+        if s.is_empty() || s.contains('\0') {
+            return Err(self.err(path, "expected a non-empty file path"));
+        }
+        let base = self.file.parent().unwrap_or(Path::new(""));
+        Ok(base.join(s))
+    }
+
+    fn request(&self, root: &Json) -> Result<Request> {
+        const FIELDS: &[&str] = &[
+            "format",
+            "source",
+            "anchors",
+            "keyframes",
+            "method",
+            "features",
+            "canvas",
+            "weights",
+        ];
+        let obj = self.object(
+            String::new(),
+            root,
+            "a JSON object at the top level",
+            FIELDS,
+        )?;
+
+        let format = self.required(&obj, "format", &format!("\"{REQUEST_FORMAT}\""))?;
+        let format_s = self.string("format", format, &format!("\"{REQUEST_FORMAT}\""))?;
+        if format_s != REQUEST_FORMAT {
+            return Err(self.type_err("format", &format!("\"{REQUEST_FORMAT}\""), format));
+        }
+
+        let source = self.file_path(
+            "source",
+            self.required(&obj, "source", "the sprite's PNG file")?,
+        )?;
+        let anchors =
+            self.anchors(self.required(&obj, "anchors", "an object of named points")?)?;
+        let keyframes = self.keyframes(
+            self.required(&obj, "keyframes", "an array of keyframes")?,
+            &anchors,
+        )?;
+
+        let method = match obj.get("method") {
+            None => Method::default(),
+            Some(v) => {
+                let names: Vec<&str> = Method::ALL.iter().map(|m| m.as_str()).collect();
+                let what = format!("one of {}", names.join(", "));
+                let s = self.string("method", v, &what)?;
+                Method::parse(s).ok_or_else(|| self.type_err("method", &what, v))?
+            }
+        };
+        let features = match obj.get("features") {
+            None => FeatureSpec::Auto,
+            Some(v) => self.features(v)?,
+        };
+        let canvas = obj.get("canvas").map(|v| self.canvas(v)).transpose()?;
+        let weights = match obj.get("weights") {
+            None => Weights::default(),
+            Some(v) => self.weights(v)?,
+        };
+        Ok(Request {
+            source,
+            anchors,
+            keyframes,
+            method,
+            features,
+            canvas,
+            weights,
+        })
+    }
+
+    fn anchor_name(&self, path: &str, name: &str) -> Result<()> {
+        let chars = name.chars().count();
+        if chars == 0 || chars > MAX_ANCHOR_NAME_CHARS {
+            return Err(self.err(
+                path,
+                format!("expected an anchor name of 1 to {MAX_ANCHOR_NAME_CHARS} characters, found {chars}"),
+            ));
+        }
+        if name.chars().any(char::is_control) {
+            return Err(self.err(path, "anchor names may not contain control characters"));
+        }
+        Ok(())
+    }
+
+    fn anchors(&self, value: &Json) -> Result<Vec<(String, Point)>> {
+        let Json::Obj(members) = value else {
+            return Err(self.type_err("anchors", "an object of named points", value));
+        };
+        if members.is_empty() {
+            return Err(self.err("anchors", "expected at least one anchor"));
+        }
+        if members.len() > self.limits.max_anchors {
+            return Err(self.too_large(
+                "anchors",
+                format!(
+                    "{} anchors; at most {} are allowed",
+                    members.len(),
+                    self.limits.max_anchors
+                ),
+            ));
+        }
+        let mut anchors = Vec::with_capacity(members.len());
+        for (name, v) in members {
+            let path = key_path("anchors", name);
+            self.anchor_name(&path, name)?;
+            anchors.push((name.clone(), self.point(path, v)?));
+        }
+        anchors.sort_by(|a, b| a.0.cmp(&b.0));
+        Ok(anchors)
+    }
+
+    fn keyframes(&self, value: &Json, anchors: &[(String, Point)]) -> Result<Vec<Keyframe>> {
+        let Json::Arr(items) = value else {
+            return Err(self.type_err("keyframes", "an array of keyframes", value));
+        };
+        if items.is_empty() {
+            return Err(self.err("keyframes", "expected at least one keyframe"));
+        }
+        let index: BTreeMap<&str, usize> = anchors
+            .iter()
+            .enumerate()
+            .map(|(i, (n, _))| (n.as_str(), i))
+            .collect();
+        let max_frame = i128::from(self.limits.max_frames) - 1;
+        let mut pose: Vec<Point> = anchors.iter().map(|(_, p)| *p).collect();
+        let mut out: Vec<Keyframe> = Vec::with_capacity(items.len());
+        for (i, item) in items.iter().enumerate() {
+            let obj = self.object(
+                index_path("keyframes", i),
+                item,
+                "a keyframe object",
+                &["frame", "anchors", "easing"],
+            )?;
+            let frame_path = obj.child("frame");
+            let frame_v = self.required(&obj, "frame", "an integer frame number")?;
+            let frame = self.integer(&frame_path, frame_v, 0, max_frame, true)? as u32;
+            match out.last() {
+                None if frame != 0 => {
+                    return Err(self.err(
+                        &frame_path,
+                        format!("the first keyframe must be frame 0, found {frame}"),
+                    ));
+                }
+                Some(prev) if frame <= prev.frame => {
+                    return Err(self.err(
+                        &frame_path,
+                        format!(
+                            "keyframe frames must strictly increase: expected a frame after {}, found {frame}",
+                            prev.frame
+                        ),
+                    ));
+                }
+                _ => {}
+            }
+            if let Some(moved) = obj.get("anchors") {
+                let moved_path = obj.child("anchors");
+                let Json::Obj(members) = moved else {
+                    return Err(self.type_err(&moved_path, "an object of named points", moved));
+                };
+                for (name, v) in members {
+                    let path = key_path(&moved_path, name);
+                    let Some(&k) = index.get(name.as_str()) else {
+                        let names: Vec<&str> = anchors.iter().map(|(n, _)| n.as_str()).collect();
+                        let mut message = format!("unknown anchor {}", quote(name));
+                        if let Some(near) = nearest(name, &names) {
+                            message.push_str(&format!(" (did you mean {}?)", quote(near)));
+                        }
+                        message.push_str("; anchors must be declared in the top-level `anchors`");
+                        return Err(self.err(&path, message));
+                    };
+                    pose[k] = self.point(path, v)?;
+                }
+            }
+            let easing = match obj.get("easing") {
+                None => EasingName::default(),
+                Some(v) => {
+                    let names: Vec<&str> = EasingName::ALL.iter().map(|e| e.as_str()).collect();
+                    let what = format!("one of {}", names.join(", "));
+                    let path = obj.child("easing");
+                    let s = self.string(&path, v, &what)?;
+                    EasingName::parse(s).ok_or_else(|| self.type_err(&path, &what, v))?
+                }
+            };
+            out.push(Keyframe {
+                frame,
+                anchors: pose.clone(),
+                easing,
+            });
+        }
+        Ok(out)
+    }
+
+    fn features(&self, value: &Json) -> Result<FeatureSpec> {
+        let obj = self.object(
+            "features".into(),
+            value,
+            "a features object",
+            &["threshold", "mask"],
+        )?;
+        match (obj.get("threshold"), obj.get("mask")) {
+            (Some(_), Some(_)) => {
+                Err(self.err("features", "give either `threshold` or `mask`, not both"))
+            }
+            (None, None) => Ok(FeatureSpec::Auto),
+            (None, Some(m)) => Ok(FeatureSpec::Mask(self.file_path("features.mask", m)?)),
+            (Some(t), None) => match t {
+                Json::Str(s) if s == "auto" => Ok(FeatureSpec::Auto),
+                Json::Num(_) => {
+                    let v = self.integer("features.threshold", t, 0, 255, false)?;
+                    Ok(FeatureSpec::Threshold(v as u8))
+                }
+                other => Err(self.type_err(
+                    "features.threshold",
+                    "\"auto\" or an integer in 0..=255",
+                    other,
+                )),
+            },
+        }
+    }
+
+    fn canvas(&self, value: &Json) -> Result<Canvas> {
+        let obj = self.object(
+            "canvas".into(),
+            value,
+            "a canvas object",
+            &["width", "height", "offset"],
+        )?;
+        let max = i128::from(self.limits.max_side);
+        let w = self.integer(
+            "canvas.width",
+            self.required(&obj, "width", "an integer")?,
+            1,
+            max,
+            true,
+        )?;
+        let h = self.integer(
+            "canvas.height",
+            self.required(&obj, "height", "an integer")?,
+            1,
+            max,
+            true,
+        )?;
+        let pixels = (w * h) as u64;
+        if pixels > self.limits.max_pixels {
+            return Err(self.too_large(
+                "canvas",
+                format!(
+                    "{w}×{h} = {pixels} pixels; at most {} are allowed",
+                    self.limits.max_pixels
+                ),
+            ));
+        }
+        let (mut ox, mut oy) = (0, 0);
+        if let Some(off) = obj.get("offset") {
+            let o = self.object(
+                "canvas.offset".into(),
+                off,
+                "an offset {\"x\": …, \"y\": …}",
+                &["x", "y"],
+            )?;
+            let ox_v = self.required(&o, "x", "an integer")?;
+            let oy_v = self.required(&o, "y", "an integer")?;
+            ox = self.integer("canvas.offset.x", ox_v, -max, max, false)? as i32;
+            oy = self.integer("canvas.offset.y", oy_v, -max, max, false)? as i32;
+        }
+        Ok(Canvas {
+            width: w as u32,
+            height: h as u32,
+            offset_x: ox,
+            offset_y: oy,
+        })
+    }
+
+    fn weights(&self, value: &Json) -> Result<Weights> {
+        let obj = self.object(
+            "weights".into(),
+            value,
+            "a weights object",
+            &["so", "sc", "qs", "qj", "tc"],
+        )?;
+        let mut w = Weights::default();
+        for (key, slot) in [
+            ("so", &mut w.so),
+            ("sc", &mut w.sc),
+            ("qs", &mut w.qs),
+            ("qj", &mut w.qj),
+            ("tc", &mut w.tc),
+        ] {
+            if let Some(v) = obj.get(key) {
+                let path = obj.child(key);
+                let what = "a finite number >= 0";
+                let x = self.number(&path, v, what)?.as_f64();
+                if !(x.is_finite() && x >= 0.0) {
+                    return Err(self.type_err(&path, what, v));
+                }
+                *slot = x;
+            }
+        }
+        Ok(w)
+    }
+}
+
+/// The allowed name closest to `key` (edit distance at most 2), to suggest
+/// a fix for a typo.
+fn nearest<'a>(key: &str, allowed: &[&'a str]) -> Option<&'a str> {
+    if key.len() > 4 * MAX_ANCHOR_NAME_CHARS {
+        return None; // not a typo, and too long to compare cheaply
+    }
+    allowed
+        .iter()
+        .map(|a| (edit_distance(key, a), *a))
+        .filter(|(d, _)| *d <= 2)
+        .min()
+        .map(|(_, a)| a)
+}
+
+/// Levenshtein distance over characters.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = if ca == *cb {
+                prev
+            } else {
+                1 + prev.min(cur).min(row[j])
+            };
+            prev = cur;
+        }
+    }
+    row[b.len()]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn edit_distance_and_suggestions() {
+        assert_eq!(edit_distance("anchor", "anchors"), 1);
+        assert_eq!(edit_distance("hed", "head"), 1);
+        assert_eq!(edit_distance("", "abc"), 3);
+        assert_eq!(nearest("metod", &["method", "source"]), Some("method"));
+        assert_eq!(nearest("zzzzzz", &["method"]), None);
+    }
+}

@@ -1,0 +1,337 @@
+//! Sprites on disk: safe PNG reading, atomic writing, GIF previews and
+//! all-or-nothing output folders.
+//!
+//! * [`read_png`] checks the size in the PNG header (the IHDR chunk, which
+//!   the PNG specification requires to come first) against [`Limits`]
+//!   **before** any pixel buffer is allocated, so a "decompression bomb"
+//!   (a tiny file claiming a huge image) is refused cheaply. Any PNG colour
+//!   type (indexed, grey, 16-bit, RGB without alpha) becomes RGBA8; fully
+//!   transparent pixels are normalized to [`TRANSPARENT`] since they carry
+//!   no colour in pixel art.
+//! * [`write_png_atomic`] / [`write_bytes_atomic`] write a hidden temporary
+//!   file in the target's folder and rename it into place, so readers see
+//!   the old file or the complete new one, never a half-written one.
+//! * [`encode_gif`] makes the looping, nearest-neighbour-scaled preview.
+//! * [`StagedDir`] gives the same guarantee for a whole output folder.
+
+use std::fs;
+use std::io::{BufReader, Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use image::codecs::gif::{GifEncoder, Repeat};
+use image::codecs::png::{PngDecoder, PngEncoder};
+use image::{Delay, DynamicImage, ExtendedColorType, Frame, ImageEncoder, RgbaImage};
+
+use super::image::{Rgba, Sprite, TRANSPARENT};
+use crate::error::{Error, Result};
+use crate::protocol::Limits;
+
+/// The 8-byte signature every PNG file starts with.
+pub const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A];
+
+/// Reads the width and height from a PNG's IHDR chunk (the first 33 bytes).
+/// Errors are messages for [`Error::Image`].
+fn png_header_size(head: &[u8]) -> std::result::Result<(u32, u32), String> {
+    if head.len() < 8 || head[..8] != PNG_SIGNATURE {
+        return Err("not a PNG file (the PNG signature is missing)".into());
+    }
+    if head.len() < 33 {
+        return Err("truncated PNG: the file ends inside the header".into());
+    }
+    let be = |i: usize| u32::from_be_bytes([head[i], head[i + 1], head[i + 2], head[i + 3]]);
+    if be(8) != 13 || &head[12..16] != b"IHDR" {
+        return Err("corrupt PNG: the first chunk is not a 13-byte IHDR".into());
+    }
+    let (w, h) = (be(16), be(20));
+    if w == 0 || h == 0 {
+        return Err(format!("corrupt PNG: the header says {w}×{h} pixels"));
+    }
+    Ok((w, h))
+}
+
+/// True when a `width × height` image is within `limits`.
+pub fn size_within(width: u32, height: u32, limits: &Limits) -> bool {
+    width <= limits.max_side
+        && height <= limits.max_side
+        && u64::from(width) * u64::from(height) <= limits.max_pixels
+}
+
+/// Reads a PNG into an RGBA8 sprite, refusing images above `limits` before
+/// decoding them ([`Error::TooLarge`]). A file that is not a PNG, or is
+/// truncated or corrupt, is an [`Error::Image`] naming the file.
+pub fn read_png(path: &Path, limits: &Limits) -> Result<Sprite> {
+    let mut file = fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut head = Vec::with_capacity(33);
+    Read::by_ref(&mut file)
+        .take(33)
+        .read_to_end(&mut head)
+        .map_err(|e| Error::io(path, e))?;
+    let (w, h) = png_header_size(&head).map_err(|m| Error::image(path, m))?;
+    if !size_within(w, h, limits) {
+        return Err(Error::too_large(
+            path,
+            None,
+            format!(
+                "the image is {w}×{h} pixels; at most {} per side and {} in total are accepted",
+                limits.max_side, limits.max_pixels
+            ),
+        ));
+    }
+    file.seek(SeekFrom::Start(0))
+        .map_err(|e| Error::io(path, e))?;
+
+    // Defence in depth: the decoder re-checks the size itself.
+    let mut image_limits = image::Limits::default();
+    image_limits.max_image_width = Some(limits.max_side);
+    image_limits.max_image_height = Some(limits.max_side);
+    let decoder = PngDecoder::with_limits(BufReader::new(file), image_limits)
+        .map_err(|e| Error::image(path, format!("cannot read PNG: {e}")))?;
+    let image = DynamicImage::from_decoder(decoder)
+        .map_err(|e| Error::image(path, format!("cannot decode PNG: {e}")))?;
+    let rgba = image.into_rgba8();
+    let (w, h) = rgba.dimensions();
+    let pixels: Vec<Rgba> = rgba
+        .pixels()
+        .map(|p| if p.0[3] == 0 { TRANSPARENT } else { p.0 })
+        .collect();
+    Sprite::from_pixels(w, h, pixels)
+        .ok_or_else(|| Error::Internal(format!("{}: decoded pixel count mismatch", path.display())))
+}
+
+/// The sprite as PNG bytes (RGBA8).
+pub fn encode_png(sprite: &Sprite) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    PngEncoder::new(&mut out)
+        .write_image(
+            sprite.pixels().as_flattened(),
+            sprite.width(),
+            sprite.height(),
+            ExtendedColorType::Rgba8,
+        )
+        .map_err(|e| Error::Internal(format!("PNG encoding failed: {e}")))?;
+    Ok(out)
+}
+
+/// Writes the sprite as a PNG at `path`, atomically (see
+/// [`write_bytes_atomic`]).
+pub fn write_png_atomic(path: &Path, sprite: &Sprite) -> Result<()> {
+    write_bytes_atomic(path, &encode_png(sprite)?)
+}
+
+/// Distinguishes temporary names made by this process.
+static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// A hidden sibling name for `path`: `.<name>.tmp-<pid>-<n>`.
+fn temp_sibling(path: &Path) -> Result<PathBuf> {
+    let name = path.file_name().ok_or_else(|| {
+        Error::io(
+            path,
+            std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "the path has no file name",
+            ),
+        )
+    })?;
+    let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
+    let temp = format!(".{}.tmp-{}-{n}", name.to_string_lossy(), std::process::id());
+    Ok(path.with_file_name(temp))
+}
+
+/// Writes `bytes` to `path` atomically: a hidden temporary file in the
+/// same folder is written, flushed to disk and renamed over `path`. On
+/// failure the temporary file is removed and `path` is untouched.
+pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let temp = temp_sibling(path)?;
+    let written = (|| {
+        let mut f = fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&temp)?;
+        f.write_all(bytes)?;
+        f.sync_all()
+    })();
+    if let Err(e) = written {
+        let _ = fs::remove_file(&temp);
+        return Err(Error::io(&temp, e));
+    }
+    fs::rename(&temp, path).map_err(|e| {
+        let _ = fs::remove_file(&temp);
+        Error::io(path, e)
+    })
+}
+
+/// Encodes frames as an animated GIF that loops forever, each frame shown
+/// for `delay_ms` (GIF stores hundredths of a second), scaled up `scale`
+/// times by nearest neighbour (0 counts as 1). Transparent pixels stay
+/// transparent; each frame replaces the previous one. All frames must have
+/// the same size, and the scaled size must fit GIF's 65535-pixel limit.
+pub fn encode_gif(frames: &[Sprite], scale: u32, delay_ms: u32) -> Result<Vec<u8>> {
+    let scale = scale.max(1);
+    let first = frames
+        .first()
+        .ok_or_else(|| Error::Internal("encode_gif: no frames".into()))?;
+    let (w, h) = (first.width(), first.height());
+    if frames.iter().any(|f| (f.width(), f.height()) != (w, h)) {
+        return Err(Error::Internal("encode_gif: frames differ in size".into()));
+    }
+    let (sw, sh) = (
+        u64::from(w) * u64::from(scale),
+        u64::from(h) * u64::from(scale),
+    );
+    if w == 0 || h == 0 || sw > 65_535 || sh > 65_535 {
+        return Err(Error::Internal(format!(
+            "encode_gif: {w}×{h} scaled {scale}× does not fit a GIF (1..=65535 per side)"
+        )));
+    }
+    let mut out = Vec::new();
+    {
+        let mut encoder = GifEncoder::new_with_speed(&mut out, 10);
+        encoder.set_repeat(Repeat::Infinite).map_err(gif_err)?;
+        for sprite in frames {
+            let scaled = sprite.scaled(scale);
+            let buffer = RgbaImage::from_raw(
+                scaled.width(),
+                scaled.height(),
+                scaled.pixels().as_flattened().to_vec(),
+            )
+            .ok_or_else(|| Error::Internal("encode_gif: buffer size mismatch".into()))?;
+            let frame = Frame::from_parts(buffer, 0, 0, Delay::from_numer_denom_ms(delay_ms, 1));
+            encoder.encode_frame(frame).map_err(gif_err)?;
+        }
+    }
+    Ok(out)
+}
+
+fn gif_err(e: image::ImageError) -> Error {
+    Error::Internal(format!("GIF encoding failed: {e}"))
+}
+
+/// An output folder that appears complete or not at all.
+///
+/// [`StagedDir::new`] creates a hidden temporary sibling
+/// `.<name>.tmp-<pid>-<n>` of the final folder; write everything into
+/// [`StagedDir::path`], then [`StagedDir::commit`] renames it to the final
+/// name. Dropping it uncommitted (an error, a cancel) removes the temporary
+/// folder. An existing final folder is never replaced.
+#[derive(Debug)]
+pub struct StagedDir {
+    temp: PathBuf,
+    final_dir: PathBuf,
+    committed: bool,
+}
+
+fn already_exists(dir: &Path) -> Error {
+    Error::io(
+        dir,
+        std::io::Error::new(
+            std::io::ErrorKind::AlreadyExists,
+            "the output folder already exists; pixtween does not overwrite it (choose a new name or remove it)",
+        ),
+    )
+}
+
+impl StagedDir {
+    /// Starts staging `final_dir`, which must not exist. Its parent folder
+    /// is created if missing.
+    pub fn new(final_dir: &Path) -> Result<StagedDir> {
+        if fs::symlink_metadata(final_dir).is_ok() {
+            return Err(already_exists(final_dir));
+        }
+        if let Some(parent) = final_dir.parent().filter(|p| !p.as_os_str().is_empty()) {
+            fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+        }
+        let mut last_err = None;
+        for _ in 0..16 {
+            let temp = temp_sibling(final_dir)?;
+            match fs::create_dir(&temp) {
+                Ok(()) => {
+                    return Ok(StagedDir {
+                        temp,
+                        final_dir: final_dir.to_path_buf(),
+                        committed: false,
+                    });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    last_err = Some((temp, e))
+                }
+                Err(e) => return Err(Error::io(&temp, e)),
+            }
+        }
+        let (temp, e) =
+            last_err.unwrap_or_else(|| (final_dir.to_path_buf(), std::io::Error::other("no name")));
+        Err(Error::io(&temp, e))
+    }
+
+    /// The temporary folder to write into.
+    pub fn path(&self) -> &Path {
+        &self.temp
+    }
+
+    /// The folder that [`StagedDir::commit`] will create.
+    pub fn final_path(&self) -> &Path {
+        &self.final_dir
+    }
+
+    /// Renames the temporary folder to the final name. Fails (and cleans up)
+    /// if the final folder appeared in the meantime.
+    pub fn commit(mut self) -> Result<PathBuf> {
+        // A rename onto an existing *empty* folder would succeed on Unix;
+        // check first so a folder the user just made is not replaced.
+        if fs::symlink_metadata(&self.final_dir).is_ok() {
+            return Err(already_exists(&self.final_dir));
+        }
+        fs::rename(&self.temp, &self.final_dir).map_err(|e| Error::io(&self.final_dir, e))?;
+        self.committed = true;
+        Ok(self.final_dir.clone())
+    }
+}
+
+impl Drop for StagedDir {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = fs::remove_dir_all(&self.temp);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn header_parsing() {
+        assert!(
+            png_header_size(b"GIF89a")
+                .unwrap_err()
+                .contains("not a PNG")
+        );
+        assert!(
+            png_header_size(&PNG_SIGNATURE)
+                .unwrap_err()
+                .contains("truncated")
+        );
+        let mut head = PNG_SIGNATURE.to_vec();
+        head.extend_from_slice(&13u32.to_be_bytes());
+        head.extend_from_slice(b"IHDR");
+        head.extend_from_slice(&7u32.to_be_bytes());
+        head.extend_from_slice(&9u32.to_be_bytes());
+        head.extend_from_slice(&[8, 6, 0, 0, 0, 0, 0, 0, 0]);
+        assert_eq!(png_header_size(&head), Ok((7, 9)));
+        head[12] = b'X';
+        assert!(png_header_size(&head).unwrap_err().contains("IHDR"));
+    }
+
+    #[test]
+    fn limits_check() {
+        let l = Limits::default();
+        assert!(size_within(4096, 4096, &l));
+        assert!(!size_within(4097, 1, &l));
+        let tight = Limits {
+            max_pixels: 100,
+            ..l
+        };
+        assert!(!size_within(11, 10, &tight));
+        assert!(size_within(10, 10, &tight));
+    }
+}
