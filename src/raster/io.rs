@@ -296,6 +296,7 @@ impl Drop for StagedDir {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 
