@@ -281,6 +281,40 @@ fn canonical_request_snapshot_and_round_trip() {
 }
 
 #[test]
+fn canonical_json_round_trips_and_lists_only_moved_anchors() {
+    let here = Path::new("request.json");
+    let texts = [
+        with_keyframes(r#"[{"frame": 0, "anchors": {"tail": {"x": 0, "y": 0}}}, {"frame": 2}]"#),
+        // Re-listing an anchor at the same place is not a move.
+        with_keyframes(
+            r#"[{"frame": 0, "anchors": {"head": {"x": 1, "y": 2}}}, {"frame": 5, "anchors": {"head": {"x": 1, "y": 2}, "tail": {"x": 9, "y": 9}}, "easing": "ease-out"}]"#,
+        ),
+        minimal(
+            r#", "keyframes": [{"frame": 0}], "features": {"threshold": 0}, "method": "rotsprite", "canvas": {"width": 1, "height": 4096}"#,
+        ),
+    ];
+    for text in &texts {
+        let r = parse_request_str(text, here, &Limits::default()).unwrap();
+        let canonical = r.to_canonical_json();
+        let again = parse_request_str(&canonical, here, &Limits::default()).unwrap();
+        assert_eq!(again, r, "{canonical}");
+    }
+    let r = parse_request_str(&texts[1], here, &Limits::default()).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&r.to_canonical_json()).unwrap();
+    assert!(v["keyframes"][0].get("anchors").is_none(), "{v}");
+    assert_eq!(
+        v["keyframes"][1]["anchors"],
+        serde_json::json!({"tail": {"x": 9.0, "y": 9.0}})
+    );
+    let r = parse_request_str(&texts[0], here, &Limits::default()).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&r.to_canonical_json()).unwrap();
+    assert_eq!(
+        v["keyframes"][0]["anchors"],
+        serde_json::json!({"tail": {"x": 0.0, "y": 0.0}})
+    );
+}
+
+#[test]
 fn canonical_request_without_canvas_snapshot() {
     let r = parse(&minimal(r#", "keyframes": [{"frame": 0}, {"frame": 3, "anchors": {"head": {"x": 1.5, "y": -2}}}], "features": {"mask": "m.png"}"#)).unwrap();
     check_golden("minimal.canonical.json", &r.to_canonical_json());

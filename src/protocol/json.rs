@@ -112,7 +112,7 @@ pub(crate) fn parse(text: &str) -> Result<Json, ParseError> {
     let duplicate = RefCell::new(None);
     let mut de = serde_json::Deserializer::from_str(text);
     let result = Seed {
-        path: String::new(),
+        at: None,
         duplicate: &duplicate,
     }
     .deserialize(&mut de)
@@ -126,8 +126,33 @@ pub(crate) fn parse(text: &str) -> Result<Json, ParseError> {
     })
 }
 
+/// Where a value sits, as a chain of steps up to the root. Built on the
+/// stack while parsing and turned into a string only for an error.
+struct Step<'a> {
+    parent: Option<&'a Step<'a>>,
+    part: Part<'a>,
+}
+
+enum Part<'a> {
+    Key(&'a str),
+    Index(usize),
+}
+
+fn render(at: Option<&Step<'_>>) -> String {
+    match at {
+        None => String::new(),
+        Some(step) => {
+            let parent = render(step.parent);
+            match step.part {
+                Part::Key(k) => key_path(&parent, k),
+                Part::Index(i) => index_path(&parent, i),
+            }
+        }
+    }
+}
+
 struct Seed<'a> {
-    path: String,
+    at: Option<&'a Step<'a>>,
     duplicate: &'a RefCell<Option<String>>,
 }
 
@@ -180,8 +205,12 @@ impl<'de> Visitor<'de> for Seed<'_> {
     fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Json, A::Error> {
         let mut items = Vec::new();
         loop {
+            let step = Step {
+                parent: self.at,
+                part: Part::Index(items.len()),
+            };
             let seed = Seed {
-                path: index_path(&self.path, items.len()),
+                at: Some(&step),
                 duplicate: self.duplicate,
             };
             match seq.next_element_seed(seed)? {
@@ -195,15 +224,19 @@ impl<'de> Visitor<'de> for Seed<'_> {
         let mut members = Vec::new();
         let mut seen = BTreeSet::new();
         while let Some(key) = map.next_key::<String>()? {
-            let path = key_path(&self.path, &key);
-            if !seen.insert(key.clone()) {
-                *self.duplicate.borrow_mut() = Some(path);
+            let step = Step {
+                parent: self.at,
+                part: Part::Key(&key),
+            };
+            if seen.contains(&key) {
+                *self.duplicate.borrow_mut() = Some(render(Some(&step)));
                 return Err(de::Error::custom(format_args!("duplicate field `{key}`")));
             }
             let value = map.next_value_seed(Seed {
-                path,
+                at: Some(&step),
                 duplicate: self.duplicate,
             })?;
+            seen.insert(key.clone());
             members.push((key, value));
         }
         Ok(Json::Obj(members))

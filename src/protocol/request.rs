@@ -239,10 +239,12 @@ impl Request {
             .unwrap_or(Canvas::of_source(source_width, source_height))
     }
 
-    /// The request as canonical JSON: every default spelled out, keyframes
-    /// with their full pose, anchors sorted, paths resolved; pretty-printed
-    /// with a trailing newline. Parsing it again (from a file in the current
-    /// folder, or with absolute paths) gives the same request.
+    /// The request as canonical JSON: every default spelled out, anchors
+    /// sorted by name, each keyframe listing exactly the anchors it moves
+    /// (so the size stays proportional to the request, not to frames ×
+    /// anchors), paths resolved; pretty-printed with a trailing newline.
+    /// Parsing it again (from a file in the current folder, or with
+    /// absolute paths) gives the same request.
     pub fn to_canonical_json(&self) -> String {
         let mut s = serde_json::to_string_pretty(self)
             .unwrap_or_else(|e| format!("{{\"error\": {}}}", quote(&e.to_string())));
@@ -266,23 +268,41 @@ impl Serialize for PointJson {
     }
 }
 
+/// Named points; with `previous`, only those that differ from it.
 struct Pose<'a> {
     names: &'a [(String, Point)],
-    points: Vec<Point>,
+    points: &'a [Point],
+    previous: Option<&'a [Point]>,
+}
+
+impl Pose<'_> {
+    fn entries(&self) -> impl Iterator<Item = (&str, Point)> + '_ {
+        self.names
+            .iter()
+            .zip(self.points)
+            .enumerate()
+            .filter(|(i, (_, p))| {
+                self.previous
+                    .is_none_or(|prev| prev.get(*i).is_none_or(|q| q != *p))
+            })
+            .map(|(_, ((name, _), p))| (name.as_str(), *p))
+    }
 }
 
 impl Serialize for Pose<'_> {
     fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
-        let mut m = s.serialize_map(Some(self.points.len()))?;
-        for ((name, _), p) in self.names.iter().zip(&self.points) {
-            m.serialize_entry(name, &PointJson(*p))?;
+        let mut m = s.serialize_map(None)?;
+        for (name, p) in self.entries() {
+            m.serialize_entry(name, &PointJson(p))?;
         }
         m.end()
     }
 }
 
+/// A keyframe as in a request: only the anchors it moves (relative to the
+/// previous keyframe, or to the rest pose for the first).
 struct KeyframeJson<'a> {
-    names: &'a [(String, Point)],
+    moved: Pose<'a>,
     keyframe: &'a Keyframe,
 }
 
@@ -290,13 +310,9 @@ impl Serialize for KeyframeJson<'_> {
     fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
         let mut st = s.serialize_struct("Keyframe", 3)?;
         st.serialize_field("frame", &self.keyframe.frame)?;
-        st.serialize_field(
-            "anchors",
-            &Pose {
-                names: self.names,
-                points: self.keyframe.anchors.clone(),
-            },
-        )?;
+        if self.moved.entries().next().is_some() {
+            st.serialize_field("anchors", &self.moved)?;
+        }
         st.serialize_field("easing", self.keyframe.easing.as_str())?;
         st.end()
     }
@@ -353,18 +369,26 @@ impl Serialize for Request {
         let mut st = s.serialize_struct("Request", n)?;
         st.serialize_field("format", REQUEST_FORMAT)?;
         st.serialize_field("source", &path_string(&self.source))?;
-        st.serialize_field(
-            "anchors",
-            &Pose {
-                names: &self.anchors,
-                points: self.rest_pose(),
-            },
-        )?;
+        let rest = self.rest_pose();
+        let rest_pose = Pose {
+            names: &self.anchors,
+            points: &rest,
+            previous: None,
+        };
+        st.serialize_field("anchors", &rest_pose)?;
         let keyframes: Vec<KeyframeJson<'_>> = self
             .keyframes
             .iter()
-            .map(|k| KeyframeJson {
-                names: &self.anchors,
+            .enumerate()
+            .map(|(i, k)| KeyframeJson {
+                moved: Pose {
+                    names: &self.anchors,
+                    points: &k.anchors,
+                    previous: Some(match i.checked_sub(1) {
+                        Some(j) => &self.keyframes[j].anchors,
+                        None => &rest,
+                    }),
+                },
                 keyframe: k,
             })
             .collect();
