@@ -507,7 +507,13 @@ fn keyframes_out_of_order_or_duplicated() {
         parse(&with_keyframes(r#"[{"frame": 0}, {"frame": 1.5}]"#)),
         BR,
         Some("keyframes[1].frame"),
-        "expected an integer in 0..=9999",
+        "expected an integer in 0..=9999, found number 1.5",
+    );
+    expect_err(
+        parse(&with_keyframes(r#"[{"frame": 0}, {"frame": 1e3}]"#)),
+        BR,
+        Some("keyframes[1].frame"),
+        "found number 1000.0",
     );
     expect_err(
         parse(&with_keyframes(r#"[{"frame": -1}]"#)),

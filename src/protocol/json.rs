@@ -61,7 +61,7 @@ impl Json {
             Json::Num(n) => match n {
                 Num::U(u) => format!("number {u}"),
                 Num::I(i) => format!("number {i}"),
-                Num::F(f) => format!("number {f}"),
+                Num::F(f) => format!("number {f:?}"),
             },
             Json::Str(s) => {
                 let shown: String = s.chars().take(40).collect();
