@@ -3,6 +3,7 @@
 
 pub mod bresenham;
 pub mod image;
+pub mod io;
 pub mod nearest;
 pub mod overlay;
 pub mod warp;
