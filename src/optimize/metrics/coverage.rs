@@ -1,0 +1,313 @@
+//! `E_sc`, coverage of the reference at 10× resolution (paper §4.1, eq. 2,
+//! Figure 5).
+//!
+//! The reference polyline is drawn at ten times the resolution as a stroke
+//! one original pixel wide, every covered sub-pixel is weighted by its
+//! Manhattan distance to the stroke's boundary, and each pixel of the line
+//! collects the weights of its own 10×10 block. Precisely:
+//!
+//! - **Sub-pixels.** Pixel `(x, y)` covers `[x − ½, x + ½] × [y − ½, y + ½]`
+//!   and is split into 10×10 sub-pixels; sub-pixel `(i, j)` (`0 ≤ i, j < 10`)
+//!   has its centre at `(x − 0.45 + i/10, y − 0.45 + j/10)`.
+//! - **Stroke.** Each reference edge `a → b` is the rectangle of points whose
+//!   distance across the edge is at most ½ and whose position along it lies in
+//!   `[−½, |ab| + ½]` (a square cap of half a pixel at both ends, so a joint
+//!   is filled and the stroke of a horizontal edge from pixel centre to pixel
+//!   centre covers exactly those pixels). The stroke is the union of the
+//!   rectangles; a sub-pixel belongs to it when its centre lies inside (with
+//!   1e-9 tolerance, boundaries included). A reference with a single distinct
+//!   point is the one-pixel square around it.
+//! - **Weights** (Fig. 5b). A stroke sub-pixel's weight is its Manhattan
+//!   (4-connected) distance to the nearest sub-pixel outside the stroke: 1 on
+//!   the rim, growing inwards (1, 2, 3, 4, 5, 5, 4, 3, 2, 1 across a horizontal
+//!   stroke). Computed by the exact two-pass city-block distance transform.
+//! - **Normaliser** (Fig. 5c). "The sum of all weights corresponding to one
+//!   pixel in the original resolution": the weight pattern of one isolated,
+//!   fully covered pixel, i.e. a 10×10 block whose weights are the distance
+//!   to the block's own boundary, `Σ min(i+1, 10−i, j+1, 10−j) = 220`
+//!   ([`FULL_PIXEL_WEIGHT`]).
+//! - **Coverage** `c_i = min(1, Σ block weights / 220)`. A pixel lying on the
+//!   stroke (even at its end, or on a diagonal, where the inner weights are
+//!   larger) reaches 1, so a horizontal line compared with its own
+//!   centre line scores exactly 0.
+//! - **The `c_i < 0.5` rule.** The paper: "we discard the pixels with
+//!   `c_i < 0.5` to favor improvements over pixels with less coverage". We
+//!   read it as discarding their *coverage*: such a pixel counts as uncovered,
+//!   `c_i = 0`, and contributes a full 1 to the sum. The other reading, leaving
+//!   them out of the sum, would make a pixel far from the reference free
+//!   (cheaper than a half-covered one) and reward adding stray pixels, the
+//!   opposite of favouring their improvement; with our reading, moving a
+//!   poorly covered pixel onto the stroke gains the most.
+//!
+//! `E_sc = Σ_i (1 − c_i) / |l|` over all pixels of the line; 0 for an empty
+//! line.
+//!
+//! [`CoverageRef`] does the 10× work once per reference and keeps the block
+//! sums per pixel, so evaluating a candidate line is one lookup per pixel
+//! (O(|l|), allocation-free). The grid is processed in tiles of 16×16
+//! pixels with a 2-pixel margin, skipping tiles far from the reference, so
+//! memory follows the line's length, not its bounding box. The margin makes
+//! the weights exact whenever no sub-pixel lies deeper than 20 sub-pixels
+//! inside the stroke, which holds for any one-pixel stroke unless the
+//! reference folds back over itself many times.
+
+use crate::geom::{Pixel, Point, Vector};
+
+/// Sub-pixels per pixel along each axis.
+pub const SCALE: i32 = 10;
+/// The normaliser: sum of the weight pattern of one fully covered pixel.
+pub const FULL_PIXEL_WEIGHT: u32 = 220;
+/// Pixels with less coverage count as not covered at all (see module doc).
+pub const MIN_COVERAGE: f64 = 0.5;
+
+const TILE: i32 = 16;
+const MARGIN: i32 = 2;
+const EPS: f64 = 1e-9;
+
+#[derive(Clone, Copy, Debug)]
+struct Rect {
+    a: Point,
+    t: Vector,
+    n: Vector,
+    len: f64,
+    min: Point,
+    max: Point,
+}
+
+impl Rect {
+    fn new(a: Point, b: Point) -> Rect {
+        let d = b - a;
+        let len = d.length();
+        let t = if len > 1e-12 {
+            d / len
+        } else {
+            Vector::new(1.0, 0.0)
+        };
+        let n = t.perp();
+        let corners = [
+            a - t * 0.5 + n * 0.5,
+            a - t * 0.5 - n * 0.5,
+            b + t * 0.5 + n * 0.5,
+            b + t * 0.5 - n * 0.5,
+        ];
+        let mut min = corners[0];
+        let mut max = corners[0];
+        for c in corners {
+            min = Point::new(min.x.min(c.x), min.y.min(c.y));
+            max = Point::new(max.x.max(c.x), max.y.max(c.y));
+        }
+        Rect {
+            a,
+            t,
+            n,
+            len,
+            min,
+            max,
+        }
+    }
+
+    fn contains(&self, q: Point) -> bool {
+        let v = q - self.a;
+        let along = v.dot(self.t);
+        let across = v.dot(self.n);
+        along >= -0.5 - EPS && along <= self.len + 0.5 + EPS && across.abs() <= 0.5 + EPS
+    }
+}
+
+/// The reference's 10× weight grid reduced to one weight sum per pixel.
+#[derive(Clone, Debug, Default)]
+pub struct CoverageRef {
+    /// Pixel at the corner of tile (0, 0).
+    origin: Pixel,
+    tiles_x: i32,
+    tiles_y: i32,
+    /// Row-major tiles; `None` = no weight anywhere in the tile. A tile holds
+    /// `TILE × TILE` block sums, row-major.
+    tiles: Vec<Option<Box<[u32]>>>,
+}
+
+impl CoverageRef {
+    /// Rasterizes `reference` at 10× and accumulates the weights per pixel.
+    /// Non-finite points are ignored.
+    pub fn new(reference: &[Point]) -> Self {
+        let pts: Vec<Point> = reference
+            .iter()
+            .copied()
+            .filter(|p| p.is_finite())
+            .collect();
+        let Some(&first) = pts.first() else {
+            return CoverageRef::default();
+        };
+        let mut rects: Vec<Rect> = pts
+            .windows(2)
+            .filter(|w| (w[1] - w[0]).length() > 1e-12)
+            .map(|w| Rect::new(w[0], w[1]))
+            .collect();
+        if rects.is_empty() {
+            rects.push(Rect::new(first, first));
+        }
+        let mut min = rects[0].min;
+        let mut max = rects[0].max;
+        for r in &rects {
+            min = Point::new(min.x.min(r.min.x), min.y.min(r.min.y));
+            max = Point::new(max.x.max(r.max.x), max.y.max(r.max.y));
+        }
+        let p0 = min.to_pixel();
+        let p1 = max.to_pixel();
+        let tiles_x = (p1.x - p0.x) / TILE + 1;
+        let tiles_y = (p1.y - p0.y) / TILE + 1;
+        let mut out = CoverageRef {
+            origin: p0,
+            tiles_x,
+            tiles_y,
+            tiles: Vec::with_capacity((tiles_x * tiles_y) as usize),
+        };
+        let mut scratch: Vec<u16> = Vec::new();
+        let mut near: Vec<usize> = Vec::new();
+        for ty in 0..tiles_y {
+            for tx in 0..tiles_x {
+                let tile_px = Pixel::new(p0.x + tx * TILE, p0.y + ty * TILE);
+                out.tiles
+                    .push(tile_sums(tile_px, &rects, &mut scratch, &mut near));
+            }
+        }
+        out
+    }
+
+    /// Sum of the stroke weights inside the 10×10 block of pixel `p`.
+    pub fn block_weight(&self, p: Pixel) -> u32 {
+        let dx = p.x - self.origin.x;
+        let dy = p.y - self.origin.y;
+        if dx < 0 || dy < 0 {
+            return 0;
+        }
+        let (tx, ty) = (dx / TILE, dy / TILE);
+        if tx >= self.tiles_x || ty >= self.tiles_y {
+            return 0;
+        }
+        match &self.tiles[(ty * self.tiles_x + tx) as usize] {
+            Some(t) => t[((dy % TILE) * TILE + dx % TILE) as usize],
+            None => 0,
+        }
+    }
+
+    /// `c_i` of a pixel: its block weight over [`FULL_PIXEL_WEIGHT`], clamped
+    /// to `[0, 1]` (before the `c_i < 0.5` rule).
+    pub fn pixel_coverage(&self, p: Pixel) -> f64 {
+        (f64::from(self.block_weight(p)) / f64::from(FULL_PIXEL_WEIGHT)).min(1.0)
+    }
+
+    /// `E_sc` of one line (eq. 2): `Σ (1 − c_i) / |l|`, with `c_i < 0.5`
+    /// counted as 0 (module doc). 0 for an empty line.
+    pub fn evaluate(&self, pixels: &[Pixel]) -> f64 {
+        if pixels.is_empty() {
+            return 0.0;
+        }
+        let sum: f64 = pixels
+            .iter()
+            .map(|&p| {
+                let c = self.pixel_coverage(p);
+                if c < MIN_COVERAGE { 1.0 } else { 1.0 - c }
+            })
+            .sum();
+        sum / pixels.len() as f64
+    }
+}
+
+/// `E_sc` of one line against `reference`; builds the grid each call, use
+/// [`CoverageRef`] for repeated evaluation.
+pub fn coverage_energy(pixels: &[Pixel], reference: &[Point]) -> f64 {
+    CoverageRef::new(reference).evaluate(pixels)
+}
+
+/// Block sums of one tile, computed on a window of the tile plus a margin.
+fn tile_sums(
+    tile: Pixel,
+    rects: &[Rect],
+    grid: &mut Vec<u16>,
+    near: &mut Vec<usize>,
+) -> Option<Box<[u32]>> {
+    let w0 = tile.offset(-MARGIN, -MARGIN);
+    let wpx = TILE + 2 * MARGIN;
+    let (lo_x, lo_y) = (f64::from(w0.x) - 0.5, f64::from(w0.y) - 0.5);
+    let (hi_x, hi_y) = (lo_x + f64::from(wpx), lo_y + f64::from(wpx));
+    near.clear();
+    near.extend(rects.iter().enumerate().filter_map(|(k, r)| {
+        (r.max.x >= lo_x && r.min.x <= hi_x && r.max.y >= lo_y && r.min.y <= hi_y).then_some(k)
+    }));
+    if near.is_empty() {
+        return None;
+    }
+    let n = (wpx * SCALE) as usize;
+    grid.clear();
+    grid.resize(n * n, 0);
+    // Sub-pixel u has its centre at lo_x + (u + 0.5) / SCALE.
+    let sub = |c: f64, lo: f64| (c - lo) * f64::from(SCALE) - 0.5;
+    for &k in near.iter() {
+        let r = &rects[k];
+        // One sub-pixel of slack on each side; `contains` decides.
+        let u0 = (sub(r.min.x, lo_x).ceil() - 1.0).max(0.0) as usize;
+        let u1 = (sub(r.max.x, lo_x).floor() + 1.0).min(n as f64 - 1.0);
+        let v0 = (sub(r.min.y, lo_y).ceil() - 1.0).max(0.0) as usize;
+        let v1 = (sub(r.max.y, lo_y).floor() + 1.0).min(n as f64 - 1.0);
+        if u1 < 0.0 || v1 < 0.0 {
+            continue;
+        }
+        let (u1, v1) = (u1 as usize, v1 as usize);
+        for v in v0..=v1 {
+            let y = lo_y + (v as f64 + 0.5) / f64::from(SCALE);
+            for u in u0..=u1 {
+                let x = lo_x + (u as f64 + 0.5) / f64::from(SCALE);
+                if grid[v * n + u] == 0 && r.contains(Point::new(x, y)) {
+                    grid[v * n + u] = u16::MAX;
+                }
+            }
+        }
+    }
+    // City-block distance to the nearest outside sub-pixel; outside the
+    // window counts as outside.
+    for v in 0..n {
+        for u in 0..n {
+            let i = v * n + u;
+            if grid[i] != 0 {
+                let up = if v > 0 { grid[i - n] } else { 0 };
+                let left = if u > 0 { grid[i - 1] } else { 0 };
+                grid[i] = grid[i]
+                    .min(up.saturating_add(1))
+                    .min(left.saturating_add(1));
+            }
+        }
+    }
+    for v in (0..n).rev() {
+        for u in (0..n).rev() {
+            let i = v * n + u;
+            if grid[i] != 0 {
+                let down = if v + 1 < n { grid[i + n] } else { 0 };
+                let right = if u + 1 < n { grid[i + 1] } else { 0 };
+                grid[i] = grid[i]
+                    .min(down.saturating_add(1))
+                    .min(right.saturating_add(1));
+            }
+        }
+    }
+    let s = SCALE as usize;
+    let m = (MARGIN * SCALE) as usize;
+    let t = TILE as usize;
+    let mut sums = vec![0u32; t * t].into_boxed_slice();
+    let mut any = false;
+    for py in 0..t {
+        for px in 0..t {
+            let mut acc = 0u32;
+            for j in 0..s {
+                let row = (m + py * s + j) * n + m + px * s;
+                acc += grid[row..row + s]
+                    .iter()
+                    .map(|&w| u32::from(w))
+                    .sum::<u32>();
+            }
+            any |= acc > 0;
+            sums[py * t + px] = acc;
+        }
+    }
+    any.then_some(sums)
+}

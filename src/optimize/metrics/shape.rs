@@ -1,0 +1,246 @@
+//! `E_so`, shape similarity by turning functions (paper §4.1, eq. 1, Figure 4;
+//! turning functions after Arkin et al. 1990 [ACH*90]).
+//!
+//! A polyline's *turning function* maps normalized arc length `s ∈ [0, 1]`
+//! to the direction angle of the edge at `s`: a step function with one step
+//! per edge. The metric is the area between the step functions of the line
+//! and of its reference, `∫₀¹ |T_l(s) − T_ref(s)| ds`, computed exactly by
+//! merging the two sets of breakpoints.
+//!
+//! Choices (the paper leaves them open):
+//! - The pixel path becomes the polyline through its pixel centres, which is
+//!   the same curve as the one through the first and last pixel of every span
+//!   (see [`super::path_polyline`]). Consecutive repeated points are ignored.
+//! - Angles are **absolute** (the paper uses absolute "dip angles"), so the
+//!   metric is invariant to translation and scale but not to rotation: the
+//!   first step is the first edge's angle `atan2(dy, dx)` (y down, so
+//!   positive angles turn clockwise on screen); later steps add the turn at
+//!   each vertex, wrapped to `(−π, π]`, so the function is unwrapped (a
+//!   spiral keeps growing). The line's function is then shifted by the
+//!   multiple of 2π that brings its first angle closest to the reference's
+//!   first angle, so that, e.g., directions −179° and +179° count as 2°
+//!   apart.
+//! - A line or reference with fewer than two distinct points has no
+//!   direction: the metric is 0.
+
+use std::f64::consts::{PI, TAU};
+use std::iter::Peekable;
+
+use crate::geom::{Pixel, Point, Vector};
+
+/// One step of a turning function: the angle of one edge, held until the
+/// normalized arc length `end` (the previous step's `end`, or 0, is where
+/// it starts).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TurningStep {
+    pub end: f64,
+    pub angle: f64,
+}
+
+/// Wraps an angle difference to `(−π, π]`.
+fn wrap(a: f64) -> f64 {
+    let mut a = a % TAU;
+    if a > PI {
+        a -= TAU;
+    } else if a <= -PI {
+        a += TAU;
+    }
+    a
+}
+
+/// Turning steps of a sequence of points with total length `total`, angles
+/// shifted by `shift`. Zero-length edges are skipped.
+struct Steps<I: Iterator<Item = Point>> {
+    points: I,
+    prev: Option<Point>,
+    last_dir: Option<f64>,
+    theta: f64,
+    acc: f64,
+    total: f64,
+    shift: f64,
+}
+
+impl<I: Iterator<Item = Point>> Steps<I> {
+    fn new(mut points: I, total: f64, shift: f64) -> Self {
+        let prev = points.next();
+        Steps {
+            points,
+            prev,
+            last_dir: None,
+            theta: 0.0,
+            acc: 0.0,
+            total,
+            shift,
+        }
+    }
+}
+
+impl<I: Iterator<Item = Point>> Iterator for Steps<I> {
+    type Item = TurningStep;
+
+    fn next(&mut self) -> Option<TurningStep> {
+        let prev = self.prev?;
+        for q in self.points.by_ref() {
+            let e: Vector = q - prev;
+            let len = e.length();
+            if len <= 1e-12 {
+                continue;
+            }
+            let dir = e.angle();
+            self.theta = match self.last_dir {
+                None => dir,
+                Some(d) => self.theta + wrap(dir - d),
+            };
+            self.last_dir = Some(dir);
+            self.acc += len;
+            self.prev = Some(q);
+            return Some(TurningStep {
+                end: self.acc / self.total,
+                angle: self.theta + self.shift,
+            });
+        }
+        self.prev = None;
+        None
+    }
+}
+
+/// Total length and first edge angle of a point sequence (`None` when it
+/// has fewer than two distinct points).
+fn length_and_first_angle(points: impl Iterator<Item = Point>) -> Option<(f64, f64)> {
+    let mut prev: Option<Point> = None;
+    let mut total = 0.0;
+    let mut first = None;
+    for q in points {
+        if let Some(p) = prev {
+            let e = q - p;
+            let len = e.length();
+            if len > 1e-12 {
+                total += len;
+                first.get_or_insert(e.angle());
+            }
+        }
+        prev = Some(q);
+    }
+    first.map(|a| (total, a))
+}
+
+/// The turning function of a polyline (absolute angles, see the module
+/// doc). Empty when the polyline has fewer than two distinct points.
+pub fn turning_function(points: &[Point]) -> Vec<TurningStep> {
+    match length_and_first_angle(points.iter().copied()) {
+        Some((total, _)) => Steps::new(points.iter().copied(), total, 0.0).collect(),
+        None => Vec::new(),
+    }
+}
+
+/// Exact area between two step functions on `[0, 1]`. The last step of
+/// each is taken to end at exactly 1. Zero when either is empty.
+fn area_between<A, B>(mut a: Peekable<A>, mut b: Peekable<B>) -> f64
+where
+    A: Iterator<Item = TurningStep>,
+    B: Iterator<Item = TurningStep>,
+{
+    let (Some(mut sa), Some(mut sb)) = (a.next(), b.next()) else {
+        return 0.0;
+    };
+    let (mut a_done, mut b_done) = (false, false);
+    let mut s = 0.0;
+    let mut area = 0.0;
+    while !(a_done && b_done) {
+        let ea = if a_done || a.peek().is_none() {
+            1.0
+        } else {
+            sa.end.min(1.0)
+        };
+        let eb = if b_done || b.peek().is_none() {
+            1.0
+        } else {
+            sb.end.min(1.0)
+        };
+        let e = ea.min(eb);
+        if e > s {
+            area += (e - s) * (sa.angle - sb.angle).abs();
+            s = e;
+        }
+        if ea <= eb {
+            match a.next() {
+                Some(n) => sa = n,
+                None => a_done = true,
+            }
+        }
+        if eb <= ea {
+            match b.next() {
+                Some(n) => sb = n,
+                None => b_done = true,
+            }
+        }
+    }
+    area
+}
+
+/// Area between two turning functions given as steps (as returned by
+/// [`turning_function`]), without any angle shift.
+pub fn turning_area(a: &[TurningStep], b: &[TurningStep]) -> f64 {
+    area_between(a.iter().copied().peekable(), b.iter().copied().peekable())
+}
+
+/// The multiple of 2π to add to `angle` to bring it closest to `target`.
+fn align_shift(angle: f64, target: f64) -> f64 {
+    TAU * ((target - angle) / TAU).round()
+}
+
+/// Area between the turning functions of two polylines, the second's
+/// aligned to the first's start by a multiple of 2π (module doc).
+pub fn polyline_shape_distance(reference: &[Point], line: &[Point]) -> f64 {
+    ShapeRef::new(reference).evaluate_points(line.iter().copied())
+}
+
+/// `E_so` of one line (eq. 1): the turning-function area between the
+/// pixel path and its reference polyline. Builds the reference each call;
+/// use [`ShapeRef`] for repeated evaluation.
+pub fn shape_energy(pixels: &[Pixel], reference: &[Point]) -> f64 {
+    ShapeRef::new(reference).evaluate(pixels)
+}
+
+/// The reference's turning function, cached for evaluating many
+/// candidate lines. Evaluation allocates nothing.
+#[derive(Clone, Debug, Default)]
+pub struct ShapeRef {
+    steps: Vec<TurningStep>,
+}
+
+impl ShapeRef {
+    pub fn new(reference: &[Point]) -> Self {
+        ShapeRef {
+            steps: turning_function(reference),
+        }
+    }
+
+    /// The cached turning function (empty for a degenerate reference).
+    pub fn steps(&self) -> &[TurningStep] {
+        &self.steps
+    }
+
+    /// `E_so` of a pixel path against this reference.
+    pub fn evaluate(&self, pixels: &[Pixel]) -> f64 {
+        self.evaluate_points(pixels.iter().map(|p| p.center()))
+    }
+
+    /// The same for any point sequence (e.g. a polyline).
+    pub fn evaluate_points<I>(&self, points: I) -> f64
+    where
+        I: Iterator<Item = Point> + Clone,
+    {
+        let Some(first_ref) = self.steps.first() else {
+            return 0.0;
+        };
+        let Some((total, first)) = length_and_first_angle(points.clone()) else {
+            return 0.0;
+        };
+        let shift = align_shift(first, first_ref.angle);
+        area_between(
+            self.steps.iter().copied().peekable(),
+            Steps::new(points, total, shift).peekable(),
+        )
+    }
+}
