@@ -145,6 +145,16 @@ fn shape_aligns_the_start_angle_across_the_branch_cut() {
 }
 
 #[test]
+fn shape_unwraps_turns_across_the_branch_cut() {
+    // Left (π), then up-left: a turn of +π/4 to 5π/4 (not −3π/4). Against a
+    // straight leftward reference: π/4 · √2 / (1 + √2).
+    let line = px(&[(0, 0), (-1, 0), (-2, -1)]);
+    let s2 = 2f64.sqrt();
+    let e = shape_energy(&line, &pts(&[(0.0, 0.0), (-4.0, 0.0)]));
+    assert!(close(e, FRAC_PI_4 * s2 / (1.0 + s2)), "{e}");
+}
+
+#[test]
 fn shape_of_degenerate_lines_is_zero() {
     assert_eq!(shape_energy(&px(&[(1, 1)]), &pts(&[(0.0, 0.0), (3.0, 0.0)])), 0.0);
     assert_eq!(shape_energy(&row(0, 3, 0), &pts(&[(2.0, 2.0), (2.0, 2.0)])), 0.0);
@@ -309,7 +319,9 @@ fn matched_extremum_costs_the_relative_width_difference() {
 #[test]
 fn reference_extrema_lower_than_a_pixel_are_filtered() {
     // A 0.3 px wiggle on a slope: both extrema go.
-    let wiggle = pts(&[(0.0, 0.0), (2.0, 1.0), (3.0, 0.7), (5.0, 3.0)]);
+    // (Cancelling only one of them would leave the other, 1.7 px above the
+    // start, standing.)
+    let wiggle = pts(&[(0.0, 0.0), (2.0, 2.0), (3.0, 1.7), (5.0, 4.0)]);
     assert_eq!(polyline_extrema(&wiggle, Axis::Vertical).len(), 2);
     assert!(reference_extrema(&wiggle, Axis::Vertical).is_empty());
     // A 0.2 px notch on a 5 px peak: the notch goes, one peak stays.
@@ -339,6 +351,11 @@ fn jaggy_counts_one_triplet_in_3_3_1_3_3_with_ties_monotone() {
     assert!(close(jaggy_energy(&line, 5), 0.2));
     // 3, 3, 2, 2: non-strict, monotone.
     assert_eq!(nonmonotonic_triplets(&staircase(&[(3, 1), (3, 1), (2, 1), (2, 1)])), 0);
+    // A tie on either side of the middle is monotone, whichever way it goes.
+    for runs in [[2, 2, 3], [3, 2, 2], [2, 3, 3], [3, 3, 2]] {
+        let line = staircase(&runs.map(|l| (l, 1)));
+        assert_eq!(nonmonotonic_triplets(&line), 0, "{runs:?}");
+    }
     // 1, 3, 1, 3: two.
     assert_eq!(nonmonotonic_triplets(&staircase(&[(1, 1), (3, 1), (1, 1), (3, 1)])), 2);
 }
@@ -357,6 +374,11 @@ fn jaggy_splits_the_line_at_extrema() {
     let bump = staircase(&[(1, -1), (2, -1), (3, -1), (4, -1), (3, 1), (2, 1), (1, 1)]);
     assert_eq!(path_extrema(&bump, Axis::Vertical).len(), 1);
     assert_eq!(nonmonotonic_triplets(&bump), 0);
+    // Peak span 2 followed by 3, 2, 1: were the peak kept in the falling
+    // stretch, (2, 3, 2) would count.
+    let peak2 = staircase(&[(1, -1), (2, -1), (2, -1), (3, 1), (2, 1), (1, 1)]);
+    assert_eq!(path_extrema(&peak2, Axis::Vertical).len(), 1);
+    assert_eq!(nonmonotonic_triplets(&peak2), 0);
     // A jag inside one side still counts.
     let jag = staircase(&[(2, -1), (1, -1), (2, -1), (4, -1), (3, 1), (2, 1), (1, 1)]);
     assert_eq!(nonmonotonic_triplets(&jag), 1);
