@@ -109,8 +109,14 @@ fn shape_of_straight_line_against_an_l_is_a_quarter_pi() {
     let straight = row(0, 4, 0);
     assert!(close(shape_energy(&straight, &l), FRAC_PI_4));
     let straight_poly = pts(&[(0.0, 0.0), (4.0, 0.0)]);
-    assert!(close(polyline_shape_distance(&l, &straight_poly), FRAC_PI_4));
-    assert!(close(polyline_shape_distance(&straight_poly, &l), FRAC_PI_4));
+    assert!(close(
+        polyline_shape_distance(&l, &straight_poly),
+        FRAC_PI_4
+    ));
+    assert!(close(
+        polyline_shape_distance(&straight_poly, &l),
+        FRAC_PI_4
+    ));
 }
 
 #[test]
@@ -127,11 +133,20 @@ fn shape_merges_unequal_breakpoints_exactly() {
 #[test]
 fn shape_is_invariant_to_translation_and_scale_but_not_orientation() {
     let line = row(0, 4, 0);
-    assert!(close(shape_energy(&line, &pts(&[(10.0, 7.0), (30.0, 7.0)])), 0.0));
+    assert!(close(
+        shape_energy(&line, &pts(&[(10.0, 7.0), (30.0, 7.0)])),
+        0.0
+    ));
     // Reversed direction: angle π everywhere.
-    assert!(close(shape_energy(&row(4, 0, 0), &pts(&[(0.0, 0.0), (4.0, 0.0)])), PI));
+    assert!(close(
+        shape_energy(&row(4, 0, 0), &pts(&[(0.0, 0.0), (4.0, 0.0)])),
+        PI
+    ));
     // Rotated by 90°.
-    assert!(close(shape_energy(&line, &pts(&[(0.0, 0.0), (0.0, 4.0)])), PI / 2.0));
+    assert!(close(
+        shape_energy(&line, &pts(&[(0.0, 0.0), (0.0, 4.0)])),
+        PI / 2.0
+    ));
 }
 
 #[test]
@@ -156,8 +171,14 @@ fn shape_unwraps_turns_across_the_branch_cut() {
 
 #[test]
 fn shape_of_degenerate_lines_is_zero() {
-    assert_eq!(shape_energy(&px(&[(1, 1)]), &pts(&[(0.0, 0.0), (3.0, 0.0)])), 0.0);
-    assert_eq!(shape_energy(&row(0, 3, 0), &pts(&[(2.0, 2.0), (2.0, 2.0)])), 0.0);
+    assert_eq!(
+        shape_energy(&px(&[(1, 1)]), &pts(&[(0.0, 0.0), (3.0, 0.0)])),
+        0.0
+    );
+    assert_eq!(
+        shape_energy(&row(0, 3, 0), &pts(&[(2.0, 2.0), (2.0, 2.0)])),
+        0.0
+    );
     assert_eq!(shape_energy(&[], &[]), 0.0);
 }
 
@@ -223,7 +244,17 @@ fn coverage_of_a_diagonal() {
     assert_eq!(c.evaluate(&diag), 0.0);
     // A 4-connected staircase: its 4 off-diagonal pixels have c = 0.38 < 0.5
     // and count as uncovered: E = 4 / 9.
-    let stairs = px(&[(0, 0), (1, 0), (1, 1), (2, 1), (2, 2), (3, 2), (3, 3), (4, 3), (4, 4)]);
+    let stairs = px(&[
+        (0, 0),
+        (1, 0),
+        (1, 1),
+        (2, 1),
+        (2, 2),
+        (3, 2),
+        (3, 3),
+        (4, 3),
+        (4, 4),
+    ]);
     assert!(close(c.evaluate(&stairs), 4.0 / 9.0));
 }
 
@@ -256,11 +287,17 @@ fn extrema_of_a_pixel_path_and_of_its_polyline_agree() {
     assert_eq!(e.len(), 1);
     assert_eq!(e[0].kind, ExtremumKind::Min);
     assert_eq!(e[0].position, Point::new(3.0, 0.0));
-    assert_eq!((e[0].width, e[0].height, e[0].first, e[0].last), (3.0, 2.0, 2, 4));
+    assert_eq!(
+        (e[0].width, e[0].height, e[0].first, e[0].last),
+        (3.0, 2.0, 2, 4)
+    );
     assert!(path_extrema(&line, Axis::Horizontal).is_empty());
     let p = polyline_extrema(&path_polyline(&line), Axis::Vertical);
     assert_eq!(p.len(), 1);
-    assert_eq!((p[0].kind, p[0].position, p[0].width, p[0].height), (ExtremumKind::Min, Point::new(3.0, 0.0), 3.0, 2.0));
+    assert_eq!(
+        (p[0].kind, p[0].position, p[0].width, p[0].height),
+        (ExtremumKind::Min, Point::new(3.0, 0.0), 3.0, 2.0)
+    );
     assert_eq!(spiky_energy(&line, &path_polyline(&line)), 0.0);
 }
 
@@ -280,7 +317,10 @@ fn horizontal_extrema_are_processed_analogously() {
     let line = px(&[(2, 0), (1, 1), (0, 2), (0, 3), (1, 4), (2, 5)]);
     let e = path_extrema(&line, Axis::Horizontal);
     assert_eq!(e.len(), 1);
-    assert_eq!((e[0].kind, e[0].position, e[0].width), (ExtremumKind::Min, Point::new(0.0, 2.5), 2.0));
+    assert_eq!(
+        (e[0].kind, e[0].position, e[0].width),
+        (ExtremumKind::Min, Point::new(0.0, 2.5), 2.0)
+    );
     assert!(path_extrema(&line, Axis::Vertical).is_empty());
     let r = reference_extrema(&path_polyline(&line), Axis::Horizontal);
     assert_eq!((r.len(), r[0].width), (1, 2.0));
@@ -350,19 +390,28 @@ fn jaggy_counts_one_triplet_in_3_3_1_3_3_with_ties_monotone() {
     assert_eq!(nonmonotonic_triplets(&line), 1);
     assert!(close(jaggy_energy(&line, 5), 0.2));
     // 3, 3, 2, 2: non-strict, monotone.
-    assert_eq!(nonmonotonic_triplets(&staircase(&[(3, 1), (3, 1), (2, 1), (2, 1)])), 0);
+    assert_eq!(
+        nonmonotonic_triplets(&staircase(&[(3, 1), (3, 1), (2, 1), (2, 1)])),
+        0
+    );
     // A tie on either side of the middle is monotone, whichever way it goes.
     for runs in [[2, 2, 3], [3, 2, 2], [2, 3, 3], [3, 3, 2]] {
         let line = staircase(&runs.map(|l| (l, 1)));
         assert_eq!(nonmonotonic_triplets(&line), 0, "{runs:?}");
     }
     // 1, 3, 1, 3: two.
-    assert_eq!(nonmonotonic_triplets(&staircase(&[(1, 1), (3, 1), (1, 1), (3, 1)])), 2);
+    assert_eq!(
+        nonmonotonic_triplets(&staircase(&[(1, 1), (3, 1), (1, 1), (3, 1)])),
+        2
+    );
 }
 
 #[test]
 fn jaggy_of_monotone_lines_is_zero() {
-    assert_eq!(jaggy_energy(&staircase(&[(1, 1), (2, 1), (3, 1), (4, 1)]), 4), 0.0);
+    assert_eq!(
+        jaggy_energy(&staircase(&[(1, 1), (2, 1), (3, 1), (4, 1)]), 4),
+        0.0
+    );
     assert_eq!(jaggy_energy(&row(0, 9, 0), 1), 0.0);
     assert_eq!(jaggy_energy(&[], 0), 0.0);
 }
@@ -387,7 +436,19 @@ fn jaggy_splits_the_line_at_extrema() {
 #[test]
 fn jaggy_bend_from_horizontal_to_vertical_spans_is_monotone() {
     // H3, H2, single, V2, V3: lengths 3, 2, 1, 2, 3 but slopes increase.
-    let arc = px(&[(0, 0), (1, 0), (2, 0), (3, 1), (4, 1), (5, 2), (6, 3), (6, 4), (7, 5), (7, 6), (7, 7)]);
+    let arc = px(&[
+        (0, 0),
+        (1, 0),
+        (2, 0),
+        (3, 1),
+        (4, 1),
+        (5, 2),
+        (6, 3),
+        (6, 4),
+        (7, 5),
+        (7, 6),
+        (7, 7),
+    ]);
     assert_eq!(spans(&arc).len(), 5);
     assert_eq!(nonmonotonic_triplets(&arc), 0);
 }
@@ -443,7 +504,11 @@ fn pixels_of(s: &SpanGeom) -> Vec<Pixel> {
 }
 
 fn run_of(p: &[Pixel]) -> SpanGeom {
-    SpanGeom { start: p[0], end: p[p.len() - 1], len: p.len() }
+    SpanGeom {
+        start: p[0],
+        end: p[p.len() - 1],
+        len: p.len(),
+    }
 }
 
 fn manh(a: Pixel, b: Pixel) -> u64 {
@@ -457,7 +522,9 @@ fn sub(a: &SpanGeom, b: &SpanGeom) -> u64 {
 /// Cheapest cut of `whole` into two pixel runs, each paired with one part.
 fn best_cut(whole: &SpanGeom, p1: &SpanGeom, p2: &SpanGeom) -> Option<u64> {
     let px = pixels_of(whole);
-    (1..px.len()).map(|k| sub(&run_of(&px[..k]), p1) + sub(&run_of(&px[k..]), p2)).min()
+    (1..px.len())
+        .map(|k| sub(&run_of(&px[..k]), p1) + sub(&run_of(&px[k..]), p2))
+        .min()
 }
 
 /// Every operator sequence turning `old` into `new` (spans consumed in
@@ -521,7 +588,11 @@ fn random_spans(rng: &mut Rng) -> Vec<SpanGeom> {
             let len = 1 + rng.below(4) as usize;
             let (dx, dy) = [(1, 0), (-1, 0), (0, 1), (0, -1)][rng.below(4) as usize];
             let l = len as i32 - 1;
-            SpanGeom { start, end: start.offset(dx * l, dy * l), len }
+            SpanGeom {
+                start,
+                end: start.offset(dx * l, dy * l),
+                len,
+            }
         })
         .collect()
 }
@@ -535,7 +606,10 @@ fn temporal_dynamic_programme_equals_exhaustive_search() {
         let new = random_spans(&mut rng);
         let mut seqs = Vec::new();
         all_sequences(old.len(), new.len(), &mut Vec::new(), &mut seqs);
-        let brute = seqs.iter().filter_map(|s| sequence_cost(s, &old, &new)).min();
+        let brute = seqs
+            .iter()
+            .filter_map(|s| sequence_cost(s, &old, &new))
+            .min();
         assert_eq!(Some(min_cost(&old, &new)), brute, "old {old:?} new {new:?}");
         let plain = seqs
             .iter()
@@ -550,7 +624,10 @@ fn temporal_dynamic_programme_equals_exhaustive_search() {
             assert!((0.0..=1.0).contains(&e));
         }
     }
-    assert!(seen_merge_or_split_win, "the random cases never exercised merge/split");
+    assert!(
+        seen_merge_or_split_win,
+        "the random cases never exercised merge/split"
+    );
 }
 
 // ---------------------------------------------------------------- eq. 6
@@ -572,7 +649,10 @@ fn line_energy_combines_the_terms() {
     let prev = TemporalRef::new(&row(0, 6, 1));
     let t = line_terms(&line, &reference, Some(&prev));
     assert_eq!(t.tc, Some(2.0 / 14.0));
-    assert!(close(line_energy(&line, &reference, Some(&prev), &w), 2.0 * 2.0 / 14.0));
+    assert!(close(
+        line_energy(&line, &reference, Some(&prev), &w),
+        2.0 * 2.0 / 14.0
+    ));
     // A one-pixel spike: every term moves.
     let spike = px(&[(0, 0), (1, 0), (2, 0), (3, -1), (4, 0), (5, 0), (6, 0)]);
     let t = line_terms(&spike, &reference, None);

@@ -236,14 +236,14 @@ impl Iterator for PathExtrema<'_> {
             };
             self.a = self.b;
             self.b = Some(n);
-            if let Some(x) = found {
-                if let Some(mut p) = self.pending.replace(x) {
-                    p.height = (p.value - self.prev_key)
-                        .abs()
-                        .min((p.value - x.value).abs());
-                    self.prev_key = p.value;
-                    return Some(p);
-                }
+            if let Some(x) = found
+                && let Some(mut p) = self.pending.replace(x)
+            {
+                p.height = (p.value - self.prev_key)
+                    .abs()
+                    .min((p.value - x.value).abs());
+                self.prev_key = p.value;
+                return Some(p);
             }
         }
     }

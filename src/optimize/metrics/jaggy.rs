@@ -42,10 +42,10 @@ fn count_in(stretch: &[Pixel]) -> usize {
     let (mut a, mut b): (Option<i64>, Option<i64>) = (None, None);
     for s in SpanIter::new(stretch) {
         let c = steepness(&s);
-        if let (Some(a), Some(b)) = (a, b) {
-            if (a < b && b > c) || (a > b && b < c) {
-                count += 1;
-            }
+        if let (Some(a), Some(b)) = (a, b)
+            && ((a < b && b > c) || (a > b && b < c))
+        {
+            count += 1;
         }
         a = b;
         b = Some(c);

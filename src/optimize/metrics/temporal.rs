@@ -129,15 +129,17 @@ pub fn min_cost(old: &[SpanGeom], new: &[SpanGeom]) -> u64 {
             if i > 0 && j > 0 {
                 best = best.min(d[(i - 1) * w + j - 1] + substitute_cost(&old[i - 1], &new[j - 1]));
             }
-            if i > 1 && j > 0 {
-                if let Some(c) = merge_cost(&old[i - 2], &old[i - 1], &new[j - 1]) {
-                    best = best.min(d[(i - 2) * w + j - 1] + c);
-                }
+            if i > 1
+                && j > 0
+                && let Some(c) = merge_cost(&old[i - 2], &old[i - 1], &new[j - 1])
+            {
+                best = best.min(d[(i - 2) * w + j - 1] + c);
             }
-            if i > 0 && j > 1 {
-                if let Some(c) = split_cost(&old[i - 1], &new[j - 2], &new[j - 1]) {
-                    best = best.min(d[(i - 1) * w + j - 2] + c);
-                }
+            if i > 0
+                && j > 1
+                && let Some(c) = split_cost(&old[i - 1], &new[j - 2], &new[j - 1])
+            {
+                best = best.min(d[(i - 1) * w + j - 2] + c);
             }
             d[i * w + j] = best;
         }
