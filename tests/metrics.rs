@@ -334,7 +334,8 @@ fn unmatched_spike_costs_one_over_its_width() {
     assert_eq!(spiky_energy(&spike1, &flat), 1.0);
     let spike2 = px(&[(0, 0), (1, 0), (2, 0), (3, -1), (4, -1), (5, 0), (6, 0)]);
     assert_eq!(spiky_energy(&spike2, &flat), 0.5);
-    assert_eq!(spiky_energy(&row(0, 6, 0), &flat), 0.0);
+    let none = spiky_energy(&row(0, 6, 0), &flat);
+    assert!(none == 0.0 && none.is_sign_positive());
 }
 
 #[test]

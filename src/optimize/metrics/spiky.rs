@@ -77,8 +77,7 @@ impl SpikyRef {
         Axis::BOTH
             .iter()
             .flat_map(|&axis| PathExtrema::new(pixels, axis))
-            .map(|e| extremum_cost(&e, self.matching(&e)))
-            .sum()
+            .fold(0.0, |acc, e| acc + extremum_cost(&e, self.matching(&e)))
     }
 }
 

@@ -88,24 +88,38 @@ pub fn substitute_cost(old: &SpanGeom, new: &SpanGeom) -> u64 {
     manhattan(old.start, new.start) + manhattan(old.end, new.end)
 }
 
-/// Cost of merging the consecutive old spans `a1`, `a2` into `new`; `None`
-/// when `new` is a single pixel (it cannot be cut).
+/// `min over 1 ≤ k < whole.len` of `‖p − whole[k−1]‖₁ + ‖q − whole[k]‖₁`:
+/// the cheapest place to cut `whole` between its pixels `k − 1` and `k`,
+/// when the end of the first piece goes to `p` and the start of the second
+/// to `q`. `None` for a one-pixel span.
+fn cheapest_cut(whole: &SpanGeom, p: Pixel, q: Pixel) -> Option<u64> {
+    let dx = (whole.end.x - whole.start.x).signum();
+    let dy = (whole.end.y - whole.start.y).signum();
+    let mut before = whole.start;
+    let mut best: Option<u64> = None;
+    for _ in 1..whole.len {
+        let after = before.offset(dx, dy);
+        let c = manhattan(p, before) + manhattan(q, after);
+        best = Some(best.map_or(c, |b| b.min(c)));
+        before = after;
+    }
+    best
+}
+
+/// Cost of merging the consecutive old spans `a1`, `a2` into `new`: the
+/// cheapest cut of `new` into two pieces, `a1` substituting the first and
+/// `a2` the second. `None` when `new` is a single pixel.
 pub fn merge_cost(a1: &SpanGeom, a2: &SpanGeom, new: &SpanGeom) -> Option<u64> {
-    (1..new.len)
-        .map(|k| {
-            substitute_cost(a1, &new.piece(0, k)) + substitute_cost(a2, &new.piece(k, new.len))
-        })
-        .min()
+    let outer = manhattan(a1.start, new.start) + manhattan(a2.end, new.end);
+    cheapest_cut(new, a1.end, a2.start).map(|c| outer + c)
 }
 
 /// Cost of splitting the old span `old` into the consecutive new spans
-/// `b1`, `b2`; `None` when `old` is a single pixel.
+/// `b1`, `b2`: the cheapest cut of `old` into two pieces substituted by `b1`
+/// and `b2`. `None` when `old` is a single pixel.
 pub fn split_cost(old: &SpanGeom, b1: &SpanGeom, b2: &SpanGeom) -> Option<u64> {
-    (1..old.len)
-        .map(|k| {
-            substitute_cost(&old.piece(0, k), b1) + substitute_cost(&old.piece(k, old.len), b2)
-        })
-        .min()
+    let outer = manhattan(old.start, b1.start) + manhattan(old.end, b2.end);
+    cheapest_cut(old, b1.end, b2.start).map(|c| outer + c)
 }
 
 /// The minimal total operator cost turning `old` into `new` (dynamic
