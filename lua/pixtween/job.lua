@@ -1,0 +1,104 @@
+-- job.lua: builds the `pixtween/1-aseprite` job that the daemon runs.
+--
+-- A job folder holds Aseprite's own sprite-sheet export of one layer
+-- (sheet.json + sheet.png, anchors are its slices) and job.json:
+--   {"format": "pixtween/1-aseprite", "sheet": "sheet.json", "layer": "body",
+--    "source_frame": 0, "frames": {"from": 0, "to": 11}, "method": "optimized",
+--    "easing": "ease-in-out", "features": {"threshold": "auto"}}
+-- Frame numbers in job.json are 0-based like the sheet's; the dialog shows
+-- Aseprite's 1-based numbers, so the conversion happens here and only here.
+-- (Protocol: issue 4 / docs/protocol.md. The pipeline behind it is the paper's,
+-- Kuo, Yang, Chu 2016.) Pure: no Aseprite API.
+local M = {}
+
+M.FORMAT = "pixtween/1-aseprite"
+M.SHEET_JSON = "sheet.json"
+M.SHEET_PNG = "sheet.png"
+M.METHODS = { "optimized", "bresenham", "nearest" }
+M.EASINGS = { "linear", "ease-in", "ease-out", "ease-in-out" }
+
+local function member(list, v)
+  for _, x in ipairs(list) do
+    if x == v then
+      return true
+    end
+  end
+  return false
+end
+
+--- An integer from a number or numeric string (json and dialogs give floats).
+local function int(v)
+  if type(v) == "string" then
+    v = tonumber(v)
+  end
+  if type(v) ~= "number" or v ~= v or v ~= math.floor(v) then
+    return nil
+  end
+  return math.tointeger(v)
+end
+M.int = int
+
+--- Parses the outline threshold field: "auto" (or empty) or an integer 0..255.
+function M.parse_threshold(v)
+  if v == nil or v == "" or v == "auto" then
+    return "auto"
+  end
+  local n = int(type(v) == "string" and v:match("^%s*(.-)%s*$") or v)
+  if n == nil or n < 0 or n > 255 then
+    return nil, "outline threshold must be \"auto\" or a whole number from 0 to 255"
+  end
+  return n
+end
+
+--- A fresh job id from the layer name, the time and a random number.
+function M.new_id(layer_name, now, rand)
+  local clean = tostring(layer_name or "layer"):gsub("[^A-Za-z0-9_-]", "_"):sub(1, 24)
+  if clean == "" then
+    clean = "layer"
+  end
+  return string.format("ase-%s-%d-%d", clean, int(now) or 0, int(rand) or 0)
+end
+
+--- Builds job.json's table from the dialog's values (1-based frames):
+--- { layer, source_frame, from, to, frame_count, method, easing, threshold }.
+--- Returns the table, or nil and a message a user understands.
+function M.build(o)
+  if type(o.layer) ~= "string" or o.layer == "" then
+    return nil, "the layer has no name: give it one in Layer Properties"
+  end
+  local n = int(o.frame_count)
+  local src, from, to = int(o.source_frame), int(o.from), int(o.to)
+  if not src or src < 1 or (n and src > n) then
+    return nil, "the source frame must be one of the sprite's frames (1.." .. tostring(n) .. ")"
+  end
+  if not from or not to or from < 1 or to < from then
+    return nil, "the frame range must go from a frame to the same or a later one"
+  end
+  if to == from then
+    return nil, "the frame range has one frame only: pose the anchors on a later frame"
+  end
+  local method = o.method or "optimized"
+  if not member(M.METHODS, method) then
+    return nil, "unknown method " .. tostring(method)
+  end
+  local easing = o.easing or "ease-in-out"
+  if not member(M.EASINGS, easing) then
+    return nil, "unknown easing " .. tostring(easing)
+  end
+  local threshold, err = M.parse_threshold(o.threshold)
+  if threshold == nil then
+    return nil, err
+  end
+  return {
+    format = M.FORMAT,
+    sheet = M.SHEET_JSON,
+    layer = o.layer,
+    source_frame = src - 1,
+    frames = { from = from - 1, to = to - 1 },
+    method = method,
+    easing = easing,
+    features = { threshold = threshold },
+  }
+end
+
+return M

@@ -1,0 +1,427 @@
+//! The Aseprite extension (lua/) under plain Lua 5.4 and a fake Aseprite.
+//!
+//! No Aseprite binary exists on CI, so the extension runs inside mlua against
+//! `tests/lua_fake/app.lua`, a fake of the documented Lua API. The fake is held
+//! to the real editor: every transcript in `../shared/aseprite/transcripts/`
+//! must print exactly its `.expected` under the fake, and the fake's
+//! `ExportSpriteSheet` must write the knight's sheet exactly as the real
+//! export in `../shared/aseprite/keyed/` (tests that need `../shared` say so
+//! and pass when it is absent). The pure modules (job, anchors, import, paths,
+//! progress) are tested directly; the extension end to end is tested against a
+//! fake daemon thread that follows the job-folder protocol (issue 4).
+
+use mlua::{Lua, Table, Value};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+#[allow(dead_code)]
+mod error {
+    pub use pixtween::error::*;
+}
+#[allow(dead_code)]
+#[path = "../src/cli/package.rs"]
+mod package;
+
+fn manifest_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn lua_dir() -> PathBuf {
+    manifest_dir().join("lua")
+}
+
+fn shared_aseprite() -> Option<PathBuf> {
+    let p = manifest_dir().join("../shared/aseprite");
+    if p.is_dir() { Some(p) } else { None }
+}
+
+/// A fresh empty folder under the system temp dir.
+fn temp_dir(tag: &str) -> PathBuf {
+    static N: AtomicUsize = AtomicUsize::new(0);
+    let p = std::env::temp_dir().join(format!(
+        "pixtween-lua-{}-{}-{}",
+        tag,
+        std::process::id(),
+        N.fetch_add(1, Ordering::SeqCst)
+    ));
+    let _ = std::fs::remove_dir_all(&p);
+    std::fs::create_dir_all(&p).unwrap();
+    p
+}
+
+// ---------------------------------------------------------------------------
+// Native helpers the fake needs (PNG, JSON with float numbers, folders).
+
+fn json_to_lua(lua: &Lua, v: &serde_json::Value) -> mlua::Result<Value> {
+    Ok(match v {
+        serde_json::Value::Null => Value::Nil,
+        serde_json::Value::Bool(b) => Value::Boolean(*b),
+        // Aseprite's json.decode gives every number as a float.
+        serde_json::Value::Number(n) => Value::Number(n.as_f64().unwrap_or(f64::NAN)),
+        serde_json::Value::String(s) => Value::String(lua.create_string(s)?),
+        serde_json::Value::Array(a) => {
+            let t = lua.create_table()?;
+            for (i, x) in a.iter().enumerate() {
+                t.raw_set(i + 1, json_to_lua(lua, x)?)?;
+            }
+            Value::Table(t)
+        }
+        serde_json::Value::Object(o) => {
+            let t = lua.create_table()?;
+            for (k, x) in o {
+                t.raw_set(k.as_str(), json_to_lua(lua, x)?)?;
+            }
+            Value::Table(t)
+        }
+    })
+}
+
+fn lua_to_json(v: &Value) -> mlua::Result<serde_json::Value> {
+    Ok(match v {
+        Value::Nil => serde_json::Value::Null,
+        Value::Boolean(b) => serde_json::Value::Bool(*b),
+        Value::Integer(i) => serde_json::Value::from(*i),
+        // A float stays a float ("3.0"): a job field that must be an integer fails loudly.
+        Value::Number(n) => serde_json::Number::from_f64(*n)
+            .map(serde_json::Value::Number)
+            .ok_or_else(|| mlua::Error::runtime("json.encode: NaN or infinity"))?,
+        Value::String(s) => serde_json::Value::String(s.to_str()?.to_string()),
+        Value::Table(t) => {
+            let len = t.raw_len();
+            let count = t.pairs::<Value, Value>().count();
+            if len > 0 && count == len {
+                let mut a = Vec::with_capacity(len);
+                for i in 1..=len {
+                    a.push(lua_to_json(&t.raw_get::<Value>(i)?)?);
+                }
+                serde_json::Value::Array(a)
+            } else {
+                let mut o = serde_json::Map::new();
+                for pair in t.pairs::<Value, Value>() {
+                    let (k, x) = pair?;
+                    let key = match k {
+                        Value::String(s) => s.to_str()?.to_string(),
+                        Value::Integer(i) => i.to_string(),
+                        other => {
+                            return Err(mlua::Error::runtime(format!(
+                                "json.encode: key of type {}",
+                                other.type_name()
+                            )));
+                        }
+                    };
+                    o.insert(key, lua_to_json(&x)?);
+                }
+                serde_json::Value::Object(o)
+            }
+        }
+        other => {
+            return Err(mlua::Error::runtime(format!(
+                "json.encode: value of type {}",
+                other.type_name()
+            )));
+        }
+    })
+}
+
+fn install_native(lua: &Lua) -> mlua::Result<()> {
+    let n = lua.create_table()?;
+    n.set(
+        "png_read",
+        lua.create_function(|lua, path: String| match image::open(&path) {
+            Ok(img) => {
+                let rgba = img.to_rgba8();
+                let (w, h) = rgba.dimensions();
+                Ok((
+                    Value::Integer(w as i64),
+                    Value::Integer(h as i64),
+                    Value::String(lua.create_string(rgba.as_raw())?),
+                ))
+            }
+            Err(e) => Ok((
+                Value::Nil,
+                Value::String(lua.create_string(e.to_string())?),
+                Value::Nil,
+            )),
+        })?,
+    )?;
+    n.set(
+        "png_write",
+        lua.create_function(|_, (path, w, h, bytes): (String, u32, u32, mlua::LuaString)| {
+            image::save_buffer(&path, &bytes.as_bytes(), w, h, image::ColorType::Rgba8)
+                .map_err(|e| mlua::Error::runtime(format!("png_write {path}: {e}")))
+        })?,
+    )?;
+    n.set(
+        "json_decode",
+        lua.create_function(|lua, s: String| {
+            let v: serde_json::Value = serde_json::from_str(&s)
+                .map_err(|e| mlua::Error::runtime(format!("json.decode: {e}")))?;
+            json_to_lua(lua, &v)
+        })?,
+    )?;
+    n.set(
+        "json_encode",
+        lua.create_function(|_, v: Value| {
+            let j = lua_to_json(&v)?;
+            Ok(j.to_string())
+        })?,
+    )?;
+    n.set(
+        "is_file",
+        lua.create_function(|_, p: String| Ok(Path::new(&p).is_file()))?,
+    )?;
+    n.set(
+        "is_dir",
+        lua.create_function(|_, p: String| Ok(Path::new(&p).is_dir()))?,
+    )?;
+    n.set(
+        "list_dir",
+        lua.create_function(|_, p: String| {
+            let mut names: Vec<String> = std::fs::read_dir(&p)
+                .map(|rd| {
+                    rd.filter_map(|e| e.ok())
+                        .map(|e| e.file_name().to_string_lossy().into_owned())
+                        .collect()
+                })
+                .unwrap_or_default();
+            names.sort();
+            Ok(names)
+        })?,
+    )?;
+    n.set(
+        "mkdirs",
+        lua.create_function(|_, p: String| Ok(std::fs::create_dir_all(&p).is_ok()))?,
+    )?;
+    n.set(
+        "rmdir",
+        lua.create_function(|_, p: String| {
+            Ok(std::fs::remove_dir(&p).is_ok() || !Path::new(&p).exists())
+        })?,
+    )?;
+    lua.globals().set("__native", n)?;
+    Ok(())
+}
+
+/// A Lua state with the fake Aseprite loaded (`app`, `Sprite`, ..., `fake`).
+fn fake_lua() -> Lua {
+    let lua = Lua::new();
+    install_native(&lua).unwrap();
+    let fake = manifest_dir().join("tests/lua_fake/app.lua");
+    lua.load(std::fs::read_to_string(&fake).unwrap())
+        .set_name("@tests/lua_fake/app.lua")
+        .exec()
+        .unwrap();
+    lua
+}
+
+/// Plain Lua 5.4 with `require "pixtween.x"` finding lua/pixtween/x.lua.
+fn pure_lua() -> Lua {
+    let lua = Lua::new();
+    let path = format!("{}/?.lua", lua_dir().display());
+    lua.load(format!("package.path = {:?} .. ';' .. package.path", path))
+        .exec()
+        .unwrap();
+    lua
+}
+
+fn run(lua: &Lua, code: &str) {
+    if let Err(e) = lua.load(code).exec() {
+        panic!("Lua error: {e}");
+    }
+}
+
+fn out_lines(lua: &Lua) -> Vec<String> {
+    let fake: Table = lua.globals().get("fake").unwrap();
+    let out: Vec<String> = fake.get("out").unwrap();
+    out
+}
+
+// ---------------------------------------------------------------------------
+// Conformance of the fake against the real editor.
+
+#[test]
+fn transcripts_print_what_real_aseprite_printed() {
+    let Some(shared) = shared_aseprite() else {
+        println!("skipped: ../shared/aseprite is absent, the transcripts cannot be checked");
+        return;
+    };
+    let dir = shared.join("transcripts");
+    let mut scripts: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "lua"))
+        .collect();
+    scripts.sort();
+    assert!(scripts.len() >= 5, "expected the transcripts in {}", dir.display());
+    let mut failures = Vec::new();
+    for script in &scripts {
+        let expected = std::fs::read_to_string(script.with_extension("expected")).unwrap();
+        let lua = fake_lua();
+        let tmp = temp_dir("transcript");
+        let app: Table = lua.globals().get("app").unwrap();
+        let params: Table = app.get("params").unwrap();
+        params.set("dir", tmp.to_string_lossy().to_string()).unwrap();
+        let code = std::fs::read_to_string(script).unwrap();
+        if let Err(e) = lua.load(code).set_name(script.to_string_lossy()).exec() {
+            failures.push(format!("{}: Lua error {e}", script.display()));
+            continue;
+        }
+        let got = out_lines(&lua);
+        let want: Vec<&str> = expected.lines().collect();
+        for (i, w) in want.iter().enumerate() {
+            let g = got.get(i).map(String::as_str).unwrap_or("<missing>");
+            if g != *w {
+                failures.push(format!(
+                    "{} line {}:\n  real: {w}\n  fake: {g}",
+                    script.file_name().unwrap().to_string_lossy(),
+                    i + 1
+                ));
+            }
+        }
+        if got.len() > want.len() {
+            failures.push(format!("{}: extra lines {:?}", script.display(), &got[want.len()..]));
+        }
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+    assert!(failures.is_empty(), "fake differs from real Aseprite:\n{}", failures.join("\n"));
+}
+
+/// Builds the knight of `keyed/` in the fake: 7 frames of 0.1 s, layer `body`
+/// with source.png on every frame, tag `turn`, slices a0..a2 keyed on frames 0 and 6.
+fn build_knight(lua: &Lua, shared: &Path, mode: &str) {
+    let src = shared.join("source.png");
+    run(
+        lua,
+        &format!(
+            r#"
+        local src = Image{{ fromFile = {src:?} }}
+        local spr = Sprite(src.width, src.height, ColorMode.{mode})
+        local body = spr.layers[1]
+        body.name = "body"
+        if spr.colorMode == ColorMode.INDEXED then
+          -- palette: transparent 0, then the source's colours in scan order
+          local colors, seen = {{ {{0, 0, 0, 0}} }}, {{}}
+          for y = 0, src.height - 1 do for x = 0, src.width - 1 do
+            local v = src:getPixel(x, y)
+            if app.pixelColor.rgbaA(v) > 0 and not seen[v] then
+              seen[v] = true
+              colors[#colors + 1] = {{ app.pixelColor.rgbaR(v), app.pixelColor.rgbaG(v), app.pixelColor.rgbaB(v), 255 }}
+            end
+          end end
+          fake.set_palette(spr, colors)
+        end
+        for i = 2, 7 do spr:newEmptyFrame(i) end
+        for i = 1, 7 do
+          local img = Image(spr.spec)
+          img:drawImage(src)
+          spr:newCel(body, i, img, Point(0, 0))
+        end
+        local tag = spr:newTag(1, 7)
+        tag.name = "turn"
+        local rest = {{ a2 = {{20, 21}}, a1 = {{13, 21}}, a0 = {{16, 13}} }}
+        local turned = {{ a2 = {{18, 22}}, a1 = {{11, 19}}, a0 = {{18, 13}} }}
+        for _, name in ipairs({{ "a2", "a1", "a0" }}) do
+          local s = spr:newSlice(Rectangle(rest[name][1], rest[name][2], 1, 1))
+          s.name = name
+          fake.set_slice_key(s, 6, Rectangle(turned[name][1], turned[name][2], 1, 1))
+        end
+        knight = spr
+        "#
+        ),
+    );
+}
+
+fn export_knight(lua: &Lua, out: &Path) {
+    run(
+        lua,
+        &format!(
+            r#"
+        app.command.ExportSpriteSheet{{ ui=false, askOverwrite=false, type=SpriteSheetType.HORIZONTAL,
+          dataFormat=SpriteSheetDataFormat.JSON_ARRAY, layer="body", textureFilename={png:?},
+          dataFilename={json:?}, listSlices=true, listTags=true, listLayers=true, filenameFormat="{{frame}}" }}
+        "#,
+            png = out.join("sheet.png").to_string_lossy(),
+            json = out.join("sheet.json").to_string_lossy(),
+        ),
+    );
+}
+
+fn same_shape(a: &serde_json::Value, b: &serde_json::Value, at: &str, errs: &mut Vec<String>) {
+    use serde_json::Value as J;
+    match (a, b) {
+        (J::Object(x), J::Object(y)) => {
+            let kx: Vec<&String> = x.keys().collect();
+            let ky: Vec<&String> = y.keys().collect();
+            if kx != ky {
+                errs.push(format!("{at}: keys {kx:?} vs {ky:?}"));
+            }
+            for (k, v) in x {
+                if let Some(w) = y.get(k) {
+                    same_shape(v, w, &format!("{at}.{k}"), errs);
+                }
+            }
+        }
+        (J::Array(x), J::Array(y)) => {
+            if x.len() != y.len() {
+                errs.push(format!("{at}: {} vs {} elements", x.len(), y.len()));
+            }
+            for (i, (v, w)) in x.iter().zip(y).enumerate() {
+                same_shape(v, w, &format!("{at}[{i}]"), errs);
+            }
+        }
+        (x, y) => {
+            if std::mem::discriminant(x) != std::mem::discriminant(y) {
+                errs.push(format!("{at}: {x} vs {y}"));
+            }
+        }
+    }
+}
+
+#[test]
+fn fake_export_of_the_knight_matches_the_real_keyed_export() {
+    let Some(shared) = shared_aseprite() else {
+        println!("skipped: ../shared/aseprite is absent, the real export cannot be compared");
+        return;
+    };
+    let lua = fake_lua();
+    build_knight(&lua, &shared, "RGB");
+    let out = temp_dir("knight");
+    export_knight(&lua, &out);
+    let real_text = std::fs::read_to_string(shared.join("keyed/sheet.json")).unwrap();
+    let fake_text = std::fs::read_to_string(out.join("sheet.json")).unwrap();
+    let real: serde_json::Value = serde_json::from_str(&real_text).unwrap();
+    let fake: serde_json::Value = serde_json::from_str(&fake_text).unwrap();
+    let mut errs = Vec::new();
+    same_shape(&fake, &real, "$", &mut errs);
+    assert!(errs.is_empty(), "shape differs: {errs:#?}");
+    // Beyond the shape, every value is the real one (the fake reports the same version).
+    assert_eq!(fake, real);
+    assert_eq!(fake_text, real_text, "the fake writes the real file byte for byte");
+    let a = image::open(out.join("sheet.png")).unwrap().to_rgba8();
+    let b = image::open(shared.join("keyed/sheet.png")).unwrap().to_rgba8();
+    assert_eq!(a.dimensions(), b.dimensions());
+    assert!(a.pixels().zip(b.pixels()).all(|(p, q)| p == q), "sheet pixels differ");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn fake_export_of_an_indexed_knight_is_marked_i8_with_the_same_pixels() {
+    let Some(shared) = shared_aseprite() else {
+        println!("skipped: ../shared/aseprite is absent");
+        return;
+    };
+    let lua = fake_lua();
+    build_knight(&lua, &shared, "INDEXED");
+    let out = temp_dir("knight-i8");
+    export_knight(&lua, &out);
+    let real: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(shared.join("indexed/sheet.json")).unwrap())
+            .unwrap();
+    let fake: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sheet.json")).unwrap()).unwrap();
+    assert_eq!(fake, real);
+    let a = image::open(out.join("sheet.png")).unwrap().to_rgba8();
+    let b = image::open(shared.join("indexed/sheet.png")).unwrap().to_rgba8();
+    assert!(a.pixels().zip(b.pixels()).all(|(p, q)| p == q || (p[3] == 0 && q[3] == 0)));
+    let _ = std::fs::remove_dir_all(&out);
+}
