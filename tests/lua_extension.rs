@@ -30,9 +30,19 @@ fn lua_dir() -> PathBuf {
     manifest_dir().join("lua")
 }
 
+/// `../shared/aseprite` beside the clone (CI), or beside a parent folder (a git
+/// worktree one level deeper), or `$PIXTWEEN_SHARED/aseprite`.
 fn shared_aseprite() -> Option<PathBuf> {
-    let p = manifest_dir().join("../shared/aseprite");
-    if p.is_dir() { Some(p) } else { None }
+    if let Some(s) = std::env::var_os("PIXTWEEN_SHARED") {
+        let p = PathBuf::from(s).join("aseprite");
+        return p.is_dir().then_some(p);
+    }
+    manifest_dir()
+        .ancestors()
+        .skip(1)
+        .take(3)
+        .map(|a| a.join("shared/aseprite"))
+        .find(|p| p.is_dir())
 }
 
 /// A fresh empty folder under the system temp dir.
@@ -287,7 +297,7 @@ fn transcripts_print_what_real_aseprite_printed() {
 }
 
 /// Builds the knight of `keyed/` in the fake: 7 frames of 0.1 s, layer `body`
-/// with source.png on every frame, tag `turn`, slices a0..a2 keyed on frames 0 and 6.
+/// with source.png as the one cel (frame 1), tag `turn`, slices a0..a2 keyed on frames 0 and 6.
 fn build_knight(lua: &Lua, shared: &Path, mode: &str) {
     let src = shared.join("source.png");
     run(
@@ -311,11 +321,9 @@ fn build_knight(lua: &Lua, shared: &Path, mode: &str) {
           fake.set_palette(spr, colors)
         end
         for i = 2, 7 do spr:newEmptyFrame(i) end
-        for i = 1, 7 do
-          local img = Image(spr.spec)
-          img:drawImage(src)
-          spr:newCel(body, i, img, Point(0, 0))
-        end
+        local img = Image(spr.spec)
+        img:drawImage(src)
+        spr:newCel(body, 1, img, Point(0, 0)) -- the real knight has its one cel on frame 1
         local tag = spr:newTag(1, 7)
         tag.name = "turn"
         local rest = {{ a2 = {{20, 21}}, a1 = {{13, 21}}, a0 = {{16, 13}} }}
@@ -400,7 +408,17 @@ fn fake_export_of_the_knight_matches_the_real_keyed_export() {
     let a = image::open(out.join("sheet.png")).unwrap().to_rgba8();
     let b = image::open(shared.join("keyed/sheet.png")).unwrap().to_rgba8();
     assert_eq!(a.dimensions(), b.dimensions());
-    assert!(a.pixels().zip(b.pixels()).all(|(p, q)| p == q), "sheet pixels differ");
+    let diff: Vec<(u32, u32, [u8; 4], [u8; 4])> = a
+        .enumerate_pixels()
+        .filter(|(x, y, p)| {
+            let q = b.get_pixel(*x, *y);
+            // Fully transparent pixels are equal whatever their colour bytes.
+            *p != q && !(p[3] == 0 && q[3] == 0)
+        })
+        .map(|(x, y, p)| (x, y, p.0, b.get_pixel(x, y).0))
+        .take(5)
+        .collect();
+    assert!(diff.is_empty(), "sheet pixels differ (x, y, fake, real): {diff:?}");
     let _ = std::fs::remove_dir_all(&out);
 }
 
