@@ -443,3 +443,229 @@ fn fake_export_of_an_indexed_knight_is_marked_i8_with_the_same_pixels() {
     assert!(a.pixels().zip(b.pixels()).all(|(p, q)| p == q || (p[3] == 0 && q[3] == 0)));
     let _ = std::fs::remove_dir_all(&out);
 }
+
+// ---------------------------------------------------------------------------
+// Pure modules under plain Lua 5.4.
+
+#[test]
+fn job_module_builds_the_aseprite_job_with_integer_zero_based_frames() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local job = require "pixtween.job"
+        local paths = require "pixtween.paths"
+        local j = assert(job.build{ layer = "body", source_frame = 1.0, from = 1, to = 7.0, frame_count = 7,
+          method = "bresenham", easing = "linear", threshold = "40" })
+        assert(j.format == "pixtween/1-aseprite" and j.sheet == "sheet.json" and j.layer == "body")
+        assert(j.source_frame == 0 and math.type(j.source_frame) == "integer")
+        assert(j.frames.from == 0 and j.frames.to == 6 and math.type(j.frames.to) == "integer")
+        assert(j.method == "bresenham" and j.easing == "linear" and j.features.threshold == 40)
+        assert(math.type(j.features.threshold) == "integer")
+        local d = assert(job.build{ layer = "body", source_frame = 2, from = 2, to = 9, frame_count = 7 })
+        assert(d.method == "optimized" and d.easing == "ease-in-out" and d.features.threshold == "auto")
+        assert(d.frames.to == 8, "a range past the last frame is allowed: frames are added on import")
+        local function fails(o, pat)
+          local r, err = job.build(o)
+          assert(r == nil and err:find(pat), "expected failure " .. pat .. ", got " .. tostring(err))
+        end
+        local base = { layer = "body", source_frame = 1, from = 1, to = 7, frame_count = 7 }
+        local function with(k, v) local t = {} for a, b in pairs(base) do t[a] = b end t[k] = v return t end
+        fails(with("threshold", "300"), "threshold")
+        fails(with("threshold", "dark"), "threshold")
+        fails(with("method", "rotsprite"), "unknown method")
+        fails(with("easing", "bounce"), "unknown easing")
+        fails(with("to", 1), "one frame")
+        fails(with("from", 9), "range")
+        fails(with("source_frame", 8), "source frame")
+        fails(with("source_frame", 1.5), "source frame")
+        fails(with("layer", ""), "name")
+        for _, name in ipairs({ "body", "a very long layer name with spaces / and slashes ünïcode and more", "" }) do
+          local id = job.new_id(name, 1700000000, 999999)
+          assert(paths.valid_id(id), "invalid id " .. id)
+        end
+        assert(not paths.valid_id("../x") and not paths.valid_id(string.rep("a", 65)) and not paths.valid_id(""))
+        "#,
+    );
+}
+
+#[test]
+fn paths_module_finds_the_daemons_default_root_and_job_folders() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local paths = require "pixtween.paths"
+        local function env(t) return function(k) return t[k] end end
+        assert(paths.default_root(env{ PIXTWEEN_HOME = "/srv/pt", HOME = "/h" }, "Linux", "/") == "/srv/pt")
+        assert(paths.default_root(env{ HOME = "/h" }, "Linux", "/") == "/h/.local/share/pixtween")
+        assert(paths.default_root(env{ HOME = "/h", XDG_DATA_HOME = "/x/data" }, "Linux", "/") == "/x/data/pixtween")
+        assert(paths.default_root(env{ HOME = "/h", XDG_DATA_HOME = "relative" }, "Linux", "/") == "/h/.local/share/pixtween")
+        assert(paths.default_root(env{ HOME = "/Users/a" }, "macOS", "/") == "/Users/a/Library/Application Support/pixtween")
+        assert(paths.default_root(env{ APPDATA = [[C:\Users\a\AppData\Roaming]] }, "Windows", "\\") == [[C:\Users\a\AppData\Roaming\pixtween]])
+        assert(paths.default_root(env{}, "Linux", "/") == nil)
+        local p = paths.job_paths("/r/", "ase-1", "/")
+        assert(p.tmp == "/r/tmp/ase-1" and p.new == "/r/new/ase-1" and p.cur == "/r/cur/ase-1")
+        assert(p.done == "/r/done/ase-1" and p.failed == "/r/failed/ase-1" and p.cancel == "/r/cancel/ase-1")
+        assert(p.daemon == "/r/daemon.json")
+        assert(not pcall(paths.job_paths, "/r", "a/b", "/"))
+        assert(paths.is_plain_file_name("frame_0000.png") and not paths.is_plain_file_name("../x.png"))
+        assert(not paths.is_plain_file_name("/etc/passwd") and not paths.is_plain_file_name([[a\b]]))
+        "#,
+    );
+}
+
+#[test]
+fn anchors_module_reads_keys_and_name_at_frame_slices() {
+    let lua = pure_lua();
+    // A sheet authored here, as Aseprite writes it (slices newest first, numbers as floats).
+    run(
+        &lua,
+        r#"
+        local anchors = require "pixtween.anchors"
+        local sheet = { meta = { slices = {
+          { name = "tail@3", keys = { { frame = 0.0, bounds = { x = -2.0, y = 5.0, w = 4.0, h = 3.0 }, pivot = { x = 1.0, y = 2.0 } } } },
+          { name = "head", keys = { { frame = 0.0, bounds = { x = 4.0, y = 3.0, w = 1.0, h = 1.0 } },
+                                    { frame = 5.0, bounds = { x = 6.0, y = 2.0, w = 3.0, h = 3.0 } } } },
+          { name = "tail", keys = { { frame = 0.0, bounds = { x = 0.0, y = 0.0, w = 2.0, h = 2.0 } } } },
+        } } }
+        local info = anchors.from_sheet(sheet)
+        assert(#info.names == 2 and info.names[1] == "head" and info.names[2] == "tail")
+        assert(info.poses.head[0].x == 4 and info.poses.head[0].y == 3)
+        assert(info.poses.head[5].x == 7 and info.poses.head[5].y == 3, "centre of a 3x3 key")
+        assert(info.poses.tail[0].x == 0.5 and info.poses.tail[0].y == 0.5, "centre of a 2x2 slice")
+        assert(info.poses.tail[2].x == -1 and info.poses.tail[2].y == 7, "pivot relative to the bounds")
+        assert(table.concat(info.pose_frames, ",") == "0,2,5")
+        local from, to = anchors.default_range(info, 1)
+        assert(from == 1 and to == 6)
+        from, to = anchors.default_range(info, 4)
+        assert(from == 4 and to == 6)
+        local none, err = anchors.default_range(info, 6)
+        assert(none == nil and err:find("NAME@F"))
+        assert(#anchors.from_sheet({ meta = {} }).names == 0)
+        local b, f = anchors.parse_name("a0@7"); assert(b == "a0" and f == 7)
+        b, f = anchors.parse_name("a0@0"); assert(b == "a0@0" and f == nil)
+        b, f = anchors.parse_name("@3"); assert(b == "@3" and f == nil)
+        assert(anchors.next_name({}) == "anchor1")
+        assert(anchors.next_name({ "anchor1", "anchor3@5", "x", "anchorX" }) == "anchor4")
+        local cx, cy = anchors.center(10, 4, 5, 2); assert(cx == 12 and cy == 4)
+        "#,
+    );
+}
+
+#[test]
+fn anchors_module_agrees_on_the_real_keyed_named_and_probe_exports() {
+    let Some(shared) = shared_aseprite() else {
+        println!("skipped: ../shared/aseprite is absent");
+        return;
+    };
+    let lua = pure_lua();
+    install_native(&lua).unwrap();
+    let dir = shared.to_string_lossy().to_string();
+    lua.globals().set("SHARED", dir).unwrap();
+    run(
+        &lua,
+        r#"
+        local anchors = require "pixtween.anchors"
+        local function load(name)
+          local f = assert(io.open(SHARED .. "/" .. name .. "/sheet.json")); local s = f:read("a"); f:close()
+          return anchors.from_sheet(__native.json_decode(s))
+        end
+        local twin_rest = { a0 = { 16, 13 }, a1 = { 13, 21 }, a2 = { 20, 21 } }
+        local twin_pose = { a0 = { 18, 13 }, a1 = { 11, 19 }, a2 = { 18, 22 } }
+        for _, which in ipairs({ "keyed", "indexed", "named" }) do
+          local info = load(which)
+          assert(table.concat(info.names, ",") == "a0,a1,a2", which)
+          assert(table.concat(info.pose_frames, ",") == "0,6", which)
+          for name, p in pairs(twin_rest) do
+            assert(info.poses[name][0].x == p[1] and info.poses[name][0].y == p[2], which .. " rest " .. name)
+            local q = twin_pose[name]
+            assert(info.poses[name][6].x == q[1] and info.poses[name][6].y == q[2], which .. " pose " .. name)
+          end
+          local from, to = anchors.default_range(info, 1)
+          assert(from == 1 and to == 7, which)
+        end
+        local probe = load("probe")
+        assert(probe.poses.tail[2].x == -1 and probe.poses.tail[2].y == 7)
+        assert(probe.poses.head[0].x == 4 and probe.poses.head[0].y == 3)
+        "#,
+    );
+}
+
+#[test]
+fn progress_module_reads_heartbeats_and_job_states() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local progress = require "pixtween.progress"
+        assert(progress.parse_rfc3339("1970-01-01T00:00:00Z") == 0)
+        assert(progress.parse_rfc3339("2000-03-01T00:00:00+01:00") == 951865200)
+        assert(progress.parse_rfc3339("2024-02-29T12:30:15.250Z") == 1709209815.25)
+        assert(progress.parse_rfc3339("yesterday") == nil)
+        local now = 1709209820
+        assert(progress.daemon_alive({ beat = "2024-02-29T12:30:15Z" }, now) == true)
+        local ok, why = progress.daemon_alive({ beat = "2024-02-29T12:30:10Z" }, now + 1)
+        assert(ok == false and why == "stale")
+        assert(progress.daemon_alive({ beat = now - 2 }, now) == true)
+        assert(progress.daemon_alive({ beat = (now - 2) * 1000 }, now) == true, "milliseconds")
+        assert(select(2, progress.daemon_alive(nil, now)) == "absent")
+        assert(select(2, progress.daemon_alive({ pid = 1 }, now)) == "unreadable")
+        local dirs, files = {}, {}
+        local io_ = { is_dir = function(p) return dirs[p] end, read_json = function(p) return files[p] end,
+                      join = function(a, b) return a .. "/" .. b end }
+        local p = { new = "R/new/j", cur = "R/cur/j", done = "R/done/j", failed = "R/failed/j" }
+        assert(progress.job_state(io_, p).state == "missing")
+        dirs["R/new/j"] = true
+        assert(progress.job_state(io_, p).state == "queued")
+        dirs["R/new/j"] = nil; dirs["R/cur/j"] = true
+        files["R/cur/j/progress.json"] = { state = "running", stage = "optimize", frames_done = 3.0, frames_total = 12.0 }
+        local st = progress.job_state(io_, p)
+        assert(st.state == "running" and progress.describe(st) == "optimize: 3/12 frames")
+        dirs["R/cur/j"] = nil; dirs["R/failed/j"] = true
+        files["R/failed/j/error.json"] = { format = "pixtween/1-error", kind = "bad_request", message = "no anchors", field = "keyframes[2].frame" }
+        st = progress.job_state(io_, p)
+        assert(st.state == "failed" and st.kind == "bad_request" and st.message == "no anchors" and st.field == "keyframes[2].frame")
+        dirs["R/done/j"] = true
+        assert(progress.job_state(io_, p).state == "done")
+        "#,
+    );
+}
+
+#[test]
+fn import_module_plans_cels_frames_and_which_layer_to_replace() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local import = require "pixtween.import"
+        local result = { format = "pixtween/1-result", method = "optimized", frames = {
+          { frame = 4.0, file = "frame_0002.png" }, { frame = 2.0, file = "frame_0000.png", keyframe = true },
+          { frame = 3.0, file = "frame_0001.png" } } }
+        local plan = assert(import.plan(result, { frame_count = 3, last_duration = 0.25 }))
+        assert(plan.add_frames == 2 and plan.new_duration == 0.25)
+        assert(#plan.cels == 3 and plan.cels[1].frame == 3 and plan.cels[1].file == "frame_0000.png")
+        assert(plan.cels[3].frame == 5 and plan.cels[3].x == 0 and plan.cels[3].y == 0)
+        assert(math.type(plan.cels[1].frame) == "integer")
+        assert(assert(import.plan(result, { frame_count = 9, last_duration = 0.1 })).add_frames == 0)
+        local function bad(r, pat)
+          local p, err = import.plan(r, { frame_count = 3 })
+          assert(p == nil and err:find(pat), tostring(err))
+        end
+        bad(nil, "result.json")
+        bad({ format = "pixtween/1", frames = {} }, "pixtween/1%-result")
+        bad({ format = "pixtween/1-result", frames = {} }, "no frames")
+        bad({ format = "pixtween/1-result", frames = { { frame = 0, file = "../x.png" } } }, "file")
+        bad({ format = "pixtween/1-result", frames = { { frame = 0, file = "/abs.png" } } }, "file")
+        bad({ format = "pixtween/1-result", frames = { { frame = -1, file = "a.png" } } }, "frame number")
+        bad({ format = "pixtween/1-result", frames = { { frame = 0, file = "a.png" }, { frame = 0, file = "b.png" } } }, "twice")
+        local c = import.choose_layer({ { name = "body" } }, "body tween")
+        assert(c.action == "create" and c.name == "body tween")
+        c = import.choose_layer({ { name = "body" }, { name = "body tween", ours = true } }, "body tween")
+        assert(c.action == "replace" and c.index == 2)
+        c = import.choose_layer({ { name = "body" }, { name = "body tween" }, { name = "body tween 2" } }, "body tween")
+        assert(c.action == "create" and c.name == "body tween 3" and c.clash == 2, "never the artist's layer")
+        assert(import.default_layer_name("body") == "body tween")
+        "#,
+    );
+}
