@@ -283,6 +283,8 @@ local function import_result(ctx)
       sprite:newCel(layer, c.frame, images[i], Point(c.x, c.y))
     end
   end)
+  -- keep the artist on the layer they tweened, so running again replaces the tween
+  pcall(function() app.layer = source end)
   return true
 end
 
@@ -298,6 +300,15 @@ local function poll(ctx)
     read_json = read_json,
     join = join,
   }, ctx.paths)
+  -- A job between two folders (a daemon renaming it) is not lost yet: allow 2 s.
+  if st.state == "missing" then
+    ctx.missing_since = ctx.missing_since or os.time()
+    if os.time() - ctx.missing_since <= 2 then
+      return { state = "running", stage = "moving" }
+    end
+  else
+    ctx.missing_since = nil
+  end
   if st.state == "queued" or st.state == "running" then
     local alive = daemon_alive(ctx.root)
     if not alive then

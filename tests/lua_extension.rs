@@ -12,7 +12,9 @@
 
 use mlua::{Lua, Table, Value};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Duration;
 
 #[allow(dead_code)]
 mod error {
@@ -156,10 +158,12 @@ fn install_native(lua: &Lua) -> mlua::Result<()> {
     )?;
     n.set(
         "png_write",
-        lua.create_function(|_, (path, w, h, bytes): (String, u32, u32, mlua::LuaString)| {
-            image::save_buffer(&path, &bytes.as_bytes(), w, h, image::ColorType::Rgba8)
-                .map_err(|e| mlua::Error::runtime(format!("png_write {path}: {e}")))
-        })?,
+        lua.create_function(
+            |_, (path, w, h, bytes): (String, u32, u32, mlua::LuaString)| {
+                image::save_buffer(&path, &bytes.as_bytes(), w, h, image::ColorType::Rgba8)
+                    .map_err(|e| mlua::Error::runtime(format!("png_write {path}: {e}")))
+            },
+        )?,
     )?;
     n.set(
         "json_decode",
@@ -262,7 +266,11 @@ fn transcripts_print_what_real_aseprite_printed() {
         .filter(|p| p.extension().is_some_and(|x| x == "lua"))
         .collect();
     scripts.sort();
-    assert!(scripts.len() >= 5, "expected the transcripts in {}", dir.display());
+    assert!(
+        scripts.len() >= 5,
+        "expected the transcripts in {}",
+        dir.display()
+    );
     let mut failures = Vec::new();
     for script in &scripts {
         let expected = std::fs::read_to_string(script.with_extension("expected")).unwrap();
@@ -270,7 +278,9 @@ fn transcripts_print_what_real_aseprite_printed() {
         let tmp = temp_dir("transcript");
         let app: Table = lua.globals().get("app").unwrap();
         let params: Table = app.get("params").unwrap();
-        params.set("dir", tmp.to_string_lossy().to_string()).unwrap();
+        params
+            .set("dir", tmp.to_string_lossy().to_string())
+            .unwrap();
         let code = std::fs::read_to_string(script).unwrap();
         if let Err(e) = lua.load(code).set_name(script.to_string_lossy()).exec() {
             failures.push(format!("{}: Lua error {e}", script.display()));
@@ -289,11 +299,19 @@ fn transcripts_print_what_real_aseprite_printed() {
             }
         }
         if got.len() > want.len() {
-            failures.push(format!("{}: extra lines {:?}", script.display(), &got[want.len()..]));
+            failures.push(format!(
+                "{}: extra lines {:?}",
+                script.display(),
+                &got[want.len()..]
+            ));
         }
         let _ = std::fs::remove_dir_all(&tmp);
     }
-    assert!(failures.is_empty(), "fake differs from real Aseprite:\n{}", failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "fake differs from real Aseprite:\n{}",
+        failures.join("\n")
+    );
 }
 
 /// Builds the knight of `keyed/` in the fake: 7 frames of 0.1 s, layer `body`
@@ -404,9 +422,14 @@ fn fake_export_of_the_knight_matches_the_real_keyed_export() {
     assert!(errs.is_empty(), "shape differs: {errs:#?}");
     // Beyond the shape, every value is the real one (the fake reports the same version).
     assert_eq!(fake, real);
-    assert_eq!(fake_text, real_text, "the fake writes the real file byte for byte");
+    assert_eq!(
+        fake_text, real_text,
+        "the fake writes the real file byte for byte"
+    );
     let a = image::open(out.join("sheet.png")).unwrap().to_rgba8();
-    let b = image::open(shared.join("keyed/sheet.png")).unwrap().to_rgba8();
+    let b = image::open(shared.join("keyed/sheet.png"))
+        .unwrap()
+        .to_rgba8();
     assert_eq!(a.dimensions(), b.dimensions());
     let diff: Vec<(u32, u32, [u8; 4], [u8; 4])> = a
         .enumerate_pixels()
@@ -418,7 +441,10 @@ fn fake_export_of_the_knight_matches_the_real_keyed_export() {
         .map(|(x, y, p)| (x, y, p.0, b.get_pixel(x, y).0))
         .take(5)
         .collect();
-    assert!(diff.is_empty(), "sheet pixels differ (x, y, fake, real): {diff:?}");
+    assert!(
+        diff.is_empty(),
+        "sheet pixels differ (x, y, fake, real): {diff:?}"
+    );
     let _ = std::fs::remove_dir_all(&out);
 }
 
@@ -439,8 +465,14 @@ fn fake_export_of_an_indexed_knight_is_marked_i8_with_the_same_pixels() {
         serde_json::from_str(&std::fs::read_to_string(out.join("sheet.json")).unwrap()).unwrap();
     assert_eq!(fake, real);
     let a = image::open(out.join("sheet.png")).unwrap().to_rgba8();
-    let b = image::open(shared.join("indexed/sheet.png")).unwrap().to_rgba8();
-    assert!(a.pixels().zip(b.pixels()).all(|(p, q)| p == q || (p[3] == 0 && q[3] == 0)));
+    let b = image::open(shared.join("indexed/sheet.png"))
+        .unwrap()
+        .to_rgba8();
+    assert!(
+        a.pixels()
+            .zip(b.pixels())
+            .all(|(p, q)| p == q || (p[3] == 0 && q[3] == 0))
+    );
     let _ = std::fs::remove_dir_all(&out);
 }
 
@@ -668,4 +700,709 @@ fn import_module_plans_cels_frames_and_which_layer_to_replace() {
         assert(import.default_layer_name("body") == "body tween")
         "#,
     );
+}
+
+// ---------------------------------------------------------------------------
+// End to end: the extension in the fake editor, a fake daemon thread that
+// follows the job-folder protocol of issue 4 (new -> cur -> done/failed,
+// progress.json, daemon.json heartbeat, cancel/<id>).
+
+/// The Aseprite job as the daemon parses it: unknown fields and non-integer
+/// frame numbers are refused, as serde refuses them in the real daemon.
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(dead_code)]
+struct AseJob {
+    format: String,
+    sheet: String,
+    layer: String,
+    source_frame: u32,
+    frames: AseFrames,
+    method: String,
+    easing: String,
+    features: serde_json::Value,
+}
+
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AseFrames {
+    from: u32,
+    to: u32,
+}
+
+fn rfc3339_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs() as i64;
+    let (days, rem) = (secs.div_euclid(86400), secs.rem_euclid(86400));
+    // civil_from_days (H. Hinnant)
+    let z = days + 719468;
+    let era = z.div_euclid(146097);
+    let doe = z - era * 146097;
+    let yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+struct FakeDaemon {
+    stop: Arc<AtomicBool>,
+    handle: Option<std::thread::JoinHandle<Vec<String>>>,
+}
+
+impl FakeDaemon {
+    /// Serves ROOT until stopped; returns what it saw (one line per job).
+    fn start(root: &Path, hold: Duration) -> FakeDaemon {
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let root_for_wait = root.to_path_buf();
+        let root = root.to_path_buf();
+        let handle = std::thread::spawn(move || {
+            let mut seen = Vec::new();
+            for d in ["tmp", "new", "cur", "done", "failed", "cancel"] {
+                std::fs::create_dir_all(root.join(d)).unwrap();
+            }
+            while !flag.load(Ordering::SeqCst) {
+                let beat = serde_json::json!({"pid": std::process::id(), "version": "0.1.0",
+                    "started": rfc3339_now(), "beat": rfc3339_now()});
+                std::fs::write(root.join("daemon.json.tmp"), beat.to_string()).unwrap();
+                std::fs::rename(root.join("daemon.json.tmp"), root.join("daemon.json")).unwrap();
+                let mut ids: Vec<String> = std::fs::read_dir(root.join("new"))
+                    .unwrap()
+                    .filter_map(|e| e.ok())
+                    .map(|e| e.file_name().to_string_lossy().into_owned())
+                    .collect();
+                ids.sort();
+                for id in ids {
+                    let cur = root.join("cur").join(&id);
+                    std::fs::rename(root.join("new").join(&id), &cur).unwrap();
+                    seen.push(serve_job(&root, &id, &cur, hold));
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            seen
+        });
+        let beat = root_for_wait.join("daemon.json");
+        for _ in 0..500 {
+            if beat.is_file() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        FakeDaemon {
+            stop,
+            handle: Some(handle),
+        }
+    }
+
+    fn stop(mut self) -> Vec<String> {
+        self.stop.store(true, Ordering::SeqCst);
+        self.handle.take().unwrap().join().unwrap()
+    }
+}
+
+/// One job: frames from..=to, each the sheet's source frame moved right by
+/// (frame - from) pixels, so the test can tell the frames apart.
+fn serve_job(root: &Path, id: &str, cur: &Path, hold: Duration) -> String {
+    let fail = |kind: &str, message: &str| {
+        let err =
+            serde_json::json!({"format": "pixtween/1-error", "kind": kind, "message": message});
+        std::fs::write(cur.join("error.json"), err.to_string()).unwrap();
+        std::fs::rename(cur, root.join("failed").join(id)).unwrap();
+        format!("{id} failed {kind}")
+    };
+    let text = std::fs::read_to_string(cur.join("job.json")).unwrap();
+    let job: AseJob = match serde_json::from_str(&text) {
+        Ok(j) => j,
+        Err(e) => return fail("bad_request", &format!("job.json: {e}")),
+    };
+    if job.format != "pixtween/1-aseprite" || job.sheet != "sheet.json" {
+        return fail("bad_request", "wrong format");
+    }
+    if job.method == "nearest" {
+        return fail(
+            "bad_request",
+            "anchor a9 is outside the sprite (fake daemon)",
+        );
+    }
+    let sheet: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cur.join("sheet.json")).unwrap()).unwrap();
+    let png = image::open(cur.join(sheet["meta"]["image"].as_str().unwrap()))
+        .unwrap()
+        .to_rgba8();
+    let fr = &sheet["frames"][job.source_frame as usize]["frame"];
+    let (fx, fw, fh) = (
+        fr["x"].as_u64().unwrap() as u32,
+        fr["w"].as_u64().unwrap() as u32,
+        fr["h"].as_u64().unwrap() as u32,
+    );
+    let total = job.frames.to - job.frames.from + 1;
+    let out = root.join("tmp").join(format!("daemon-{id}"));
+    std::fs::create_dir_all(&out).unwrap();
+    let mut frames = Vec::new();
+    for (i, f) in (job.frames.from..=job.frames.to).enumerate() {
+        if root.join("cancel").join(id).exists() {
+            let _ = std::fs::remove_dir_all(&out);
+            return fail("cancelled", "cancelled by the user");
+        }
+        let prog = serde_json::json!({"state": "running", "stage": "optimize", "frames_done": i,
+            "frames_total": total, "updated": rfc3339_now()});
+        std::fs::write(cur.join("progress.json.tmp"), prog.to_string()).unwrap();
+        std::fs::rename(cur.join("progress.json.tmp"), cur.join("progress.json")).unwrap();
+        std::thread::sleep(hold);
+        let shift = f - job.frames.from;
+        let img = image::RgbaImage::from_fn(fw, fh, |x, y| {
+            if x >= shift {
+                *png.get_pixel(fx + x - shift, y)
+            } else {
+                image::Rgba([0, 0, 0, 0])
+            }
+        });
+        let name = format!("frame_{i:04}.png");
+        img.save(out.join(&name)).unwrap();
+        frames
+            .push(serde_json::json!({"frame": f, "file": name, "keyframe": f == job.frames.from}));
+    }
+    let result =
+        serde_json::json!({"format": "pixtween/1-result", "method": job.method, "frames": frames});
+    std::fs::write(out.join("result.json"), result.to_string()).unwrap();
+    for e in std::fs::read_dir(cur).unwrap().filter_map(|e| e.ok()) {
+        std::fs::copy(e.path(), out.join(e.file_name())).unwrap();
+    }
+    std::fs::rename(&out, root.join("done").join(id)).unwrap();
+    std::fs::remove_dir_all(cur).unwrap();
+    format!(
+        "{id} done {} frames {}..{} {}",
+        total, job.frames.from, job.frames.to, job.method
+    )
+}
+
+/// A small sprite drawn in code: layer "body" with a 3-pixel bar on frame 1,
+/// 3 frames (the last 0.25 s), anchor slices `a` and `b` with a pose on frame 3.
+const SMALL_SPRITE: &str = r#"
+    local spr = Sprite(8, 6, ColorMode.MODE)
+    spr.layers[1].name = "body"
+    if spr.colorMode == ColorMode.INDEXED then
+      fake.set_palette(spr, { {0, 0, 0, 0}, {20, 12, 28, 255}, {200, 80, 40, 255} })
+    end
+    local img = Image(spr.spec)
+    local ink = spr.colorMode == ColorMode.INDEXED and 1 or app.pixelColor.rgba(20, 12, 28, 255)
+    for x = 1, 3 do img:drawPixel(x, 2, ink) end
+    spr:newCel(spr.layers[1], 1, img, Point(0, 0))
+    spr:newEmptyFrame(2)
+    spr:newEmptyFrame(3)
+    spr.frames[3].duration = 0.25
+    local a = spr:newSlice(Rectangle(1, 2, 1, 1)); a.name = "a"
+    local b = spr:newSlice(Rectangle(3, 2, 1, 1)); b.name = "b"
+    fake.set_slice_key(b, 2, Rectangle(3, 4, 1, 1))
+    body_image = img
+    sprite = spr
+"#;
+
+fn setup_extension(root: &Path, mode: &str, ui: bool) -> Lua {
+    let lua = fake_lua();
+    run(&lua, &SMALL_SPRITE.replace("MODE", mode));
+    run(
+        &lua,
+        &format!(
+            "app.params.pixtween_root = {:?}; app.isUIAvailable = {ui}; fake.load_extension({:?})",
+            root.to_string_lossy(),
+            lua_dir().to_string_lossy()
+        ),
+    );
+    lua
+}
+
+fn eval<T: mlua::FromLua>(lua: &Lua, code: &str) -> T {
+    match lua.load(code).eval::<T>() {
+        Ok(v) => v,
+        Err(e) => panic!("Lua error in {code}: {e}"),
+    }
+}
+
+fn dir_entries(p: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(p)
+        .map(|rd| {
+            rd.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+/// What the import must have done to SMALL_SPRITE for a job over frames 1..=to.
+fn assert_imported(lua: &Lua, to: i64, layer_name: &str) {
+    assert_eq!(
+        eval::<i64>(lua, "return #sprite.layers"),
+        2,
+        "printed: {:?}",
+        out_lines(lua)
+    );
+    assert_eq!(eval::<String>(lua, "return sprite.layers[1].name"), "body");
+    assert_eq!(
+        eval::<String>(lua, "return sprite.layers[2].name"),
+        layer_name
+    );
+    assert_eq!(eval::<i64>(lua, "return #sprite.frames"), to.max(3));
+    assert_eq!(eval::<i64>(lua, "return #sprite.layers[2].cels"), to);
+    // frame k holds the bar moved right by k-1 pixels, at the canvas origin
+    for k in 1..=to {
+        let code = format!(
+            "local c = sprite.layers[2]:cel({k}); return c.position.x .. ',' .. c.position.y .. ',' .. \
+             (c.image:getPixel({x}, 2) ~= 0 and 'ink' or 'empty') .. ',' .. (c.image:getPixel({x0}, 2) ~= 0 and 'ink' or 'empty')",
+            x = k,
+            x0 = k - 1 + 3 + 1
+        );
+        assert_eq!(eval::<String>(lua, &code), "0,0,ink,empty", "frame {k}");
+    }
+    // the source layer is untouched: one cel, the same image object and pixels
+    assert_eq!(eval::<i64>(lua, "return #sprite.layers[1].cels"), 1);
+    assert!(eval::<bool>(
+        lua,
+        "return sprite.layers[1]:cel(1).image == body_image"
+    ));
+    assert!(eval::<bool>(
+        lua,
+        "return body_image:getPixel(1, 2) ~= 0 and body_image:getPixel(4, 2) == 0"
+    ));
+    // durations kept; added frames take the last one's
+    assert_eq!(
+        eval::<String>(
+            lua,
+            "local t = {} for i, f in ipairs(sprite.frames) do t[i] = f.duration end return table.concat(t, ',')"
+        ),
+        ["0.1", "0.1", "0.25", "0.25", "0.25", "0.25"][..(to.max(3) as usize)].join(",")
+    );
+    // the new layer is marked as pixtween's
+    assert_eq!(
+        eval::<String>(
+            lua,
+            "return sprite.layers[2].properties('pixtween/pixtween').tween_of"
+        ),
+        "body"
+    );
+}
+
+#[test]
+fn batch_tween_exports_submits_and_imports_in_one_undo_step() {
+    let root = temp_dir("e2e");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(5));
+    let lua = setup_extension(&root, "RGB", false);
+    let undo_before: i64 = eval(&lua, "return fake.undo_depth(sprite)");
+    run(&lua, "app.command.PixtweenTween()");
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 1, "{seen:?}");
+    assert!(
+        seen[0].ends_with("done 3 frames 0..2 optimized"),
+        "{seen:?}"
+    );
+    assert_imported(&lua, 3, "body tween");
+    // exactly one transaction, one undo step, and one undo reverts it all
+    assert_eq!(eval::<i64>(&lua, "return fake.transactions"), 1);
+    assert_eq!(
+        eval::<i64>(&lua, "return fake.undo_depth(sprite)"),
+        undo_before + 1
+    );
+    assert_eq!(
+        eval::<String>(&lua, "local l = fake.undo_labels(sprite); return l[#l]"),
+        "pixtween: tween body"
+    );
+    run(&lua, "app.undo()");
+    assert_eq!(eval::<i64>(&lua, "return #sprite.layers"), 1);
+    assert_eq!(eval::<i64>(&lua, "return #sprite.cels"), 1);
+    // the job folder went tmp -> new -> cur -> done; the exported sheet has the layer only
+    assert!(dir_entries(&root.join("new")).is_empty() && dir_entries(&root.join("cur")).is_empty());
+    let done = dir_entries(&root.join("done"));
+    assert_eq!(done.len(), 1);
+    let job_dir = root.join("done").join(&done[0]);
+    let files = dir_entries(&job_dir);
+    for f in [
+        "job.json",
+        "sheet.json",
+        "sheet.png",
+        "result.json",
+        "frame_0000.png",
+    ] {
+        assert!(files.contains(&f.to_string()), "{f} in {files:?}");
+    }
+    let job: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(job_dir.join("job.json")).unwrap()).unwrap();
+    assert_eq!(
+        job,
+        serde_json::json!({"format": "pixtween/1-aseprite", "sheet": "sheet.json", "layer": "body",
+            "source_frame": 0, "frames": {"from": 0, "to": 2}, "method": "optimized",
+            "easing": "ease-in-out", "features": {"threshold": "auto"}})
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn batch_tween_adds_frames_replaces_only_its_own_layer_and_keeps_indexed_mode() {
+    let root = temp_dir("e2e-indexed");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_extension(&root, "INDEXED", false);
+    run(
+        &lua,
+        "app.params.pixtween_to = '5'; app.command.PixtweenTween()",
+    );
+    assert_imported(&lua, 5, "body tween");
+    assert!(eval::<bool>(
+        &lua,
+        "return sprite.layers[2]:cel(2).image.colorMode == ColorMode.INDEXED"
+    ));
+    assert_eq!(
+        eval::<i64>(&lua, "return sprite.layers[2]:cel(1).image:getPixel(1, 2)"),
+        1,
+        "palette index back"
+    );
+    // again: the layer pixtween made is replaced, not duplicated
+    run(&lua, "app.command.PixtweenTween()");
+    assert_imported(&lua, 5, "body tween");
+    // a layer the artist made with that name is never replaced
+    run(
+        &lua,
+        "sprite.layers[2].properties('pixtween/pixtween').tween_of = nil; app.command.PixtweenTween()",
+    );
+    assert_eq!(eval::<i64>(&lua, "return #sprite.layers"), 3);
+    assert_eq!(
+        eval::<String>(&lua, "return sprite.layers[2].name"),
+        "body tween 2"
+    );
+    assert_eq!(
+        eval::<String>(&lua, "return sprite.layers[3].name"),
+        "body tween"
+    );
+    assert_eq!(
+        eval::<i64>(&lua, "return #sprite.layers[3].cels"),
+        5,
+        "the artist's layer kept its cels"
+    );
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 3, "{seen:?}");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn errors_a_user_understands_no_daemon_no_anchors_failed_job() {
+    // no daemon: nothing is exported, the message says how to start it
+    let root = temp_dir("e2e-errors");
+    let lua = setup_extension(&root, "RGB", false);
+    run(&lua, "app.command.PixtweenTween()");
+    let out = out_lines(&lua).join("\n");
+    assert!(
+        out.contains("No pixtween daemon is running") && out.contains("pixtween watch"),
+        "{out}"
+    );
+    assert!(
+        out.contains(&root.to_string_lossy().to_string()),
+        "shows the folder: {out}"
+    );
+    assert!(dir_entries(&root.join("tmp")).is_empty());
+    assert_eq!(eval::<i64>(&lua, "return #sprite.layers"), 1);
+
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    // a failed job: the daemon's message, the sprite untouched
+    let lua = setup_extension(&root, "RGB", false);
+    run(
+        &lua,
+        "app.params.pixtween_method = 'nearest'; app.command.PixtweenTween()",
+    );
+    let out = out_lines(&lua).join("\n");
+    assert!(
+        out.contains("anchor a9 is outside the sprite (fake daemon)"),
+        "{out}"
+    );
+    assert_eq!(eval::<i64>(&lua, "return #sprite.layers"), 1);
+    // no anchors: how to add them; the temporary export is removed
+    let lua = setup_extension(&root, "RGB", false);
+    run(
+        &lua,
+        "for _, s in ipairs(sprite.slices) do sprite:deleteSlice(s) end app.command.PixtweenTween()",
+    );
+    let out = out_lines(&lua).join("\n");
+    assert!(
+        out.contains("no anchors") && out.contains("Add anchor") && out.contains("NAME@F"),
+        "{out}"
+    );
+    // no pose after the source frame
+    let lua = setup_extension(&root, "RGB", false);
+    run(&lua, "app.frame = 3; app.command.PixtweenTween()");
+    let out = out_lines(&lua).join("\n");
+    assert!(
+        out.contains("one frame") || out.contains("no anchor has a pose"),
+        "{out}"
+    );
+    let seen = daemon.stop();
+    assert_eq!(
+        seen.len(),
+        1,
+        "only the failing job reached the daemon: {seen:?}"
+    );
+    assert!(
+        dir_entries(&root.join("tmp")).is_empty(),
+        "{:?}",
+        dir_entries(&root.join("tmp"))
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn add_anchor_names_slices_anchor1_anchor2_at_the_selection_centre() {
+    let lua = fake_lua();
+    run(&lua, "sprite = Sprite(10, 8)");
+    run(
+        &lua,
+        &format!("fake.load_extension({:?})", lua_dir().to_string_lossy()),
+    );
+    run(&lua, "app.command.PixtweenAddAnchor()");
+    run(
+        &lua,
+        "sprite.selection:select(Rectangle(2, 2, 3, 3)); app.command.PixtweenAddAnchor()",
+    );
+    let got: String = eval(
+        &lua,
+        "local t = {} for _, s in ipairs(sprite.slices) do t[#t+1] = s.name .. '@' .. s.bounds.x .. ',' .. s.bounds.y .. 'x' .. s.bounds.width end return table.concat(t, ' ')",
+    );
+    assert_eq!(got, "anchor2@3,3x1 anchor1@4,3x1");
+    assert_eq!(eval::<i64>(&lua, "return fake.transactions"), 2);
+}
+
+/// The editor path: dialog, OK, a Timer polling progress, import; Cancel; closing the sprite.
+#[test]
+fn dialog_submits_polls_with_a_timer_and_cancels() {
+    let root = temp_dir("e2e-ui");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(100));
+    let lua = setup_extension(&root, "RGB", true);
+    run(
+        &lua,
+        "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]",
+    );
+    assert_eq!(
+        eval::<String>(
+            &lua,
+            "return dlg.data.from .. '-' .. dlg.data.to .. ' ' .. dlg.data.target"
+        ),
+        "1-3 body tween"
+    );
+    assert_eq!(eval::<String>(&lua, "return dlg:text('anchors')"), "a, b");
+    run(&lua, "dlg:press('ok')");
+    let mut statuses = Vec::new();
+    for _ in 0..400 {
+        run(&lua, "fake.tick()");
+        statuses.push(eval::<String>(&lua, "return dlg:text('status')"));
+        if eval::<i64>(&lua, "return fake.running_timers()") == 0 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert_eq!(
+        eval::<i64>(&lua, "return fake.running_timers()"),
+        0,
+        "the job finished"
+    );
+    assert!(
+        statuses
+            .iter()
+            .any(|s| s.contains("optimize:") && s.contains("/3 frames")),
+        "{statuses:?}"
+    );
+    assert!(
+        !eval::<bool>(&lua, "return rawget(dlg, '_shown')"),
+        "dialog closed"
+    );
+    assert_imported(&lua, 3, "body tween");
+    assert_eq!(eval::<i64>(&lua, "return fake.transactions"), 1);
+
+    // Cancel while the daemon works writes cancel/<id>; nothing is imported.
+    run(
+        &lua,
+        "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]; dlg:press('ok')",
+    );
+    std::thread::sleep(Duration::from_millis(40));
+    run(&lua, "fake.tick(); dlg:press('cancel')");
+    assert_eq!(dir_entries(&root.join("cancel")).len(), 1);
+    assert_eq!(eval::<i64>(&lua, "return fake.running_timers()"), 0);
+    // Closing the sprite while a job runs cancels it, and nothing crashes.
+    run(
+        &lua,
+        "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]; dlg:press('ok')",
+    );
+    run(&lua, "sprite:close(); fake.tick(); fake.tick()");
+    assert_eq!(dir_entries(&root.join("cancel")).len(), 2);
+    assert_eq!(eval::<i64>(&lua, "return fake.running_timers()"), 0);
+    assert_eq!(
+        eval::<i64>(&lua, "return fake.transactions"),
+        1,
+        "no import after cancel or close"
+    );
+    run(&lua, "fake.unload_extension()");
+    for _ in 0..300 {
+        if dir_entries(&root.join("failed")).len() == 2 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 3, "{seen:?}");
+    assert!(
+        seen[1].ends_with("failed cancelled") && seen[2].ends_with("failed cancelled"),
+        "{seen:?}"
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// Against the real `pixtween watch` once the daemon lands (issue 4).
+#[test]
+#[ignore = "needs daemon"]
+fn batch_tween_with_the_real_daemon() {
+    let root = temp_dir("e2e-real");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_pixtween"))
+        .arg("watch")
+        .arg(&root)
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let lua = setup_extension(&root, "RGB", false);
+    run(
+        &lua,
+        "app.params.pixtween_timeout = '60'; app.command.PixtweenTween()",
+    );
+    let _ = child.kill();
+    let _ = child.wait();
+    assert_eq!(
+        eval::<i64>(&lua, "return #sprite.layers"),
+        2,
+        "{:?}",
+        out_lines(&lua)
+    );
+    assert_eq!(eval::<i64>(&lua, "return #sprite.layers[2].cels"), 3);
+    assert_eq!(eval::<i64>(&lua, "return #sprite.layers[1].cels"), 1);
+    assert_eq!(eval::<i64>(&lua, "return fake.transactions"), 1);
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+// ---------------------------------------------------------------------------
+// Packaging.
+
+/// Reads a stored zip back: (name, data) per entry, checking each CRC.
+fn read_stored_zip(bytes: &[u8]) -> Vec<(String, Vec<u8>)> {
+    let u16_at = |i: usize| u16::from_le_bytes([bytes[i], bytes[i + 1]]) as usize;
+    let u32_at =
+        |i: usize| u32::from_le_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
+    let mut out = Vec::new();
+    let mut i = 0;
+    while u32_at(i) == 0x0403_4b50 {
+        assert_eq!(u16_at(i + 8), 0, "stored method");
+        let crc = u32_at(i + 14);
+        let size = u32_at(i + 18) as usize;
+        let name_len = u16_at(i + 26);
+        let extra = u16_at(i + 28);
+        let name = String::from_utf8(bytes[i + 30..i + 30 + name_len].to_vec()).unwrap();
+        let start = i + 30 + name_len + extra;
+        let data = bytes[start..start + size].to_vec();
+        assert_eq!(package::crc32(&data), crc, "crc of {name}");
+        out.push((name, data));
+        i = start + size;
+    }
+    assert_eq!(
+        u32_at(i),
+        0x0201_4b50,
+        "central directory follows the entries"
+    );
+    let end = bytes.len() - 22;
+    assert_eq!(u32_at(end), 0x0605_4b50, "end of central directory");
+    assert_eq!(u16_at(end + 10), out.len());
+    out
+}
+
+#[test]
+fn package_extension_writes_a_zip_with_package_json_at_its_root_and_the_crates_version() {
+    assert_eq!(
+        package::crc32(b"123456789"),
+        0xCBF4_3926,
+        "the CRC-32 check value"
+    );
+    let out = temp_dir("package");
+    let path = package::package_extension(&out.join("sub")).unwrap();
+    assert_eq!(path.file_name().unwrap(), "pixtween.aseprite-extension");
+    let bytes = std::fs::read(&path).unwrap();
+    let entries = read_stored_zip(&bytes);
+    let names: Vec<&str> = entries.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names[0], "package.json");
+    // every file of lua/ is in the zip, byte for byte
+    let mut on_disk = Vec::new();
+    for dir in ["", "pixtween"] {
+        for e in std::fs::read_dir(lua_dir().join(dir))
+            .unwrap()
+            .filter_map(|e| e.ok())
+        {
+            if e.path().is_file() && !e.file_name().to_string_lossy().starts_with('.') {
+                let rel = if dir.is_empty() {
+                    e.file_name().to_string_lossy().into_owned()
+                } else {
+                    format!("{dir}/{}", e.file_name().to_string_lossy())
+                };
+                on_disk.push(rel);
+            }
+        }
+    }
+    on_disk.sort();
+    let mut zipped: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+    zipped.sort();
+    assert_eq!(zipped, on_disk);
+    for (name, data) in &entries {
+        assert_eq!(
+            data,
+            &std::fs::read(lua_dir().join(name)).unwrap(),
+            "{name}"
+        );
+    }
+    let manifest: serde_json::Value = serde_json::from_slice(&entries[0].1).unwrap();
+    assert_eq!(manifest["version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(manifest["name"], "pixtween");
+    assert_eq!(
+        manifest["contributes"]["scripts"][0]["path"],
+        "./extension.lua"
+    );
+    // reproducible, and readable by the system's unzip where there is one
+    let again = package::package_extension(&out.join("again")).unwrap();
+    assert_eq!(std::fs::read(again).unwrap(), bytes);
+    if let Ok(o) = std::process::Command::new("unzip")
+        .arg("-t")
+        .arg(&path)
+        .output()
+    {
+        assert!(
+            o.status.success(),
+            "unzip -t: {}",
+            String::from_utf8_lossy(&o.stdout)
+        );
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn lua_package_json_version_equals_cargo_toml_version() {
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(lua_dir().join("package.json")).unwrap())
+            .unwrap();
+    let cargo = std::fs::read_to_string(manifest_dir().join("Cargo.toml")).unwrap();
+    let version = cargo
+        .lines()
+        .find_map(|l| l.strip_prefix("version = \""))
+        .and_then(|v| v.strip_suffix('"'))
+        .unwrap();
+    assert_eq!(manifest["version"], version);
+    assert_eq!(version, env!("CARGO_PKG_VERSION"));
 }

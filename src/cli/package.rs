@@ -21,11 +21,26 @@ pub const FILES: &[(&str, &[u8])] = &[
     ("package.json", include_bytes!("../../lua/package.json")),
     ("extension.lua", include_bytes!("../../lua/extension.lua")),
     ("README.md", include_bytes!("../../lua/README.md")),
-    ("pixtween/anchors.lua", include_bytes!("../../lua/pixtween/anchors.lua")),
-    ("pixtween/import.lua", include_bytes!("../../lua/pixtween/import.lua")),
-    ("pixtween/job.lua", include_bytes!("../../lua/pixtween/job.lua")),
-    ("pixtween/paths.lua", include_bytes!("../../lua/pixtween/paths.lua")),
-    ("pixtween/progress.lua", include_bytes!("../../lua/pixtween/progress.lua")),
+    (
+        "pixtween/anchors.lua",
+        include_bytes!("../../lua/pixtween/anchors.lua"),
+    ),
+    (
+        "pixtween/import.lua",
+        include_bytes!("../../lua/pixtween/import.lua"),
+    ),
+    (
+        "pixtween/job.lua",
+        include_bytes!("../../lua/pixtween/job.lua"),
+    ),
+    (
+        "pixtween/paths.lua",
+        include_bytes!("../../lua/pixtween/paths.lua"),
+    ),
+    (
+        "pixtween/progress.lua",
+        include_bytes!("../../lua/pixtween/progress.lua"),
+    ),
 ];
 
 /// Arguments of `pixtween package-extension`.
