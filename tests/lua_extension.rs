@@ -10,6 +10,8 @@
 //! progress) are tested directly; the extension end to end is tested against a
 //! fake daemon thread that follows the job-folder protocol (issue 4).
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a test: unwrap is the assertion
+
 use mlua::{Lua, Table, Value};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
