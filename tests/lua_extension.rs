@@ -1,0 +1,1410 @@
+//! The Aseprite extension (lua/) under plain Lua 5.4 and a fake Aseprite.
+//!
+//! No Aseprite binary exists on CI, so the extension runs inside mlua against
+//! `tests/lua_fake/app.lua`, a fake of the documented Lua API. The fake is held
+//! to the real editor: every transcript in `../shared/aseprite/transcripts/`
+//! must print exactly its `.expected` under the fake, and the fake's
+//! `ExportSpriteSheet` must write the knight's sheet exactly as the real
+//! export in `../shared/aseprite/keyed/` (tests that need `../shared` say so
+//! and pass when it is absent). The pure modules (job, anchors, import, paths,
+//! progress) are tested directly; the extension end to end is tested against a
+//! fake daemon thread that follows the job-folder protocol (issue 4).
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a test: unwrap is the assertion
+
+use mlua::{Lua, Table, Value};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Duration;
+
+#[allow(dead_code)]
+mod error {
+    pub use pixtween::error::*;
+}
+#[allow(dead_code)]
+#[path = "../src/cli/package.rs"]
+mod package;
+
+fn manifest_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn lua_dir() -> PathBuf {
+    manifest_dir().join("lua")
+}
+
+/// `../shared/aseprite` beside the clone (CI), or beside a parent folder (a git
+/// worktree one level deeper), or `$PIXTWEEN_SHARED/aseprite`.
+fn shared_aseprite() -> Option<PathBuf> {
+    if let Some(s) = std::env::var_os("PIXTWEEN_SHARED") {
+        let p = PathBuf::from(s).join("aseprite");
+        return p.is_dir().then_some(p);
+    }
+    manifest_dir()
+        .ancestors()
+        .skip(1)
+        .take(3)
+        .map(|a| a.join("shared/aseprite"))
+        .find(|p| p.is_dir())
+}
+
+/// A fresh empty folder under the system temp dir.
+fn temp_dir(tag: &str) -> PathBuf {
+    static N: AtomicUsize = AtomicUsize::new(0);
+    let p = std::env::temp_dir().join(format!(
+        "pixtween-lua-{}-{}-{}",
+        tag,
+        std::process::id(),
+        N.fetch_add(1, Ordering::SeqCst)
+    ));
+    let _ = std::fs::remove_dir_all(&p);
+    std::fs::create_dir_all(&p).unwrap();
+    p
+}
+
+// ---------------------------------------------------------------------------
+// Native helpers the fake needs (PNG, JSON with float numbers, folders).
+
+fn json_to_lua(lua: &Lua, v: &serde_json::Value) -> mlua::Result<Value> {
+    Ok(match v {
+        serde_json::Value::Null => Value::Nil,
+        serde_json::Value::Bool(b) => Value::Boolean(*b),
+        // Aseprite's json.decode gives every number as a float.
+        serde_json::Value::Number(n) => Value::Number(n.as_f64().unwrap_or(f64::NAN)),
+        serde_json::Value::String(s) => Value::String(lua.create_string(s)?),
+        serde_json::Value::Array(a) => {
+            let t = lua.create_table()?;
+            for (i, x) in a.iter().enumerate() {
+                t.raw_set(i + 1, json_to_lua(lua, x)?)?;
+            }
+            Value::Table(t)
+        }
+        serde_json::Value::Object(o) => {
+            let t = lua.create_table()?;
+            for (k, x) in o {
+                t.raw_set(k.as_str(), json_to_lua(lua, x)?)?;
+            }
+            Value::Table(t)
+        }
+    })
+}
+
+fn lua_to_json(v: &Value) -> mlua::Result<serde_json::Value> {
+    Ok(match v {
+        Value::Nil => serde_json::Value::Null,
+        Value::Boolean(b) => serde_json::Value::Bool(*b),
+        Value::Integer(i) => serde_json::Value::from(*i),
+        // A float stays a float ("3.0"): a job field that must be an integer fails loudly.
+        Value::Number(n) => serde_json::Number::from_f64(*n)
+            .map(serde_json::Value::Number)
+            .ok_or_else(|| mlua::Error::runtime("json.encode: NaN or infinity"))?,
+        Value::String(s) => serde_json::Value::String(s.to_str()?.to_string()),
+        Value::Table(t) => {
+            let len = t.raw_len();
+            let count = t.pairs::<Value, Value>().count();
+            if len > 0 && count == len {
+                let mut a = Vec::with_capacity(len);
+                for i in 1..=len {
+                    a.push(lua_to_json(&t.raw_get::<Value>(i)?)?);
+                }
+                serde_json::Value::Array(a)
+            } else {
+                let mut o = serde_json::Map::new();
+                for pair in t.pairs::<Value, Value>() {
+                    let (k, x) = pair?;
+                    let key = match k {
+                        Value::String(s) => s.to_str()?.to_string(),
+                        Value::Integer(i) => i.to_string(),
+                        other => {
+                            return Err(mlua::Error::runtime(format!(
+                                "json.encode: key of type {}",
+                                other.type_name()
+                            )));
+                        }
+                    };
+                    o.insert(key, lua_to_json(&x)?);
+                }
+                serde_json::Value::Object(o)
+            }
+        }
+        other => {
+            return Err(mlua::Error::runtime(format!(
+                "json.encode: value of type {}",
+                other.type_name()
+            )));
+        }
+    })
+}
+
+fn install_native(lua: &Lua) -> mlua::Result<()> {
+    let n = lua.create_table()?;
+    n.set(
+        "png_read",
+        lua.create_function(|lua, path: String| match image::open(&path) {
+            Ok(img) => {
+                let rgba = img.to_rgba8();
+                let (w, h) = rgba.dimensions();
+                Ok((
+                    Value::Integer(w as i64),
+                    Value::Integer(h as i64),
+                    Value::String(lua.create_string(rgba.as_raw())?),
+                ))
+            }
+            Err(e) => Ok((
+                Value::Nil,
+                Value::String(lua.create_string(e.to_string())?),
+                Value::Nil,
+            )),
+        })?,
+    )?;
+    n.set(
+        "png_write",
+        lua.create_function(
+            |_, (path, w, h, bytes): (String, u32, u32, mlua::LuaString)| {
+                image::save_buffer(&path, &bytes.as_bytes(), w, h, image::ColorType::Rgba8)
+                    .map_err(|e| mlua::Error::runtime(format!("png_write {path}: {e}")))
+            },
+        )?,
+    )?;
+    n.set(
+        "json_decode",
+        lua.create_function(|lua, s: String| {
+            let v: serde_json::Value = serde_json::from_str(&s)
+                .map_err(|e| mlua::Error::runtime(format!("json.decode: {e}")))?;
+            json_to_lua(lua, &v)
+        })?,
+    )?;
+    n.set(
+        "json_encode",
+        lua.create_function(|_, v: Value| {
+            let j = lua_to_json(&v)?;
+            Ok(j.to_string())
+        })?,
+    )?;
+    n.set(
+        "is_file",
+        lua.create_function(|_, p: String| Ok(Path::new(&p).is_file()))?,
+    )?;
+    n.set(
+        "is_dir",
+        lua.create_function(|_, p: String| Ok(Path::new(&p).is_dir()))?,
+    )?;
+    n.set(
+        "list_dir",
+        lua.create_function(|_, p: String| {
+            let mut names: Vec<String> = std::fs::read_dir(&p)
+                .map(|rd| {
+                    rd.filter_map(|e| e.ok())
+                        .map(|e| e.file_name().to_string_lossy().into_owned())
+                        .collect()
+                })
+                .unwrap_or_default();
+            names.sort();
+            Ok(names)
+        })?,
+    )?;
+    n.set(
+        "mkdirs",
+        lua.create_function(|_, p: String| Ok(std::fs::create_dir_all(&p).is_ok()))?,
+    )?;
+    n.set(
+        "rmdir",
+        lua.create_function(|_, p: String| {
+            Ok(std::fs::remove_dir(&p).is_ok() || !Path::new(&p).exists())
+        })?,
+    )?;
+    lua.globals().set("__native", n)?;
+    Ok(())
+}
+
+/// A Lua state with the fake Aseprite loaded (`app`, `Sprite`, ..., `fake`).
+fn fake_lua() -> Lua {
+    let lua = Lua::new();
+    install_native(&lua).unwrap();
+    let fake = manifest_dir().join("tests/lua_fake/app.lua");
+    lua.load(std::fs::read_to_string(&fake).unwrap())
+        .set_name("@tests/lua_fake/app.lua")
+        .exec()
+        .unwrap();
+    lua
+}
+
+/// Plain Lua 5.4 with `require "pixtween.x"` finding lua/pixtween/x.lua.
+fn pure_lua() -> Lua {
+    let lua = Lua::new();
+    let path = format!("{}/?.lua", lua_dir().display());
+    lua.load(format!("package.path = {:?} .. ';' .. package.path", path))
+        .exec()
+        .unwrap();
+    lua
+}
+
+fn run(lua: &Lua, code: &str) {
+    if let Err(e) = lua.load(code).exec() {
+        panic!("Lua error: {e}");
+    }
+}
+
+fn out_lines(lua: &Lua) -> Vec<String> {
+    let fake: Table = lua.globals().get("fake").unwrap();
+    let out: Vec<String> = fake.get("out").unwrap();
+    out
+}
+
+// ---------------------------------------------------------------------------
+// Conformance of the fake against the real editor.
+
+#[test]
+fn transcripts_print_what_real_aseprite_printed() {
+    let Some(shared) = shared_aseprite() else {
+        println!("skipped: ../shared/aseprite is absent, the transcripts cannot be checked");
+        return;
+    };
+    let dir = shared.join("transcripts");
+    let mut scripts: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "lua"))
+        .collect();
+    scripts.sort();
+    assert!(
+        scripts.len() >= 5,
+        "expected the transcripts in {}",
+        dir.display()
+    );
+    let mut failures = Vec::new();
+    for script in &scripts {
+        let expected = std::fs::read_to_string(script.with_extension("expected")).unwrap();
+        let lua = fake_lua();
+        let tmp = temp_dir("transcript");
+        let app: Table = lua.globals().get("app").unwrap();
+        let params: Table = app.get("params").unwrap();
+        params
+            .set("dir", tmp.to_string_lossy().to_string())
+            .unwrap();
+        let code = std::fs::read_to_string(script).unwrap();
+        if let Err(e) = lua.load(code).set_name(script.to_string_lossy()).exec() {
+            failures.push(format!("{}: Lua error {e}", script.display()));
+            continue;
+        }
+        let got = out_lines(&lua);
+        let want: Vec<&str> = expected.lines().collect();
+        for (i, w) in want.iter().enumerate() {
+            let g = got.get(i).map(String::as_str).unwrap_or("<missing>");
+            if g != *w {
+                failures.push(format!(
+                    "{} line {}:\n  real: {w}\n  fake: {g}",
+                    script.file_name().unwrap().to_string_lossy(),
+                    i + 1
+                ));
+            }
+        }
+        if got.len() > want.len() {
+            failures.push(format!(
+                "{}: extra lines {:?}",
+                script.display(),
+                &got[want.len()..]
+            ));
+        }
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+    assert!(
+        failures.is_empty(),
+        "fake differs from real Aseprite:\n{}",
+        failures.join("\n")
+    );
+}
+
+/// Builds the knight of `keyed/` in the fake: 7 frames of 0.1 s, layer `body`
+/// with source.png as the one cel (frame 1), tag `turn`, slices a0..a2 keyed on frames 0 and 6.
+fn build_knight(lua: &Lua, shared: &Path, mode: &str) {
+    let src = shared.join("source.png");
+    run(
+        lua,
+        &format!(
+            r#"
+        local src = Image{{ fromFile = {src:?} }}
+        local spr = Sprite(src.width, src.height, ColorMode.{mode})
+        local body = spr.layers[1]
+        body.name = "body"
+        if spr.colorMode == ColorMode.INDEXED then
+          -- palette: transparent 0, then the source's colours in scan order
+          local colors, seen = {{ {{0, 0, 0, 0}} }}, {{}}
+          for y = 0, src.height - 1 do for x = 0, src.width - 1 do
+            local v = src:getPixel(x, y)
+            if app.pixelColor.rgbaA(v) > 0 and not seen[v] then
+              seen[v] = true
+              colors[#colors + 1] = {{ app.pixelColor.rgbaR(v), app.pixelColor.rgbaG(v), app.pixelColor.rgbaB(v), 255 }}
+            end
+          end end
+          fake.set_palette(spr, colors)
+        end
+        for i = 2, 7 do spr:newEmptyFrame(i) end
+        local img = Image(spr.spec)
+        img:drawImage(src)
+        spr:newCel(body, 1, img, Point(0, 0)) -- the real knight has its one cel on frame 1
+        local tag = spr:newTag(1, 7)
+        tag.name = "turn"
+        local rest = {{ a2 = {{20, 21}}, a1 = {{13, 21}}, a0 = {{16, 13}} }}
+        local turned = {{ a2 = {{18, 22}}, a1 = {{11, 19}}, a0 = {{18, 13}} }}
+        for _, name in ipairs({{ "a2", "a1", "a0" }}) do
+          local s = spr:newSlice(Rectangle(rest[name][1], rest[name][2], 1, 1))
+          s.name = name
+          fake.set_slice_key(s, 6, Rectangle(turned[name][1], turned[name][2], 1, 1))
+        end
+        knight = spr
+        "#
+        ),
+    );
+}
+
+fn export_knight(lua: &Lua, out: &Path) {
+    run(
+        lua,
+        &format!(
+            r#"
+        app.command.ExportSpriteSheet{{ ui=false, askOverwrite=false, type=SpriteSheetType.HORIZONTAL,
+          dataFormat=SpriteSheetDataFormat.JSON_ARRAY, layer="body", textureFilename={png:?},
+          dataFilename={json:?}, listSlices=true, listTags=true, listLayers=true, filenameFormat="{{frame}}" }}
+        "#,
+            png = out.join("sheet.png").to_string_lossy(),
+            json = out.join("sheet.json").to_string_lossy(),
+        ),
+    );
+}
+
+fn same_shape(a: &serde_json::Value, b: &serde_json::Value, at: &str, errs: &mut Vec<String>) {
+    use serde_json::Value as J;
+    match (a, b) {
+        (J::Object(x), J::Object(y)) => {
+            let kx: Vec<&String> = x.keys().collect();
+            let ky: Vec<&String> = y.keys().collect();
+            if kx != ky {
+                errs.push(format!("{at}: keys {kx:?} vs {ky:?}"));
+            }
+            for (k, v) in x {
+                if let Some(w) = y.get(k) {
+                    same_shape(v, w, &format!("{at}.{k}"), errs);
+                }
+            }
+        }
+        (J::Array(x), J::Array(y)) => {
+            if x.len() != y.len() {
+                errs.push(format!("{at}: {} vs {} elements", x.len(), y.len()));
+            }
+            for (i, (v, w)) in x.iter().zip(y).enumerate() {
+                same_shape(v, w, &format!("{at}[{i}]"), errs);
+            }
+        }
+        (x, y) => {
+            if std::mem::discriminant(x) != std::mem::discriminant(y) {
+                errs.push(format!("{at}: {x} vs {y}"));
+            }
+        }
+    }
+}
+
+#[test]
+fn fake_export_of_the_knight_matches_the_real_keyed_export() {
+    let Some(shared) = shared_aseprite() else {
+        println!("skipped: ../shared/aseprite is absent, the real export cannot be compared");
+        return;
+    };
+    let lua = fake_lua();
+    build_knight(&lua, &shared, "RGB");
+    let out = temp_dir("knight");
+    export_knight(&lua, &out);
+    let real_text = std::fs::read_to_string(shared.join("keyed/sheet.json")).unwrap();
+    let fake_text = std::fs::read_to_string(out.join("sheet.json")).unwrap();
+    let real: serde_json::Value = serde_json::from_str(&real_text).unwrap();
+    let fake: serde_json::Value = serde_json::from_str(&fake_text).unwrap();
+    let mut errs = Vec::new();
+    same_shape(&fake, &real, "$", &mut errs);
+    assert!(errs.is_empty(), "shape differs: {errs:#?}");
+    // Beyond the shape, every value is the real one (the fake reports the same version).
+    assert_eq!(fake, real);
+    assert_eq!(
+        fake_text, real_text,
+        "the fake writes the real file byte for byte"
+    );
+    let a = image::open(out.join("sheet.png")).unwrap().to_rgba8();
+    let b = image::open(shared.join("keyed/sheet.png"))
+        .unwrap()
+        .to_rgba8();
+    assert_eq!(a.dimensions(), b.dimensions());
+    let diff: Vec<(u32, u32, [u8; 4], [u8; 4])> = a
+        .enumerate_pixels()
+        .filter(|(x, y, p)| {
+            let q = b.get_pixel(*x, *y);
+            // Fully transparent pixels are equal whatever their colour bytes.
+            *p != q && !(p[3] == 0 && q[3] == 0)
+        })
+        .map(|(x, y, p)| (x, y, p.0, b.get_pixel(x, y).0))
+        .take(5)
+        .collect();
+    assert!(
+        diff.is_empty(),
+        "sheet pixels differ (x, y, fake, real): {diff:?}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn fake_export_of_an_indexed_knight_is_marked_i8_with_the_same_pixels() {
+    let Some(shared) = shared_aseprite() else {
+        println!("skipped: ../shared/aseprite is absent");
+        return;
+    };
+    let lua = fake_lua();
+    build_knight(&lua, &shared, "INDEXED");
+    let out = temp_dir("knight-i8");
+    export_knight(&lua, &out);
+    let real: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(shared.join("indexed/sheet.json")).unwrap())
+            .unwrap();
+    let fake: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sheet.json")).unwrap()).unwrap();
+    assert_eq!(fake, real);
+    let a = image::open(out.join("sheet.png")).unwrap().to_rgba8();
+    let b = image::open(shared.join("indexed/sheet.png"))
+        .unwrap()
+        .to_rgba8();
+    assert!(
+        a.pixels()
+            .zip(b.pixels())
+            .all(|(p, q)| p == q || (p[3] == 0 && q[3] == 0))
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+// ---------------------------------------------------------------------------
+// Pure modules under plain Lua 5.4.
+
+#[test]
+fn job_module_builds_the_aseprite_job_with_integer_zero_based_frames() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local job = require "pixtween.job"
+        local paths = require "pixtween.paths"
+        local j = assert(job.build{ layer = "body", source_frame = 1.0, from = 1, to = 7.0, frame_count = 7,
+          method = "bresenham", easing = "linear", threshold = "40" })
+        assert(j.format == "pixtween/1-aseprite" and j.sheet == "sheet.json" and j.layer == "body")
+        assert(j.source_frame == 0 and math.type(j.source_frame) == "integer")
+        assert(j.frames.from == 0 and j.frames.to == 6 and math.type(j.frames.to) == "integer")
+        assert(j.method == "bresenham" and j.easing == "linear" and j.features.threshold == 40)
+        assert(math.type(j.features.threshold) == "integer")
+        local d = assert(job.build{ layer = "body", source_frame = 2, from = 2, to = 9, frame_count = 7 })
+        assert(d.method == "optimized" and d.easing == "ease-in-out" and d.features.threshold == "auto")
+        assert(d.frames.to == 8, "a range past the last frame is allowed: frames are added on import")
+        local function fails(o, pat)
+          local r, err = job.build(o)
+          assert(r == nil and err:find(pat), "expected failure " .. pat .. ", got " .. tostring(err))
+        end
+        local base = { layer = "body", source_frame = 1, from = 1, to = 7, frame_count = 7 }
+        local function with(k, v) local t = {} for a, b in pairs(base) do t[a] = b end t[k] = v return t end
+        fails(with("threshold", "300"), "threshold")
+        fails(with("threshold", "dark"), "threshold")
+        fails(with("method", "rotsprite"), "unknown method")
+        fails(with("easing", "bounce"), "unknown easing")
+        fails(with("to", 1), "one frame")
+        fails(with("from", 9), "range")
+        fails(with("source_frame", 8), "source frame")
+        fails(with("source_frame", 1.5), "source frame")
+        fails(with("layer", ""), "name")
+        for _, name in ipairs({ "body", "a very long layer name with spaces / and slashes ünïcode and more", "" }) do
+          local id = job.new_id(name, 1700000000, 999999)
+          assert(paths.valid_id(id), "invalid id " .. id)
+        end
+        assert(not paths.valid_id("../x") and not paths.valid_id(string.rep("a", 65)) and not paths.valid_id(""))
+        "#,
+    );
+}
+
+#[test]
+fn paths_module_finds_the_daemons_default_root_and_job_folders() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local paths = require "pixtween.paths"
+        local function env(t) return function(k) return t[k] end end
+        assert(paths.default_root(env{ PIXTWEEN_HOME = "/srv/pt", HOME = "/h" }, "Linux", "/") == "/srv/pt")
+        assert(paths.default_root(env{ HOME = "/h" }, "Linux", "/") == "/h/.local/share/pixtween")
+        assert(paths.default_root(env{ HOME = "/h", XDG_DATA_HOME = "/x/data" }, "Linux", "/") == "/x/data/pixtween")
+        assert(paths.default_root(env{ HOME = "/h", XDG_DATA_HOME = "relative" }, "Linux", "/") == "/h/.local/share/pixtween")
+        assert(paths.default_root(env{ HOME = "/Users/a" }, "macOS", "/") == "/Users/a/Library/Application Support/pixtween")
+        assert(paths.default_root(env{ APPDATA = [[C:\Users\a\AppData\Roaming]] }, "Windows", "\\") == [[C:\Users\a\AppData\Roaming\pixtween]])
+        assert(paths.default_root(env{}, "Linux", "/") == nil)
+        local p = paths.job_paths("/r/", "ase-1", "/")
+        assert(p.tmp == "/r/tmp/ase-1" and p.new == "/r/new/ase-1" and p.cur == "/r/cur/ase-1")
+        assert(p.done == "/r/done/ase-1" and p.failed == "/r/failed/ase-1" and p.cancel == "/r/cancel/ase-1")
+        assert(p.daemon == "/r/daemon.json")
+        assert(not pcall(paths.job_paths, "/r", "a/b", "/"))
+        assert(paths.is_plain_file_name("frame_0000.png") and not paths.is_plain_file_name("../x.png"))
+        assert(not paths.is_plain_file_name("/etc/passwd") and not paths.is_plain_file_name([[a\b]]))
+        "#,
+    );
+}
+
+#[test]
+fn anchors_module_reads_keys_and_name_at_frame_slices() {
+    let lua = pure_lua();
+    // A sheet authored here, as Aseprite writes it (slices newest first, numbers as floats).
+    run(
+        &lua,
+        r#"
+        local anchors = require "pixtween.anchors"
+        local sheet = { meta = { slices = {
+          { name = "tail@3", keys = { { frame = 0.0, bounds = { x = -2.0, y = 5.0, w = 4.0, h = 3.0 }, pivot = { x = 1.0, y = 2.0 } } } },
+          { name = "head", keys = { { frame = 0.0, bounds = { x = 4.0, y = 3.0, w = 1.0, h = 1.0 } },
+                                    { frame = 5.0, bounds = { x = 6.0, y = 2.0, w = 3.0, h = 3.0 } } } },
+          { name = "tail", keys = { { frame = 0.0, bounds = { x = 0.0, y = 0.0, w = 2.0, h = 2.0 } } } },
+        } } }
+        local info = anchors.from_sheet(sheet)
+        assert(#info.names == 2 and info.names[1] == "head" and info.names[2] == "tail")
+        assert(info.poses.head[0].x == 4 and info.poses.head[0].y == 3)
+        assert(info.poses.head[5].x == 7 and info.poses.head[5].y == 3, "centre of a 3x3 key")
+        assert(info.poses.tail[0].x == 0.5 and info.poses.tail[0].y == 0.5, "centre of a 2x2 slice")
+        assert(info.poses.tail[2].x == -1 and info.poses.tail[2].y == 7, "pivot relative to the bounds")
+        assert(table.concat(info.pose_frames, ",") == "0,2,5")
+        local from, to = anchors.default_range(info, 1)
+        assert(from == 1 and to == 6)
+        from, to = anchors.default_range(info, 4)
+        assert(from == 4 and to == 6)
+        local none, err = anchors.default_range(info, 6)
+        assert(none == nil and err:find("NAME@F"))
+        assert(#anchors.from_sheet({ meta = {} }).names == 0)
+        local b, f = anchors.parse_name("a0@7"); assert(b == "a0" and f == 7)
+        b, f = anchors.parse_name("a0@0"); assert(b == "a0@0" and f == nil)
+        b, f = anchors.parse_name("@3"); assert(b == "@3" and f == nil)
+        assert(anchors.next_name({}) == "anchor1")
+        assert(anchors.next_name({ "anchor1", "anchor3@5", "x", "anchorX" }) == "anchor4")
+        local cx, cy = anchors.center(10, 4, 5, 2); assert(cx == 12 and cy == 4)
+        "#,
+    );
+}
+
+#[test]
+fn anchors_module_agrees_on_the_real_keyed_named_and_probe_exports() {
+    let Some(shared) = shared_aseprite() else {
+        println!("skipped: ../shared/aseprite is absent");
+        return;
+    };
+    let lua = pure_lua();
+    install_native(&lua).unwrap();
+    let dir = shared.to_string_lossy().to_string();
+    lua.globals().set("SHARED", dir).unwrap();
+    run(
+        &lua,
+        r#"
+        local anchors = require "pixtween.anchors"
+        local function load(name)
+          local f = assert(io.open(SHARED .. "/" .. name .. "/sheet.json")); local s = f:read("a"); f:close()
+          return anchors.from_sheet(__native.json_decode(s))
+        end
+        local twin_rest = { a0 = { 16, 13 }, a1 = { 13, 21 }, a2 = { 20, 21 } }
+        local twin_pose = { a0 = { 18, 13 }, a1 = { 11, 19 }, a2 = { 18, 22 } }
+        for _, which in ipairs({ "keyed", "indexed", "named" }) do
+          local info = load(which)
+          assert(table.concat(info.names, ",") == "a0,a1,a2", which)
+          assert(table.concat(info.pose_frames, ",") == "0,6", which)
+          for name, p in pairs(twin_rest) do
+            assert(info.poses[name][0].x == p[1] and info.poses[name][0].y == p[2], which .. " rest " .. name)
+            local q = twin_pose[name]
+            assert(info.poses[name][6].x == q[1] and info.poses[name][6].y == q[2], which .. " pose " .. name)
+          end
+          local from, to = anchors.default_range(info, 1)
+          assert(from == 1 and to == 7, which)
+        end
+        local probe = load("probe")
+        assert(probe.poses.tail[2].x == -1 and probe.poses.tail[2].y == 7)
+        assert(probe.poses.head[0].x == 4 and probe.poses.head[0].y == 3)
+        "#,
+    );
+}
+
+#[test]
+fn progress_module_reads_heartbeats_and_job_states() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local progress = require "pixtween.progress"
+        assert(progress.parse_rfc3339("1970-01-01T00:00:00Z") == 0)
+        assert(progress.parse_rfc3339("2000-03-01T00:00:00+01:00") == 951865200)
+        assert(progress.parse_rfc3339("2024-02-29T12:30:15.250Z") == 1709209815.25)
+        assert(progress.parse_rfc3339("yesterday") == nil)
+        local now = 1709209820
+        assert(progress.daemon_alive({ beat = "2024-02-29T12:30:15Z" }, now) == true)
+        local ok, why = progress.daemon_alive({ beat = "2024-02-29T12:30:10Z" }, now + 1)
+        assert(ok == false and why == "stale")
+        assert(progress.daemon_alive({ beat = now - 2 }, now) == true)
+        assert(progress.daemon_alive({ beat = (now - 2) * 1000 }, now) == true, "milliseconds")
+        assert(select(2, progress.daemon_alive(nil, now)) == "absent")
+        assert(select(2, progress.daemon_alive({ pid = 1 }, now)) == "unreadable")
+        local dirs, files = {}, {}
+        local io_ = { is_dir = function(p) return dirs[p] end, read_json = function(p) return files[p] end,
+                      join = function(a, b) return a .. "/" .. b end }
+        local p = { new = "R/new/j", cur = "R/cur/j", done = "R/done/j", failed = "R/failed/j" }
+        assert(progress.job_state(io_, p).state == "missing")
+        dirs["R/new/j"] = true
+        assert(progress.job_state(io_, p).state == "queued")
+        dirs["R/new/j"] = nil; dirs["R/cur/j"] = true
+        files["R/cur/j/progress.json"] = { state = "running", stage = "optimize", frames_done = 3.0, frames_total = 12.0 }
+        local st = progress.job_state(io_, p)
+        assert(st.state == "running" and progress.describe(st) == "optimize: 3/12 frames")
+        dirs["R/cur/j"] = nil; dirs["R/failed/j"] = true
+        files["R/failed/j/error.json"] = { format = "pixtween/1-error", kind = "bad_request", message = "no anchors", field = "keyframes[2].frame" }
+        st = progress.job_state(io_, p)
+        assert(st.state == "failed" and st.kind == "bad_request" and st.message == "no anchors" and st.field == "keyframes[2].frame")
+        dirs["R/done/j"] = true
+        assert(progress.job_state(io_, p).state == "done")
+        "#,
+    );
+}
+
+#[test]
+fn import_module_plans_cels_frames_and_which_layer_to_replace() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local import = require "pixtween.import"
+        local result = { format = "pixtween/1-result", method = "optimized", frames = {
+          { frame = 4.0, file = "frame_0002.png" }, { frame = 2.0, file = "frame_0000.png", keyframe = true },
+          { frame = 3.0, file = "frame_0001.png" } } }
+        local plan = assert(import.plan(result, { frame_count = 3, last_duration = 0.25 }))
+        assert(plan.add_frames == 2 and plan.new_duration == 0.25)
+        assert(#plan.cels == 3 and plan.cels[1].frame == 3 and plan.cels[1].file == "frame_0000.png")
+        assert(plan.cels[3].frame == 5 and plan.cels[3].x == 0 and plan.cels[3].y == 0)
+        assert(math.type(plan.cels[1].frame) == "integer")
+        assert(assert(import.plan(result, { frame_count = 9, last_duration = 0.1 })).add_frames == 0)
+        local function bad(r, pat)
+          local p, err = import.plan(r, { frame_count = 3 })
+          assert(p == nil and err:find(pat), tostring(err))
+        end
+        bad(nil, "result.json")
+        bad({ format = "pixtween/1", frames = {} }, "pixtween/1%-result")
+        bad({ format = "pixtween/1-result", frames = {} }, "no frames")
+        bad({ format = "pixtween/1-result", frames = { { frame = 0, file = "../x.png" } } }, "file")
+        bad({ format = "pixtween/1-result", frames = { { frame = 0, file = "/abs.png" } } }, "file")
+        bad({ format = "pixtween/1-result", frames = { { frame = -1, file = "a.png" } } }, "frame number")
+        bad({ format = "pixtween/1-result", frames = { { frame = 0, file = "a.png" }, { frame = 0, file = "b.png" } } }, "twice")
+        local c = import.choose_layer({ { name = "body" } }, "body tween")
+        assert(c.action == "create" and c.name == "body tween")
+        c = import.choose_layer({ { name = "body" }, { name = "body tween", ours = true } }, "body tween")
+        assert(c.action == "replace" and c.index == 2)
+        c = import.choose_layer({ { name = "body" }, { name = "body tween" }, { name = "body tween 2" } }, "body tween")
+        assert(c.action == "create" and c.name == "body tween 3" and c.clash == 2, "never the artist's layer")
+        assert(import.default_layer_name("body") == "body tween")
+        "#,
+    );
+}
+
+// ---------------------------------------------------------------------------
+// End to end: the extension in the fake editor, a fake daemon thread that
+// follows the job-folder protocol of issue 4 (new -> cur -> done/failed,
+// progress.json, daemon.json heartbeat, cancel/<id>).
+
+/// The Aseprite job as the daemon parses it: unknown fields and non-integer
+/// frame numbers are refused, as serde refuses them in the real daemon.
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(dead_code)]
+struct AseJob {
+    format: String,
+    sheet: String,
+    layer: String,
+    source_frame: u32,
+    frames: AseFrames,
+    method: String,
+    easing: String,
+    features: serde_json::Value,
+}
+
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AseFrames {
+    from: u32,
+    to: u32,
+}
+
+fn rfc3339_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs() as i64;
+    let (days, rem) = (secs.div_euclid(86400), secs.rem_euclid(86400));
+    // civil_from_days (H. Hinnant)
+    let z = days + 719468;
+    let era = z.div_euclid(146097);
+    let doe = z - era * 146097;
+    let yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+struct FakeDaemon {
+    stop: Arc<AtomicBool>,
+    handle: Option<std::thread::JoinHandle<Vec<String>>>,
+}
+
+impl FakeDaemon {
+    /// Serves ROOT until stopped; returns what it saw (one line per job).
+    fn start(root: &Path, hold: Duration) -> FakeDaemon {
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let root_for_wait = root.to_path_buf();
+        let root = root.to_path_buf();
+        let handle = std::thread::spawn(move || {
+            let mut seen = Vec::new();
+            for d in ["tmp", "new", "cur", "done", "failed", "cancel"] {
+                std::fs::create_dir_all(root.join(d)).unwrap();
+            }
+            while !flag.load(Ordering::SeqCst) {
+                let beat = serde_json::json!({"pid": std::process::id(), "version": "0.1.0",
+                    "started": rfc3339_now(), "beat": rfc3339_now()});
+                std::fs::write(root.join("daemon.json.tmp"), beat.to_string()).unwrap();
+                std::fs::rename(root.join("daemon.json.tmp"), root.join("daemon.json")).unwrap();
+                let mut ids: Vec<String> = std::fs::read_dir(root.join("new"))
+                    .unwrap()
+                    .filter_map(|e| e.ok())
+                    .map(|e| e.file_name().to_string_lossy().into_owned())
+                    .collect();
+                ids.sort();
+                for id in ids {
+                    let cur = root.join("cur").join(&id);
+                    std::fs::rename(root.join("new").join(&id), &cur).unwrap();
+                    seen.push(serve_job(&root, &id, &cur, hold));
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            seen
+        });
+        let beat = root_for_wait.join("daemon.json");
+        for _ in 0..500 {
+            if beat.is_file() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        FakeDaemon {
+            stop,
+            handle: Some(handle),
+        }
+    }
+
+    fn stop(mut self) -> Vec<String> {
+        self.stop.store(true, Ordering::SeqCst);
+        self.handle.take().unwrap().join().unwrap()
+    }
+}
+
+/// One job: frames from..=to, each the sheet's source frame moved right by
+/// (frame - from) pixels, so the test can tell the frames apart.
+fn serve_job(root: &Path, id: &str, cur: &Path, hold: Duration) -> String {
+    let fail = |kind: &str, message: &str| {
+        let err =
+            serde_json::json!({"format": "pixtween/1-error", "kind": kind, "message": message});
+        std::fs::write(cur.join("error.json"), err.to_string()).unwrap();
+        std::fs::rename(cur, root.join("failed").join(id)).unwrap();
+        format!("{id} failed {kind}")
+    };
+    let text = std::fs::read_to_string(cur.join("job.json")).unwrap();
+    let job: AseJob = match serde_json::from_str(&text) {
+        Ok(j) => j,
+        Err(e) => return fail("bad_request", &format!("job.json: {e}")),
+    };
+    if job.format != "pixtween/1-aseprite" || job.sheet != "sheet.json" {
+        return fail("bad_request", "wrong format");
+    }
+    if job.method == "nearest" {
+        return fail(
+            "bad_request",
+            "anchor a9 is outside the sprite (fake daemon)",
+        );
+    }
+    let sheet: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cur.join("sheet.json")).unwrap()).unwrap();
+    let png = image::open(cur.join(sheet["meta"]["image"].as_str().unwrap()))
+        .unwrap()
+        .to_rgba8();
+    let fr = &sheet["frames"][job.source_frame as usize]["frame"];
+    let (fx, fw, fh) = (
+        fr["x"].as_u64().unwrap() as u32,
+        fr["w"].as_u64().unwrap() as u32,
+        fr["h"].as_u64().unwrap() as u32,
+    );
+    let total = job.frames.to - job.frames.from + 1;
+    let out = root.join("tmp").join(format!("daemon-{id}"));
+    std::fs::create_dir_all(&out).unwrap();
+    let mut frames = Vec::new();
+    for (i, f) in (job.frames.from..=job.frames.to).enumerate() {
+        if root.join("cancel").join(id).exists() {
+            let _ = std::fs::remove_dir_all(&out);
+            return fail("cancelled", "cancelled by the user");
+        }
+        let prog = serde_json::json!({"state": "running", "stage": "optimize", "frames_done": i,
+            "frames_total": total, "updated": rfc3339_now()});
+        std::fs::write(cur.join("progress.json.tmp"), prog.to_string()).unwrap();
+        std::fs::rename(cur.join("progress.json.tmp"), cur.join("progress.json")).unwrap();
+        std::thread::sleep(hold);
+        let shift = f - job.frames.from;
+        let img = image::RgbaImage::from_fn(fw, fh, |x, y| {
+            if x >= shift {
+                *png.get_pixel(fx + x - shift, y)
+            } else {
+                image::Rgba([0, 0, 0, 0])
+            }
+        });
+        let name = format!("frame_{i:04}.png");
+        img.save(out.join(&name)).unwrap();
+        frames
+            .push(serde_json::json!({"frame": f, "file": name, "keyframe": f == job.frames.from}));
+    }
+    let result =
+        serde_json::json!({"format": "pixtween/1-result", "method": job.method, "frames": frames});
+    std::fs::write(out.join("result.json"), result.to_string()).unwrap();
+    for e in std::fs::read_dir(cur).unwrap().filter_map(|e| e.ok()) {
+        std::fs::copy(e.path(), out.join(e.file_name())).unwrap();
+    }
+    std::fs::rename(&out, root.join("done").join(id)).unwrap();
+    std::fs::remove_dir_all(cur).unwrap();
+    format!(
+        "{id} done {} frames {}..{} {}",
+        total, job.frames.from, job.frames.to, job.method
+    )
+}
+
+/// A small sprite drawn in code: layer "body" with a 3-pixel bar on frame 1,
+/// 3 frames (the last 0.25 s), anchor slices `a` and `b` with a pose on frame 3.
+const SMALL_SPRITE: &str = r#"
+    local spr = Sprite(8, 6, ColorMode.MODE)
+    spr.layers[1].name = "body"
+    if spr.colorMode == ColorMode.INDEXED then
+      fake.set_palette(spr, { {0, 0, 0, 0}, {20, 12, 28, 255}, {200, 80, 40, 255} })
+    end
+    local img = Image(spr.spec)
+    local ink = spr.colorMode == ColorMode.INDEXED and 1 or app.pixelColor.rgba(20, 12, 28, 255)
+    for x = 1, 3 do img:drawPixel(x, 2, ink) end
+    spr:newCel(spr.layers[1], 1, img, Point(0, 0))
+    spr:newEmptyFrame(2)
+    spr:newEmptyFrame(3)
+    spr.frames[3].duration = 0.25
+    local a = spr:newSlice(Rectangle(1, 2, 1, 1)); a.name = "a"
+    local b = spr:newSlice(Rectangle(3, 2, 1, 1)); b.name = "b"
+    fake.set_slice_key(b, 2, Rectangle(3, 4, 1, 1))
+    body_image = img
+    sprite = spr
+"#;
+
+fn setup_extension(root: &Path, mode: &str, ui: bool) -> Lua {
+    let lua = fake_lua();
+    run(&lua, &SMALL_SPRITE.replace("MODE", mode));
+    run(
+        &lua,
+        &format!(
+            "app.params.pixtween_root = {:?}; app.isUIAvailable = {ui}; fake.load_extension({:?})",
+            root.to_string_lossy(),
+            lua_dir().to_string_lossy()
+        ),
+    );
+    lua
+}
+
+fn eval<T: mlua::FromLua>(lua: &Lua, code: &str) -> T {
+    match lua.load(code).eval::<T>() {
+        Ok(v) => v,
+        Err(e) => panic!("Lua error in {code}: {e}"),
+    }
+}
+
+fn dir_entries(p: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(p)
+        .map(|rd| {
+            rd.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+/// What the import must have done to SMALL_SPRITE for a job over frames 1..=to.
+fn assert_imported(lua: &Lua, to: i64, layer_name: &str) {
+    assert_eq!(
+        eval::<i64>(lua, "return #sprite.layers"),
+        2,
+        "printed: {:?}",
+        out_lines(lua)
+    );
+    assert_eq!(eval::<String>(lua, "return sprite.layers[1].name"), "body");
+    assert_eq!(
+        eval::<String>(lua, "return sprite.layers[2].name"),
+        layer_name
+    );
+    assert_eq!(eval::<i64>(lua, "return #sprite.frames"), to.max(3));
+    assert_eq!(eval::<i64>(lua, "return #sprite.layers[2].cels"), to);
+    // frame k holds the bar moved right by k-1 pixels, at the canvas origin
+    for k in 1..=to {
+        let code = format!(
+            "local c = sprite.layers[2]:cel({k}); return c.position.x .. ',' .. c.position.y .. ',' .. \
+             (c.image:getPixel({x}, 2) ~= 0 and 'ink' or 'empty') .. ',' .. (c.image:getPixel({x0}, 2) ~= 0 and 'ink' or 'empty')",
+            x = k,
+            x0 = k - 1 + 3 + 1
+        );
+        assert_eq!(eval::<String>(lua, &code), "0,0,ink,empty", "frame {k}");
+    }
+    // the source layer is untouched: one cel, the same image object and pixels
+    assert_eq!(eval::<i64>(lua, "return #sprite.layers[1].cels"), 1);
+    assert!(eval::<bool>(
+        lua,
+        "return sprite.layers[1]:cel(1).image == body_image"
+    ));
+    assert!(eval::<bool>(
+        lua,
+        "return body_image:getPixel(1, 2) ~= 0 and body_image:getPixel(4, 2) == 0"
+    ));
+    // durations kept; added frames take the last one's
+    assert_eq!(
+        eval::<String>(
+            lua,
+            "local t = {} for i, f in ipairs(sprite.frames) do t[i] = f.duration end return table.concat(t, ',')"
+        ),
+        ["0.1", "0.1", "0.25", "0.25", "0.25", "0.25"][..(to.max(3) as usize)].join(",")
+    );
+    // the new layer is marked as pixtween's
+    assert_eq!(
+        eval::<String>(
+            lua,
+            "return sprite.layers[2].properties('pixtween/pixtween').tween_of"
+        ),
+        "body"
+    );
+}
+
+#[test]
+fn batch_tween_exports_submits_and_imports_in_one_undo_step() {
+    let root = temp_dir("e2e");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(5));
+    let lua = setup_extension(&root, "RGB", false);
+    let undo_before: i64 = eval(&lua, "return fake.undo_depth(sprite)");
+    run(&lua, "app.command.PixtweenTween()");
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 1, "{seen:?}");
+    assert!(
+        seen[0].ends_with("done 3 frames 0..2 optimized"),
+        "{seen:?}"
+    );
+    assert_imported(&lua, 3, "body tween");
+    // exactly one transaction, one undo step, and one undo reverts it all
+    assert_eq!(eval::<i64>(&lua, "return fake.transactions"), 1);
+    assert_eq!(
+        eval::<i64>(&lua, "return fake.undo_depth(sprite)"),
+        undo_before + 1
+    );
+    assert_eq!(
+        eval::<String>(&lua, "local l = fake.undo_labels(sprite); return l[#l]"),
+        "pixtween: tween body"
+    );
+    run(&lua, "app.undo()");
+    assert_eq!(eval::<i64>(&lua, "return #sprite.layers"), 1);
+    assert_eq!(eval::<i64>(&lua, "return #sprite.cels"), 1);
+    // the job folder went tmp -> new -> cur -> done; the exported sheet has the layer only
+    assert!(dir_entries(&root.join("new")).is_empty() && dir_entries(&root.join("cur")).is_empty());
+    let done = dir_entries(&root.join("done"));
+    assert_eq!(done.len(), 1);
+    let job_dir = root.join("done").join(&done[0]);
+    let files = dir_entries(&job_dir);
+    for f in [
+        "job.json",
+        "sheet.json",
+        "sheet.png",
+        "result.json",
+        "frame_0000.png",
+    ] {
+        assert!(files.contains(&f.to_string()), "{f} in {files:?}");
+    }
+    let job: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(job_dir.join("job.json")).unwrap()).unwrap();
+    assert_eq!(
+        job,
+        serde_json::json!({"format": "pixtween/1-aseprite", "sheet": "sheet.json", "layer": "body",
+            "source_frame": 0, "frames": {"from": 0, "to": 2}, "method": "optimized",
+            "easing": "ease-in-out", "features": {"threshold": "auto"}})
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn batch_tween_adds_frames_replaces_only_its_own_layer_and_keeps_indexed_mode() {
+    let root = temp_dir("e2e-indexed");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_extension(&root, "INDEXED", false);
+    run(
+        &lua,
+        "app.params.pixtween_to = '5'; app.command.PixtweenTween()",
+    );
+    assert_imported(&lua, 5, "body tween");
+    assert!(eval::<bool>(
+        &lua,
+        "return sprite.layers[2]:cel(2).image.colorMode == ColorMode.INDEXED"
+    ));
+    assert_eq!(
+        eval::<i64>(&lua, "return sprite.layers[2]:cel(1).image:getPixel(1, 2)"),
+        1,
+        "palette index back"
+    );
+    // again: the layer pixtween made is replaced, not duplicated
+    run(&lua, "app.command.PixtweenTween()");
+    assert_imported(&lua, 5, "body tween");
+    // a layer the artist made with that name is never replaced
+    run(
+        &lua,
+        "sprite.layers[2].properties('pixtween/pixtween').tween_of = nil; app.command.PixtweenTween()",
+    );
+    assert_eq!(eval::<i64>(&lua, "return #sprite.layers"), 3);
+    assert_eq!(
+        eval::<String>(&lua, "return sprite.layers[2].name"),
+        "body tween 2"
+    );
+    assert_eq!(
+        eval::<String>(&lua, "return sprite.layers[3].name"),
+        "body tween"
+    );
+    assert_eq!(
+        eval::<i64>(&lua, "return #sprite.layers[3].cels"),
+        5,
+        "the artist's layer kept its cels"
+    );
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 3, "{seen:?}");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn errors_a_user_understands_no_daemon_no_anchors_failed_job() {
+    // no daemon: nothing is exported, the message says how to start it
+    let root = temp_dir("e2e-errors");
+    let lua = setup_extension(&root, "RGB", false);
+    run(&lua, "app.command.PixtweenTween()");
+    let out = out_lines(&lua).join("\n");
+    assert!(
+        out.contains("No pixtween daemon is running") && out.contains("pixtween watch"),
+        "{out}"
+    );
+    assert!(
+        out.contains(&root.to_string_lossy().to_string()),
+        "shows the folder: {out}"
+    );
+    assert!(dir_entries(&root.join("tmp")).is_empty());
+    assert_eq!(eval::<i64>(&lua, "return #sprite.layers"), 1);
+
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    // a failed job: the daemon's message, the sprite untouched
+    let lua = setup_extension(&root, "RGB", false);
+    run(
+        &lua,
+        "app.params.pixtween_method = 'nearest'; app.command.PixtweenTween()",
+    );
+    let out = out_lines(&lua).join("\n");
+    assert!(
+        out.contains("anchor a9 is outside the sprite (fake daemon)"),
+        "{out}"
+    );
+    assert_eq!(eval::<i64>(&lua, "return #sprite.layers"), 1);
+    // no anchors: how to add them; the temporary export is removed
+    let lua = setup_extension(&root, "RGB", false);
+    run(
+        &lua,
+        "for _, s in ipairs(sprite.slices) do sprite:deleteSlice(s) end app.command.PixtweenTween()",
+    );
+    let out = out_lines(&lua).join("\n");
+    assert!(
+        out.contains("no anchors") && out.contains("Add anchor") && out.contains("NAME@F"),
+        "{out}"
+    );
+    // no pose after the source frame
+    let lua = setup_extension(&root, "RGB", false);
+    run(&lua, "app.frame = 3; app.command.PixtweenTween()");
+    let out = out_lines(&lua).join("\n");
+    assert!(
+        out.contains("one frame") || out.contains("no anchor has a pose"),
+        "{out}"
+    );
+    let seen = daemon.stop();
+    assert_eq!(
+        seen.len(),
+        1,
+        "only the failing job reached the daemon: {seen:?}"
+    );
+    assert!(
+        dir_entries(&root.join("tmp")).is_empty(),
+        "{:?}",
+        dir_entries(&root.join("tmp"))
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn add_anchor_names_slices_anchor1_anchor2_at_the_selection_centre() {
+    let lua = fake_lua();
+    run(&lua, "sprite = Sprite(10, 8)");
+    run(
+        &lua,
+        &format!("fake.load_extension({:?})", lua_dir().to_string_lossy()),
+    );
+    run(&lua, "app.command.PixtweenAddAnchor()");
+    run(
+        &lua,
+        "sprite.selection:select(Rectangle(2, 2, 3, 3)); app.command.PixtweenAddAnchor()",
+    );
+    let got: String = eval(
+        &lua,
+        "local t = {} for _, s in ipairs(sprite.slices) do t[#t+1] = s.name .. '@' .. s.bounds.x .. ',' .. s.bounds.y .. 'x' .. s.bounds.width end return table.concat(t, ' ')",
+    );
+    assert_eq!(got, "anchor2@3,3x1 anchor1@4,3x1");
+    assert_eq!(eval::<i64>(&lua, "return fake.transactions"), 2);
+}
+
+/// The editor path: dialog, OK, a Timer polling progress, import; Cancel; closing the sprite.
+#[test]
+fn dialog_submits_polls_with_a_timer_and_cancels() {
+    let root = temp_dir("e2e-ui");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(100));
+    let lua = setup_extension(&root, "RGB", true);
+    run(
+        &lua,
+        "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]",
+    );
+    assert_eq!(
+        eval::<String>(
+            &lua,
+            "return dlg.data.from .. '-' .. dlg.data.to .. ' ' .. dlg.data.target"
+        ),
+        "1-3 body tween"
+    );
+    assert_eq!(eval::<String>(&lua, "return dlg:text('anchors')"), "a, b");
+    run(&lua, "dlg:press('ok')");
+    let mut statuses = Vec::new();
+    for _ in 0..400 {
+        run(&lua, "fake.tick()");
+        statuses.push(eval::<String>(&lua, "return dlg:text('status')"));
+        if eval::<i64>(&lua, "return fake.running_timers()") == 0 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert_eq!(
+        eval::<i64>(&lua, "return fake.running_timers()"),
+        0,
+        "the job finished"
+    );
+    assert!(
+        statuses
+            .iter()
+            .any(|s| s.contains("optimize:") && s.contains("/3 frames")),
+        "{statuses:?}"
+    );
+    assert!(
+        !eval::<bool>(&lua, "return rawget(dlg, '_shown')"),
+        "dialog closed"
+    );
+    assert_imported(&lua, 3, "body tween");
+    assert_eq!(eval::<i64>(&lua, "return fake.transactions"), 1);
+
+    // Cancel while the daemon works writes cancel/<id>; nothing is imported.
+    run(
+        &lua,
+        "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]; dlg:press('ok')",
+    );
+    std::thread::sleep(Duration::from_millis(40));
+    run(&lua, "fake.tick(); dlg:press('cancel')");
+    assert_eq!(dir_entries(&root.join("cancel")).len(), 1);
+    assert_eq!(eval::<i64>(&lua, "return fake.running_timers()"), 0);
+    // Closing the sprite while a job runs cancels it, and nothing crashes.
+    run(
+        &lua,
+        "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]; dlg:press('ok')",
+    );
+    run(&lua, "sprite:close(); fake.tick(); fake.tick()");
+    assert_eq!(dir_entries(&root.join("cancel")).len(), 2);
+    assert_eq!(eval::<i64>(&lua, "return fake.running_timers()"), 0);
+    assert_eq!(
+        eval::<i64>(&lua, "return fake.transactions"),
+        1,
+        "no import after cancel or close"
+    );
+    run(&lua, "fake.unload_extension()");
+    for _ in 0..300 {
+        if dir_entries(&root.join("failed")).len() == 2 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 3, "{seen:?}");
+    assert!(
+        seen[1].ends_with("failed cancelled") && seen[2].ends_with("failed cancelled"),
+        "{seen:?}"
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// Against the real `pixtween watch` once the daemon lands (issue 4).
+#[test]
+#[ignore = "needs daemon"]
+fn batch_tween_with_the_real_daemon() {
+    let root = temp_dir("e2e-real");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_pixtween"))
+        .arg("watch")
+        .arg(&root)
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let lua = setup_extension(&root, "RGB", false);
+    run(
+        &lua,
+        "app.params.pixtween_timeout = '60'; app.command.PixtweenTween()",
+    );
+    let _ = child.kill();
+    let _ = child.wait();
+    assert_eq!(
+        eval::<i64>(&lua, "return #sprite.layers"),
+        2,
+        "{:?}",
+        out_lines(&lua)
+    );
+    assert_eq!(eval::<i64>(&lua, "return #sprite.layers[2].cels"), 3);
+    assert_eq!(eval::<i64>(&lua, "return #sprite.layers[1].cels"), 1);
+    assert_eq!(eval::<i64>(&lua, "return fake.transactions"), 1);
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+// ---------------------------------------------------------------------------
+// Packaging.
+
+/// Reads a stored zip back: (name, data) per entry, checking each CRC.
+fn read_stored_zip(bytes: &[u8]) -> Vec<(String, Vec<u8>)> {
+    let u16_at = |i: usize| u16::from_le_bytes([bytes[i], bytes[i + 1]]) as usize;
+    let u32_at =
+        |i: usize| u32::from_le_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
+    let mut out = Vec::new();
+    let mut i = 0;
+    while u32_at(i) == 0x0403_4b50 {
+        assert_eq!(u16_at(i + 8), 0, "stored method");
+        let crc = u32_at(i + 14);
+        let size = u32_at(i + 18) as usize;
+        let name_len = u16_at(i + 26);
+        let extra = u16_at(i + 28);
+        let name = String::from_utf8(bytes[i + 30..i + 30 + name_len].to_vec()).unwrap();
+        let start = i + 30 + name_len + extra;
+        let data = bytes[start..start + size].to_vec();
+        assert_eq!(package::crc32(&data), crc, "crc of {name}");
+        out.push((name, data));
+        i = start + size;
+    }
+    assert_eq!(
+        u32_at(i),
+        0x0201_4b50,
+        "central directory follows the entries"
+    );
+    let end = bytes.len() - 22;
+    assert_eq!(u32_at(end), 0x0605_4b50, "end of central directory");
+    assert_eq!(u16_at(end + 10), out.len());
+    out
+}
+
+#[test]
+fn package_extension_writes_a_zip_with_package_json_at_its_root_and_the_crates_version() {
+    assert_eq!(
+        package::crc32(b"123456789"),
+        0xCBF4_3926,
+        "the CRC-32 check value"
+    );
+    let out = temp_dir("package");
+    let path = package::package_extension(&out.join("sub")).unwrap();
+    assert_eq!(path.file_name().unwrap(), "pixtween.aseprite-extension");
+    let bytes = std::fs::read(&path).unwrap();
+    let entries = read_stored_zip(&bytes);
+    let names: Vec<&str> = entries.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names[0], "package.json");
+    // every file of lua/ is in the zip, byte for byte
+    let mut on_disk = Vec::new();
+    for dir in ["", "pixtween"] {
+        for e in std::fs::read_dir(lua_dir().join(dir))
+            .unwrap()
+            .filter_map(|e| e.ok())
+        {
+            if e.path().is_file() && !e.file_name().to_string_lossy().starts_with('.') {
+                let rel = if dir.is_empty() {
+                    e.file_name().to_string_lossy().into_owned()
+                } else {
+                    format!("{dir}/{}", e.file_name().to_string_lossy())
+                };
+                on_disk.push(rel);
+            }
+        }
+    }
+    on_disk.sort();
+    let mut zipped: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+    zipped.sort();
+    assert_eq!(zipped, on_disk);
+    for (name, data) in &entries {
+        assert_eq!(
+            data,
+            &std::fs::read(lua_dir().join(name)).unwrap(),
+            "{name}"
+        );
+    }
+    let manifest: serde_json::Value = serde_json::from_slice(&entries[0].1).unwrap();
+    assert_eq!(manifest["version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(manifest["name"], "pixtween");
+    assert_eq!(
+        manifest["contributes"]["scripts"][0]["path"],
+        "./extension.lua"
+    );
+    // reproducible, and readable by the system's unzip where there is one
+    let again = package::package_extension(&out.join("again")).unwrap();
+    assert_eq!(std::fs::read(again).unwrap(), bytes);
+    if let Ok(o) = std::process::Command::new("unzip")
+        .arg("-t")
+        .arg(&path)
+        .output()
+    {
+        assert!(
+            o.status.success(),
+            "unzip -t: {}",
+            String::from_utf8_lossy(&o.stdout)
+        );
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn lua_package_json_version_equals_cargo_toml_version() {
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(lua_dir().join("package.json")).unwrap())
+            .unwrap();
+    let cargo = std::fs::read_to_string(manifest_dir().join("Cargo.toml")).unwrap();
+    let version = cargo
+        .lines()
+        .find_map(|l| l.strip_prefix("version = \""))
+        .and_then(|v| v.strip_suffix('"'))
+        .unwrap();
+    assert_eq!(manifest["version"], version);
+    assert_eq!(version, env!("CARGO_PKG_VERSION"));
+}
