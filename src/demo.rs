@@ -49,7 +49,7 @@ fn pt(x: f64, y: f64) -> Point {
 
 /// Paints one outlined part: interior in `fill`, boundary in [`OUTLINE`].
 fn paint(sprite: &mut Sprite, shape: &Shape, fill: Rgba) {
-    let n = SIZE as i32;
+    let n = sprite.width() as i32;
     let inside =
         |p: Pixel| p.x >= 0 && p.y >= 0 && p.x < n && p.y < n && shape.contains(p.center());
     let mut member: Vec<bool> = (0..n * n)
@@ -88,7 +88,15 @@ fn paint(sprite: &mut Sprite, shape: &Shape, fill: Rgba) {
 /// The demo creature: a 48×48 horned frog-dragon with a tail, two legs and an
 /// arm, outlined in near-black.
 pub fn sprite() -> Sprite {
-    let mut s = Sprite::new(SIZE, SIZE);
+    creature(SIZE)
+}
+
+/// The demo creature drawn on a `size × size` canvas (its shapes scale, its
+/// outline stays one pixel wide). The benchmark uses it at 64×64.
+pub fn creature(size: u32) -> Sprite {
+    let k = f64::from(size) / f64::from(SIZE);
+    let pt = |x: f64, y: f64| Point::new(x * k, y * k);
+    let mut s = Sprite::new(size, size);
     // Back to front.
     paint(
         &mut s,
@@ -172,6 +180,8 @@ pub fn sprite() -> Sprite {
         BODY,
     );
     // Face: eyes with a one-pixel pupil, a cheek, a mouth line.
+    let px = |x: i32, y: i32| pt(f64::from(x), f64::from(y)).to_pixel();
+    let set = |s: &mut Sprite, x: i32, y: i32, c: Rgba| s.set(px(x, y), c);
     for (x, y) in [
         (20, 13),
         (21, 13),
@@ -182,17 +192,18 @@ pub fn sprite() -> Sprite {
         (27, 14),
         (28, 14),
     ] {
-        s.set(Pixel::new(x, y), EYE);
+        set(&mut s, x, y, EYE);
     }
-    s.set(Pixel::new(21, 14), OUTLINE);
-    s.set(Pixel::new(28, 14), OUTLINE);
-    for x in 22..=26 {
-        s.set(Pixel::new(x, 19), OUTLINE);
+    set(&mut s, 21, 14, OUTLINE);
+    set(&mut s, 28, 14, OUTLINE);
+    let (m0, m1) = (px(22, 19).x, px(26, 19).x);
+    for x in m0..=m1 {
+        s.set(Pixel::new(x, px(22, 19).y), OUTLINE);
     }
-    s.set(Pixel::new(21, 18), OUTLINE);
-    s.set(Pixel::new(27, 18), OUTLINE);
-    s.set(Pixel::new(18, 17), CHEEK);
-    s.set(Pixel::new(30, 17), CHEEK);
+    set(&mut s, 21, 18, OUTLINE);
+    set(&mut s, 27, 18, OUTLINE);
+    set(&mut s, 18, 17, CHEEK);
+    set(&mut s, 30, 17, CHEEK);
     s
 }
 
@@ -210,7 +221,7 @@ pub fn anchors() -> Vec<(&'static str, Point)> {
 
 /// The demo's keyframes: frame number and the anchors that move there.
 /// A nod with a tail swish and a wave: rest, pose, rest.
-pub fn keyframes() -> Vec<(u32, Vec<(&'static str, Point)>)> {
+pub fn keyframes_spec() -> Vec<(u32, Vec<(&'static str, Point)>)> {
     let head = pt(24.0, 12.0);
     let body = pt(24.0, 29.0);
     let nod = body + (head - body).rotate(-0.35);
@@ -230,4 +241,38 @@ pub fn keyframes() -> Vec<(u32, Vec<(&'static str, Point)>)> {
         ),
         (12, vec![("head", head), ("tail", tail), ("hand", hand)]),
     ]
+}
+
+/// The demo's tween input: a canvas with room around the sprite for the
+/// pose, automatic outline threshold, ease-in-out.
+pub fn input(method: crate::pipeline::Method) -> crate::pipeline::TweenInput {
+    use crate::pipeline::{KeyPose, TweenInput};
+    let names: Vec<(&str, Point)> = anchors();
+    let mut pose: Vec<Point> = names.iter().map(|(_, p)| *p).collect();
+    let mut keyframes = Vec::new();
+    for (frame, moves) in keyframes_spec() {
+        for (name, p) in moves {
+            if let Some(i) = names.iter().position(|(n, _)| *n == name) {
+                pose[i] = p;
+            }
+        }
+        keyframes.push(KeyPose {
+            frame,
+            pose: pose.clone(),
+            easing: crate::arap::Easing::EaseInOut,
+        });
+    }
+    TweenInput {
+        source: sprite(),
+        anchors: names.iter().map(|(_, p)| *p).collect(),
+        keyframes,
+        method,
+        features: crate::lines::FeatureSource::Auto,
+        canvas: crate::raster::warp::Canvas {
+            width: SIZE + 16,
+            height: SIZE + 8,
+            offset_x: 8,
+            offset_y: 6,
+        },
+    }
 }

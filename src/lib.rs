@@ -26,6 +26,7 @@ pub mod mesh;
 pub mod optimize;
 pub mod pipeline;
 pub mod protocol;
+pub mod quality;
 pub mod raster;
 
 pub use error::{Error, ErrorKind, Result};

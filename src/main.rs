@@ -1,1 +1,5 @@
-fn main() {}
+//! The `pixtween` binary: a thin shell over [`pixtween::cli`].
+
+fn main() {
+    std::process::exit(pixtween::cli::main());
+}

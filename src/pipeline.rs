@@ -1,11 +1,126 @@
-//! The whole pipeline: a validated request in, frames out.
+//! The whole pipeline: a validated tween description in, frames out.
 //!
-//! OWNER: lead. This stub fixes the signatures the daemon and CLI code
-//! against; the body arrives with the engine.
+//! Paper §3 in order: feature lines are extracted once ([`crate::lines`]),
+//! the sprite is embedded in a mesh with the anchors as vertices
+//! ([`crate::mesh`]), each keyframe pose is solved by as-rigid-as-possible
+//! deformation and the frames between keyframes by as-rigid-as-possible
+//! interpolation ([`crate::arap`]), and every frame is rasterized by the
+//! chosen method ([`crate::raster`]).
 
 use std::path::Path;
+use std::time::Instant;
 
+use crate::arap::{Deformer, Easing, Interpolator};
 use crate::error::{Error, Result};
+use crate::geom::Point;
+use crate::lines::{FeatureSet, FeatureSource};
+use crate::mesh::{Bary, Mesh, MeshParams};
+use crate::protocol::{
+    FeatureSpec, FeatureStats, Limits, Request, ResultFile, ResultFrame,
+    Timings as ProtocolTimings, frame_file_name,
+};
+use crate::raster::Sprite;
+use crate::raster::bresenham::{
+    RasterLine, draw_lines, fill_without_lines, polyline_path_indices, rasterize_lines,
+};
+use crate::raster::io::{StagedDir, encode_gif, read_png, write_bytes_atomic, write_png_atomic};
+use crate::raster::nearest::nearest;
+use crate::raster::warp::{Canvas, inverse_map};
+
+pub use crate::protocol::Method;
+
+/// One keyframe: its frame number, the full pose of every anchor, and the
+/// easing of the segment that ends here.
+#[derive(Clone, Debug, PartialEq)]
+pub struct KeyPose {
+    pub frame: u32,
+    pub pose: Vec<Point>,
+    pub easing: Easing,
+}
+
+/// A validated tween: what the pipeline needs, nothing about files.
+#[derive(Clone, Debug)]
+pub struct TweenInput {
+    pub source: Sprite,
+    /// Rest positions of the anchors, in source pixel coordinates.
+    pub anchors: Vec<Point>,
+    /// At least one; frames strictly increasing; each pose has one point per
+    /// anchor.
+    pub keyframes: Vec<KeyPose>,
+    pub method: Method,
+    pub features: FeatureSource,
+    pub canvas: Canvas,
+}
+
+/// One produced frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    pub frame: u32,
+    pub keyframe: bool,
+    pub image: Sprite,
+}
+
+/// Milliseconds spent in each stage.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Timings {
+    pub extract: f64,
+    pub mesh: f64,
+    pub deform: f64,
+    pub raster: f64,
+    pub total: f64,
+}
+
+/// The result of a tween.
+#[derive(Clone, Debug)]
+pub struct Tween {
+    pub frames: Vec<Frame>,
+    pub features: FeatureSet,
+    pub mesh: Mesh,
+    pub timings: Timings,
+}
+
+impl Tween {
+    /// Checks what every tween must satisfy: one frame per frame number from
+    /// the first keyframe to the last, keyframes flagged, every frame of the
+    /// canvas size, and no colour that the source lacks.
+    pub fn check_invariants(&self, input: &TweenInput) -> std::result::Result<(), String> {
+        let (Some(first), Some(last)) = (input.keyframes.first(), input.keyframes.last()) else {
+            return Err("no keyframes".into());
+        };
+        let expected: Vec<u32> = (first.frame..=last.frame).collect();
+        let got: Vec<u32> = self.frames.iter().map(|f| f.frame).collect();
+        if got != expected {
+            return Err(format!("frame numbers {got:?}, expected {expected:?}"));
+        }
+        let palette = input.source.palette();
+        for f in &self.frames {
+            let is_key = input.keyframes.iter().any(|k| k.frame == f.frame);
+            if f.keyframe != is_key {
+                return Err(format!("frame {} keyframe flag is {}", f.frame, f.keyframe));
+            }
+            if (f.image.width(), f.image.height()) != (input.canvas.width, input.canvas.height) {
+                return Err(format!(
+                    "frame {} is {}×{}, not the canvas size",
+                    f.frame,
+                    f.image.width(),
+                    f.image.height()
+                ));
+            }
+            if let Some(c) = f
+                .image
+                .pixels()
+                .iter()
+                .find(|c| crate::raster::is_opaque(**c) && palette.binary_search(c).is_err())
+            {
+                return Err(format!(
+                    "frame {} has colour {c:?}, which the source lacks",
+                    f.frame
+                ));
+            }
+        }
+        Ok(())
+    }
+}
 
 /// Where a running job is, reported to a [`Progress`] callback.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -20,11 +135,348 @@ pub struct ProgressReport {
 /// which then ends with [`Error::Cancelled`] and writes nothing.
 pub type Progress<'a> = &'a (dyn Fn(&ProgressReport) -> bool + Sync);
 
+/// A progress callback that never cancels.
+pub fn no_progress(_: &ProgressReport) -> bool {
+    true
+}
+
+fn ms(since: Instant) -> f64 {
+    since.elapsed().as_secs_f64() * 1000.0
+}
+
+/// The deformed mesh of every frame from the first keyframe to the last.
+struct Motion {
+    /// `(frame number, is keyframe, vertex positions)`.
+    shapes: Vec<(u32, bool, Vec<Point>)>,
+}
+
+fn solve_motion(mesh: &Mesh, anchor_vertices: &[usize], keys: &[KeyPose]) -> Result<Motion> {
+    let deformer = Deformer::new(mesh, anchor_vertices)?;
+    let key_shapes: Vec<Vec<Point>> = keys.iter().map(|k| deformer.deform(&k.pose)).collect();
+    let interp = Interpolator::new(mesh, &key_shapes, anchor_vertices)?;
+    let mut shapes = Vec::new();
+    for (k, key) in keys.iter().enumerate() {
+        shapes.push((key.frame, true, key_shapes[k].clone()));
+        if let Some(next) = keys.get(k + 1) {
+            let span = f64::from(next.frame - key.frame);
+            for f in key.frame + 1..next.frame {
+                let s = next.easing.apply(f64::from(f - key.frame) / span);
+                shapes.push((f, false, interp.at(k, s)));
+            }
+        }
+    }
+    Ok(Motion { shapes })
+}
+
+/// Runs a validated tween.
+pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
+    let t_total = Instant::now();
+    let mut timings = Timings::default();
+    let frames_total = match (input.keyframes.first(), input.keyframes.last()) {
+        (Some(a), Some(b)) => (b.frame - a.frame) as usize + 1,
+        _ => return Err(Error::Internal("tween without keyframes".into())),
+    };
+    let report = |stage, done| {
+        if progress(&ProgressReport {
+            stage,
+            frames_done: done,
+            frames_total,
+        }) {
+            Ok(())
+        } else {
+            Err(Error::Cancelled)
+        }
+    };
+
+    report("extract", 0)?;
+    let t = Instant::now();
+    let features = crate::lines::extract(&input.source, &input.features)?;
+    timings.extract = ms(t);
+
+    report("mesh", 0)?;
+    let t = Instant::now();
+    let built = crate::mesh::build(&input.source, &input.anchors, &MeshParams::default())?;
+    let mesh = built.mesh;
+    let locator = mesh.locator();
+    let line_barys: Vec<Vec<Bary>> = features
+        .lines
+        .iter()
+        .map(|l| locator.locate_all(&l.polyline))
+        .collect::<Option<_>>()
+        .ok_or_else(|| Error::Internal("a feature line lies outside the mesh".into()))?;
+    let junction_points: Vec<Point> = features
+        .junctions
+        .iter()
+        .map(|j| j.pixel.center())
+        .collect();
+    let junction_barys = locator
+        .locate_all(&junction_points)
+        .ok_or_else(|| Error::Internal("a junction lies outside the mesh".into()))?;
+    let path_indices = polyline_path_indices(&features);
+    timings.mesh = ms(t);
+
+    report("deform", 0)?;
+    let t = Instant::now();
+    let motion = solve_motion(&mesh, &built.required_vertices, &input.keyframes)?;
+    timings.deform = ms(t);
+
+    let t = Instant::now();
+    let offset = input.canvas.offset();
+    let mut frames = Vec::with_capacity(motion.shapes.len());
+    for (done, (frame, keyframe, shape)) in motion.shapes.iter().enumerate() {
+        report("raster", done)?;
+        let map = inverse_map(&mesh, shape, &input.canvas);
+        let image = match input.method {
+            m @ (Method::Optimized | Method::Downsample | Method::Rotsprite) => {
+                return Err(Error::Internal(format!(
+                    "method `{m}` is not available in this build"
+                )));
+            }
+            Method::Nearest => nearest(&input.source, &map, &input.canvas),
+            Method::Bresenham => {
+                let lines = deformed_lines(
+                    &input.source,
+                    &features,
+                    &mesh,
+                    shape,
+                    &line_barys,
+                    &junction_barys,
+                    &path_indices,
+                    offset,
+                );
+                let mut img = fill_without_lines(&input.source, &features, &map, &input.canvas);
+                draw_lines(&mut img, &lines);
+                img
+            }
+        };
+        frames.push(Frame {
+            frame: *frame,
+            keyframe: *keyframe,
+            image,
+        });
+    }
+    timings.raster = ms(t);
+    timings.total = ms(t_total);
+    Ok(Tween {
+        frames,
+        features,
+        mesh,
+        timings,
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn deformed_lines(
+    source: &Sprite,
+    features: &FeatureSet,
+    mesh: &Mesh,
+    shape: &[Point],
+    line_barys: &[Vec<Bary>],
+    junction_barys: &[Bary],
+    path_indices: &[Vec<usize>],
+    offset: crate::geom::Vector,
+) -> Vec<RasterLine> {
+    let polylines: Vec<Vec<Point>> = line_barys
+        .iter()
+        .map(|bs| bs.iter().map(|b| mesh.eval(shape, b) + offset).collect())
+        .collect();
+    let junctions: Vec<Point> = junction_barys
+        .iter()
+        .map(|b| mesh.eval(shape, b) + offset)
+        .collect();
+    rasterize_lines(source, features, path_indices, &polylines, &junctions)
+}
+
 /// What a finished run wrote.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunSummary {
     /// Number of frames written.
     pub frames: usize,
+    /// The method that produced them.
+    pub method: Method,
+}
+
+/// Methods this build can run.
+pub const IMPLEMENTED_METHODS: [Method; 2] = [Method::Nearest, Method::Bresenham];
+
+/// Loads and validates everything a request names, giving the engine's
+/// input. Every refusal names the file and the field.
+pub fn load_request(
+    request_path: &Path,
+    method: Option<&str>,
+    limits: &Limits,
+) -> Result<(Request, TweenInput)> {
+    let req = crate::protocol::parse_request(request_path, limits)?;
+    let method = match method {
+        None => req.method,
+        Some(name) => Method::parse(name).ok_or_else(|| {
+            let names: Vec<&str> = Method::ALL.iter().map(|m| m.as_str()).collect();
+            Error::request(
+                request_path,
+                Some("--method".to_string()),
+                format!(
+                    "unknown method `{name}`; expected one of {}",
+                    names.join(", ")
+                ),
+            )
+        })?,
+    };
+    if !IMPLEMENTED_METHODS.contains(&method) {
+        let names: Vec<&str> = IMPLEMENTED_METHODS.iter().map(|m| m.as_str()).collect();
+        return Err(Error::request(
+            request_path,
+            Some("method".to_string()),
+            format!(
+                "method `{method}` is not available in this build; available: {}",
+                names.join(", ")
+            ),
+        ));
+    }
+    let source = read_png(&req.source, limits)?;
+    if source.opaque_count() == 0 {
+        return Err(Error::image(
+            &req.source,
+            "the sprite is fully transparent: there is nothing to animate",
+        ));
+    }
+    for (name, p) in &req.anchors {
+        let px = p.to_pixel();
+        let near_opaque = std::iter::once(px)
+            .chain(px.neighbours8())
+            .any(|q| source.is_opaque_at(q));
+        if !source.contains(px) || !near_opaque {
+            return Err(Error::request(
+                request_path,
+                Some(format!("anchors.{name}")),
+                format!(
+                    "anchor at ({}, {}) is outside the sprite: an anchor must lie on an opaque pixel of the {}×{} source (or next to one)",
+                    p.x,
+                    p.y,
+                    source.width(),
+                    source.height()
+                ),
+            ));
+        }
+    }
+    let features = match &req.features {
+        FeatureSpec::Auto => FeatureSource::Auto,
+        FeatureSpec::Threshold(t) => FeatureSource::Threshold(*t),
+        FeatureSpec::Mask(path) => {
+            let mask = read_png(path, limits)?;
+            if (mask.width(), mask.height()) != (source.width(), source.height()) {
+                return Err(Error::image(
+                    path,
+                    format!(
+                        "the mask is {}×{} but the source is {}×{}: they must be the same size",
+                        mask.width(),
+                        mask.height(),
+                        source.width(),
+                        source.height()
+                    ),
+                ));
+            }
+            FeatureSource::Mask(mask)
+        }
+    };
+    let canvas = req.canvas_for(source.width(), source.height());
+    let input = TweenInput {
+        anchors: req.anchors.iter().map(|(_, p)| *p).collect(),
+        keyframes: req
+            .keyframes
+            .iter()
+            .map(|k| KeyPose {
+                frame: k.frame,
+                pose: k.anchors.clone(),
+                easing: k.easing,
+            })
+            .collect(),
+        method,
+        features,
+        canvas,
+        source,
+    };
+    Ok((req, input))
+}
+
+/// Errors from the core carry no file name; give them the request's.
+fn relabel(err: Error, request_path: &Path) -> Error {
+    match err {
+        Error::Request {
+            file,
+            field,
+            message,
+        } if file.as_os_str().is_empty() => Error::Request {
+            file: request_path.to_path_buf(),
+            field,
+            message,
+        },
+        Error::Image { file, message } if file.as_os_str().is_empty() => Error::Image {
+            file: request_path.to_path_buf(),
+            message,
+        },
+        other => other,
+    }
+}
+
+/// Scale of `preview.gif` over the frames.
+pub fn preview_scale(canvas: &Canvas) -> u32 {
+    (256 / canvas.width.max(canvas.height).max(1)).clamp(1, 8)
+}
+
+/// Writes the frames, `result.json` and `preview.gif` of a tween into
+/// `out_dir`, which appears complete by one rename or not at all.
+pub fn write_tween(
+    out_dir: &Path,
+    input: &TweenInput,
+    tween: &Tween,
+    progress: Progress<'_>,
+) -> Result<()> {
+    let staged = StagedDir::new(out_dir)?;
+    let total = tween.frames.len();
+    let mut listed = Vec::with_capacity(total);
+    for (i, f) in tween.frames.iter().enumerate() {
+        if !progress(&ProgressReport {
+            stage: "write",
+            frames_done: i,
+            frames_total: total,
+        }) {
+            return Err(Error::Cancelled);
+        }
+        let name = frame_file_name(f.frame);
+        write_png_atomic(&staged.path().join(&name), &f.image)?;
+        listed.push(ResultFrame {
+            frame: f.frame,
+            file: name,
+            keyframe: f.keyframe,
+        });
+    }
+    let images: Vec<Sprite> = tween.frames.iter().map(|f| f.image.clone()).collect();
+    let gif = encode_gif(&images, preview_scale(&input.canvas), 100)?;
+    write_bytes_atomic(&staged.path().join("preview.gif"), &gif)?;
+    let t = &tween.timings;
+    let result = ResultFile::new(
+        input.method,
+        listed,
+        FeatureStats {
+            threshold: tween.features.threshold,
+            lines: tween.features.lines.len(),
+            junctions: tween.features.junctions.len(),
+        },
+        ProtocolTimings {
+            extract: t.extract,
+            mesh: t.mesh,
+            deform: t.deform,
+            raster: t.raster,
+            optimize: None,
+            total: t.total,
+        },
+    );
+    write_bytes_atomic(
+        &staged.path().join("result.json"),
+        result.to_json_string().as_bytes(),
+    )?;
+    staged.commit()?;
+    Ok(())
 }
 
 /// Runs a `pixtween/1` request file and writes `frame_NNNN.png`,
@@ -37,6 +489,21 @@ pub fn run_request_file(
     method: Option<&str>,
     progress: Progress<'_>,
 ) -> Result<RunSummary> {
-    let _ = (request, out_dir, method, progress);
-    Err(Error::Internal("pipeline not implemented yet".into()))
+    if out_dir.exists() {
+        return Err(Error::io(
+            out_dir,
+            std::io::Error::new(
+                std::io::ErrorKind::AlreadyExists,
+                "the output folder already exists; pixtween never overwrites it",
+            ),
+        ));
+    }
+    let limits = Limits::default();
+    let (_req, input) = load_request(request, method, &limits)?;
+    let tween = tween(&input, progress).map_err(|e| relabel(e, request))?;
+    write_tween(out_dir, &input, &tween, progress)?;
+    Ok(RunSummary {
+        frames: tween.frames.len(),
+        method: input.method,
+    })
 }

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use pixtween::error::{Error, ErrorKind};
 use pixtween::geom::{Pixel, Point};
 use pixtween::protocol::{
-    Canvas, EasingName, FeatureSpec, FeatureStats, Limits, Method, Request, ResultFile, Timings,
+    Canvas, Easing, FeatureSpec, FeatureStats, Limits, Method, Request, ResultFile, Timings,
     Weights, parse_request, parse_request_str,
 };
 use pixtween::raster::io::{StagedDir, encode_gif, read_png, write_bytes_atomic, write_png_atomic};
@@ -123,7 +123,7 @@ fn example_request_parses_to_full_poses() {
     assert_eq!(r.keyframes.len(), 3);
     // Keyframe 0 is the rest pose.
     assert_eq!(r.keyframes[0].anchors, r.rest_pose());
-    assert_eq!(r.keyframes[0].easing, EasingName::Linear);
+    assert_eq!(r.keyframes[0].easing, Easing::Linear);
     // Keyframe 1 moves only the head.
     assert_eq!(
         r.keyframes[1].anchors,
@@ -133,7 +133,7 @@ fn example_request_parses_to_full_poses() {
             Point::new(20.5, -1.25)
         ]
     );
-    assert_eq!(r.keyframes[1].easing, EasingName::EaseInOut);
+    assert_eq!(r.keyframes[1].easing, Easing::EaseInOut);
     // Keyframe 2 keeps keyframe 1's head and moves the others.
     assert_eq!(
         r.keyframes[2].anchors,
@@ -246,7 +246,7 @@ fn every_method_name_parses() {
         assert_eq!(r.method, m);
         assert_eq!(Method::parse(m.as_str()), Some(m));
     }
-    for e in EasingName::ALL {
+    for e in Easing::ALL {
         let r = parse(&with_keyframes(&format!(
             r#"[{{"frame": 0}}, {{"frame": 1, "easing": "{}"}}]"#,
             e.as_str()

@@ -17,7 +17,9 @@
 use serde::{Deserialize, Serialize};
 
 /// A timing curve from frame time to interpolation fraction.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Easing {
     #[default]
@@ -28,6 +30,27 @@ pub enum Easing {
 }
 
 impl Easing {
+    pub const ALL: [Easing; 4] = [
+        Easing::Linear,
+        Easing::EaseIn,
+        Easing::EaseOut,
+        Easing::EaseInOut,
+    ];
+
+    /// The name used in JSON.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Easing::Linear => "linear",
+            Easing::EaseIn => "ease-in",
+            Easing::EaseOut => "ease-out",
+            Easing::EaseInOut => "ease-in-out",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<Easing> {
+        Easing::ALL.into_iter().find(|e| e.as_str() == name)
+    }
+
     /// The eased fraction for time `t`. `t` is clamped to `[0, 1]` (NaN is
     /// treated as 0).
     pub fn apply(self, t: f64) -> f64 {

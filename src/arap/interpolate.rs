@@ -14,8 +14,9 @@
 //! are made consistent across the mesh by a breadth-first walk over triangles
 //! sharing a vertex (from the lowest-numbered triangle of each part, seeded in
 //! `(−π, π]`, each triangle taking the `θ + 2πm` closest to its parent's); for
-//! later keyframes each triangle takes the `θ + 2πm` closest to its own angle
-//! in the previous keyframe. Keyframes at 0°, 120°, 240°, 360° therefore turn
+//! later keyframes each triangle's turn since the previous keyframe is taken
+//! closest to its parent's turn (the root's in `(−π, π]`), so the whole mesh
+//! turns one way, even at exactly half a turn. Keyframes at 0°, 120°, 240°, 360° therefore turn
 //! a full circle, and turns past 180° between keyframes that are split into
 //! smaller steps are followed.
 //!
@@ -226,10 +227,24 @@ impl Interpolator {
                     (key[tri[2]] - key[tri[0]]).to_dvec2(),
                 );
                 let (raw, _) = polar(q * inv, reference);
-                let th = if k == 0 && parent[t].is_none() {
-                    if raw <= -PI { raw + TAU } else { raw }
-                } else {
-                    unwrap_near(raw, reference)
+                let th = match (k, parent[t]) {
+                    (0, None) => {
+                        if raw <= -PI {
+                            raw + TAU
+                        } else {
+                            raw
+                        }
+                    }
+                    (0, Some(_)) => unwrap_near(raw, reference),
+                    // Later keyframes: the turn since the previous keyframe
+                    // follows the parent's turn, so a whole mesh turns one way
+                    // even at exactly half a turn, where each triangle alone
+                    // could go either way. The root takes the short way.
+                    (_, None) => {
+                        let d = unwrap_near(raw - reference, 0.0);
+                        reference + if d <= -PI { d + TAU } else { d }
+                    }
+                    (_, Some(p)) => unwrap_near(raw, reference + (theta[k][p] - theta[k - 1][p])),
                 };
                 theta[k][t] = th;
                 stretch[k][t] = rotation(-th) * (q * inv);

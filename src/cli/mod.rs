@@ -1,1 +1,61 @@
-//! (cli) not yet written.
+//! The command line: `pixtween demo | tween | inspect | bench |
+//! package-extension`.
+//!
+//! A thin layer, like ripgrep's: parse arguments with clap, call the
+//! library, print a clear error and return a non-zero exit code on failure.
+
+mod bench;
+mod demo;
+mod inspect;
+pub mod package;
+mod tween;
+
+use clap::{Parser, Subcommand};
+
+/// Keyframe animation for pixel art that keeps outlines clean.
+#[derive(Debug, Parser)]
+#[command(name = "pixtween", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Tween the sprite embedded in the binary into ./pixtween-demo/.
+    Demo(demo::DemoArgs),
+    /// Run a `pixtween/1` request: frames, result.json and preview.gif.
+    Tween(tween::TweenArgs),
+    /// Draw a sprite's feature lines, junctions and mesh, and summarize them.
+    Inspect(inspect::InspectArgs),
+    /// Time preprocessing and tweens on generated sprites.
+    Bench(bench::BenchArgs),
+    /// Write the Aseprite extension `pixtween.aseprite-extension` into a folder.
+    PackageExtension(package::PackageArgs),
+}
+
+/// Runs the command line and returns the process exit code.
+pub fn main() -> i32 {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return code;
+        }
+    };
+    let result = match cli.command {
+        Command::Demo(a) => demo::run(&a),
+        Command::Tween(a) => tween::run(&a),
+        Command::Inspect(a) => inspect::run(&a),
+        Command::Bench(a) => bench::run(&a),
+        Command::PackageExtension(a) => package::run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("pixtween: error: {e}");
+            1
+        }
+    }
+}

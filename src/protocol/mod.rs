@@ -22,8 +22,8 @@ mod request;
 mod result;
 
 pub use request::{
-    Canvas, EasingName, FeatureSpec, Keyframe, Method, REQUEST_FORMAT, Request, Weights,
-    parse_request, parse_request_str,
+    Canvas, Easing, FeatureSpec, Keyframe, Method, REQUEST_FORMAT, Request, Weights, parse_request,
+    parse_request_str,
 };
 pub use result::{FeatureStats, RESULT_FORMAT, ResultFile, ResultFrame, Timings, frame_file_name};
 

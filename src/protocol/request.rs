@@ -89,39 +89,7 @@ impl<'de> serde::Deserialize<'de> for Method {
     }
 }
 
-/// The timing curve of the segment that ends at a keyframe. The engine maps
-/// it to its own easing function.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
-pub enum EasingName {
-    #[default]
-    Linear,
-    EaseIn,
-    EaseOut,
-    EaseInOut,
-}
-
-impl EasingName {
-    pub const ALL: [EasingName; 4] = [
-        EasingName::Linear,
-        EasingName::EaseIn,
-        EasingName::EaseOut,
-        EasingName::EaseInOut,
-    ];
-
-    /// The name used in JSON.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            EasingName::Linear => "linear",
-            EasingName::EaseIn => "ease-in",
-            EasingName::EaseOut => "ease-out",
-            EasingName::EaseInOut => "ease-in-out",
-        }
-    }
-
-    pub fn parse(name: &str) -> Option<EasingName> {
-        EasingName::ALL.into_iter().find(|e| e.as_str() == name)
-    }
-}
+pub use crate::arap::Easing;
 
 /// Which pixels are feature (outline) pixels (paper §3 "Preprocessing").
 #[derive(Clone, Debug, PartialEq, Eq, Default)]
@@ -137,27 +105,7 @@ pub enum FeatureSpec {
     Mask(PathBuf),
 }
 
-/// The output canvas: its size, and where the sprite's pixel (0, 0) lands on
-/// it in the rest pose.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Canvas {
-    pub width: u32,
-    pub height: u32,
-    pub offset_x: i32,
-    pub offset_y: i32,
-}
-
-impl Canvas {
-    /// The default canvas: the sprite's own size, no offset.
-    pub fn of_source(width: u32, height: u32) -> Canvas {
-        Canvas {
-            width,
-            height,
-            offset_x: 0,
-            offset_y: 0,
-        }
-    }
-}
+pub use crate::raster::warp::Canvas;
 
 /// The weights of the optimizer's objective, paper Eq. 6:
 /// `E = w_so E_so + w_sc E_sc + w_qs E_qs + w_qj E_qj + w_tc E_tc`.
@@ -196,7 +144,7 @@ pub struct Keyframe {
     pub anchors: Vec<Point>,
     /// Easing of the segment from the previous keyframe to this one
     /// (meaningless on the first keyframe).
-    pub easing: EasingName,
+    pub easing: Easing,
 }
 
 /// A validated `pixtween/1` request.
@@ -769,13 +717,13 @@ impl Parser<'_> {
                 }
             }
             let easing = match obj.get("easing") {
-                None => EasingName::default(),
+                None => Easing::default(),
                 Some(v) => {
-                    let names: Vec<&str> = EasingName::ALL.iter().map(|e| e.as_str()).collect();
+                    let names: Vec<&str> = Easing::ALL.iter().map(|e| e.as_str()).collect();
                     let what = format!("one of {}", names.join(", "));
                     let path = obj.child("easing");
                     let s = self.string(&path, v, &what)?;
-                    EasingName::parse(s).ok_or_else(|| self.type_err(&path, &what, v))?
+                    Easing::parse(s).ok_or_else(|| self.type_err(&path, &what, v))?
                 }
             };
             out.push(Keyframe {

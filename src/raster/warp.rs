@@ -11,7 +11,8 @@
 use crate::geom::{Pixel, Point, Vector};
 use crate::mesh::Mesh;
 
-/// The output canvas: its size and where the source's origin lands on it.
+/// The output canvas: its size, and where the sprite's pixel (0, 0) lands on
+/// it in the rest pose.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Canvas {
     pub width: u32,
@@ -22,6 +23,16 @@ pub struct Canvas {
 }
 
 impl Canvas {
+    /// The default canvas: the sprite's own size, no offset.
+    pub fn of_source(width: u32, height: u32) -> Canvas {
+        Canvas {
+            width,
+            height,
+            offset_x: 0,
+            offset_y: 0,
+        }
+    }
+
     pub fn offset(&self) -> Vector {
         Vector::new(f64::from(self.offset_x), f64::from(self.offset_y))
     }

@@ -1,0 +1,83 @@
+//! `pixtween bench`: the speed goals, measured (never asserted in tests).
+//!
+//! Times preprocessing (extract + vectorize + mesh) and whole tweens of the
+//! demo creature drawn at 64×64, on one thread, and prints the median of
+//! several runs.
+
+use std::time::Instant;
+
+use crate::error::Result;
+use crate::lines::FeatureSource;
+use crate::mesh::MeshParams;
+use crate::pipeline::{Method, no_progress, tween};
+
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Runs per measurement (the median is reported).
+    #[arg(long, default_value_t = 21)]
+    pub runs: usize,
+}
+
+fn median_ms(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
+    let mut times = Vec::with_capacity(runs);
+    for _ in 0..runs.max(1) {
+        let t = Instant::now();
+        f()?;
+        times.push(t.elapsed().as_secs_f64() * 1000.0);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(times[times.len() / 2])
+}
+
+pub fn run(args: &BenchArgs) -> Result<i32> {
+    let sprite = crate::demo::creature(64);
+    let features = crate::lines::extract(&sprite, &FeatureSource::Auto)?;
+    println!(
+        "sprite: demo creature 64x64, {} opaque px, {} lines, {} junctions",
+        sprite.opaque_count(),
+        features.lines.len(),
+        features.junctions.len()
+    );
+    let pre = median_ms(args.runs, || {
+        let f = crate::lines::extract(&sprite, &FeatureSource::Auto)?;
+        let m = crate::mesh::build(&sprite, &[], &MeshParams::default())?;
+        for l in &f.lines {
+            let _ = m.mesh.embed(&l.polyline);
+        }
+        Ok(())
+    })?;
+    println!(
+        "preprocess (extract + vectorize + mesh + embed): {pre:.2} ms (median of {})",
+        args.runs
+    );
+    let mut input = crate::demo::input(Method::Bresenham);
+    let k = 64.0 / f64::from(crate::demo::SIZE);
+    let scale =
+        |p: crate::geom::Point| crate::geom::Point::new((p.x * k).round(), (p.y * k).round());
+    input.source = sprite;
+    input.canvas = crate::raster::warp::Canvas::of_source(64, 64);
+    input.anchors = input.anchors.iter().map(|p| scale(*p)).collect();
+    for key in &mut input.keyframes {
+        key.pose = key.pose.iter().map(|p| scale(*p)).collect();
+    }
+    // 12 frames: rest at 0, pose at 11.
+    if let (Some(first), Some(mid)) = (
+        input.keyframes.first().cloned(),
+        input.keyframes.get(1).cloned(),
+    ) {
+        input.keyframes = vec![first, crate::pipeline::KeyPose { frame: 11, ..mid }];
+    }
+    for method in crate::pipeline::IMPLEMENTED_METHODS {
+        input.method = method;
+        let mut frames = 0;
+        let t = median_ms(args.runs, || {
+            frames = tween(&input, &no_progress)?.frames.len();
+            Ok(())
+        })?;
+        println!(
+            "tween {method}, {frames} frames 64x64, total: {t:.2} ms ({:.2} ms/frame)",
+            t / frames.max(1) as f64
+        );
+    }
+    Ok(0)
+}

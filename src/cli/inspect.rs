@@ -1,0 +1,78 @@
+//! `pixtween inspect SPRITE.png --out overlay.png`: why a sprite animates
+//! the way it does.
+
+use std::path::PathBuf;
+
+use crate::error::{Error, Result};
+use crate::lines::{FeatureSet, FeatureSource};
+use crate::mesh::{Mesh, MeshParams};
+use crate::protocol::Limits;
+use crate::raster::io::{read_png, write_png_atomic};
+
+#[derive(Debug, clap::Args)]
+pub struct InspectArgs {
+    /// The sprite (PNG).
+    pub sprite: PathBuf,
+    /// Where to write the overlay PNG (replaced atomically).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Outline threshold: pixels with R, G and B at or below it are outline
+    /// (default: automatic).
+    #[arg(long, conflicts_with = "mask")]
+    pub threshold: Option<u8>,
+    /// A mask image: its opaque pixels are the outline pixels.
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+}
+
+/// The text summary printed by `inspect`.
+pub fn summary(features: &FeatureSet, mesh: &Mesh) -> String {
+    let closed = features.lines.iter().filter(|l| l.closed).count();
+    let ends = features
+        .lines
+        .iter()
+        .filter(|l| !l.closed)
+        .map(|l| usize::from(l.start_junction.is_none()) + usize::from(l.end_junction.is_none()))
+        .sum::<usize>();
+    let threshold = features
+        .threshold
+        .map_or_else(|| "mask".to_string(), |t| t.to_string());
+    let feature_pixels = features.feature_mask.iter().filter(|b| **b).count();
+    format!(
+        "threshold: {threshold}\nfeature pixels: {feature_pixels}\nlines: {} ({} open, {closed} closed loops)\njunctions: {}\nends: {ends}\nmesh: {} vertices, {} triangles\n",
+        features.lines.len(),
+        features.lines.len() - closed,
+        features.junctions.len(),
+        mesh.vertices.len(),
+        mesh.triangles.len()
+    )
+}
+
+pub fn run(args: &InspectArgs) -> Result<i32> {
+    let limits = Limits::default();
+    let sprite = read_png(&args.sprite, &limits)?;
+    if sprite.opaque_count() == 0 {
+        return Err(Error::image(
+            &args.sprite,
+            "the sprite is fully transparent",
+        ));
+    }
+    let source = match (&args.mask, args.threshold) {
+        (Some(path), _) => {
+            let mask = read_png(path, &limits)?;
+            if (mask.width(), mask.height()) != (sprite.width(), sprite.height()) {
+                return Err(Error::image(path, "the mask must have the sprite's size"));
+            }
+            FeatureSource::Mask(mask)
+        }
+        (None, Some(t)) => FeatureSource::Threshold(t),
+        (None, None) => FeatureSource::Auto,
+    };
+    let features = crate::lines::extract(&sprite, &source)?;
+    let built = crate::mesh::build(&sprite, &[], &MeshParams::default())?;
+    let img = crate::raster::overlay::overlay(&sprite, &features, &built.mesh);
+    write_png_atomic(&args.out, &img)?;
+    print!("{}", summary(&features, &built.mesh));
+    println!("overlay: {}", args.out.display());
+    Ok(0)
+}

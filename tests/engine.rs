@@ -1,0 +1,312 @@
+//! The engine's exactness guarantees (issue 2): rest pose, integer
+//! translation and quarter/half turns are reproduced exactly; palettes never
+//! grow; the demo tween matches its golden images.
+
+use std::path::{Path, PathBuf};
+
+use pixtween::arap::{Deformer, Easing};
+use pixtween::geom::{Pixel, Point, Vector};
+use pixtween::lines::FeatureSource;
+use pixtween::mesh::MeshParams;
+use pixtween::pipeline::{KeyPose, Method, TweenInput, no_progress, tween};
+use pixtween::raster::Sprite;
+use pixtween::raster::warp::Canvas;
+
+const METHODS: [Method; 2] = [Method::Nearest, Method::Bresenham];
+
+fn demo(method: Method) -> TweenInput {
+    pixtween::demo::input(method)
+}
+
+/// A copy of `input` whose keyframes are `(frame, pose)`.
+fn with_keys(input: &TweenInput, keys: &[(u32, Vec<Point>)]) -> TweenInput {
+    let mut out = input.clone();
+    out.keyframes = keys
+        .iter()
+        .map(|(f, p)| KeyPose {
+            frame: *f,
+            pose: p.clone(),
+            easing: Easing::Linear,
+        })
+        .collect();
+    out
+}
+
+fn place(source: &Sprite, canvas: &Canvas, f: impl Fn(Pixel) -> Pixel) -> Sprite {
+    let mut out = Sprite::new(canvas.width, canvas.height);
+    for p in source.positions() {
+        let q = f(p).offset(canvas.offset_x, canvas.offset_y);
+        out.set(q, source.get(p));
+    }
+    out
+}
+
+fn first_difference(a: &Sprite, b: &Sprite) -> Option<(Pixel, [u8; 4], [u8; 4])> {
+    a.positions()
+        .find(|p| a.get(*p) != b.get(*p))
+        .map(|p| (p, a.get(p), b.get(p)))
+}
+
+#[test]
+fn rest_pose_is_exact_for_every_method() {
+    for method in METHODS {
+        let base = demo(method);
+        let rest = base.anchors.clone();
+        let input = with_keys(&base, &[(0, rest.clone()), (5, rest.clone()), (9, rest)]);
+        let t = tween(&input, &no_progress).expect("tween");
+        t.check_invariants(&input).expect("invariants");
+        assert_eq!(t.frames.len(), 10);
+        let expected = place(&input.source, &input.canvas, |p| p);
+        for f in &t.frames {
+            assert_eq!(
+                first_difference(&f.image, &expected),
+                None,
+                "{method} frame {}",
+                f.frame
+            );
+        }
+        // And on the sprite's own canvas, the frames are the source itself.
+        let mut own = input.clone();
+        own.canvas = Canvas::of_source(input.source.width(), input.source.height());
+        let t = tween(&own, &no_progress).expect("tween");
+        for f in &t.frames {
+            assert_eq!(
+                first_difference(&f.image, &own.source),
+                None,
+                "{method} frame {}",
+                f.frame
+            );
+        }
+    }
+}
+
+#[test]
+fn integer_translation_is_exact_for_every_method() {
+    for method in METHODS {
+        let mut base = demo(method);
+        base.canvas = Canvas {
+            width: 60,
+            height: 60,
+            offset_x: 6,
+            offset_y: 6,
+        };
+        let d = Vector::new(4.0, -3.0);
+        let moved: Vec<Point> = base.anchors.iter().map(|p| *p + d).collect();
+        let input = with_keys(&base, &[(0, base.anchors.clone()), (4, moved)]);
+        let t = tween(&input, &no_progress).expect("tween");
+        t.check_invariants(&input).expect("invariants");
+        let expected = place(&input.source, &input.canvas, |p| p.offset(4, -3));
+        let last = t.frames.last().expect("frames");
+        assert_eq!(first_difference(&last.image, &expected), None, "{method}");
+        let first = place(&input.source, &input.canvas, |p| p);
+        assert_eq!(
+            first_difference(&t.frames[0].image, &first),
+            None,
+            "{method}"
+        );
+    }
+}
+
+fn turned(base: &TweenInput, centre: Point, angle: f64, frames: u32) -> TweenInput {
+    let pose: Vec<Point> = base
+        .anchors
+        .iter()
+        .map(|p| centre + (*p - centre).rotate(angle))
+        .collect();
+    with_keys(base, &[(0, base.anchors.clone()), (frames, pose)])
+}
+
+#[test]
+fn quarter_and_half_turns_are_exact_with_nearest() {
+    let mut base = demo(Method::Nearest);
+    base.canvas = Canvas {
+        width: 64,
+        height: 64,
+        offset_x: 8,
+        offset_y: 8,
+    };
+    let c = Point::new(24.0, 24.0);
+    for (quarters, angle) in [(1, std::f64::consts::FRAC_PI_2), (2, std::f64::consts::PI)] {
+        let input = turned(&base, c, angle, 2);
+        let t = tween(&input, &no_progress).expect("tween");
+        t.check_invariants(&input).expect("invariants");
+        // Turning by +90° (towards +y): (x, y) -> (c.x - (y - c.y), c.y + (x - c.x)).
+        let expected = place(&input.source, &input.canvas, |p| {
+            let mut q = p;
+            for _ in 0..quarters {
+                q = Pixel::new(24 - (q.y - 24), 24 + (q.x - 24));
+            }
+            q
+        });
+        let last = t.frames.last().expect("frames");
+        assert_eq!(
+            first_difference(&last.image, &expected),
+            None,
+            "{quarters} quarter turns"
+        );
+    }
+}
+
+#[test]
+fn arap_reproduces_rigid_motion_on_the_demo_mesh() {
+    let base = demo(Method::Nearest);
+    let built =
+        pixtween::mesh::build(&base.source, &base.anchors, &MeshParams::default()).expect("mesh");
+    built.mesh.check_invariants().expect("mesh invariants");
+    let deformer = Deformer::new(&built.mesh, &built.required_vertices).expect("deformer");
+    let c = Point::new(23.0, 27.0);
+    for deg in [7.0_f64, 30.0, 90.0, 133.0, 250.0] {
+        let a = deg.to_radians();
+        let targets: Vec<Point> = base
+            .anchors
+            .iter()
+            .map(|p| c + (*p - c).rotate(a) + Vector::new(1.5, -2.0))
+            .collect();
+        let got = deformer.deform(&targets);
+        for (v, g) in built.mesh.vertices.iter().zip(&got) {
+            let want = c + (*v - c).rotate(a) + Vector::new(1.5, -2.0);
+            assert!(want.distance(*g) < 1e-6, "{deg}°: {g:?} vs {want:?}");
+        }
+    }
+}
+
+#[test]
+fn in_betweens_of_a_rigid_turn_are_the_turn_at_the_eased_angle() {
+    // Through the whole pipeline: a 160° rigid turn over 4 frames with
+    // ease-in puts frame 3 at (3/4)² · 160° = 90°, so the nearest result
+    // equals the source turned a quarter.
+    let mut base = demo(Method::Nearest);
+    base.canvas = Canvas {
+        width: 64,
+        height: 64,
+        offset_x: 8,
+        offset_y: 8,
+    };
+    let c = Point::new(24.0, 24.0);
+    let mut input = turned(&base, c, 160f64.to_radians(), 4);
+    input.keyframes[1].easing = Easing::EaseIn;
+    let t = tween(&input, &no_progress).expect("tween");
+    let expected = place(&input.source, &input.canvas, |p| {
+        Pixel::new(24 - (p.y - 24), 24 + (p.x - 24))
+    });
+    assert_eq!(first_difference(&t.frames[3].image, &expected), None);
+}
+
+#[test]
+fn a_half_turn_in_one_segment_turns_the_whole_mesh_one_way() {
+    // Each triangle alone could go either way round at exactly 180°; the
+    // mesh must not tear: halfway, the sprite is turned a quarter (one way
+    // or the other), exactly.
+    let mut base = demo(Method::Nearest);
+    base.canvas = Canvas {
+        width: 64,
+        height: 64,
+        offset_x: 8,
+        offset_y: 8,
+    };
+    let input = turned(&base, Point::new(24.0, 24.0), std::f64::consts::PI, 2);
+    let t = tween(&input, &no_progress).expect("tween");
+    let cw = place(&input.source, &input.canvas, |p| {
+        Pixel::new(24 - (p.y - 24), 24 + (p.x - 24))
+    });
+    let ccw = place(&input.source, &input.canvas, |p| {
+        Pixel::new(24 + (p.y - 24), 24 - (p.x - 24))
+    });
+    let mid = &t.frames[1].image;
+    assert!(
+        first_difference(mid, &cw).is_none() || first_difference(mid, &ccw).is_none(),
+        "the halfway frame of a half turn is not a quarter turn"
+    );
+}
+
+#[test]
+fn no_output_colour_is_missing_from_the_source() {
+    for method in METHODS {
+        let input = demo(method);
+        let t = tween(&input, &no_progress).expect("tween");
+        t.check_invariants(&input).expect("palette and frames");
+        // A 30° turn as well, with in-betweens.
+        let mut base = demo(method);
+        base.canvas = Canvas {
+            width: 70,
+            height: 70,
+            offset_x: 11,
+            offset_y: 11,
+        };
+        let input = turned(&base, Point::new(24.0, 26.0), 30f64.to_radians(), 6);
+        let t = tween(&input, &no_progress).expect("tween");
+        t.check_invariants(&input).expect("palette and frames");
+        t.features.check_invariants().expect("line invariants");
+        t.mesh.check_invariants().expect("mesh invariants");
+    }
+}
+
+#[test]
+fn bresenham_lines_stay_connected_on_a_turn() {
+    // The paper's initial sequence never breaks a line: every rasterized
+    // feature line is one 8-connected path.
+    let mut base = demo(Method::Bresenham);
+    base.canvas = Canvas {
+        width: 70,
+        height: 70,
+        offset_x: 11,
+        offset_y: 11,
+    };
+    let input = turned(&base, Point::new(24.0, 26.0), 30f64.to_radians(), 6);
+    let t = tween(&input, &no_progress).expect("tween");
+    let outline = pixtween::demo::OUTLINE;
+    for f in &t.frames {
+        let src = pixtween::quality::dark_components(&input.source, |c| c == outline);
+        let got = pixtween::quality::dark_components(&f.image, |c| c == outline);
+        assert!(
+            got <= src,
+            "frame {}: {got} outline components, source has {src}",
+            f.frame
+        );
+    }
+}
+
+fn golden_dir(method: Method) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures/golden/demo")
+        .join(method.as_str())
+}
+
+#[test]
+fn demo_tween_matches_golden_images() {
+    let update = std::env::var_os("UPDATE_GOLDENS").is_some();
+    for method in METHODS {
+        let input = demo(method);
+        let t = tween(&input, &no_progress).expect("tween");
+        let dir = golden_dir(method);
+        if update {
+            std::fs::create_dir_all(&dir).expect("mkdir");
+        }
+        for f in &t.frames {
+            let path = dir.join(format!("frame_{:04}.png", f.frame));
+            if update {
+                pixtween::raster::io::write_png_atomic(&path, &f.image).expect("write golden");
+                continue;
+            }
+            let golden = pixtween::raster::io::read_png(&path, &Default::default())
+                .unwrap_or_else(|e| panic!("{e} (regenerate with UPDATE_GOLDENS=1)"));
+            assert_eq!(
+                first_difference(&f.image, &golden),
+                None,
+                "{method} frame {} differs from {} (regenerate with UPDATE_GOLDENS=1 if intended)",
+                f.frame,
+                path.display()
+            );
+        }
+    }
+}
+
+#[test]
+fn feature_source_threshold_and_mask_drive_extraction() {
+    let input = demo(Method::Bresenham);
+    let auto = pixtween::lines::extract(&input.source, &FeatureSource::Auto).expect("auto");
+    assert_eq!(auto.threshold, Some(30), "the demo outline is #1b141e");
+    let explicit =
+        pixtween::lines::extract(&input.source, &FeatureSource::Threshold(30)).expect("t");
+    assert_eq!(explicit.lines, auto.lines);
+}
