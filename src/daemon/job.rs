@@ -1,0 +1,282 @@
+//! Checking a claimed job folder and turning it into a request file.
+//!
+//! A job folder holds `job.json` and the files it names. Every path named
+//! in it must resolve inside the job folder: no absolute paths, no `..`, no
+//! symlink leading out (checked on the canonical path). A `pixtween/1` job is
+//! run as it is; a `pixtween/1-aseprite` job is converted (see
+//! [`super::aseprite`]) into a `pixtween/1` request written into the job's
+//! private work folder. All of this happens before the engine runs, so these
+//! failures are decided by the daemon alone.
+
+use std::fs;
+use std::path::{Component, Path, PathBuf};
+
+use serde_json::Value;
+
+use super::aseprite;
+use crate::error::{Error, Result};
+
+/// The job file's name.
+pub const JOB_FILE: &str = "job.json";
+/// The format of a plain request.
+pub const REQUEST_FORMAT: &str = "pixtween/1";
+/// Largest `job.json` / sheet JSON read, in bytes.
+pub const MAX_JSON_BYTES: u64 = 16 << 20;
+/// The daemon's private folder inside a claimed job (`cur/<id>/.pixtween`).
+pub const PRIVATE_DIR: &str = ".pixtween";
+/// The sidecar an Aseprite job gets next to its results.
+pub const SIDECAR_FILE: &str = "aseprite.json";
+
+/// Names a job may not contain at its top level because the daemon writes
+/// them (results, progress, error) — it never overwrites a user's file.
+pub fn is_reserved(name: &str) -> bool {
+    matches!(
+        name,
+        PRIVATE_DIR | "progress.json" | "error.json" | "result.json" | "preview.gif" | SIDECAR_FILE
+    ) || (name.starts_with("frame_") && name.ends_with(".png"))
+}
+
+/// A job ready for the engine.
+#[derive(Clone, Debug)]
+pub struct Prepared {
+    /// The `pixtween/1` request file to run.
+    pub request: PathBuf,
+    /// For the log line: the method the request asks for.
+    pub method: String,
+    /// `aseprite.json` to publish with the results (Aseprite jobs).
+    pub sidecar: Option<Value>,
+}
+
+fn image_field(field: &str) -> bool {
+    matches!(field, "source" | "features.mask" | "meta.image")
+}
+
+/// Resolves `rel` (relative to the job folder `root`, which must be
+/// canonical) to an existing regular file inside it. `file` and `field`
+/// name the place that mentions the path, for the error.
+pub fn resolve_inside(root: &Path, rel: &str, file: &Path, field: &str) -> Result<PathBuf> {
+    let bad = |msg: String| Error::request(file, Some(field.to_string()), msg);
+    if rel.is_empty() {
+        return Err(bad("empty path".into()));
+    }
+    let p = Path::new(rel);
+    for c in p.components() {
+        match c {
+            Component::Normal(_) | Component::CurDir => {}
+            Component::ParentDir => {
+                return Err(bad(format!("`{rel}`: `..` may not leave the job folder")));
+            }
+            Component::RootDir | Component::Prefix(_) => {
+                return Err(bad(format!(
+                    "`{rel}`: absolute paths are refused; name a file inside the job folder"
+                )));
+            }
+        }
+    }
+    let joined = root.join(p);
+    let canon = match fs::canonicalize(&joined) {
+        Ok(c) => c,
+        Err(e) => {
+            if fs::symlink_metadata(&joined).is_ok() {
+                return Err(bad(format!("`{rel}` is a symlink that leads nowhere")));
+            }
+            let msg = format!("`{rel}` does not exist in the job folder ({e})");
+            return Err(if image_field(field) {
+                Error::image(&joined, msg)
+            } else {
+                bad(msg)
+            });
+        }
+    };
+    if !canon.starts_with(root) {
+        return Err(bad(format!(
+            "`{rel}` leads outside the job folder (symlink)"
+        )));
+    }
+    match fs::metadata(&canon) {
+        Ok(m) if m.is_file() => Ok(canon),
+        _ => Err(bad(format!("`{rel}` is not a file"))),
+    }
+}
+
+fn read_json_text(path: &Path) -> Result<String> {
+    let meta = fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if meta.len() > MAX_JSON_BYTES {
+        return Err(Error::too_large(
+            path,
+            None,
+            format!("larger than {MAX_JSON_BYTES} bytes"),
+        ));
+    }
+    fs::read_to_string(path).map_err(|e| Error::io(path, e))
+}
+
+/// Validates the job in `job_dir` and returns the request to run; an
+/// Aseprite job's request is written into `work_dir` (created here).
+pub fn prepare(job_dir: &Path, work_dir: &Path) -> Result<Prepared> {
+    let root = fs::canonicalize(job_dir).map_err(|e| Error::io(job_dir, e))?;
+    let job_path = root.join(JOB_FILE);
+    if fs::symlink_metadata(&job_path).is_err() {
+        return Err(Error::request(
+            &job_path,
+            None,
+            "the job folder has no job.json",
+        ));
+    }
+    let job_file = resolve_inside(&root, JOB_FILE, &job_path, "job.json")?;
+    let text = read_json_text(&job_file)?;
+    let value: Value = serde_json::from_str(&text)
+        .map_err(|e| Error::request(&job_path, None, format!("not valid JSON: {e}")))?;
+    let Some(obj) = value.as_object() else {
+        return Err(Error::request(&job_path, None, "must be a JSON object"));
+    };
+    let format = match obj.get("format") {
+        Some(Value::String(s)) => s.as_str(),
+        Some(_) => {
+            return Err(Error::request(
+                &job_path,
+                Some("format".into()),
+                "must be a string",
+            ));
+        }
+        None => return Err(Error::request(&job_path, Some("format".into()), "missing")),
+    };
+    match format {
+        REQUEST_FORMAT => {
+            match obj.get("source") {
+                Some(Value::String(s)) => {
+                    resolve_inside(&root, s, &job_path, "source")?;
+                }
+                Some(_) => {
+                    return Err(Error::request(
+                        &job_path,
+                        Some("source".into()),
+                        "must be a file name",
+                    ));
+                }
+                None => return Err(Error::request(&job_path, Some("source".into()), "missing")),
+            }
+            if let Some(m) = obj.get("features").and_then(|f| f.get("mask")) {
+                match m {
+                    Value::String(s) => {
+                        resolve_inside(&root, s, &job_path, "features.mask")?;
+                    }
+                    _ => {
+                        return Err(Error::request(
+                            &job_path,
+                            Some("features.mask".into()),
+                            "must be a file name",
+                        ));
+                    }
+                }
+            }
+            let method = obj
+                .get("method")
+                .and_then(Value::as_str)
+                .unwrap_or("default")
+                .to_string();
+            Ok(Prepared {
+                request: job_file,
+                method,
+                sidecar: None,
+            })
+        }
+        aseprite::JOB_FORMAT => {
+            let resolve =
+                |rel: &str, file: &Path, field: &str| resolve_inside(&root, rel, file, field);
+            let conv = aseprite::convert_job(&job_path, &text, &resolve)?;
+            fs::create_dir_all(work_dir).map_err(|e| Error::io(work_dir, e))?;
+            let source = work_dir.join("source.png");
+            conv.source
+                .save_with_format(&source, image::ImageFormat::Png)
+                .map_err(|e| Error::Internal(format!("{}: {e}", source.display())))?;
+            if let Some(mask) = &conv.mask {
+                let to = work_dir.join("mask.png");
+                fs::copy(mask, &to).map_err(|e| Error::io(&to, e))?;
+            }
+            let request = work_dir.join("request.json");
+            super::layout::write_json(&request, &conv.request, false)?;
+            let method = conv
+                .request
+                .get("method")
+                .and_then(Value::as_str)
+                .unwrap_or("default")
+                .to_string();
+            Ok(Prepared {
+                request,
+                method,
+                sidecar: Some(conv.sidecar),
+            })
+        }
+        other => Err(Error::request(
+            &job_path,
+            Some("format".into()),
+            format!(
+                "unknown format `{other}`; expected `{REQUEST_FORMAT}` or `{}`",
+                aseprite::JOB_FORMAT
+            ),
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reserved_names() {
+        for n in [
+            "result.json",
+            "preview.gif",
+            "frame_0000.png",
+            "error.json",
+            "progress.json",
+            ".pixtween",
+        ] {
+            assert!(is_reserved(n), "{n}");
+        }
+        for n in ["job.json", "sprite.png", "frame.png", "sheet.json"] {
+            assert!(!is_reserved(n), "{n}");
+        }
+    }
+
+    #[test]
+    fn paths_must_stay_inside() {
+        let dir = std::env::temp_dir().join(format!("pixtween-resolve-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(dir.join("job/sub")).unwrap();
+        fs::write(dir.join("job/a.png"), b"x").unwrap();
+        fs::write(dir.join("job/sub/b.png"), b"x").unwrap();
+        fs::write(dir.join("outside.png"), b"x").unwrap();
+        let root = fs::canonicalize(dir.join("job")).unwrap();
+        let f = Path::new("job.json");
+        assert!(resolve_inside(&root, "a.png", f, "source").is_ok());
+        assert!(resolve_inside(&root, "./sub/b.png", f, "source").is_ok());
+        let e = resolve_inside(&root, "../outside.png", f, "source").unwrap_err();
+        assert_eq!(
+            (e.kind().as_str(), e.field()),
+            ("bad_request", Some("source"))
+        );
+        let abs = dir.join("outside.png");
+        let e = resolve_inside(&root, abs.to_str().unwrap(), f, "source").unwrap_err();
+        assert_eq!(e.kind().as_str(), "bad_request");
+        let e = resolve_inside(&root, "missing.png", f, "source").unwrap_err();
+        assert_eq!(e.kind().as_str(), "bad_image");
+        assert_eq!(
+            resolve_inside(&root, "sub", f, "source")
+                .unwrap_err()
+                .kind()
+                .as_str(),
+            "bad_request"
+        );
+        #[cfg(unix)]
+        {
+            std::os::unix::fs::symlink(dir.join("outside.png"), dir.join("job/link.png")).unwrap();
+            std::os::unix::fs::symlink(dir.join("job/a.png"), dir.join("job/inner.png")).unwrap();
+            let e = resolve_inside(&root, "link.png", f, "source").unwrap_err();
+            assert_eq!(e.kind().as_str(), "bad_request");
+            assert!(resolve_inside(&root, "inner.png", f, "source").is_ok());
+        }
+        let _ = fs::remove_dir_all(&dir);
+    }
+}

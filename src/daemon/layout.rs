@@ -1,0 +1,207 @@
+//! The job folder layout (`ROOT/tmp,new,cur,done,failed,cancel`), job ids,
+//! atomic writes and timestamps.
+//!
+//! Every file the daemon publishes is written Maildir-style: into a
+//! temporary name starting with `.` in the same folder, then renamed over
+//! the final name, so no reader ever sees half a file. Names starting with
+//! `.` are never job ids (ids are `[A-Za-z0-9_-]{1,64}`), so temporary names
+//! cannot collide with jobs.
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use crate::error::{Error, Result};
+
+/// The version of the folder protocol, written into `daemon.json`.
+pub const PROTOCOL: &str = "pixtween/1";
+
+/// The six folders of a job root.
+#[derive(Clone, Debug)]
+pub struct Layout {
+    pub root: PathBuf,
+}
+
+impl Layout {
+    pub fn new(root: impl Into<PathBuf>) -> Self {
+        Layout { root: root.into() }
+    }
+    pub fn tmp(&self) -> PathBuf {
+        self.root.join("tmp")
+    }
+    pub fn new_dir(&self) -> PathBuf {
+        self.root.join("new")
+    }
+    pub fn cur(&self) -> PathBuf {
+        self.root.join("cur")
+    }
+    pub fn done(&self) -> PathBuf {
+        self.root.join("done")
+    }
+    pub fn failed(&self) -> PathBuf {
+        self.root.join("failed")
+    }
+    pub fn cancel(&self) -> PathBuf {
+        self.root.join("cancel")
+    }
+    pub fn daemon_json(&self) -> PathBuf {
+        self.root.join("daemon.json")
+    }
+    /// Creates ROOT and its folders (existing ones are kept).
+    pub fn create(&self) -> Result<()> {
+        for d in [
+            self.tmp(),
+            self.new_dir(),
+            self.cur(),
+            self.done(),
+            self.failed(),
+            self.cancel(),
+        ] {
+            fs::create_dir_all(&d).map_err(|e| Error::io(&d, e))?;
+        }
+        Ok(())
+    }
+}
+
+/// The default ROOT: `$PIXTWEEN_HOME`, else the platform's user data folder
+/// + `pixtween` (e.g. `~/.local/share/pixtween` on Linux).
+pub fn default_root() -> Option<PathBuf> {
+    if let Some(h) = std::env::var_os("PIXTWEEN_HOME").filter(|h| !h.is_empty()) {
+        return Some(PathBuf::from(h));
+    }
+    directories::BaseDirs::new().map(|b| b.data_dir().join("pixtween"))
+}
+
+/// True for a valid job id: `[A-Za-z0-9_-]{1,64}`.
+pub fn valid_id(id: &str) -> bool {
+    (1..=64).contains(&id.len())
+        && id
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+}
+
+static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// A fresh temporary name (starting with `.`) for use inside one folder.
+pub fn temp_name(hint: &str) -> String {
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    format!(".{hint}.{}.{n}.tmp", std::process::id())
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder
+/// (created exclusively, so never through a planted symlink), then a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8], sync: bool) -> Result<()> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
+    let tmp = dir.join(temp_name(name));
+    let res = (|| -> std::io::Result<()> {
+        let mut f = fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)?;
+        f.write_all(bytes)?;
+        if sync {
+            f.sync_all()?;
+        }
+        drop(f);
+        fs::rename(&tmp, path)
+    })();
+    if let Err(e) = res {
+        let _ = fs::remove_file(&tmp);
+        return Err(Error::io(path, e));
+    }
+    Ok(())
+}
+
+/// Writes pretty JSON atomically.
+pub fn write_json(path: &Path, value: &serde_json::Value, sync: bool) -> Result<()> {
+    let mut text =
+        serde_json::to_vec_pretty(value).map_err(|e| Error::Internal(format!("json: {e}")))?;
+    text.push(b'\n');
+    write_atomic(path, &text, sync)
+}
+
+/// Milliseconds since the Unix epoch.
+pub fn unix_ms(t: SystemTime) -> u64 {
+    t.duration_since(UNIX_EPOCH)
+        .unwrap_or(Duration::ZERO)
+        .as_millis() as u64
+}
+
+/// RFC 3339 UTC timestamp with milliseconds, e.g. `2025-01-31T23:59:07.250Z`.
+pub fn rfc3339(t: SystemTime) -> String {
+    let ms = unix_ms(t);
+    let secs = ms / 1000;
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    let (y, m, d) = civil_from_days(days as i64);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}.{:03}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60,
+        ms % 1000
+    )
+}
+
+/// Days since 1970-01-01 → (year, month, day) in the proleptic Gregorian
+/// calendar (H. Hinnant's `civil_from_days`).
+fn civil_from_days(z: i64) -> (i64, u32, u32) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (if m <= 2 { y + 1 } else { y }, m, d)
+}
+
+/// Names in a folder (non-UTF-8 names are skipped), sorted by modification
+/// time then name: the arrival order of a scan.
+pub fn list_by_age(dir: &Path) -> Vec<String> {
+    let Ok(rd) = fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut v: Vec<(SystemTime, String)> = rd
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let name = e.file_name().into_string().ok()?;
+            let t = e
+                .metadata()
+                .and_then(|m| m.modified())
+                .unwrap_or(UNIX_EPOCH);
+            Some((t, name))
+        })
+        .collect();
+    v.sort();
+    v.into_iter().map(|(_, n)| n).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids() {
+        assert!(valid_id("a"));
+        assert!(valid_id("Job_01-x"));
+        assert!(valid_id(&"x".repeat(64)));
+        assert!(!valid_id(&"x".repeat(65)));
+        for bad in ["", ".", "..", "a.b", "a/b", "a b", ".hidden", "é"] {
+            assert!(!valid_id(bad), "{bad}");
+        }
+    }
+
+    #[test]
+    fn timestamps() {
+        assert_eq!(rfc3339(UNIX_EPOCH), "1970-01-01T00:00:00.000Z");
+        let t = UNIX_EPOCH + Duration::from_millis(951_782_400_123); // 2000-02-29
+        assert_eq!(rfc3339(t), "2000-02-29T00:00:00.123Z");
+        let t = UNIX_EPOCH + Duration::from_secs(1_735_689_599); // last second of 2024
+        assert_eq!(rfc3339(t), "2024-12-31T23:59:59.000Z");
+    }
+}
