@@ -505,7 +505,8 @@ pub fn convert(
 }
 
 /// Frame `index` of the sheet as a `sourceSize` image (trimmed frames are
-/// placed back at `spriteSourceSize`).
+/// placed back at `spriteSourceSize`); fully transparent pixels become
+/// `[0, 0, 0, 0]`.
 pub fn cut_frame(
     sheet: &Sheet,
     sheet_file: &Path,
@@ -552,7 +553,12 @@ pub fn cut_frame(
     let mut out = image::RgbaImage::new(sw, sh);
     for y in 0..r.h {
         for x in 0..r.w {
-            let px = *image.get_pixel(r.x + x, r.y + y);
+            let mut px = *image.get_pixel(r.x + x, r.y + y);
+            if px.0[3] == 0 {
+                // Transparent carries no colour (indexed sheets decode it as
+                // white with alpha 0): store the crate's TRANSPARENT.
+                px = image::Rgba(crate::raster::TRANSPARENT);
+            }
             out.put_pixel(ss.x + x, ss.y + y, px);
         }
     }
