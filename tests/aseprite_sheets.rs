@@ -22,7 +22,10 @@ fn shared_aseprite() -> Option<PathBuf> {
     }
     candidates.push(manifest.join("../shared"));
     candidates.push(manifest.join("../../shared")); // a worktree one level down
-    candidates.into_iter().map(|c| c.join("aseprite")).find(|c| c.join("twin.json").is_file())
+    candidates
+        .into_iter()
+        .map(|c| c.join("aseprite"))
+        .find(|c| c.join("twin.json").is_file())
 }
 
 /// Pixel equality with a short message (never dumps the buffers). Fully
@@ -30,9 +33,17 @@ fn shared_aseprite() -> Option<PathBuf> {
 fn assert_same_pixels(a: &image::RgbaImage, b: &image::RgbaImage, what: &str) {
     assert_eq!(a.dimensions(), b.dimensions(), "{what}: size");
     let same = |p: &image::Rgba<u8>, q: &image::Rgba<u8>| p == q || (p.0[3] == 0 && q.0[3] == 0);
-    let diff: Vec<(u32, u32)> =
-        a.enumerate_pixels().filter(|(x, y, p)| !same(b.get_pixel(*x, *y), p)).map(|(x, y, _)| (x, y)).collect();
-    assert!(diff.is_empty(), "{what}: {} pixels differ, first at {:?}", diff.len(), diff.first());
+    let diff: Vec<(u32, u32)> = a
+        .enumerate_pixels()
+        .filter(|(x, y, p)| !same(b.get_pixel(*x, *y), p))
+        .map(|(x, y, _)| (x, y))
+        .collect();
+    assert!(
+        diff.is_empty(),
+        "{what}: {} pixels differ, first at {:?}",
+        diff.len(),
+        diff.first()
+    );
 }
 
 struct Temp(PathBuf);
@@ -41,7 +52,10 @@ impl Temp {
         let p = std::env::temp_dir().join(format!(
             "pixtween-asetest-{tag}-{}-{}",
             std::process::id(),
-            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos()
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .unwrap()
+                .as_nanos()
         ));
         fs::create_dir_all(&p).unwrap();
         Temp(p)
@@ -104,15 +118,24 @@ fn authored_job(tag: &str, sheet_json: &str) -> Temp {
 
 #[test]
 fn authored_keyed_and_named_sheets_equal_their_twin() {
-    let twin: Value = serde_json::from_str(&fs::read_to_string(fixtures().join("twin.json")).unwrap()).unwrap();
+    let twin: Value =
+        serde_json::from_str(&fs::read_to_string(fixtures().join("twin.json")).unwrap()).unwrap();
     for sheet in ["keyed.json", "named.json"] {
         let t = authored_job(sheet.trim_end_matches(".json"), sheet);
         let (req, src, sidecar) = convert(&t.0);
-        assert_eq!(without_source(req.clone()), without_source(twin.clone()), "{sheet}");
+        assert_eq!(
+            without_source(req.clone()),
+            without_source(twin.clone()),
+            "{sheet}"
+        );
         assert_eq!(req["source"], "source.png");
         assert_same_pixels(&src, &fixture_sprite(), &format!("{sheet}: source pixels"));
-        let durations: Vec<u64> =
-            sidecar["frames"].as_array().unwrap().iter().map(|f| f["duration_ms"].as_u64().unwrap()).collect();
+        let durations: Vec<u64> = sidecar["frames"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| f["duration_ms"].as_u64().unwrap())
+            .collect();
         assert_eq!(durations, vec![100, 100, 150, 200], "{sheet}");
         assert_eq!(sidecar["tags"][0]["direction"], "pingpong_reverse");
     }
@@ -128,23 +151,57 @@ fn job_options_reach_the_request() {
     let (req, _, sidecar) = convert(&t.0);
     assert_eq!(req["method"], "bresenham");
     assert_eq!(req["features"], json!({"threshold": 40}));
-    let frames: Vec<u64> = req["keyframes"].as_array().unwrap().iter().map(|k| k["frame"].as_u64().unwrap()).collect();
-    assert_eq!(frames, vec![0, 3, 5], "the range end is a keyframe holding the last pose");
+    let frames: Vec<u64> = req["keyframes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|k| k["frame"].as_u64().unwrap())
+        .collect();
+    assert_eq!(
+        frames,
+        vec![0, 3, 5],
+        "the range end is a keyframe holding the last pose"
+    );
     assert!(req["keyframes"][0].get("easing").is_none());
     assert_eq!(req["keyframes"][1]["easing"], "ease-in-out");
     assert!(req["keyframes"][2].get("anchors").is_none());
     // Frames past the sheet take its last frame's duration.
-    let d: Vec<u64> = sidecar["frames"].as_array().unwrap().iter().map(|f| f["duration_ms"].as_u64().unwrap()).collect();
+    let d: Vec<u64> = sidecar["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["duration_ms"].as_u64().unwrap())
+        .collect();
     assert_eq!(d, vec![100, 100, 150, 200, 200, 200]);
 }
 
 #[test]
 fn bad_aseprite_jobs_are_refused_with_kind_and_field() {
     let cases: Vec<(&str, Value, &str, Option<&str>)> = vec![
-        ("unknownfield", json!({"format": "pixtween/1-aseprite", "sheet": "sheet.json", "frame": 2}), "bad_request", Some("frame")),
-        ("nolayer", json!({"format": "pixtween/1-aseprite", "sheet": "sheet.json", "layer": "nope"}), "bad_request", Some("layer")),
-        ("escape", json!({"format": "pixtween/1-aseprite", "sheet": "../sheet.json"}), "bad_request", Some("sheet")),
-        ("srcframe", json!({"format": "pixtween/1-aseprite", "sheet": "sheet.json", "source_frame": 4}), "bad_request", Some("source_frame")),
+        (
+            "unknownfield",
+            json!({"format": "pixtween/1-aseprite", "sheet": "sheet.json", "frame": 2}),
+            "bad_request",
+            Some("frame"),
+        ),
+        (
+            "nolayer",
+            json!({"format": "pixtween/1-aseprite", "sheet": "sheet.json", "layer": "nope"}),
+            "bad_request",
+            Some("layer"),
+        ),
+        (
+            "escape",
+            json!({"format": "pixtween/1-aseprite", "sheet": "../sheet.json"}),
+            "bad_request",
+            Some("sheet"),
+        ),
+        (
+            "srcframe",
+            json!({"format": "pixtween/1-aseprite", "sheet": "sheet.json", "source_frame": 4}),
+            "bad_request",
+            Some("source_frame"),
+        ),
     ];
     for (tag, j, kind, field) in cases {
         let t = authored_job(tag, "keyed.json");
@@ -160,17 +217,28 @@ fn bad_aseprite_jobs_are_refused_with_kind_and_field() {
     // A sheet PNG that is not a PNG: bad_image.
     let t = authored_job("notpng", "keyed.json");
     fs::write(t.0.join("sheet.png"), b"GIF89a not really").unwrap();
-    assert_eq!(job::prepare(&t.0, &t.0.join(".work")).unwrap_err().kind().as_str(), "bad_image");
+    assert_eq!(
+        job::prepare(&t.0, &t.0.join(".work"))
+            .unwrap_err()
+            .kind()
+            .as_str(),
+        "bad_image"
+    );
 }
 
 #[test]
 fn real_exports_equal_twin_json() {
     let Some(shared) = shared_aseprite() else {
-        eprintln!("SKIPPED: ../shared/aseprite not found (set PIXTWEEN_SHARED to run against the real exports)");
+        eprintln!(
+            "SKIPPED: ../shared/aseprite not found (set PIXTWEEN_SHARED to run against the real exports)"
+        );
         return;
     };
-    let twin: Value = serde_json::from_str(&fs::read_to_string(shared.join("twin.json")).unwrap()).unwrap();
-    let twin_src = image::open(shared.join(twin["source"].as_str().unwrap())).unwrap().to_rgba8();
+    let twin: Value =
+        serde_json::from_str(&fs::read_to_string(shared.join("twin.json")).unwrap()).unwrap();
+    let twin_src = image::open(shared.join(twin["source"].as_str().unwrap()))
+        .unwrap()
+        .to_rgba8();
     for form in ["keyed", "indexed", "named"] {
         for frames in [Some(json!({"from": 0, "to": 6})), None] {
             let t = Temp::new(form);
@@ -182,7 +250,11 @@ fn real_exports_equal_twin_json() {
             }
             fs::write(t.0.join("job.json"), j.to_string()).unwrap();
             let (req, src, _) = convert(&t.0);
-            assert_eq!(without_source(req), without_source(twin.clone()), "{form} (frames {frames:?})");
+            assert_eq!(
+                without_source(req),
+                without_source(twin.clone()),
+                "{form} (frames {frames:?})"
+            );
             assert_same_pixels(&src, &twin_src, &format!("{form}: source pixels"));
         }
     }
@@ -197,7 +269,11 @@ fn real_probe_sheet_parses_with_negative_bounds_pivot_and_pingpong_reverse() {
     let t = Temp::new("probe");
     fs::copy(shared.join("probe/sheet.json"), t.0.join("sheet.json")).unwrap();
     fs::copy(shared.join("probe/sheet.png"), t.0.join("sheet.png")).unwrap();
-    fs::write(t.0.join("job.json"), r#"{"format": "pixtween/1-aseprite", "sheet": "sheet.json"}"#).unwrap();
+    fs::write(
+        t.0.join("job.json"),
+        r#"{"format": "pixtween/1-aseprite", "sheet": "sheet.json"}"#,
+    )
+    .unwrap();
     let (req, src, sidecar) = convert(&t.0);
     // tail@3: bounds (-2, 5) + pivot (1, 2) → (-1, 7), posed on frame index 2;
     // head: 1×1 at (4, 3). Rest pose = values on frame 0 (tail: its only key).
@@ -205,10 +281,20 @@ fn real_probe_sheet_parses_with_negative_bounds_pivot_and_pingpong_reverse() {
         req["anchors"],
         json!({"head": {"x": 4.0, "y": 3.0}, "tail": {"x": -1.0, "y": 7.0}})
     );
-    let frames: Vec<u64> = req["keyframes"].as_array().unwrap().iter().map(|k| k["frame"].as_u64().unwrap()).collect();
+    let frames: Vec<u64> = req["keyframes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|k| k["frame"].as_u64().unwrap())
+        .collect();
     assert_eq!(frames, vec![0, 2]);
     assert_eq!((src.width(), src.height()), (16, 12));
-    let d: Vec<u64> = sidecar["frames"].as_array().unwrap().iter().map(|f| f["duration_ms"].as_u64().unwrap()).collect();
+    let d: Vec<u64> = sidecar["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["duration_ms"].as_u64().unwrap())
+        .collect();
     assert_eq!(d, vec![100, 250, 100]);
     assert_eq!(sidecar["tags"][0]["direction"], "pingpong_reverse");
 }
