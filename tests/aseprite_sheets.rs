@@ -3,6 +3,8 @@
 //! `../shared/aseprite/` (keyed, indexed and `NAME@F` forms must all equal
 //! `twin.json`: same anchors, keyframes and source pixels).
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::fs;
 use std::path::{Path, PathBuf};
 

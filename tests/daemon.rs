@@ -4,6 +4,8 @@
 //! with a fake engine. Tests that need real frames are `#[ignore = "needs
 //! engine"]` until the pipeline lands.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};

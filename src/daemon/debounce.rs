@@ -77,6 +77,7 @@ impl<K: PartialEq + Clone> Debouncer<K> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 

@@ -220,6 +220,7 @@ pub fn prepare(job_dir: &Path, work_dir: &Path) -> Result<Prepared> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 

@@ -88,6 +88,7 @@ pub fn is_alive(owner: &Owner, me: &Me) -> bool {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 

@@ -45,6 +45,8 @@ pub const SIDECAR_FORMAT: &str = "pixtween/1-aseprite-frames";
 pub const MAX_SHEET_PIXELS: u64 = 1 << 26;
 /// Largest frame side accepted (the engine's sprite limit).
 pub const MAX_FRAME_SIDE: u32 = 4096;
+/// Largest sheet JSON read, in bytes.
+pub const MAX_SHEET_JSON_BYTES: u64 = 16 << 20;
 /// Frames are numbered below this (the engine's frame limit).
 pub const MAX_FRAMES: u32 = 10_000;
 
@@ -637,6 +639,16 @@ pub fn convert_job(job_file: &Path, job_text: &str, resolve: Resolve<'_>) -> Res
         ));
     }
     let sheet_file = resolve(&job.sheet, job_file, "sheet")?;
+    let len = std::fs::metadata(&sheet_file)
+        .map_err(|e| Error::io(&sheet_file, e))?
+        .len();
+    if len > MAX_SHEET_JSON_BYTES {
+        return Err(Error::too_large(
+            &sheet_file,
+            None,
+            format!("larger than {MAX_SHEET_JSON_BYTES} bytes"),
+        ));
+    }
     let text = std::fs::read_to_string(&sheet_file).map_err(|e| Error::io(&sheet_file, e))?;
     let sheet = parse_sheet(&text, &sheet_file)?;
     let image_name = sheet_image_name(&sheet, &job.sheet);
@@ -660,6 +672,7 @@ pub fn convert_job(job_file: &Path, job_text: &str, resolve: Resolve<'_>) -> Res
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 
