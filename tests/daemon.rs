@@ -163,6 +163,11 @@ fn error_of(dir: &Path) -> Value {
         serde_json::from_str(&fs::read_to_string(dir.join("error.json")).unwrap()).unwrap();
     assert_eq!(v["format"], "pixtween/1-error");
     assert!(v["message"].as_str().is_some_and(|m| !m.is_empty()));
+    let msg = v["message"].as_str().unwrap();
+    assert!(
+        !msg.contains("/cur/"),
+        "message names the job's old place: {msg}"
+    );
     v
 }
 

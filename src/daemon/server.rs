@@ -171,9 +171,14 @@ fn strip_to(dir: &Path, keep: &[String]) {
     }
 }
 
-fn error_json(e: &Error) -> Value {
+/// `error.json`; paths inside the job folder `dir` are shown relative to it
+/// (the folder moves from `cur/` to `failed/`).
+fn error_json(e: &Error, dir: &Path) -> Value {
+    let mut prefix = dir.display().to_string();
+    prefix.push(std::path::MAIN_SEPARATOR);
+    let message = e.to_string().replace(&prefix, "");
     let mut v =
-        json!({"format": "pixtween/1-error", "kind": e.kind().as_str(), "message": e.to_string()});
+        json!({"format": "pixtween/1-error", "kind": e.kind().as_str(), "message": message});
     if let Some(f) = e.field() {
         v["field"] = json!(f);
     }
@@ -575,7 +580,7 @@ impl Shared {
             let _ = fs::remove_dir(&stage);
             return;
         }
-        let _ = layout::write_json(&stage.join("error.json"), &error_json(e), true);
+        let _ = layout::write_json(&stage.join("error.json"), &error_json(e, entry), true);
         let target = self.failed_target(name, false);
         if let Err(err) = fs::rename(&stage, &target) {
             eprintln!("pixtween watch: cannot publish {}: {err}", target.display());
@@ -827,7 +832,7 @@ impl Shared {
     fn fail(&self, id: &str, files: &[String], e: &Error, t0: Instant, method: &str) {
         let cur = self.layout.cur().join(id);
         strip_to(&cur, files);
-        if let Err(err) = layout::write_json(&cur.join("error.json"), &error_json(e), true) {
+        if let Err(err) = layout::write_json(&cur.join("error.json"), &error_json(e, &cur), true) {
             eprintln!("pixtween watch: job {id}: cannot write error.json: {err}");
         }
         let target = self.failed_target(id, true);
