@@ -37,11 +37,7 @@ impl ErrorKind {
 pub enum Error {
     /// A request (or job) file is malformed or inconsistent.
     #[error("{}: {}{message}", file.display(), field_prefix(field))]
-    Request {
-        file: PathBuf,
-        field: Option<String>,
-        message: String,
-    },
+    Request { file: PathBuf, field: Option<String>, message: String },
 
     /// An image could not be read, or is not usable as a sprite.
     #[error("{}: {message}", file.display())]
@@ -49,18 +45,11 @@ pub enum Error {
 
     /// An input exceeds one of the limits.
     #[error("{}: {}{message}", file.display(), field_prefix(field))]
-    TooLarge {
-        file: PathBuf,
-        field: Option<String>,
-        message: String,
-    },
+    TooLarge { file: PathBuf, field: Option<String>, message: String },
 
     /// Reading or writing a file failed.
     #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
 
     /// The work was cancelled by the user.
     #[error("cancelled")]
@@ -98,41 +87,19 @@ impl Error {
         }
     }
 
-    pub fn request(
-        file: &Path,
-        field: impl Into<Option<String>>,
-        message: impl Into<String>,
-    ) -> Self {
-        Error::Request {
-            file: file.to_path_buf(),
-            field: field.into(),
-            message: message.into(),
-        }
+    pub fn request(file: &Path, field: impl Into<Option<String>>, message: impl Into<String>) -> Self {
+        Error::Request { file: file.to_path_buf(), field: field.into(), message: message.into() }
     }
 
     pub fn image(file: &Path, message: impl Into<String>) -> Self {
-        Error::Image {
-            file: file.to_path_buf(),
-            message: message.into(),
-        }
+        Error::Image { file: file.to_path_buf(), message: message.into() }
     }
 
-    pub fn too_large(
-        file: &Path,
-        field: impl Into<Option<String>>,
-        message: impl Into<String>,
-    ) -> Self {
-        Error::TooLarge {
-            file: file.to_path_buf(),
-            field: field.into(),
-            message: message.into(),
-        }
+    pub fn too_large(file: &Path, field: impl Into<Option<String>>, message: impl Into<String>) -> Self {
+        Error::TooLarge { file: file.to_path_buf(), field: field.into(), message: message.into() }
     }
 
     pub fn io(path: &Path, source: std::io::Error) -> Self {
-        Error::Io {
-            path: path.to_path_buf(),
-            source,
-        }
+        Error::Io { path: path.to_path_buf(), source }
     }
 }

@@ -31,9 +31,7 @@ pub struct Vector {
 
 /// An integer pixel position (column `x`, row `y`); its centre is
 /// [`Pixel::center`].
-#[derive(
-    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct Pixel {
     pub x: i32,
     pub y: i32,
@@ -173,26 +171,13 @@ impl Pixel {
 
     /// The 4 edge neighbours in a fixed order: E, S, W, N.
     pub fn neighbours4(self) -> [Pixel; 4] {
-        [
-            self.offset(1, 0),
-            self.offset(0, 1),
-            self.offset(-1, 0),
-            self.offset(0, -1),
-        ]
+        [self.offset(1, 0), self.offset(0, 1), self.offset(-1, 0), self.offset(0, -1)]
     }
 }
 
 /// Offsets of the 8-neighbourhood, E, SE, S, SW, W, NW, N, NE.
-pub const NEIGHBOURS8: [(i32, i32); 8] = [
-    (1, 0),
-    (1, 1),
-    (0, 1),
-    (-1, 1),
-    (-1, 0),
-    (-1, -1),
-    (0, -1),
-    (1, -1),
-];
+pub const NEIGHBOURS8: [(i32, i32); 8] =
+    [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)];
 
 impl Sub for Point {
     type Output = Vector;

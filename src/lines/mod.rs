@@ -78,7 +78,5 @@ impl FeatureSet {
 
 /// Extracts the feature lines of `sprite`.
 pub fn extract(_sprite: &Sprite, _source: &FeatureSource) -> Result<FeatureSet> {
-    Err(crate::error::Error::Internal(
-        "lines::extract not implemented yet".into(),
-    ))
+    Err(crate::error::Error::Internal("lines::extract not implemented yet".into()))
 }

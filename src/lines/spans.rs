@@ -50,11 +50,7 @@ pub fn spans(path: &[Pixel]) -> Vec<Span> {
     if path.is_empty() {
         return out;
     }
-    let mut cur = Span {
-        start: 0,
-        len: 1,
-        dir: SpanDir::Single,
-    };
+    let mut cur = Span { start: 0, len: 1, dir: SpanDir::Single };
     for i in 1..path.len() {
         let (a, b) = (path[i - 1], path[i]);
         let step = if a.y == b.y && a.x != b.x {
@@ -72,11 +68,7 @@ pub fn spans(path: &[Pixel]) -> Vec<Span> {
             (d, Some(s)) if d == s => cur.len += 1,
             _ => {
                 out.push(cur);
-                cur = Span {
-                    start: i,
-                    len: 1,
-                    dir: SpanDir::Single,
-                };
+                cur = Span { start: i, len: 1, dir: SpanDir::Single };
             }
         }
     }
@@ -97,14 +89,8 @@ mod tests {
         let p = px(&[(0, 0), (1, 0), (2, 0), (3, 1), (4, 1), (5, 1), (6, 2)]);
         let s = spans(&p);
         assert_eq!(s.len(), 3);
-        assert_eq!(
-            (s[0].start, s[0].len, s[0].dir),
-            (0, 3, SpanDir::Horizontal)
-        );
-        assert_eq!(
-            (s[1].start, s[1].len, s[1].dir),
-            (3, 3, SpanDir::Horizontal)
-        );
+        assert_eq!((s[0].start, s[0].len, s[0].dir), (0, 3, SpanDir::Horizontal));
+        assert_eq!((s[1].start, s[1].len, s[1].dir), (3, 3, SpanDir::Horizontal));
         assert_eq!((s[2].start, s[2].len, s[2].dir), (6, 1, SpanDir::Single));
     }
 

@@ -36,20 +36,12 @@ impl std::fmt::Debug for Sprite {
 impl Sprite {
     /// A fully transparent sprite.
     pub fn new(width: u32, height: u32) -> Self {
-        Sprite {
-            width,
-            height,
-            pixels: vec![TRANSPARENT; width as usize * height as usize],
-        }
+        Sprite { width, height, pixels: vec![TRANSPARENT; width as usize * height as usize] }
     }
 
     /// A sprite from row-major pixels; `None` when the length does not match.
     pub fn from_pixels(width: u32, height: u32, pixels: Vec<Rgba>) -> Option<Self> {
-        (pixels.len() == width as usize * height as usize).then_some(Sprite {
-            width,
-            height,
-            pixels,
-        })
+        (pixels.len() == width as usize * height as usize).then_some(Sprite { width, height, pixels })
     }
 
     /// Draws a sprite from rows of characters, one char per pixel, looking
@@ -96,8 +88,7 @@ impl Sprite {
 
     /// Row-major index of an in-bounds pixel.
     pub fn index(&self, p: Pixel) -> Option<usize> {
-        self.contains(p)
-            .then(|| p.y as usize * self.width as usize + p.x as usize)
+        self.contains(p).then(|| p.y as usize * self.width as usize + p.x as usize)
     }
 
     /// The colour at `p`; transparent outside the sprite.
@@ -130,12 +121,7 @@ impl Sprite {
 
     /// The distinct opaque colours, sorted.
     pub fn palette(&self) -> Vec<Rgba> {
-        let mut p: Vec<Rgba> = self
-            .pixels
-            .iter()
-            .copied()
-            .filter(|c| is_opaque(*c))
-            .collect();
+        let mut p: Vec<Rgba> = self.pixels.iter().copied().filter(|c| is_opaque(*c)).collect();
         p.sort_unstable();
         p.dedup();
         p
@@ -170,10 +156,7 @@ mod tests {
 
     #[test]
     fn ascii_fixture_and_palette() {
-        let s = Sprite::from_ascii(
-            &["#a.", ".#a"],
-            &[('#', [0, 0, 0, 255]), ('a', [9, 9, 9, 255])],
-        );
+        let s = Sprite::from_ascii(&["#a.", ".#a"], &[('#', [0, 0, 0, 255]), ('a', [9, 9, 9, 255])]);
         assert_eq!((s.width(), s.height()), (3, 2));
         assert_eq!(s.get(Pixel::new(1, 0)), [9, 9, 9, 255]);
         assert_eq!(s.get(Pixel::new(2, 0)), TRANSPARENT);
