@@ -1,5 +1,5 @@
-//! The command line: `pixtween demo | tween | inspect | bench |
-//! package-extension`.
+//! The command line: `pixtween demo | tween | inspect | bench | watch |
+//! submit | package-extension`.
 //!
 //! A thin layer, like ripgrep's: parse arguments with clap, call the
 //! library, print a clear error and return a non-zero exit code on failure.
@@ -8,7 +8,9 @@ mod bench;
 mod demo;
 mod inspect;
 pub mod package;
+pub mod submit;
 mod tween;
+pub mod watch;
 
 use clap::{Parser, Subcommand};
 
@@ -30,6 +32,10 @@ pub enum Command {
     Inspect(inspect::InspectArgs),
     /// Time preprocessing and tweens on generated sprites.
     Bench(bench::BenchArgs),
+    /// Run the folder-watch daemon on a job folder (ROOT).
+    Watch(watch::WatchArgs),
+    /// Submit a job folder or request to a daemon's ROOT (the reference client).
+    Submit(submit::SubmitArgs),
     /// Write the Aseprite extension `pixtween.aseprite-extension` into a folder.
     PackageExtension(package::PackageArgs),
 }
@@ -50,6 +56,8 @@ pub fn main() -> i32 {
         Command::Inspect(a) => inspect::run(&a),
         Command::Bench(a) => bench::run(&a),
         Command::PackageExtension(a) => package::run(a),
+        Command::Watch(a) => watch::run(a),
+        Command::Submit(a) => submit::run(a),
     };
     match result {
         Ok(code) => code,

@@ -17,6 +17,7 @@
 //! silently ignored. The user-facing description of the format is
 //! `docs/request-format.md`.
 
+pub mod aseprite;
 mod json;
 mod request;
 mod result;
