@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use crate::arap::{Deformer, Easing, Interpolator};
 use crate::error::{Error, Result};
-use crate::geom::Point;
+use crate::geom::{Pixel, Point};
 use crate::lines::{FeatureSet, FeatureSource};
 use crate::mesh::{Bary, Mesh, MeshParams};
 use crate::protocol::{
@@ -222,39 +222,69 @@ pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
 
     let t = Instant::now();
     let offset = input.canvas.offset();
-    let mut frames = Vec::with_capacity(motion.shapes.len());
-    for (done, (frame, keyframe, shape)) in motion.shapes.iter().enumerate() {
-        report("raster", done)?;
-        let map = inverse_map(&mesh, shape, &input.canvas);
-        let image = match input.method {
-            m @ (Method::Optimized | Method::Downsample | Method::Rotsprite) => {
-                return Err(Error::Internal(format!(
-                    "method `{m}` is not available in this build"
-                )));
-            }
-            Method::Nearest => nearest(&input.source, &map, &input.canvas),
-            Method::Bresenham => {
-                let lines = deformed_lines(
+    let maps: Vec<Vec<Option<Point>>> = motion
+        .shapes
+        .iter()
+        .map(|(_, _, shape)| inverse_map(&mesh, shape, &input.canvas))
+        .collect();
+    let images: Vec<Sprite> = match input.method {
+        Method::Nearest => maps
+            .iter()
+            .map(|map| nearest(&input.source, map, &input.canvas))
+            .collect(),
+        Method::Bresenham | Method::Optimized => {
+            let mut sequence = LineSequence {
+                frames: Vec::with_capacity(motion.shapes.len()),
+            };
+            for (done, (_, _, shape)) in motion.shapes.iter().enumerate() {
+                report("raster", done)?;
+                let (polylines, junctions) =
+                    deformed_polylines(&mesh, shape, &line_barys, &junction_barys, offset);
+                let lines = rasterize_lines(
                     &input.source,
                     &features,
-                    &mesh,
-                    shape,
-                    &line_barys,
-                    &junction_barys,
                     &path_indices,
-                    offset,
+                    &polylines,
+                    &junctions,
                 );
-                let mut img = fill_without_lines(&input.source, &features, &map, &input.canvas);
-                draw_lines(&mut img, &lines);
-                img
+                sequence.frames.push(FrameLines {
+                    lines,
+                    references: polylines,
+                    junctions: junctions.iter().map(|p| p.to_pixel()).collect(),
+                });
             }
-        };
-        frames.push(Frame {
+            if input.method == Method::Optimized {
+                return Err(Error::Internal(
+                    "method `optimized` is not available in this build".into(),
+                ));
+            }
+            sequence
+                .frames
+                .iter()
+                .zip(&maps)
+                .map(|(f, map)| {
+                    let mut img = fill_without_lines(&input.source, &features, map, &input.canvas);
+                    draw_lines(&mut img, &f.lines);
+                    img
+                })
+                .collect()
+        }
+        m @ (Method::Downsample | Method::Rotsprite) => {
+            return Err(Error::Internal(format!(
+                "method `{m}` is not available in this build"
+            )));
+        }
+    };
+    let frames = motion
+        .shapes
+        .iter()
+        .zip(images)
+        .map(|((frame, keyframe, _), image)| Frame {
             frame: *frame,
             keyframe: *keyframe,
             image,
-        });
-    }
+        })
+        .collect();
     timings.raster = ms(t);
     timings.total = ms(t_total);
     Ok(Tween {
@@ -265,26 +295,43 @@ pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
     })
 }
 
-#[allow(clippy::too_many_arguments)]
-fn deformed_lines(
-    source: &Sprite,
-    features: &FeatureSet,
+/// The feature lines of one frame, as the line rasterizers and the optimizer
+/// see them (canvas coordinates).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameLines {
+    /// One rasterized line per feature line of the source, same order.
+    pub lines: Vec<RasterLine>,
+    /// The deformed, un-rasterized polyline of each line: the reference of
+    /// the paper's metrics (§4.1).
+    pub references: Vec<Vec<Point>>,
+    /// The pixel of each junction in this frame (shared by its lines).
+    pub junctions: Vec<Pixel>,
+}
+
+/// The feature lines of every frame of a tween, in frame order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LineSequence {
+    pub frames: Vec<FrameLines>,
+}
+
+/// Deformed polylines of every line and deformed junction centres, in canvas
+/// coordinates.
+fn deformed_polylines(
     mesh: &Mesh,
     shape: &[Point],
     line_barys: &[Vec<Bary>],
     junction_barys: &[Bary],
-    path_indices: &[Vec<usize>],
     offset: crate::geom::Vector,
-) -> Vec<RasterLine> {
-    let polylines: Vec<Vec<Point>> = line_barys
+) -> (Vec<Vec<Point>>, Vec<Point>) {
+    let polylines = line_barys
         .iter()
         .map(|bs| bs.iter().map(|b| mesh.eval(shape, b) + offset).collect())
         .collect();
-    let junctions: Vec<Point> = junction_barys
+    let junctions = junction_barys
         .iter()
         .map(|b| mesh.eval(shape, b) + offset)
         .collect();
-    rasterize_lines(source, features, path_indices, &polylines, &junctions)
+    (polylines, junctions)
 }
 
 /// What a finished run wrote.
