@@ -20,10 +20,15 @@ pub const EXTENSION_FILE: &str = "pixtween.aseprite-extension";
 pub const FILES: &[(&str, &[u8])] = &[
     ("package.json", include_bytes!("../../lua/package.json")),
     ("extension.lua", include_bytes!("../../lua/extension.lua")),
+    ("batch.lua", include_bytes!("../../lua/batch.lua")),
     ("README.md", include_bytes!("../../lua/README.md")),
     (
         "pixtween/anchors.lua",
         include_bytes!("../../lua/pixtween/anchors.lua"),
+    ),
+    (
+        "pixtween/glue.lua",
+        include_bytes!("../../lua/pixtween/glue.lua"),
     ),
     (
         "pixtween/import.lua",
@@ -32,6 +37,14 @@ pub const FILES: &[(&str, &[u8])] = &[
     (
         "pixtween/job.lua",
         include_bytes!("../../lua/pixtween/job.lua"),
+    ),
+    (
+        "pixtween/load.lua",
+        include_bytes!("../../lua/pixtween/load.lua"),
+    ),
+    (
+        "pixtween/params.lua",
+        include_bytes!("../../lua/pixtween/params.lua"),
     ),
     (
         "pixtween/paths.lua",

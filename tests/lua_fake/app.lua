@@ -9,6 +9,10 @@
 -- json numbers decode as floats; Dialog() is nil and app.isUIAvailable is
 -- false in batch; one app.undo() reverts a whole app.transaction.
 --
+-- Batch mode: app.params holds the --script-param values, app.command.<id>()
+-- runs a plugin's command (its onclick gets no parameters), Sprite:saveAs
+-- writes the sprite as JSON, os.exit ends the script (fake.run_script).
+--
 -- Native helpers come from the Rust test as the global `__native`:
 -- png_read, png_write, json_decode, json_encode, is_file, is_dir, list_dir,
 -- mkdirs, rmdir. Everything the fake did is appended to `fake.log`.
@@ -695,6 +699,16 @@ SpriteMT = class("Sprite", {
       return t
     end)
   end,
+  -- The fake cannot write .aseprite files: it writes what the sprite holds as
+  -- JSON (format "fake-aseprite/1"), so a test can read back what was saved.
+  saveAs = function(self, path)
+    fake.save_sprite(self, path)
+    rawget(self, "_").filename = path
+    rawget(self, "_").undo_saved = #rawget(self, "_").undo
+  end,
+  saveCopyAs = function(self, path)
+    fake.save_sprite(self, path)
+  end,
   close = function(self)
     local i = index_of(fake.sprites, self)
     if i then
@@ -762,6 +776,77 @@ function fake.undo_labels(sprite)
     t[i] = u.label
   end
   return t
+end
+
+--- What Sprite:saveAs writes: the sprite as JSON (layers bottom first, cels with pixels).
+function fake.save_sprite(sprite, path)
+  local ss = rawget(sprite, "_")
+  if type(path) ~= "string" or path == "" then
+    error("fake Sprite:saveAs: no file name", 3)
+  end
+  local doc = { format = "fake-aseprite/1", width = ss.width, height = ss.height, colorMode = ss.mode,
+    frames = {}, layers = {}, slices = {} }
+  for i, f in ipairs(ss.frames) do
+    doc.frames[i] = rawget(f, "_").duration
+  end
+  for i, l in ipairs(ss.layers) do
+    local ls = rawget(l, "_")
+    local ext = ls.props and ls.props["pixtween/pixtween"]
+    local entry = { name = ls.name, tween_of = ext and ext.tween_of or nil, cel_count = 0, cels = {} }
+    for _, c in ipairs(sprite_cels_sorted(ss)) do
+      local cs = rawget(c, "_")
+      if cs.layer == l then
+        local im = rawget(cs.image, "_")
+        local px = {}
+        for k = 1, #im.px do
+          px[k] = im.px[k]
+        end
+        entry.cel_count = entry.cel_count + 1
+        entry.cels[entry.cel_count] = { frame = frame_number(cs.frame), x = cs.x, y = cs.y, w = im.width,
+          h = im.height, px = px }
+      end
+    end
+    doc.layers[i] = entry
+  end
+  for i, sl in ipairs(ss.slices) do
+    doc.slices[i] = rawget(sl, "_").name
+  end
+  local f, err = io.open(path, "wb")
+  if not f then
+    error("fake Sprite:saveAs: cannot write " .. path .. ": " .. tostring(err), 3)
+  end
+  f:write(N.json_encode(doc))
+  f:close()
+  fake.saved[#fake.saved + 1] = path
+  log("Sprite:saveAs", path)
+end
+fake.saved = {}
+
+-- os.exit ends Aseprite (the real one works in batch mode). Here it ends the
+-- script only: fake.run_script returns the exit code, nothing after it runs.
+local ExitMT = { __tostring = function(e) return "os.exit(" .. tostring(e.code) .. ")" end }
+os.exit = function(code)
+  if code == nil or code == true then
+    code = 0
+  elseif code == false then
+    code = 1
+  end
+  fake.exit_code = code
+  log("os.exit", code)
+  error(setmetatable({ code = code }, ExitMT), 0)
+end
+
+--- Runs a script as `aseprite -b ... --script path` does (app.params already
+--- set); returns its exit code: 0 when it ends normally, else os.exit's code.
+function fake.run_script(path)
+  local ok, err = pcall(dofile, path)
+  if ok then
+    return 0
+  end
+  if type(err) == "table" and getmetatable(err) == ExitMT then
+    return err.code
+  end
+  error(err, 0)
 end
 
 -- app.transaction / undo / redo ------------------------------------------------

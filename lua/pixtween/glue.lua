@@ -1,0 +1,529 @@
+-- glue.lua: one tween through Aseprite's API, shared by the menu and batch mode.
+--
+-- The steps every tween takes, whoever starts it (the dialog of extension.lua,
+-- `app.command.PixtweenTween()` in a batch script, or batch.lua run as
+-- `aseprite -b IN --script batch.lua`): export the layer with Aseprite's own
+-- sprite-sheet export (anchors are slices, the paper's control handles, Kuo,
+-- Yang, Chu 2016 §3), write the `pixtween/1-aseprite` job into ROOT/tmp/<id>/
+-- and rename it into ROOT/new/<id>/, follow the daemon through the job folder
+-- (docs/protocol.md), and import ROOT/done/<id>/ as a new layer in one
+-- app.transaction. The decisions stay in the pure modules (job, anchors,
+-- import, paths, progress, params); this file only calls the Aseprite API.
+--
+-- Loaded as `loadfile("glue.lua")(P)` with P the pure modules (see load.lua).
+-- Failures come back as a list of lines, the first one the message itself:
+-- the dialog shows them in an alert, batch mode prints them.
+local P = ...
+local M = {}
+
+M.active = {} -- jobs in flight, by id: { ctx, timer }
+M.DEFAULTS = { method = "optimized", easing = "ease-in-out", threshold = "auto", timeout = 300 }
+
+local function join(...)
+  return app.fs.joinPath(...)
+end
+M.join = join
+
+local function sep()
+  return app.fs.pathSeparator or "/"
+end
+
+local function read_file(path)
+  local f = io.open(path, "rb")
+  if not f then
+    return nil
+  end
+  local s = f:read("a")
+  f:close()
+  return s
+end
+
+local function write_file(path, text)
+  local f, err = io.open(path, "wb")
+  if not f then
+    return nil, err
+  end
+  f:write(text)
+  f:close()
+  return true
+end
+
+local function read_json(path)
+  local s = read_file(path)
+  if not s then
+    return nil
+  end
+  local ok, v = pcall(json.decode, s)
+  if ok and type(v) == "table" then
+    return v
+  end
+  return nil
+end
+
+-- Removes a folder this extension wrote (its files, then the folder).
+local function remove_tree(dir)
+  if not app.fs.isDirectory(dir) then
+    return
+  end
+  for _, name in ipairs(app.fs.listFiles(dir)) do
+    os.remove(join(dir, name))
+  end
+  app.fs.removeDirectory(dir)
+end
+
+local function sleep(seconds)
+  if app.os and app.os.windows then
+    os.execute("ping -n 1 -w " .. math.floor(seconds * 1000) .. " 127.0.0.1 >NUL")
+  else
+    os.execute("sleep " .. seconds)
+  end
+end
+
+local function sprite_is_open(sprite)
+  for _, s in ipairs(app.sprites) do
+    if s == sprite then
+      return true
+    end
+  end
+  return false
+end
+
+function M.daemon_alive(r)
+  return P.progress.daemon_alive(read_json(join(r, "daemon.json")), os.time())
+end
+
+function M.no_daemon_lines(r)
+  return {
+    "No pixtween daemon is running on the job folder " .. r,
+    "Start it in a terminal with:",
+    '    pixtween watch "' .. r .. '"',
+    "and leave it running, then tween again. (The folder is set in pixtween: Settings,",
+    "or with --script-param root=FOLDER in batch mode.)",
+  }
+end
+
+M.NO_ANCHORS = {
+  "this sprite has no anchors: pixtween moves the sprite by a few anchor points",
+  "1. On the source frame, put anchors on the joints that should move",
+  "   (Frame > pixtween: Add anchor, or slices drawn with the Slice tool).",
+  "2. On a later frame, move them to the new pose (turn on Edit > Preferences >",
+  '   Editor > "Prefer slice keyframes" first), or add a slice named NAME@F',
+  "   to place anchor NAME on frame F.",
+}
+
+--- The job folder: the given one, else the daemon's default ROOT.
+function M.root(given)
+  if given and given ~= "" then
+    return given
+  end
+  return P.paths.default_root(os.getenv, app.os and app.os.name, sep())
+end
+
+---------------------------------------------------------------------------
+-- Export and submit
+
+-- Aseprite's own sheet export of one layer: the sheet JSON is the only place
+-- where per-frame slice keys (the anchors' poses) can be read.
+local function export_layer(layer, dir)
+  app.command.ExportSpriteSheet {
+    ui = false,
+    askOverwrite = false,
+    recent = false,
+    type = SpriteSheetType.HORIZONTAL,
+    dataFormat = SpriteSheetDataFormat.JSON_ARRAY,
+    layer = layer.name,
+    textureFilename = join(dir, P.job.SHEET_PNG),
+    dataFilename = join(dir, P.job.SHEET_JSON),
+    listSlices = true,
+    listTags = true,
+    listLayers = true,
+    filenameFormat = "{frame}",
+    trim = false,
+    borderPadding = 0,
+    shapePadding = 0,
+    innerPadding = 0,
+  }
+end
+
+--- Checks the daemon, exports `layer` into ROOT/tmp/<id>/ and reads its anchors.
+--- Returns ctx, info (anchors.from_sheet) — or nil and the lines to show.
+function M.prepare(sprite, layer, r)
+  if not M.daemon_alive(r) then
+    return nil, M.no_daemon_lines(r)
+  end
+  local id = P.job.new_id(layer.name, os.time(), math.random(0, 999999))
+  local ctx = { sprite = sprite, layer = layer, id = id, root = r, paths = P.paths.job_paths(r, id, sep()) }
+  app.fs.makeAllDirectories(ctx.paths.tmp)
+  export_layer(layer, ctx.paths.tmp)
+  local sheet = read_json(join(ctx.paths.tmp, P.job.SHEET_JSON))
+  if not sheet then
+    remove_tree(ctx.paths.tmp)
+    return nil, { "Aseprite did not write the sprite sheet into " .. ctx.paths.tmp }
+  end
+  local info = P.anchors.from_sheet(sheet)
+  if #info.names == 0 then
+    remove_tree(ctx.paths.tmp)
+    return nil, M.NO_ANCHORS
+  end
+  return ctx, info
+end
+
+--- Forgets a prepared job that was never submitted.
+function M.discard(ctx)
+  if not ctx.submitted then
+    remove_tree(ctx.paths.tmp)
+  end
+end
+
+--- Writes job.json into tmp/<id>/ and renames the folder into new/<id>/.
+--- `o` are the dialog's values (see job.build). Returns true or nil, message.
+function M.submit(ctx, o)
+  local job, err = P.job.build(o)
+  if not job then
+    return nil, err
+  end
+  local ok, werr = write_file(join(ctx.paths.tmp, "job.json"), json.encode(job))
+  if not ok then
+    return nil, "could not write job.json: " .. tostring(werr)
+  end
+  app.fs.makeAllDirectories(join(ctx.root, "new"))
+  local renamed, rerr = os.rename(ctx.paths.tmp, ctx.paths.new)
+  if not renamed then
+    return nil, "could not move the job into " .. ctx.paths.new .. ": " .. tostring(rerr)
+  end
+  ctx.submitted = true
+  ctx.o = o
+  M.active[ctx.id] = M.active[ctx.id] or { ctx = ctx }
+  return true
+end
+
+--- Cancels a job: cancel/<id> once submitted, else its tmp folder goes.
+function M.cancel(ctx)
+  if ctx.submitted and not ctx.finished then
+    app.fs.makeAllDirectories(ctx.paths.cancel_dir)
+    write_file(ctx.paths.cancel, "")
+  elseif not ctx.submitted then
+    remove_tree(ctx.paths.tmp)
+  end
+  ctx.finished = true
+  local a = M.active[ctx.id]
+  if a and a.timer then
+    a.timer:stop()
+  end
+  M.active[ctx.id] = nil
+end
+
+---------------------------------------------------------------------------
+-- Import
+
+local function is_ours(layer)
+  local ok, v = pcall(function()
+    return layer.properties(P.import.PROPERTY_KEY).tween_of
+  end)
+  return ok and v ~= nil
+end
+
+--- Imports done/<id>/ in one transaction. Returns the number of cels made,
+--- or nil and the lines to show (the sprite is then untouched).
+function M.import_result(ctx)
+  local sprite, source = ctx.sprite, ctx.layer
+  local frames = sprite.frames
+  local plan, err = P.import.plan(read_json(join(ctx.paths.done, "result.json")), {
+    frame_count = #frames,
+    last_duration = frames[#frames].duration,
+  })
+  if not plan then
+    return nil, { err }
+  end
+  -- Read every frame first, so a bad file leaves the sprite untouched.
+  local images = {}
+  for i, c in ipairs(plan.cels) do
+    local img = Image { fromFile = join(ctx.paths.done, c.file) }
+    if not img then
+      return nil, { "could not read " .. join(ctx.paths.done, c.file) }
+    end
+    if img.colorMode ~= sprite.colorMode then
+      -- back to the sprite's colour mode (indexed or grayscale)
+      local conv = Image(img.width, img.height, sprite.colorMode)
+      conv:drawImage(img)
+      img = conv
+    end
+    images[i] = img
+  end
+  local layers, names = {}, {}
+  for i, l in ipairs(sprite.layers) do
+    layers[i] = { name = l.name, ours = is_ours(l), layer = l }
+    names[i] = l.name
+  end
+  local choice = P.import.choose_layer(layers, ctx.o.target or P.import.default_layer_name(source.name))
+  if choice.action == "replace" and app.isUIAvailable then
+    local answer = app.alert {
+      title = "pixtween",
+      text = { 'Replace the layer "' .. choice.name .. '" that pixtween made last time?' },
+      buttons = { "Replace", "Keep both" },
+    }
+    if answer ~= 1 then
+      choice = { action = "create", name = P.import.unique_name(names, choice.name) }
+    end
+  end
+  if app.sprite ~= sprite then
+    pcall(function() app.sprite = sprite end)
+  end
+  app.transaction("pixtween: tween " .. source.name, function()
+    if choice.action == "replace" then
+      sprite:deleteLayer(layers[choice.index].layer)
+    end
+    local layer = sprite:newLayer()
+    layer.name = choice.name
+    local props = layer.properties(P.import.PROPERTY_KEY)
+    props.tween_of = source.name
+    props.job = ctx.id
+    if source.parent ~= sprite then
+      layer.parent = source.parent
+    end
+    layer.stackIndex = source.stackIndex + 1
+    for _ = 1, plan.add_frames do
+      local f = sprite:newEmptyFrame(#sprite.frames + 1)
+      f.duration = plan.new_duration
+    end
+    for i, c in ipairs(plan.cels) do
+      sprite:newCel(layer, c.frame, images[i], Point(c.x, c.y))
+    end
+  end)
+  ctx.layer_name = choice.name
+  -- keep the artist on the layer they tweened, so running again replaces the tween
+  pcall(function() app.layer = source end)
+  return #plan.cels
+end
+
+---------------------------------------------------------------------------
+-- Following a job
+
+--- Where the job is now (progress.job_state, plus "closed" and daemon_gone).
+function M.poll(ctx)
+  if not sprite_is_open(ctx.sprite) then
+    return { state = "closed" }
+  end
+  local st = P.progress.job_state({
+    is_dir = app.fs.isDirectory,
+    read_json = read_json,
+    join = join,
+  }, ctx.paths)
+  -- A job between two folders (a daemon renaming it) is not lost yet: allow 2 s.
+  if st.state == "missing" then
+    ctx.missing_since = ctx.missing_since or os.time()
+    if os.time() - ctx.missing_since <= 2 then
+      return { state = "running", stage = "moving" }
+    end
+  else
+    ctx.missing_since = nil
+  end
+  if st.state == "queued" or st.state == "running" then
+    if not M.daemon_alive(ctx.root) then
+      st.daemon_gone = true
+    end
+  end
+  return st
+end
+
+M.TERMINAL = { done = true, failed = true, missing = true, closed = true }
+
+--- Ends a job in a terminal state. Returns the number of cels imported, or
+--- nil and the lines to show (nil alone when the sprite was closed).
+function M.finish(ctx, st)
+  if st.state == "closed" then
+    M.cancel(ctx) -- the sprite is gone: stop the daemon's work, import nothing
+    return nil
+  end
+  ctx.finished = true
+  M.active[ctx.id] = nil
+  if st.state == "done" then
+    return M.import_result(ctx)
+  elseif st.state == "failed" then
+    local lines = { "the daemon could not tween layer " .. ctx.layer.name .. ": " .. tostring(st.message) }
+    if st.field then
+      lines[#lines + 1] = "(in " .. tostring(st.field) .. ")"
+    end
+    return nil, lines
+  end
+  return nil, { "the job folder " .. ctx.paths.new .. " disappeared" }
+end
+
+--- Without an event loop (batch mode) a Timer never ticks: poll synchronously
+--- until the job ends or `timeout` seconds have passed (then it is cancelled).
+function M.wait(ctx, timeout)
+  local start = os.time()
+  while true do
+    local st = M.poll(ctx)
+    if M.TERMINAL[st.state] then
+      local n, lines = M.finish(ctx, st)
+      if not n and not lines then
+        lines = { "the sprite was closed while the job ran: the job was cancelled" }
+      end
+      return n, lines
+    end
+    if st.daemon_gone then
+      M.cancel(ctx)
+      return nil, M.no_daemon_lines(ctx.root)
+    end
+    if os.time() - start > timeout then
+      M.cancel(ctx)
+      return nil, { "no result from the daemon after " .. timeout .. " s: the job was cancelled",
+        "(a larger --script-param timeout=SECONDS waits longer)" }
+    end
+    sleep(0.05)
+  end
+end
+
+---------------------------------------------------------------------------
+-- Batch mode: the whole tween from app.params, without a dialog
+
+local function find_layer(layers, name, found)
+  for _, l in ipairs(layers) do
+    if l.name == name then
+      found[#found + 1] = l
+    end
+    if l.isGroup then
+      find_layer(l.layers, name, found)
+    end
+  end
+  return found
+end
+
+local function image_layers(layers, out)
+  for _, l in ipairs(layers) do
+    if l.isGroup then
+      image_layers(l.layers, out)
+    elseif l.isImage then
+      out[#out + 1] = l
+    end
+  end
+  return out
+end
+
+-- The layer to tween: by name, else the active layer (menu command), else
+-- the only image layer (batch.lua with `layer` required otherwise).
+local function batch_layer(sprite, name, opts)
+  if name then
+    local found = find_layer(sprite.layers, name, {})
+    if #found == 0 then
+      local names = {}
+      for _, l in ipairs(image_layers(sprite.layers, {})) do
+        names[#names + 1] = '"' .. l.name .. '"'
+      end
+      return nil, "the sprite has no layer \"" .. name .. "\" (its layers: " .. table.concat(names, ", ") .. ")"
+    elseif #found > 1 then
+      return nil, "the sprite has " .. #found .. " layers named \"" .. name .. "\": rename one of them"
+    end
+    return found[1]
+  end
+  if opts.layer_from_ui then
+    return app.layer
+  end
+  local all = image_layers(sprite.layers, {})
+  if #all == 1 then
+    return all[1]
+  end
+  return nil, "missing parameter layer: the sprite has " .. #all .. " layers, give --script-param layer=NAME"
+end
+
+local function frame_of(f)
+  return f and f.frameNumber or nil
+end
+
+--- A whole tween without a dialog: options from `params` (see params.lua),
+--- `opts` = { strict, required = {names}, layer_from_ui = bool,
+--- defaults = { root, method, easing, threshold } }.
+--- Returns true and the line to print, or nil and the lines to print.
+function M.batch(params, opts)
+  opts = opts or {}
+  local defaults = opts.defaults or {}
+  local o, perr = P.params.read(params, {
+    strict = opts.strict,
+    required = opts.required,
+    methods = P.job.METHODS,
+    easings = P.job.EASINGS,
+  })
+  if not o then
+    return nil, { perr }
+  end
+  local sprite = app.sprite
+  if not sprite then
+    return nil, { "no sprite is open: give the .aseprite file before --script (aseprite -b IN.aseprite ... --script batch.lua)" }
+  end
+  local layer, lerr = batch_layer(sprite, o.layer, opts)
+  if not layer then
+    return nil, { lerr or "select the image layer to animate (or give --script-param layer=NAME)" }
+  end
+  if layer.isGroup or not layer.isImage then
+    return nil, { "layer \"" .. layer.name .. "\" is not an image layer" }
+  end
+  if o.out then
+    local dir = app.fs.filePath(o.out)
+    if dir ~= "" and not app.fs.isDirectory(dir) then
+      return nil, { "parameter out: the folder " .. dir .. " does not exist" }
+    end
+  end
+  local threshold, terr = P.job.parse_threshold(o.threshold or defaults.threshold)
+  if threshold == nil then
+    return nil, { "parameter threshold: " .. terr }
+  end
+  local r = M.root(o.root or defaults.root)
+  if not r then
+    return nil, { "no job folder: give --script-param root=FOLDER (the folder of pixtween watch)" }
+  end
+  local ctx, info = M.prepare(sprite, layer, r)
+  if not ctx then
+    return nil, info
+  end
+  local src = o.source or o.from or frame_of(app.frame) or 1
+  local from, to_or_err = P.anchors.default_range(info, src)
+  local job_o = {
+    layer = layer.name,
+    source_frame = src,
+    from = o.from or from or src,
+    to = o.to or (from and to_or_err) or nil,
+    frame_count = #sprite.frames,
+    method = o.method or defaults.method or M.DEFAULTS.method,
+    easing = o.easing or defaults.easing or M.DEFAULTS.easing,
+    threshold = threshold,
+    target = o.target or P.import.default_layer_name(layer.name),
+  }
+  if job_o.to == nil then
+    M.discard(ctx)
+    return nil, { to_or_err .. " (or give --script-param to=FRAME)" }
+  end
+  local ok, serr = M.submit(ctx, job_o)
+  if not ok then
+    M.discard(ctx)
+    return nil, { serr }
+  end
+  local n, lines = M.wait(ctx, o.timeout or defaults.timeout or M.DEFAULTS.timeout)
+  if not n then
+    return nil, lines
+  end
+  if not o.out then
+    return true, "done " .. n .. " frames -> layer \"" .. ctx.layer_name .. "\" (not saved: no out parameter)"
+  end
+  local saved, err = pcall(function() sprite:saveAs(o.out) end)
+  if not saved or not app.fs.isFile(o.out) then
+    return nil, { "could not save " .. o.out .. (saved and "" or (": " .. tostring(err))) }
+  end
+  return true, "done " .. n .. " frames -> " .. o.out
+end
+
+--- Prints the outcome of M.batch: `pixtween: done ...` or `pixtween: error: ...`.
+function M.report(ok, res)
+  if ok then
+    print("pixtween: " .. res)
+    return
+  end
+  if type(res) == "string" then
+    res = { res }
+  end
+  for i, l in ipairs(res) do
+    print((i == 1 and "pixtween: error: " or "pixtween: ") .. l)
+  end
+end
+
+return M
