@@ -19,7 +19,9 @@
 -- This file's folder: where Aseprite found it (Lua's debug info), else the
 -- `extension` parameter.
 local function here()
-  local ok, info = pcall(debug.getinfo, 1, "S")
+  local ok, info = pcall(function()
+    return debug.getinfo(1, "S")
+  end)
   local src = ok and info and info.source or ""
   if src:sub(1, 1) == "@" then
     local dir = src:sub(2):match("^(.*)[/\\][^/\\]*$")

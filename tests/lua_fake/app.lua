@@ -1308,6 +1308,12 @@ app = setmetatable({
 
 json = { decode = N.json_decode, encode = N.json_encode }
 
+-- Aseprite opens Lua's debug library (a script can find its own file with
+-- debug.getinfo(1, "S").source, "@/path/script.lua"); mlua's safe mode does not.
+if debug == nil and N.getinfo then
+  debug = { getinfo = N.getinfo }
+end
+
 -- Extensions: load like the editor does (init at start, exit at the end) ---------
 function fake.load_extension(dir, preferences)
   local plugin = {
