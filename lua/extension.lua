@@ -153,20 +153,12 @@ local function tween_command()
     return tell("pixtween", info)
   end
   local src = frame and frame.frameNumber or 1
-  local from, to_or_err = P.anchors.default_range(info, src)
-  local o = {
-    layer = layer.name,
-    source_frame = src,
-    from = from or src,
-    to = from and to_or_err or src,
-    frame_count = #sprite.frames,
-    method = pref("method"),
-    easing = pref("easing"),
-    threshold = pref("threshold"),
-    target = P.import.default_layer_name(layer.name),
-  }
+  local o, no_range = G.job_options(sprite, layer, info, src, {}, {
+    method = pref("method"), easing = pref("easing"), threshold = pref("threshold"),
+  })
+  o.to = o.to or src
   G.active[ctx.id] = { ctx = ctx }
-  return show_tween_dialog(ctx, o, info, from == nil and to_or_err or nil)
+  return show_tween_dialog(ctx, o, info, no_range)
 end
 
 local function add_anchor_command()

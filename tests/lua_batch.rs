@@ -361,7 +361,7 @@ fn batch_lua_with_the_real_daemon_saves_a_new_layer_to_out_only() {
         eval::<String>(&e.lua, "local l = fake.undo_labels(sprite); return l[#l]"),
         "pixtween: tween body"
     );
-    assert_eq!(e.saved(), [out.clone()]);
+    assert_eq!(e.saved(), std::slice::from_ref(&out));
     assert_eq!(
         std::fs::read(e.dir.p("IN.aseprite")).unwrap(),
         b"the artist's file"
@@ -430,7 +430,7 @@ fn app_command_from_a_batch_script_takes_the_same_path() {
     );
     assert_saved_tween(&read_json(Path::new(&out)), &e.before(), "body moved");
     assert_eq!(e.transactions(), 1);
-    assert_eq!(e.saved(), [out.clone()]);
+    assert_eq!(e.saved(), std::slice::from_ref(&out));
     let job = done_job(&root.0);
     assert_eq!(job["method"], "bresenham");
     assert_eq!(job["easing"], "linear");
@@ -958,5 +958,46 @@ fn plan_root_starts_a_daemon_only_where_none_is_alive() {
             PathBuf::from("/opt/pixtween/bin/pixtween-extension"),
             PathBuf::from("/opt/pixtween/bin/../share/pixtween/extension")
         ]
+    );
+}
+
+// ---------------------------------------------------------------------------
+// params.lua under plain Lua 5.4
+
+#[test]
+fn params_module_reads_plain_and_prefixed_names_and_names_the_bad_one() {
+    let lua = Lua::new();
+    let path = format!("{}/?.lua", lua_dir().display());
+    run(
+        &lua,
+        &format!("package.path = {path:?} .. ';' .. package.path"),
+    );
+    run(
+        &lua,
+        r#"
+        local params = require "pixtween.params"
+        local o = assert(params.read({ layer = "body", pixtween_layer = "legs", from = " 2 ", to = "7",
+          timeout = "0.5", out = "a/b.aseprite", method = "nearest", extension = "/x" },
+          { strict = true, required = { "out" }, methods = { "nearest" } }))
+        assert(o.layer == "legs", "the prefixed name wins")
+        assert(o.from == 2 and math.type(o.from) == "integer" and o.to == 7 and o.timeout == 0.5)
+        assert(o.out == "a/b.aseprite" and o.method == "nearest" and o.root == nil)
+        assert(params.read({ colour = "red" }) ~= nil, "not strict: other scripts' parameters are ignored")
+        local function bad(p, opts, want)
+          local r, err = params.read(p, opts)
+          assert(r == nil and err:find(want, 1, true), "want " .. want .. ", got " .. tostring(err))
+        end
+        bad({ colour = "red" }, { strict = true }, "unknown parameter colour (the parameters are: root, layer, out,")
+        bad({ pixtween_colour = "red" }, { strict = true }, "unknown parameter pixtween_colour")
+        bad({}, { required = { "layer" } }, "missing parameter layer: give --script-param layer=...")
+        bad({ layer = "" }, { required = { "layer" } }, "missing parameter layer")
+        bad({ from = "1.5" }, {}, "parameter from must be a frame number from 1 (got \"1.5\")")
+        bad({ source = "-1" }, {}, "parameter source must be a frame number")
+        bad({ timeout = "0" }, {}, "parameter timeout must be a number of seconds above 0")
+        bad({ timeout = "inf" }, {}, "parameter timeout")
+        bad({ from = "4", to = "4" }, {}, "parameter to (4) must be after from (4)")
+        bad({ easing = "bounce" }, { easings = { "linear" } }, "parameter easing must be one of linear (got \"bounce\")")
+        bad({ out = "dir.d/OUT" }, {}, "parameter out must name a file with an extension")
+        "#,
     );
 }

@@ -168,6 +168,28 @@ function M.prepare(sprite, layer, r)
   return ctx, info
 end
 
+--- The job's options (job.build's input, 1-based frames) for a tween of
+--- `layer` from frame `src`: what `given` says, else the dialog's defaults
+--- (`defaults`, then M.DEFAULTS; the range from the source frame to the last
+--- pose). Returns them, and the reason when no pose gives a default range
+--- (then `to` is nil unless given).
+function M.job_options(sprite, layer, info, src, given, defaults)
+  given, defaults = given or {}, defaults or {}
+  local from, to_or_err = P.anchors.default_range(info, src)
+  local o = {
+    layer = layer.name,
+    source_frame = src,
+    from = given.from or from or src,
+    to = given.to or (from and to_or_err) or nil,
+    frame_count = #sprite.frames,
+    method = given.method or defaults.method or M.DEFAULTS.method,
+    easing = given.easing or defaults.easing or M.DEFAULTS.easing,
+    threshold = given.threshold or defaults.threshold or M.DEFAULTS.threshold,
+    target = given.target or P.import.default_layer_name(layer.name),
+  }
+  return o, (from == nil) and to_or_err or nil
+end
+
 --- Forgets a prepared job that was never submitted.
 function M.discard(ctx)
   if not ctx.submitted then
@@ -477,21 +499,12 @@ function M.batch(params, opts)
     return nil, info
   end
   local src = o.source or o.from or frame_of(app.frame) or 1
-  local from, to_or_err = P.anchors.default_range(info, src)
-  local job_o = {
-    layer = layer.name,
-    source_frame = src,
-    from = o.from or from or src,
-    to = o.to or (from and to_or_err) or nil,
-    frame_count = #sprite.frames,
-    method = o.method or defaults.method or M.DEFAULTS.method,
-    easing = o.easing or defaults.easing or M.DEFAULTS.easing,
-    threshold = threshold,
-    target = o.target or P.import.default_layer_name(layer.name),
-  }
+  local job_o, no_range = M.job_options(sprite, layer, info, src, {
+    from = o.from, to = o.to, method = o.method, easing = o.easing, threshold = threshold, target = o.target,
+  }, defaults)
   if job_o.to == nil then
     M.discard(ctx)
-    return nil, { to_or_err .. " (or give --script-param to=FRAME)" }
+    return nil, { no_range .. " (or give --script-param to=FRAME)" }
   end
   local ok, serr = M.submit(ctx, job_o)
   if not ok then
