@@ -450,6 +450,27 @@ fn app_command_from_a_batch_script_takes_the_same_path() {
     assert_eq!(e.saved().len(), 1);
     assert_eq!(e.layer_count(), 3);
     assert_eq!(e.transactions(), 2);
+    assert_eq!(
+        std::fs::read(e.dir.p("IN.aseprite")).unwrap(),
+        b"the artist's file"
+    );
+    // IN is written only when out names it explicitly
+    let input = e.dir.s("IN.aseprite");
+    e.params(&[
+        ("pixtween_root", &root.0.to_string_lossy()),
+        ("pixtween_method", "bresenham"),
+        ("pixtween_out", &input),
+    ]);
+    run(&e.lua, "app.command.PixtweenTween()");
+    assert_eq!(
+        e.out().last().unwrap(),
+        &format!("pixtween: done 3 frames -> {input}")
+    );
+    let saved = read_json(Path::new(&input));
+    assert_eq!(
+        layer_names(&saved),
+        ["body", "body tween", "body moved", "top"]
+    );
 }
 
 // ---------------------------------------------------------------------------
