@@ -1,9 +1,10 @@
 //! The command line: `pixtween demo | tween | inspect | bench | watch |
-//! submit | package-extension`.
+//! submit | aseprite | package-extension`.
 //!
 //! A thin layer, like ripgrep's: parse arguments with clap, call the
 //! library, print a clear error and return a non-zero exit code on failure.
 
+pub mod aseprite;
 mod bench;
 mod demo;
 mod inspect;
@@ -36,6 +37,8 @@ pub enum Command {
     Watch(watch::WatchArgs),
     /// Submit a job folder or request to a daemon's ROOT (the reference client).
     Submit(submit::SubmitArgs),
+    /// Tween an .aseprite file through Aseprite in batch mode (starts a daemon if none runs).
+    Aseprite(aseprite::AsepriteArgs),
     /// Write the Aseprite extension `pixtween.aseprite-extension` into a folder.
     PackageExtension(package::PackageArgs),
 }
@@ -56,6 +59,7 @@ pub fn main() -> i32 {
         Command::Inspect(a) => inspect::run(&a),
         Command::Bench(a) => bench::run(&a),
         Command::PackageExtension(a) => package::run(a),
+        Command::Aseprite(a) => aseprite::run(a),
         Command::Watch(a) => watch::run(a),
         Command::Submit(a) => submit::run(a),
     };
