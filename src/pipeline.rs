@@ -23,8 +23,10 @@ use crate::raster::Sprite;
 use crate::raster::bresenham::{
     RasterLine, draw_lines, fill_without_lines, polyline_path_indices, rasterize_lines,
 };
+use crate::raster::downsample::downsample_lines;
 use crate::raster::io::{StagedDir, encode_gif, read_png, write_bytes_atomic, write_png_atomic};
 use crate::raster::nearest::nearest;
+use crate::raster::rotsprite::rotsprite;
 use crate::raster::warp::{Canvas, inverse_map};
 
 pub use crate::protocol::Method;
@@ -269,10 +271,29 @@ pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
                 })
                 .collect()
         }
-        m @ (Method::Downsample | Method::Rotsprite) => {
-            return Err(Error::Internal(format!(
-                "method `{m}` is not available in this build"
-            )));
+        Method::Rotsprite => maps
+            .iter()
+            .map(|map| rotsprite(&input.source, map, &input.canvas))
+            .collect(),
+        Method::Downsample => {
+            let mut images = Vec::with_capacity(motion.shapes.len());
+            for (done, ((_, _, shape), map)) in motion.shapes.iter().zip(&maps).enumerate() {
+                report("raster", done)?;
+                let f = frame_lines(
+                    &input.source,
+                    &features,
+                    &path_indices,
+                    &mesh,
+                    shape,
+                    (&line_barys, &junction_barys),
+                    offset,
+                );
+                let lines = downsample_lines(&features, &f.references, &f.lines, &f.junctions);
+                let mut img = fill_without_lines(&input.source, &features, map, &input.canvas);
+                draw_lines(&mut img, &lines);
+                images.push(img);
+            }
+            images
         }
     };
     let frames = motion
@@ -314,6 +335,28 @@ pub struct LineSequence {
     pub frames: Vec<FrameLines>,
 }
 
+/// The Bresenham lines of one frame with their references, built as the
+/// `bresenham` arm of [`tween`] builds each frame of its [`LineSequence`]
+/// (used by the `downsample` method).
+fn frame_lines(
+    source: &Sprite,
+    features: &FeatureSet,
+    path_indices: &[Vec<usize>],
+    mesh: &Mesh,
+    shape: &[Point],
+    (line_barys, junction_barys): (&[Vec<Bary>], &[Bary]),
+    offset: crate::geom::Vector,
+) -> FrameLines {
+    let (polylines, junctions) =
+        deformed_polylines(mesh, shape, line_barys, junction_barys, offset);
+    let lines = rasterize_lines(source, features, path_indices, &polylines, &junctions);
+    FrameLines {
+        lines,
+        references: polylines,
+        junctions: junctions.iter().map(|p| p.to_pixel()).collect(),
+    }
+}
+
 /// Deformed polylines of every line and deformed junction centres, in canvas
 /// coordinates.
 fn deformed_polylines(
@@ -344,7 +387,12 @@ pub struct RunSummary {
 }
 
 /// Methods this build can run.
-pub const IMPLEMENTED_METHODS: [Method; 2] = [Method::Nearest, Method::Bresenham];
+pub const IMPLEMENTED_METHODS: [Method; 4] = [
+    Method::Nearest,
+    Method::Bresenham,
+    Method::Downsample,
+    Method::Rotsprite,
+];
 
 /// Loads and validates everything a request names, giving the engine's
 /// input. Every refusal names the file and the field.

@@ -12,7 +12,11 @@ use pixtween::pipeline::{KeyPose, Method, TweenInput, no_progress, tween};
 use pixtween::raster::Sprite;
 use pixtween::raster::warp::Canvas;
 
-const METHODS: [Method; 2] = [Method::Nearest, Method::Bresenham];
+/// Every method that keeps the engine's exactness guarantees. `downsample`
+/// is not here: it thins every line to one pixel without staircase "L"
+/// corners, so a source drawn with L corners is not reproduced at rest; its
+/// own exactness tests are in `tests/peers.rs`.
+const METHODS: [Method; 3] = [Method::Nearest, Method::Bresenham, Method::Rotsprite];
 
 fn demo(method: Method) -> TweenInput {
     pixtween::demo::input(method)
