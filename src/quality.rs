@@ -1,13 +1,34 @@
 //! Line-artefact counts for comparing methods on the same frames.
 //!
 //! These are the numbers the paper's user study looks at by eye (§5.1,
-//! Figure 15): broken outlines, staircase "L" corners, and temporal jitter.
-//! They work on finished frames, so every method (including the peers,
-//! which have no feature lines of their own) is measured the same way. An
-//! outline pixel is one whose colour the caller calls dark (the source's
-//! outline colours).
+//! Figure 15): broken outlines, staircase "L" corners, jaggies and temporal
+//! jitter. They work on finished frames, so every method (including the
+//! peers, which have no feature lines of their own) is measured the same
+//! way. An outline pixel is one whose colour the caller calls dark (the
+//! source's outline colours, [`Outline`]).
+//!
+//! - [`dark_components`]: 8-connected pieces of outline; more than in the
+//!   source means an outline broke.
+//! - [`l_corners`]: staircase "L" corner pixels (a thickened line).
+//! - [`jaggies`]: the feature lines are extracted from the *frame* with
+//!   the source's outline colours (paper §3, [`crate::lines::extract`]) and
+//!   each line's non-monotonic span triplets are counted exactly as the
+//!   jaggy metric `E_qj` counts them (eq. 4, Figure 8:
+//!   [`crate::optimize::metrics::jaggy::nonmonotonic_triplets`]).
+//! - [`flicker`]: outline pixels that blink for one frame.
+//!
+//! [`count_sequence`] gathers them for a whole tween, and
+//! [`turn_input`] / [`nod_input`] build the two test motions of the
+//! quality report (issue 2 and 3, "Quality to report"): a rigid turn about
+//! the sprite centre and a nod, with anchors picked automatically
+//! ([`auto_anchors`]).
 
-use crate::geom::Pixel;
+use crate::arap::Easing;
+use crate::error::Result;
+use crate::geom::{Pixel, Point};
+use crate::lines::{FeatureSource, extract};
+use crate::pipeline::{KeyPose, Method, TweenInput};
+use crate::raster::warp::Canvas;
 use crate::raster::{Rgba, Sprite, is_opaque};
 
 fn dark_mask(img: &Sprite, is_dark: &impl Fn(Rgba) -> bool) -> Vec<bool> {
@@ -84,6 +105,289 @@ pub fn flicker(frames: &[Sprite], is_dark: impl Fn(Rgba) -> bool) -> usize {
                 .count()
         })
         .sum()
+}
+
+/// Which colours count as outline when counting artefacts: the source's
+/// feature colours.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outline {
+    /// The threshold the source's feature lines were extracted with (dark =
+    /// opaque with R, G and B at or below it); `None` for a mask.
+    pub threshold: Option<u8>,
+    /// The colours of the source's feature pixels, sorted (used when there
+    /// is no threshold).
+    pub colours: Vec<Rgba>,
+}
+
+impl Outline {
+    /// The outline of `source` as extracted with `features` (paper §3).
+    pub fn of_source(source: &Sprite, features: &FeatureSource) -> Result<Outline> {
+        let set = extract(source, features)?;
+        let mut colours: Vec<Rgba> = source
+            .positions()
+            .filter(|p| set.is_feature(*p))
+            .map(|p| source.get(p))
+            .collect();
+        colours.sort_unstable();
+        colours.dedup();
+        Ok(Outline {
+            threshold: set.threshold,
+            colours,
+        })
+    }
+
+    /// True for an outline colour.
+    pub fn is_dark(&self, c: Rgba) -> bool {
+        is_opaque(c)
+            && match self.threshold {
+                Some(t) => c[0] <= t && c[1] <= t && c[2] <= t,
+                None => self.colours.binary_search(&c).is_ok(),
+            }
+    }
+
+    /// How to extract feature lines from a frame with these colours: the
+    /// source's threshold, or a mask of the outline-coloured pixels.
+    pub fn feature_source(&self, frame: &Sprite) -> FeatureSource {
+        match self.threshold {
+            Some(t) => FeatureSource::Threshold(t),
+            None => {
+                let mut mask = Sprite::new(frame.width(), frame.height());
+                for p in frame.positions() {
+                    if self.is_dark(frame.get(p)) {
+                        mask.set(p, [0, 0, 0, 255]);
+                    }
+                }
+                FeatureSource::Mask(mask)
+            }
+        }
+    }
+}
+
+/// Jaggies of a finished frame: the non-monotonic span triplets (eq. 4) of
+/// every feature line extracted from the frame with `outline`'s colours
+/// (module doc).
+pub fn jaggies(img: &Sprite, outline: &Outline) -> Result<usize> {
+    let set = extract(img, &outline.feature_source(img))?;
+    Ok(set
+        .lines
+        .iter()
+        .map(|l| crate::optimize::metrics::jaggy::nonmonotonic_triplets(&l.pixels))
+        .sum())
+}
+
+/// The artefact counts of one tween (module doc).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SequenceCounts {
+    /// Outline components of the source.
+    pub source_components: usize,
+    /// L corners and jaggies of the source, for reference.
+    pub source_l_corners: usize,
+    pub source_jaggies: usize,
+    /// Per frame: outline components beyond the source's (broken outlines).
+    pub extra_components: Vec<usize>,
+    /// Per frame: L corners.
+    pub l_corners: Vec<usize>,
+    /// Per frame: jaggies.
+    pub jaggies: Vec<usize>,
+    /// One-frame outline blinks over the whole sequence.
+    pub flicker: usize,
+    /// True when no frame has a colour the source lacks.
+    pub palette_ok: bool,
+}
+
+impl SequenceCounts {
+    /// Extra components summed over the frames.
+    pub fn broken(&self) -> usize {
+        self.extra_components.iter().sum()
+    }
+
+    /// The most extra components in one frame.
+    pub fn worst_broken(&self) -> usize {
+        self.extra_components.iter().copied().max().unwrap_or(0)
+    }
+
+    pub fn total_l_corners(&self) -> usize {
+        self.l_corners.iter().sum()
+    }
+
+    pub fn total_jaggies(&self) -> usize {
+        self.jaggies.iter().sum()
+    }
+}
+
+/// Counts the artefacts of `frames` against `source` (module doc).
+pub fn count_sequence(
+    source: &Sprite,
+    frames: &[Sprite],
+    outline: &Outline,
+) -> Result<SequenceCounts> {
+    let dark = |c: Rgba| outline.is_dark(c);
+    let source_components = dark_components(source, dark);
+    let palette = source.palette();
+    let mut out = SequenceCounts {
+        source_components,
+        source_l_corners: l_corners(source, dark),
+        source_jaggies: jaggies(source, outline)?,
+        extra_components: Vec::with_capacity(frames.len()),
+        l_corners: Vec::with_capacity(frames.len()),
+        jaggies: Vec::with_capacity(frames.len()),
+        flicker: flicker(frames, dark),
+        palette_ok: true,
+    };
+    for f in frames {
+        out.extra_components
+            .push(dark_components(f, dark).saturating_sub(source_components));
+        out.l_corners.push(l_corners(f, dark));
+        out.jaggies.push(jaggies(f, outline)?);
+        if f
+            .pixels()
+            .iter()
+            .any(|c| is_opaque(*c) && palette.binary_search(c).is_err())
+        {
+            out.palette_ok = false;
+        }
+    }
+    Ok(out)
+}
+
+/// Three anchors picked automatically for the quality motions: the opaque
+/// pixels nearest to the silhouette's centroid, to the middle of its top
+/// row and to the middle of its bottom row (ties: first in row-major
+/// order), as pixel centres, duplicates removed. Empty for a fully
+/// transparent sprite.
+pub fn auto_anchors(sprite: &Sprite) -> Vec<Point> {
+    let opaque: Vec<Pixel> = sprite
+        .positions()
+        .filter(|p| sprite.is_opaque_at(*p))
+        .collect();
+    let centres: Vec<Point> = opaque.iter().map(|p| p.center()).collect();
+    let Some(c) = crate::geom::centroid(&centres) else {
+        return Vec::new();
+    };
+    let top = opaque.iter().map(|p| p.y).min().unwrap_or(0);
+    let bottom = opaque.iter().map(|p| p.y).max().unwrap_or(0);
+    let nearest = |target: Point| {
+        let mut best: Option<(f64, Pixel)> = None;
+        for p in &opaque {
+            let d = (p.center() - target).length_squared();
+            if best.is_none_or(|(bd, _)| d < bd) {
+                best = Some((d, *p));
+            }
+        }
+        best.map(|(_, p)| p)
+    };
+    let mut out: Vec<Pixel> = Vec::new();
+    for target in [
+        c,
+        Point::new(c.x, f64::from(top)),
+        Point::new(c.x, f64::from(bottom)),
+    ] {
+        if let Some(p) = nearest(target)
+            && !out.contains(&p)
+        {
+            out.push(p);
+        }
+    }
+    out.into_iter().map(|p| p.center()).collect()
+}
+
+/// The centre of the sprite's rectangle, the pivot of the rigid turn.
+pub fn sprite_centre(sprite: &Sprite) -> Point {
+    Point::new(
+        (f64::from(sprite.width()) - 1.0) / 2.0,
+        (f64::from(sprite.height()) - 1.0) / 2.0,
+    )
+}
+
+/// A square canvas around the sprite large enough for any rotation about
+/// its centre (the circle through the sprite's corners), plus `margin`
+/// pixels each side, with the sprite centred.
+pub fn turn_canvas(sprite: &Sprite, margin: u32) -> Canvas {
+    let (w, h) = (f64::from(sprite.width()), f64::from(sprite.height()));
+    let side = (w.hypot(h)).ceil() as u32 + 2 * margin;
+    let c = sprite_centre(sprite);
+    let mid = (f64::from(side) - 1.0) / 2.0;
+    Canvas {
+        width: side,
+        height: side,
+        offset_x: (mid - c.x).round() as i32,
+        offset_y: (mid - c.y).round() as i32,
+    }
+}
+
+fn two_keys(anchors: &[Point], pose: Vec<Point>, frames: u32) -> Vec<KeyPose> {
+    vec![
+        KeyPose {
+            frame: 0,
+            pose: anchors.to_vec(),
+            easing: Easing::Linear,
+        },
+        KeyPose {
+            frame: frames.max(2) - 1,
+            pose,
+            easing: Easing::Linear,
+        },
+    ]
+}
+
+/// The rigid-turn motion of the quality report: the [`auto_anchors`] turned
+/// rigidly by `angle` (radians, positive turns +x towards +y) about the
+/// [`sprite_centre`], from the rest pose at frame 0 to frame `frames − 1`,
+/// linear easing, on a [`turn_canvas`] with a margin of 3, automatic
+/// outline threshold.
+pub fn turn_input(sprite: &Sprite, angle: f64, frames: u32, method: Method) -> TweenInput {
+    let anchors = auto_anchors(sprite);
+    let c = sprite_centre(sprite);
+    let pose = anchors
+        .iter()
+        .map(|p| c + (*p - c).rotate(angle))
+        .collect();
+    TweenInput {
+        source: sprite.clone(),
+        keyframes: two_keys(&anchors, pose, frames),
+        anchors,
+        method,
+        features: FeatureSource::Auto,
+        canvas: turn_canvas(sprite, 3),
+    }
+}
+
+/// The nod of the quality report: the top anchor of [`auto_anchors`] swung
+/// sideways by `angle` about the centre anchor, the other anchors fixed;
+/// otherwise as [`turn_input`].
+pub fn nod_input(sprite: &Sprite, angle: f64, frames: u32, method: Method) -> TweenInput {
+    let anchors = auto_anchors(sprite);
+    let mut pose = anchors.clone();
+    if let (Some(&centre), Some(top)) = (anchors.first(), pose.get_mut(1)) {
+        *top = centre + (*top - centre).rotate(angle);
+    }
+    TweenInput {
+        source: sprite.clone(),
+        keyframes: two_keys(&anchors, pose, frames),
+        anchors,
+        method,
+        features: FeatureSource::Auto,
+        canvas: turn_canvas(sprite, 3),
+    }
+}
+
+/// The methods of a comparison, in the order of the paper's discussion:
+/// what editors do, the classic peer, the paper's initial sequence, the
+/// user study's down-sampling, and the paper's method.
+pub const COMPARED_METHODS: [Method; 5] = [
+    Method::Nearest,
+    Method::Rotsprite,
+    Method::Bresenham,
+    Method::Downsample,
+    Method::Optimized,
+];
+
+/// [`COMPARED_METHODS`] split into those this build runs and those it
+/// lacks (see [`crate::pipeline::IMPLEMENTED_METHODS`]).
+pub fn available_methods() -> (Vec<Method>, Vec<Method>) {
+    COMPARED_METHODS
+        .iter()
+        .partition(|m| crate::pipeline::IMPLEMENTED_METHODS.contains(m))
 }
 
 #[cfg(test)]

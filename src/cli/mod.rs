@@ -11,6 +11,11 @@ pub mod package;
 pub mod submit;
 mod tween;
 pub mod watch;
+// --- peers branch: TEMPORARY wiring of `compare` and `quality` (the lead
+// wires these at merge; replace this block and the two marked below) ---
+pub mod compare;
+pub mod quality;
+// --- end of peers block ---
 
 use clap::{Parser, Subcommand};
 
@@ -38,6 +43,12 @@ pub enum Command {
     Submit(submit::SubmitArgs),
     /// Write the Aseprite extension `pixtween.aseprite-extension` into a folder.
     PackageExtension(package::PackageArgs),
+    // --- peers branch: TEMPORARY ---
+    /// Run one request with every method and draw them side by side.
+    Compare(compare::CompareArgs),
+    /// Measure line artefacts of every method on a folder of sprites.
+    Quality(quality::QualityArgs),
+    // --- end of peers block ---
 }
 
 /// Runs the command line and returns the process exit code.
@@ -58,6 +69,10 @@ pub fn main() -> i32 {
         Command::PackageExtension(a) => package::run(a),
         Command::Watch(a) => watch::run(a),
         Command::Submit(a) => submit::run(a),
+        // --- peers branch: TEMPORARY ---
+        Command::Compare(a) => compare::run(&a),
+        Command::Quality(a) => quality::run(&a),
+        // --- end of peers block ---
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,250 @@
+//! `pixtween quality DIR [--frames 7] [--angle 30] [--out report.md]`: the
+//! quality report of issues 2 and 3, measured on a folder of sprites.
+//!
+//! For every PNG in DIR (sorted by name), two motions are tweened with
+//! every available method ([`crate::quality::available_methods`]): a rigid
+//! turn by `--angle` degrees in `--frames` frames, the three automatic
+//! anchors ([`crate::quality::auto_anchors`]: nearest the silhouette's
+//! centroid, top and bottom) turned rigidly about the sprite centre on a
+//! canvas large enough for any turn; and a nod, the top anchor swung
+//! sideways by the same angle about the centre anchor, the others fixed.
+//! Each tween is counted with [`crate::quality::count_sequence`] (outline =
+//! the source's feature colours under its automatic threshold), and the
+//! result is printed as Markdown tables: a summary per method over all
+//! sprites, then one row per sprite.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::lines::FeatureSource;
+use crate::pipeline::{Method, TweenInput, no_progress, tween};
+use crate::protocol::Limits;
+use crate::quality::{
+    Outline, SequenceCounts, available_methods, count_sequence, nod_input, turn_input,
+};
+use crate::raster::io::{read_png, write_bytes_atomic};
+use crate::raster::{Sprite, is_opaque};
+
+#[derive(Debug, clap::Args)]
+pub struct QualityArgs {
+    /// Folder of sprites (every `*.png` in it).
+    pub dir: PathBuf,
+    /// Frames of each motion, rest pose included.
+    #[arg(long, default_value_t = 7)]
+    pub frames: u32,
+    /// Angle of the turn and of the nod, in degrees.
+    #[arg(long, default_value_t = 30.0)]
+    pub angle: f64,
+    /// Also write the report to this Markdown file.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// The two motions of the report.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Motion {
+    Turn,
+    Nod,
+}
+
+impl Motion {
+    fn title(self) -> &'static str {
+        match self {
+            Motion::Turn => "Rigid turn",
+            Motion::Nod => "Nod (top anchor swung sideways, the others fixed)",
+        }
+    }
+
+    fn input(self, sprite: &Sprite, angle: f64, frames: u32, method: Method) -> TweenInput {
+        match self {
+            Motion::Turn => turn_input(sprite, angle, frames, method),
+            Motion::Nod => nod_input(sprite, angle, frames, method),
+        }
+    }
+}
+
+/// The counts of one sprite: per method, the counts or the error message.
+#[derive(Clone, Debug)]
+pub struct SpriteResult {
+    pub name: String,
+    pub threshold: Option<u8>,
+    pub per_method: Vec<(Method, std::result::Result<SequenceCounts, String>)>,
+}
+
+/// Measures one sprite in one motion with every method in `methods`.
+pub fn measure_sprite(
+    name: &str,
+    sprite: &Sprite,
+    motion: Motion,
+    angle_deg: f64,
+    frames: u32,
+    methods: &[Method],
+) -> Result<SpriteResult> {
+    let outline = Outline::of_source(sprite, &FeatureSource::Auto)?;
+    let per_method = methods
+        .iter()
+        .map(|&m| {
+            let input = motion.input(sprite, angle_deg.to_radians(), frames, m);
+            let counted = tween(&input, &no_progress).and_then(|t| {
+                let imgs: Vec<Sprite> = t.frames.into_iter().map(|f| f.image).collect();
+                count_sequence(sprite, &imgs, &outline)
+            });
+            (m, counted.map_err(|e| e.to_string()))
+        })
+        .collect();
+    Ok(SpriteResult {
+        name: name.to_string(),
+        threshold: outline.threshold,
+        per_method,
+    })
+}
+
+fn cell(c: &SequenceCounts) -> String {
+    format!(
+        "{} ({}) / {} / {} / {}{}",
+        c.broken(),
+        c.worst_broken(),
+        c.total_l_corners(),
+        c.total_jaggies(),
+        c.flicker,
+        if c.palette_ok { "" } else { " **palette!**" }
+    )
+}
+
+/// The Markdown tables of one motion: a summary per method, then a row per
+/// sprite.
+pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "## {}\n", motion.title());
+    let _ = writeln!(
+        s,
+        "| method | sprites with a broken outline | broken Σ | worst frame | L corners Σ | jaggies Σ | flicker Σ | palette ok | errors |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    for (k, m) in methods.iter().enumerate() {
+        let (mut sprites_broken, mut broken, mut worst, mut l, mut j, mut f) = (0, 0, 0, 0, 0, 0);
+        let (mut ok, mut n, mut errors) = (0, 0, 0);
+        for r in results {
+            match r.per_method.get(k).map(|(_, c)| c) {
+                Some(Ok(c)) => {
+                    n += 1;
+                    sprites_broken += usize::from(c.broken() > 0);
+                    broken += c.broken();
+                    worst = worst.max(c.worst_broken());
+                    l += c.total_l_corners();
+                    j += c.total_jaggies();
+                    f += c.flicker;
+                    ok += usize::from(c.palette_ok);
+                }
+                _ => errors += 1,
+            }
+        }
+        let _ = writeln!(
+            s,
+            "| {m} | {sprites_broken} of {n} | {broken} | {worst} | {l} | {j} | {f} | {ok} of {n} | {errors} |"
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nPer sprite: broken Σ (worst frame) / L corners Σ / jaggies Σ / flicker; the source's own L corners and jaggies per frame in brackets after the name.\n"
+    );
+    let header: Vec<&str> = methods.iter().map(|m| m.as_str()).collect();
+    let _ = writeln!(s, "| sprite | {} |", header.join(" | "));
+    let _ = writeln!(s, "|---|{}", "---|".repeat(methods.len()));
+    for r in results {
+        let src = r
+            .per_method
+            .iter()
+            .find_map(|(_, c)| c.as_ref().ok())
+            .map_or(String::new(), |c| {
+                format!(" ({} L, {} J)", c.source_l_corners, c.source_jaggies)
+            });
+        let cells: Vec<String> = r
+            .per_method
+            .iter()
+            .map(|(_, c)| match c {
+                Ok(c) => cell(c),
+                Err(e) => format!("error: {}", e.replace('|', "/")),
+            })
+            .collect();
+        let _ = writeln!(s, "| {}{src} | {} |", r.name, cells.join(" | "));
+    }
+    s
+}
+
+/// The PNG files of `dir`, sorted by name.
+pub fn sprite_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| Error::io(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension()
+                .is_some_and(|x| x.eq_ignore_ascii_case("png"))
+        })
+        .collect();
+    files.sort();
+    Ok(files)
+}
+
+/// The whole report for the sprites of `dir`.
+pub fn report(dir: &Path, frames: u32, angle_deg: f64) -> Result<String> {
+    let (methods, skipped) = available_methods();
+    let files = sprite_files(dir)?;
+    let limits = Limits::default();
+    let mut s = String::new();
+    let _ = writeln!(s, "# pixtween quality report\n");
+    let _ = writeln!(
+        s,
+        "{} sprites from `{}`; {angle_deg}° in {frames} frames (rest pose at frame 0, linear). Anchors: the opaque pixels nearest the silhouette's centroid, top and bottom. Outline = the source's feature colours (automatic threshold). Counted over all frames: broken = outline components beyond the source's; L corners = staircase corner pixels; jaggies = non-monotonic span triplets of the lines extracted from each frame (eq. 4); flicker = outline pixels that differ from both neighbouring frames while those agree.",
+        files.len(),
+        dir.display()
+    );
+    let methods_line: Vec<&str> = methods.iter().map(|m| m.as_str()).collect();
+    let _ = write!(s, "\nMethods: {}", methods_line.join(", "));
+    if !skipped.is_empty() {
+        let names: Vec<&str> = skipped.iter().map(|m| m.as_str()).collect();
+        let _ = write!(s, " (not in this build: {})", names.join(", "));
+    }
+    let _ = writeln!(s, ".\n");
+    let mut sprites: Vec<(String, Sprite)> = Vec::new();
+    for f in &files {
+        let name = f
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+        match read_png(f, &limits) {
+            Ok(sp) if sp.pixels().iter().any(|c| is_opaque(*c)) => sprites.push((name, sp)),
+            Ok(_) => {
+                let _ = writeln!(s, "- skipped `{name}`: fully transparent");
+            }
+            Err(e) => {
+                let _ = writeln!(s, "- skipped `{name}`: {e}");
+            }
+        }
+    }
+    for motion in [Motion::Turn, Motion::Nod] {
+        let mut results = Vec::new();
+        for (name, sp) in &sprites {
+            results.push(measure_sprite(name, sp, motion, angle_deg, frames, &methods)?);
+        }
+        s.push('\n');
+        s.push_str(&motion_tables(motion, &methods, &results));
+    }
+    Ok(s)
+}
+
+pub fn run(args: &QualityArgs) -> Result<i32> {
+    if args.frames < 2 {
+        return Err(Error::request(
+            Path::new("--frames"),
+            None,
+            "a motion needs at least 2 frames",
+        ));
+    }
+    let text = report(&args.dir, args.frames, args.angle)?;
+    print!("{text}");
+    if let Some(out) = &args.out {
+        write_bytes_atomic(out, text.as_bytes())?;
+    }
+    Ok(0)
+}
