@@ -239,8 +239,7 @@ pub fn count_sequence(
             .push(dark_components(f, dark).saturating_sub(source_components));
         out.l_corners.push(l_corners(f, dark));
         out.jaggies.push(jaggies(f, outline)?);
-        if f
-            .pixels()
+        if f.pixels()
             .iter()
             .any(|c| is_opaque(*c) && palette.binary_search(c).is_err())
         {
@@ -338,10 +337,7 @@ fn two_keys(anchors: &[Point], pose: Vec<Point>, frames: u32) -> Vec<KeyPose> {
 pub fn turn_input(sprite: &Sprite, angle: f64, frames: u32, method: Method) -> TweenInput {
     let anchors = auto_anchors(sprite);
     let c = sprite_centre(sprite);
-    let pose = anchors
-        .iter()
-        .map(|p| c + (*p - c).rotate(angle))
-        .collect();
+    let pose = anchors.iter().map(|p| c + (*p - c).rotate(angle)).collect();
     TweenInput {
         source: sprite.clone(),
         keyframes: two_keys(&anchors, pose, frames),

@@ -178,10 +178,7 @@ pub fn sprite_files(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|e| Error::io(dir, e))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension()
-                .is_some_and(|x| x.eq_ignore_ascii_case("png"))
-        })
+        .filter(|p| p.extension().is_some_and(|x| x.eq_ignore_ascii_case("png")))
         .collect();
     files.sort();
     Ok(files)
@@ -225,7 +222,9 @@ pub fn report(dir: &Path, frames: u32, angle_deg: f64) -> Result<String> {
     for motion in [Motion::Turn, Motion::Nod] {
         let mut results = Vec::new();
         for (name, sp) in &sprites {
-            results.push(measure_sprite(name, sp, motion, angle_deg, frames, &methods)?);
+            results.push(measure_sprite(
+                name, sp, motion, angle_deg, frames, &methods,
+            )?);
         }
         s.push('\n');
         s.push_str(&motion_tables(motion, &methods, &results));

@@ -15,24 +15,30 @@
 //!    10×10 block.
 //! 2. **Start set.** Every pixel with coverage > 0, plus the pixels of the
 //!    line's Bresenham rasterization (which is 8-connected and attached to
-//!    its junctions, so the start set is too). For a closed line, the pixels
-//!    enclosed by its Bresenham ring are taken out, so the loop has a hole
-//!    to keep even when its stroke covers its own inside.
+//!    its junctions, so the start set is too). Pixels enclosed by the
+//!    Bresenham line (the inside of a closed loop, or of a loop through a
+//!    junction) are taken out and must stay enclosed: the loop keeps its
+//!    hole even where its stroke covers its own inside. A closed loop too
+//!    small to enclose any pixel is kept as Bresenham drew it.
 //! 3. **Fixed pixels**, never removed: the line's junction pixels (shared
 //!    with the other lines meeting there) and, for an open line, its two
 //!    terminal pixels (the rounded ends of the reference).
 //! 4. **Removal.** Repeatedly remove the removable pixel with the least
-//!    coverage; a pixel is removable when it is not fixed and is a *simple
-//!    point* of the set (8-connected lines, 4-connected background: it has
-//!    one 8-connected run of set pixels around it and one 4-connected run
-//!    of background pixels touching it). Removing a simple point never
-//!    disconnects the line and never opens a hole, so the line stays one
-//!    8-connected piece through its terminals and junctions; the loop stops
-//!    when no pixel is removable, which leaves a one-pixel-wide line
-//!    (removable staircase "L" corners are simple points, so they go too).
-//!    Ties in coverage are broken, in order, by: pixels off the Bresenham
-//!    line go first, then the pixel farther from the reference, then the
-//!    later pixel in row-major order (larger `y`, then larger `x`).
+//!    coverage, until none is removable. A pixel is removable when it is not
+//!    fixed and either is a *simple point* of the set ([`is_simple`]:
+//!    removing it changes neither the 8-connected pieces of the line nor
+//!    the 4-connected background), or its removal still leaves the set one
+//!    8-connected piece and the enclosed pixels of step 2 enclosed (checked
+//!    by flood fill). So the line stays one 8-connected piece through its
+//!    terminals and junctions, and ends one pixel wide: staircase "L"
+//!    corners are simple points, so they go too. A spurious ring that the
+//!    stroke's corners close around a sharp bend is opened at its least
+//!    covered pixel. Ties in coverage are broken, in order, by: pixels off
+//!    the Bresenham line go first, then the pixel farther from the
+//!    reference, then the later pixel in row-major order (larger `y`, then
+//!    larger `x`). Each removal only changes the removability of its eight
+//!    neighbours, so the scan resumes at the earliest of them: the result is
+//!    exactly the "least coverage first" greedy order.
 //! 5. **Colours.** Each remaining pixel takes the colour of the nearest
 //!    pixel of the line's Bresenham rasterization (ties: earliest in path
 //!    order), which took its colour from the source line: the palette stays
@@ -43,6 +49,13 @@
 //! then filled and drawn exactly as method `bresenham` does
 //! ([`super::bresenham::fill_without_lines`] and
 //! [`super::bresenham::draw_lines`]).
+//!
+//! **Exactness.** Coverage, fixed pixels and tie rules move with an integer
+//! translation, so a translated frame is the rest frame translated. The rest
+//! pose itself is *not* the source in general, by the nature of the method:
+//! it thins every line to one pixel wide, so a source line drawn with
+//! staircase "L" corners loses those corner pixels (and nothing else, on
+//! the demo and the test sprites; `tests/peers.rs`).
 
 use std::cmp::Reverse;
 use std::collections::BTreeMap;
@@ -132,20 +145,17 @@ const RING: [(i32, i32); 8] = [
     (-1, 0),
 ];
 
-/// True when `in_set(p)`'s removal keeps the topology of the set (8-connected
-/// foreground, 4-connected background): the set pixels around `p` form one
-/// 8-connected run, and the background pixels 4-adjacent to `p` are joined
-/// through the neighbourhood by one 4-connected run.
+/// True when `p` is a simple point of the set `in_set` (Rosenfeld's
+/// topological numbers for 8-connected foreground, 4-connected background):
+/// the set pixels among its 8 neighbours form exactly one 8-connected
+/// group, and the background pixels 4-adjacent to it are joined through
+/// its neighbourhood into exactly one 4-connected group. Removing a simple
+/// point changes no connected piece and opens no hole.
 pub fn is_simple(in_set: impl Fn(Pixel) -> bool, p: Pixel) -> bool {
     let n: [bool; 8] = RING.map(|(dx, dy)| in_set(p.offset(dx, dy)));
-    // Foreground: 8-components among the neighbours. Around the ring, an
-    // edge neighbour (odd index) is adjacent to the cells next to it; a
-    // corner (even index) is adjacent to the edge cells next to it. So
-    // the foreground components are the maximal runs of set cells along
-    // the ring, where a corner only links through an edge cell, and two edge
-    // cells separated by an unset corner are still 8-adjacent (they touch
-    // diagonally).
-    // Count components with a tiny union-find over the 8 cells.
+    // Groups among the 8 neighbours by a tiny union-find: set cells join
+    // when 8-adjacent, background cells when 4-adjacent; only background
+    // groups holding an edge cell (4-adjacent to p) count.
     let mut parent = [0usize, 1, 2, 3, 4, 5, 6, 7];
     fn find(parent: &mut [usize; 8], mut i: usize) -> usize {
         while parent[i] != i {
@@ -170,9 +180,9 @@ pub fn is_simple(in_set: impl Fn(Pixel) -> bool, p: Pixel) -> bool {
     }
     let mut fg_roots = [false; 8];
     let mut bg_roots = [false; 8];
-    for i in 0..8 {
+    for (i, &set) in n.iter().enumerate() {
         let r = find(&mut parent, i);
-        if n[i] {
+        if set {
             fg_roots[r] = true;
         } else if i % 2 == 1 {
             // Only background cells 4-adjacent to p (the edge cells) count.
@@ -287,11 +297,10 @@ fn distance_to_polyline(q: Point, poly: &[Point]) -> f64 {
 fn outside_of(grid: &Grid) -> Vec<bool> {
     let mut outside = vec![false; grid.cells.len()];
     let mut stack: Vec<usize> = Vec::new();
-    for i in 0..grid.cells.len() {
+    for (i, &cell) in grid.cells.iter().enumerate() {
         let p = grid.pixel(i);
         let (x, y) = (p.x - grid.origin.x, p.y - grid.origin.y);
-        if (x == 0 || y == 0 || x == grid.width - 1 || y == grid.height - 1) && grid.cells[i] == OUT
-        {
+        if (x == 0 || y == 0 || x == grid.width - 1 || y == grid.height - 1) && cell == OUT {
             outside[i] = true;
             stack.push(i);
         }

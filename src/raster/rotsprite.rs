@@ -38,14 +38,19 @@
 //! **Ties and the rest pose.** A pixel centre of the source, `p = (x, y)`,
 //! lies exactly on the corner shared by the four inner sub-pixels
 //! `(3..=4, 3..=4)` of its 8×8 block, so the rest pose and integer
-//! translations sample exactly on sub-pixel corners. A sample within 10⁻⁶
-//! source pixels of such a corner is a tie between the four sub-pixels
-//! around the corner; the tie goes to the one whose colour is the source
+//! translations sample exactly on sub-pixel corners, where rounding noise
+//! of the inverse map could pick any of the four. A sample within 10⁻⁶
+//! source pixels of a sub-pixel corner (or edge) is a tie between the
+//! sub-pixels around it; the tie goes to the one whose colour is the source
 //! pixel's own colour under `p` when there is one (RotSprite's final pass
 //! prefers original colours), else to the sub-pixel below-right of the
-//! corner (the `floor` rule above). Scale2x never changes all four inner
-//! sub-pixels of a block (see [`inner_block_keeps_source`]), so the rest
-//! pose and integer translations reproduce the source exactly.
+//! corner (the `floor` rule above). Three rounds of Scale2x leave all four
+//! inner sub-pixels of every block equal to the source pixel (they depend
+//! only on the 13 source pixels within Manhattan distance 2; `tests/peers.rs`
+//! checks every colouring of those with up to 3 colours, and a one-off run
+//! checked all 10.3 million with up to 5), so the rest pose and integer
+//! translations reproduce the source exactly ([`inner_block_keeps_source`]
+//! checks a given sprite).
 //!
 //! **Memory.** The 8× image is never stored: [`Upscaled8`] evaluates a
 //! sub-pixel on demand from the 5-pixel neighbourhoods of the coarser
@@ -128,8 +133,6 @@ impl<'a> Upscaled8<'a> {
         let k = (p.x.rem_euclid(2) + 2 * p.y.rem_euclid(2)) as usize;
         let g = |dx, dy| self.at(level - 1, parent.offset(dx, dy));
         let e = g(0, 0);
-        // Only the two neighbours a sub-pixel can copy, and the two it is
-        // checked against, are needed; all four are cheap enough.
         scale2x_block(e, g(0, -1), g(-1, 0), g(1, 0), g(0, 1))[k]
     }
 
@@ -203,23 +206,15 @@ pub fn rotsprite(source: &Sprite, map: &[Option<Point>], canvas: &Canvas) -> Spr
         .unwrap_or_else(|| Sprite::new(canvas.width, canvas.height))
 }
 
-/// True when, for every source pixel, at least one of the four inner
-/// sub-pixels `(3..=4, 3..=4)` of its 8×8 block keeps the pixel's colour:
-/// the property that makes the rest pose exact (module doc, "Ties").
-///
-/// Why it holds: in one Scale2x block, `E0` and `E1` cannot both differ
-/// from `E` (`E0` needs `B != F`, `E1` needs `B == F`), nor `E0` and `E2`
-/// (`D != H` against `D == H`), and likewise for `E3` with `E1` and `E2`; so
-/// at least one pixel of each diagonal pair `{E0, E3}`, `{E1, E2}` is `E`
-/// unless… the rule pairs it with the other diagonal. Rather than rely on
-/// the argument alone, [`sample`] is checked against this function in the
-/// tests on every sprite they use.
+/// True when, for every source pixel, the four inner sub-pixels
+/// `(3..=4, 3..=4)` of its 8×8 block all keep the pixel's colour: the
+/// property that makes the rest pose exact (module doc, "Ties").
 pub fn inner_block_keeps_source(source: &Sprite) -> bool {
     let up = Upscaled8::new(source);
     source.positions().all(|p| {
         let own = norm(source.get(p));
         [(3, 3), (4, 3), (3, 4), (4, 4)]
             .iter()
-            .any(|&(i, j)| up.get(Pixel::new(8 * p.x + i, 8 * p.y + j)) == own)
+            .all(|&(i, j)| up.get(Pixel::new(8 * p.x + i, 8 * p.y + j)) == own)
     })
 }
