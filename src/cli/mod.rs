@@ -1,5 +1,5 @@
 //! The command line: `pixtween demo | tween | inspect | bench | watch |
-//! submit | aseprite | package-extension`.
+//! submit | aseprite | compare | quality | package-extension`.
 //!
 //! A thin layer, like ripgrep's: parse arguments with clap, call the
 //! library, print a clear error and return a non-zero exit code on failure.
@@ -12,11 +12,8 @@ pub mod package;
 pub mod submit;
 mod tween;
 pub mod watch;
-// --- peers branch: TEMPORARY wiring of `compare` and `quality` (the lead
-// wires these at merge; replace this block and the two marked below) ---
 pub mod compare;
 pub mod quality;
-// --- end of peers block ---
 
 use clap::{Parser, Subcommand};
 
@@ -46,12 +43,10 @@ pub enum Command {
     Aseprite(aseprite::AsepriteArgs),
     /// Write the Aseprite extension `pixtween.aseprite-extension` into a folder.
     PackageExtension(package::PackageArgs),
-    // --- peers branch: TEMPORARY ---
     /// Run one request with every method and draw them side by side.
     Compare(compare::CompareArgs),
     /// Measure line artefacts of every method on a folder of sprites.
     Quality(quality::QualityArgs),
-    // --- end of peers block ---
 }
 
 /// Runs the command line and returns the process exit code.
@@ -73,10 +68,8 @@ pub fn main() -> i32 {
         Command::Aseprite(a) => aseprite::run(a),
         Command::Watch(a) => watch::run(a),
         Command::Submit(a) => submit::run(a),
-        // --- peers branch: TEMPORARY ---
         Command::Compare(a) => compare::run(&a),
         Command::Quality(a) => quality::run(&a),
-        // --- end of peers block ---
     };
     match result {
         Ok(code) => code,
