@@ -34,22 +34,34 @@ fn px(x: i32, y: i32) -> Pixel {
     Pixel::new(x, y)
 }
 
-fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("fixtures/peers")
-        .join(name)
+/// Two sprites authored in code: the demo creature at 22 and at 18 pixels
+/// (its outline stays one pixel wide at every size).
+fn fixture_sprites() -> Vec<(String, Sprite)> {
+    [22u32, 18]
+        .iter()
+        .map(|n| (format!("creature{n}.png"), pixtween::demo::creature(*n)))
+        .collect()
 }
 
-fn fixture_sprites() -> Vec<(String, Sprite)> {
-    ["gk_mochi.png", "na_knight.png"]
-        .iter()
-        .map(|n| {
-            (
-                n.to_string(),
-                read_png(&fixture(n), &Default::default()).unwrap(),
-            )
-        })
-        .collect()
+/// A folder holding the fixture sprites as PNGs (removed on drop).
+struct SpriteDir(PathBuf);
+
+impl SpriteDir {
+    fn new(tag: &str) -> SpriteDir {
+        let dir = std::env::temp_dir().join(format!("pixtween-peers-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        for (name, s) in fixture_sprites() {
+            pixtween::raster::io::write_png_atomic(&dir.join(name), &s).unwrap();
+        }
+        SpriteDir(dir)
+    }
+}
+
+impl Drop for SpriteDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }
 
 fn first_difference(a: &Sprite, b: &Sprite) -> Option<(Pixel, Rgba, Rgba)> {
@@ -653,7 +665,8 @@ fn auto_anchors_and_turn_canvas() {
 
 #[test]
 fn quality_report_covers_every_sprite_and_method() {
-    let text = pixtween::cli::quality::report(&fixture(""), 4, 30.0).unwrap();
+    let sprites = SpriteDir::new("quality");
+    let text = pixtween::cli::quality::report(&sprites.0, 4, 30.0).unwrap();
     let (methods, _) = pixtween::quality::available_methods();
     assert!(text.contains("## Rigid turn") && text.contains("## Nod"));
     for m in &methods {
@@ -663,7 +676,7 @@ fn quality_report_covers_every_sprite_and_method() {
             .count();
         assert_eq!(rows, 2, "{m}");
     }
-    for name in ["gk_mochi.png", "na_knight.png"] {
+    for (name, _) in fixture_sprites() {
         assert_eq!(text.matches(&format!("| {name} (")).count(), 2, "{name}");
     }
     assert!(!text.contains("error:"));
@@ -676,13 +689,14 @@ fn compare_writes_a_sheet_of_rows_by_columns() {
     let dir = std::env::temp_dir().join(format!("pixtween-peers-compare-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    std::fs::copy(fixture("na_knight.png"), dir.join("knight.png")).unwrap();
+    let knight = pixtween::demo::creature(20);
+    pixtween::raster::io::write_png_atomic(&dir.join("knight.png"), &knight).unwrap();
     let request = dir.join("req.json");
     std::fs::write(
         &request,
         r#"{"format": "pixtween/1", "source": "knight.png", "method": "optimized",
-            "anchors": {"c": {"x": 8, "y": 10}, "t": {"x": 8, "y": 2}},
-            "keyframes": [{"frame": 0}, {"frame": 4, "anchors": {"t": {"x": 11, "y": 3}}}],
+            "anchors": {"c": {"x": 10, "y": 12}, "t": {"x": 10, "y": 5}},
+            "keyframes": [{"frame": 0}, {"frame": 4, "anchors": {"t": {"x": 13, "y": 6}}}],
             "canvas": {"width": 26, "height": 24, "offset": {"x": 4, "y": 2}}}"#,
     )
     .unwrap();
@@ -706,7 +720,6 @@ fn compare_writes_a_sheet_of_rows_by_columns() {
     // Row 0 is `nearest`, frame 0 is the source placed on the canvas.
     let (x0, y0) = layout.frame_origin(0, 0);
     let s = layout.scale as i32;
-    let knight = read_png(&fixture("na_knight.png"), &Default::default()).unwrap();
     for p in knight.positions().filter(|p| knight.is_opaque_at(*p)) {
         let q = px(x0 as i32 + (p.x + 4) * s, y0 as i32 + (p.y + 2) * s);
         assert_eq!(sheet.get(q), knight.get(p), "{p:?}");
