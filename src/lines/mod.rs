@@ -78,6 +78,10 @@ pub struct FeatureSet {
     /// `width × height`, row-major: true for pixels that belong to a feature
     /// line (after removing isolated pixels and non-line dark areas).
     pub feature_mask: Vec<bool>,
+    /// `width × height`, row-major: dark pixels that are not line pixels
+    /// (2×2 blocks and solid dark areas). They are coloured like the
+    /// interior, but lines that end against them must stay attached.
+    pub dark_areas: Vec<bool>,
     pub junctions: Vec<Junction>,
     pub lines: Vec<FeatureLine>,
 }
@@ -117,6 +121,31 @@ impl FeatureSet {
     }
 }
 
+/// Dark pixels that are not line pixels and touch another dark pixel (single
+/// isolated pixels are neither lines nor areas).
+fn areas_of(raw: &[bool], lines: &[bool], width: u32, height: u32) -> Vec<bool> {
+    let (w, h) = (width as i32, height as i32);
+    let at = |p: Pixel| p.x >= 0 && p.y >= 0 && p.x < w && p.y < h && raw[(p.y * w + p.x) as usize];
+    (0..w * h)
+        .map(|i| {
+            let p = Pixel::new(i % w, i / w);
+            raw[i as usize] && !lines[i as usize] && p.neighbours8().iter().any(|q| at(*q))
+        })
+        .collect()
+}
+
+impl FeatureSet {
+    /// True for a dark pixel of a non-line dark area (see
+    /// [`FeatureSet::dark_areas`]).
+    pub fn is_dark_area(&self, p: Pixel) -> bool {
+        p.x >= 0
+            && p.y >= 0
+            && (p.x as u32) < self.width
+            && (p.y as u32) < self.height
+            && self.dark_areas[p.y as usize * self.width as usize + p.x as usize]
+    }
+}
+
 /// Extracts the feature lines of `sprite` (paper §3 "Preprocessing",
 /// Appendix A). Lines are ordered by their pixel sequence in row-major order
 /// (first pixel first); an open line starts at its row-major smaller end.
@@ -126,6 +155,7 @@ pub fn extract(sprite: &Sprite, source: &FeatureSource) -> Result<FeatureSet> {
     let (width, height) = (sprite.width(), sprite.height());
     let (raw, threshold) = extract::dark_mask(sprite, source)?;
     let feature_mask = extract::clean(&raw, width, height);
+    let dark_areas = areas_of(&raw, &feature_mask, width, height);
     let g = graph::PixelGraph::new(&feature_mask, width, height);
     let (junction_pixels, segments) = graph::trace(&g);
     let mut chains = graph::merge(&junction_pixels, &segments);
@@ -166,6 +196,7 @@ pub fn extract(sprite: &Sprite, source: &FeatureSource) -> Result<FeatureSet> {
         height,
         threshold,
         feature_mask,
+        dark_areas,
         junctions: junction_pixels
             .into_iter()
             .map(|pixel| Junction { pixel })

@@ -171,3 +171,51 @@ pub fn draw_lines(frame: &mut Sprite, lines: &[RasterLine]) {
         }
     }
 }
+
+/// Where an open line end touches a non-line dark area in the source: the
+/// line (index), which end (`false` = first pixel, `true` = last) and the
+/// dark-area pixel it touches. Dark areas are moved by the fill, lines by
+/// the rasterizer; [`draw_attachments`] joins them again in every frame so
+/// an outline that runs into a dark area does not break away from it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Attachment {
+    pub line: usize,
+    pub at_end: bool,
+    pub area_pixel: Pixel,
+}
+
+/// Every attachment of `features`, in line order (first end, then last).
+pub fn attachments(features: &FeatureSet) -> Vec<Attachment> {
+    let mut out = Vec::new();
+    for (m, line) in features.lines.iter().enumerate() {
+        if line.closed || line.pixels.is_empty() {
+            continue;
+        }
+        let ends = [(false, line.pixels[0], line.start_junction), (true, line.pixels[line.pixels.len() - 1], line.end_junction)];
+        for (at_end, p, junction) in ends {
+            if junction.is_some() || (at_end && line.pixels.len() == 1) {
+                continue;
+            }
+            if let Some(q) = p.neighbours8().into_iter().find(|q| features.is_dark_area(*q)) {
+                out.push(Attachment { line: m, at_end, area_pixel: q });
+            }
+        }
+    }
+    out
+}
+
+/// Draws, for each attachment, a Bresenham segment from the line's end pixel
+/// in this frame to `targets[i]` (the attachment's dark-area pixel moved into
+/// this frame, canvas coordinates), in that pixel's source colour. When the
+/// two already touch this only repaints the area pixel itself.
+pub fn draw_attachments(frame: &mut Sprite, source: &Sprite, lines: &[RasterLine], attachments: &[Attachment], targets: &[Pixel]) {
+    for (a, target) in attachments.iter().zip(targets) {
+        let Some(line) = lines.get(a.line) else { continue };
+        let end = if a.at_end { line.pixels.last() } else { line.pixels.first() };
+        let Some(&end) = end else { continue };
+        let colour = source.get(a.area_pixel);
+        for p in bresenham_segment(end, *target).into_iter().skip(1) {
+            frame.set(p, colour);
+        }
+    }
+}
