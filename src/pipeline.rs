@@ -8,6 +8,7 @@
 //! chosen method ([`crate::raster`]).
 
 use std::path::Path;
+use std::sync::Mutex;
 use std::time::Instant;
 
 use crate::arap::{Deformer, Easing, Interpolator};
@@ -530,10 +531,26 @@ pub fn write_tween(
 /// `result.json` and `preview.gif` into `out_dir`, which must not exist yet:
 /// it is created complete by one rename (a temporary sibling folder is
 /// filled first). `method` overrides the request's method when given.
+/// Uses the default [`Limits`]; see [`run_request_file_limited`].
 pub fn run_request_file(
     request: &Path,
     out_dir: &Path,
     method: Option<&str>,
+    progress: Progress<'_>,
+) -> Result<RunSummary> {
+    run_request_file_limited(request, out_dir, method, &Limits::default(), progress)
+}
+
+/// [`run_request_file`] within `limits`: sizes are checked on the way in,
+/// and the whole run (tween and writing) gets `limits.time_budget` of wall
+/// time. The budget is checked each time the pipeline reports progress
+/// (between stages, frames and optimizer rounds); a run over it stops as a
+/// cancel would and is reported as [`Error::TooLarge`], not as cancelled.
+pub fn run_request_file_limited(
+    request: &Path,
+    out_dir: &Path,
+    method: Option<&str>,
+    limits: &Limits,
     progress: Progress<'_>,
 ) -> Result<RunSummary> {
     if out_dir.exists() {
@@ -545,12 +562,40 @@ pub fn run_request_file(
             ),
         ));
     }
-    let limits = Limits::default();
-    let (_req, input) = load_request(request, method, &limits)?;
-    let tween = tween(&input, progress).map_err(|e| relabel(e, request))?;
-    write_tween(out_dir, &input, &tween, progress)?;
-    Ok(RunSummary {
-        frames: tween.frames.len(),
-        method: input.method,
-    })
+    let started = Instant::now();
+    // The stage where the budget ran out, once it has.
+    let over_budget: Mutex<Option<ProgressReport>> = Mutex::new(None);
+    let budgeted = |r: &ProgressReport| -> bool {
+        if started.elapsed() > limits.time_budget {
+            let mut over = over_budget.lock().unwrap_or_else(|p| p.into_inner());
+            over.get_or_insert_with(|| r.clone());
+            return false;
+        }
+        progress(r)
+    };
+    let run = || -> Result<RunSummary> {
+        let (_req, input) = load_request(request, method, limits)?;
+        let tween = tween(&input, &budgeted).map_err(|e| relabel(e, request))?;
+        write_tween(out_dir, &input, &tween, &budgeted)?;
+        Ok(RunSummary {
+            frames: tween.frames.len(),
+            method: input.method,
+        })
+    };
+    let result = run();
+    let over = over_budget.into_inner().unwrap_or_else(|p| p.into_inner());
+    match (result, over) {
+        (Err(Error::Cancelled), Some(at)) => Err(Error::too_large(
+            request,
+            None,
+            format!(
+                "the run took longer than its time budget of {} s and was stopped in stage `{}` ({} of {} frames); raise the budget with --time-budget-secs",
+                limits.time_budget.as_secs_f64(),
+                at.stage,
+                at.frames_done,
+                at.frames_total
+            ),
+        )),
+        (other, _) => other,
+    }
 }

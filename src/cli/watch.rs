@@ -1,6 +1,7 @@
 //! `pixtween watch [ROOT]`: runs the folder-watch daemon (see
 //! [`crate::daemon`] and `docs/protocol.md`) until SIGTERM or Ctrl-C; a
-//! second signal exits at once.
+//! second signal exits at once. The limit options (`--max-side`, …,
+//! `--time-budget-secs`) apply to every job; see `docs/limits.md`.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -22,6 +23,8 @@ pub struct WatchArgs {
     /// Seconds between fallback rescans of the folders.
     #[arg(long, default_value_t = 2.0)]
     pub rescan: f64,
+    #[command(flatten)]
+    pub limits: super::tween::LimitArgs,
 }
 
 /// Runs the daemon; returns the exit code (0 after a clean stop).
@@ -40,7 +43,9 @@ pub fn run(args: WatchArgs) -> Result<i32> {
     }
     cfg.verbose = args.verbose;
     cfg.rescan = Duration::from_secs_f64(args.rescan.clamp(0.05, 3600.0));
-    let d = Daemon::new(cfg, Arc::new(PipelineRunner));
+    cfg.limits = args.limits.to_limits();
+    let runner = PipelineRunner { limits: cfg.limits };
+    let d = Daemon::new(cfg, Arc::new(runner));
     let stop = d.stop_flag();
     for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
         // A second signal while stopping exits at once (code 1).

@@ -2,26 +2,30 @@
 //!
 //! A job folder holds `job.json` and the files it names. Every path named
 //! in it must resolve inside the job folder: no absolute paths, no `..`, no
-//! symlink leading out (checked on the canonical path). A `pixtween/1` job is
+//! symlink leading out (checked on the canonical path), and no hard link (a
+//! regular file with more than one name could be a second name of a file
+//! outside the folder, which no path check can tell apart). The whole folder
+//! must also fit [`Limits::max_job_bytes`] and [`Limits::max_job_entries`]
+//! (counted without following anything). A `pixtween/1` job is
 //! run as it is; a `pixtween/1-aseprite` job is converted (see
 //! [`super::aseprite`]) into a `pixtween/1` request written into the job's
 //! private work folder. All of this happens before the engine runs, so these
 //! failures are decided by the daemon alone.
 
 use std::fs;
+use std::os::unix::fs::MetadataExt;
 use std::path::{Component, Path, PathBuf};
 
 use serde_json::Value;
 
 use super::aseprite;
 use crate::error::{Error, Result};
+use crate::protocol::Limits;
 
 /// The job file's name.
 pub const JOB_FILE: &str = "job.json";
 /// The format of a plain request.
 pub const REQUEST_FORMAT: &str = "pixtween/1";
-/// Largest `job.json` / sheet JSON read, in bytes.
-pub const MAX_JSON_BYTES: u64 = 16 << 20;
 /// The daemon's private folder inside a claimed job (`cur/<id>/.pixtween`).
 pub const PRIVATE_DIR: &str = ".pixtween";
 /// The sidecar an Aseprite job gets next to its results.
@@ -94,27 +98,71 @@ pub fn resolve_inside(root: &Path, rel: &str, file: &Path, field: &str) -> Resul
         )));
     }
     match fs::metadata(&canon) {
+        Ok(m) if m.is_file() && m.nlink() > 1 => Err(bad(format!(
+            "`{rel}` is a hard link (the file has {} names); a job's files must be its own: copy it instead of linking it",
+            m.nlink()
+        ))),
         Ok(m) if m.is_file() => Ok(canon),
         _ => Err(bad(format!("`{rel}` is not a file"))),
     }
 }
 
-fn read_json_text(path: &Path) -> Result<String> {
-    let meta = fs::metadata(path).map_err(|e| Error::io(path, e))?;
-    if meta.len() > MAX_JSON_BYTES {
-        return Err(Error::too_large(
-            path,
-            None,
-            format!("larger than {MAX_JSON_BYTES} bytes"),
-        ));
+/// Checks that the folder `root` holds at most `limits.max_job_entries`
+/// entries of at most `limits.max_job_bytes` in all. Nothing is followed
+/// (a symlink counts as itself); the walk stops as soon as a limit is
+/// passed, so a huge folder costs little.
+pub fn check_folder_size(root: &Path, limits: &Limits) -> Result<()> {
+    let mut stack = vec![root.to_path_buf()];
+    let (mut bytes, mut entries) = (0u64, 0usize);
+    while let Some(dir) = stack.pop() {
+        let rd = fs::read_dir(&dir).map_err(|e| Error::io(&dir, e))?;
+        for entry in rd {
+            let entry = entry.map_err(|e| Error::io(&dir, e))?;
+            entries += 1;
+            if entries > limits.max_job_entries {
+                return Err(Error::too_large(
+                    root,
+                    None,
+                    format!(
+                        "the job folder holds more than {} files and folders",
+                        limits.max_job_entries
+                    ),
+                ));
+            }
+            let meta =
+                fs::symlink_metadata(entry.path()).map_err(|e| Error::io(&entry.path(), e))?;
+            if meta.is_dir() {
+                stack.push(entry.path());
+            } else {
+                bytes = bytes.saturating_add(meta.len());
+                if bytes > limits.max_job_bytes {
+                    return Err(Error::too_large(
+                        root,
+                        None,
+                        format!(
+                            "the job folder holds more than {} bytes",
+                            limits.max_job_bytes
+                        ),
+                    ));
+                }
+            }
+        }
     }
-    fs::read_to_string(path).map_err(|e| Error::io(path, e))
+    Ok(())
 }
 
 /// Validates the job in `job_dir` and returns the request to run; an
 /// Aseprite job's request is written into `work_dir` (created here).
+/// Uses the default [`Limits`].
 pub fn prepare(job_dir: &Path, work_dir: &Path) -> Result<Prepared> {
+    prepare_limited(job_dir, work_dir, &Limits::default())
+}
+
+/// [`prepare`] with explicit [`Limits`]: folder size, JSON sizes, sheet
+/// and frame sizes.
+pub fn prepare_limited(job_dir: &Path, work_dir: &Path, limits: &Limits) -> Result<Prepared> {
     let root = fs::canonicalize(job_dir).map_err(|e| Error::io(job_dir, e))?;
+    check_folder_size(&root, limits)?;
     let job_path = root.join(JOB_FILE);
     if fs::symlink_metadata(&job_path).is_err() {
         return Err(Error::request(
@@ -124,7 +172,7 @@ pub fn prepare(job_dir: &Path, work_dir: &Path) -> Result<Prepared> {
         ));
     }
     let job_file = resolve_inside(&root, JOB_FILE, &job_path, "job.json")?;
-    let text = read_json_text(&job_file)?;
+    let text = aseprite::read_text_limited(&job_file, limits.max_json_bytes)?;
     let value: Value = serde_json::from_str(&text)
         .map_err(|e| Error::request(&job_path, None, format!("not valid JSON: {e}")))?;
     let Some(obj) = value.as_object() else {
@@ -184,7 +232,7 @@ pub fn prepare(job_dir: &Path, work_dir: &Path) -> Result<Prepared> {
         aseprite::JOB_FORMAT => {
             let resolve =
                 |rel: &str, file: &Path, field: &str| resolve_inside(&root, rel, file, field);
-            let conv = aseprite::convert_job(&job_path, &text, &resolve)?;
+            let conv = aseprite::convert_job_limited(&job_path, &text, &resolve, limits)?;
             fs::create_dir_all(work_dir).map_err(|e| Error::io(work_dir, e))?;
             let source = work_dir.join("source.png");
             conv.source

@@ -49,6 +49,27 @@ impl Layout {
     pub fn daemon_json(&self) -> PathBuf {
         self.root.join("daemon.json")
     }
+    /// The six folders, in protocol order.
+    pub fn folders(&self) -> [PathBuf; 6] {
+        [
+            self.tmp(),
+            self.new_dir(),
+            self.cur(),
+            self.done(),
+            self.failed(),
+            self.cancel(),
+        ]
+    }
+
+    /// Each of the six folders must be a real folder, not a symlink (which
+    /// could lead jobs or results out of ROOT) nor a file.
+    pub fn check_real_dirs(&self) -> Result<()> {
+        for d in self.folders() {
+            check_real_dir(&d)?;
+        }
+        Ok(())
+    }
+
     /// Creates ROOT and its folders (existing ones are kept).
     pub fn create(&self) -> Result<()> {
         for d in [
@@ -63,6 +84,26 @@ impl Layout {
         }
         Ok(())
     }
+}
+
+/// `dir` is a folder itself (not a symlink to one, not a file).
+pub fn check_real_dir(dir: &Path) -> Result<()> {
+    let meta = fs::symlink_metadata(dir).map_err(|e| Error::io(dir, e))?;
+    if meta.file_type().is_symlink() {
+        return Err(Error::io(
+            dir,
+            std::io::Error::other(
+                "is a symlink; the daemon never follows a symlink in ROOT (make it a real folder)",
+            ),
+        ));
+    }
+    if !meta.is_dir() {
+        return Err(Error::io(
+            dir,
+            std::io::Error::new(std::io::ErrorKind::NotADirectory, "is not a folder"),
+        ));
+    }
+    Ok(())
 }
 
 /// The default ROOT: `$PIXTWEEN_HOME`, else the platform's user data folder

@@ -31,6 +31,7 @@ use super::layout::{self, Layout};
 use super::owner::{self, Me, Owner};
 use crate::error::{Error, ErrorKind, Result};
 use crate::pipeline::{self, Progress, ProgressReport, RunSummary};
+use crate::protocol::Limits;
 
 /// Runs one `pixtween/1` request into `out_dir` (which must not exist and
 /// must appear complete by one rename). The daemon uses the real pipeline;
@@ -39,13 +40,15 @@ pub trait Runner: Send + Sync {
     fn run(&self, request: &Path, out_dir: &Path, progress: Progress<'_>) -> Result<RunSummary>;
 }
 
-/// The engine: [`pipeline::run_request_file`].
+/// The engine: [`pipeline::run_request_file_limited`] within `limits`.
 #[derive(Clone, Copy, Debug, Default)]
-pub struct PipelineRunner;
+pub struct PipelineRunner {
+    pub limits: Limits,
+}
 
 impl Runner for PipelineRunner {
     fn run(&self, request: &Path, out_dir: &Path, progress: Progress<'_>) -> Result<RunSummary> {
-        pipeline::run_request_file(request, out_dir, None, progress)
+        pipeline::run_request_file_limited(request, out_dir, None, &self.limits, progress)
     }
 }
 
@@ -58,6 +61,9 @@ pub struct Config {
     pub verbose: bool,
     /// Fallback rescan period for lost notify events.
     pub rescan: Duration,
+    /// Limits the daemon checks before a job runs (folder size, paths,
+    /// JSON and sheet sizes); the runner gets its own copy.
+    pub limits: Limits,
 }
 
 impl Config {
@@ -70,6 +76,7 @@ impl Config {
             jobs,
             verbose: false,
             rescan: Duration::from_secs(2),
+            limits: Limits::default(),
         }
     }
 }
@@ -96,6 +103,7 @@ struct Shared {
     queue: Mutex<Queue>,
     wake: Condvar,
     running: Mutex<BTreeSet<String>>,
+    limits: Limits,
 }
 
 /// The folder-watch daemon.
@@ -205,6 +213,7 @@ impl Daemon {
         let layout0 = Layout::new(&self.cfg.root);
         layout0.create()?;
         let root = fs::canonicalize(&self.cfg.root).map_err(|e| Error::io(&self.cfg.root, e))?;
+        Layout::new(&root).check_real_dirs()?;
         let shared = Arc::new(Shared {
             layout: Layout::new(root),
             runner: self.runner.clone(),
@@ -214,6 +223,7 @@ impl Daemon {
             queue: Mutex::new(Queue::default()),
             wake: Condvar::new(),
             running: Mutex::new(BTreeSet::new()),
+            limits: self.cfg.limits,
         });
         let jobs = self.cfg.jobs.max(1);
         let started = SystemTime::now();
@@ -572,6 +582,10 @@ impl Shared {
     /// `error.json` and the entry itself as `job` (whatever it is: a folder,
     /// a file, a symlink — nothing is followed).
     fn refuse(&self, entry: &Path, name: &str, e: &Error) {
+        if let Err(err) = layout::check_real_dir(&self.layout.failed()) {
+            eprintln!("pixtween watch: job {name}: cannot refuse it ({e}): {err}");
+            return;
+        }
         let stage = self.layout.failed().join(layout::temp_name("refuse"));
         if fs::create_dir(&stage).is_err() {
             return;
@@ -647,6 +661,10 @@ impl Shared {
                 }
                 return;
             }
+        }
+        if let Err(e) = layout::check_real_dir(&self.layout.cur()) {
+            eprintln!("pixtween watch: job {id}: not claimed: {e}");
+            return;
         }
         if let Err(e) = fs::rename(&new, &cur) {
             if e.kind() != std::io::ErrorKind::NotFound {
@@ -755,7 +773,7 @@ impl Shared {
         }
         let private = cur.join(PRIVATE_DIR);
         let prep = match catch_unwind(AssertUnwindSafe(|| {
-            job::prepare(cur, &private.join("work"))
+            job::prepare_limited(cur, &private.join("work"), &self.limits)
         })) {
             Ok(Ok(p)) => p,
             Ok(Err(e)) => return Err((e, "-".into())),
@@ -818,6 +836,7 @@ impl Shared {
         }
         remove_any(&cur.join(PRIVATE_DIR));
         remove_any(&cur.join("progress.json"));
+        layout::check_real_dir(&self.layout.done())?;
         let done = self.layout.done().join(id);
         if exists(&done) {
             return Err(Error::Internal(format!(
@@ -836,9 +855,19 @@ impl Shared {
             eprintln!("pixtween watch: job {id}: cannot write error.json: {err}");
         }
         let target = self.failed_target(id, true);
-        if let Err(err) = fs::rename(&cur, &target) {
+        let moved = layout::check_real_dir(&self.layout.failed())
+            .map_err(|e| e.to_string())
+            .and_then(|()| fs::rename(&cur, &target).map_err(|e| e.to_string()));
+        if let Err(err) = moved {
+            // Nothing is lost: cur/<id> keeps the job's files and error.json,
+            // and the next daemon on ROOT re-queues it (its owner is gone).
             eprintln!(
-                "pixtween watch: job {id}: cannot move to {}: {err}",
+                "pixtween watch: job {id}: {} ({e}); cannot move it to {}: {err}; it stays in cur/{id} and is re-queued when the daemon restarts",
+                if e.kind() == ErrorKind::Cancelled {
+                    "cancelled"
+                } else {
+                    "failed"
+                },
                 target.display()
             );
             return;

@@ -35,20 +35,16 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value, json};
 
+use super::Limits;
 use crate::error::{Error, Result};
 
 /// The `format` string of an Aseprite job.
 pub const JOB_FORMAT: &str = "pixtween/1-aseprite";
 /// The `format` string of the sidecar written next to the results.
 pub const SIDECAR_FORMAT: &str = "pixtween/1-aseprite-frames";
-/// Largest sheet PNG accepted, in pixels (width × height).
-pub const MAX_SHEET_PIXELS: u64 = 1 << 26;
-/// Largest frame side accepted (the engine's sprite limit).
-pub const MAX_FRAME_SIDE: u32 = 4096;
-/// Largest sheet JSON read, in bytes.
-pub const MAX_SHEET_JSON_BYTES: u64 = 16 << 20;
-/// Frames are numbered below this (the engine's frame limit).
-pub const MAX_FRAMES: u32 = 10_000;
+// Size limits (sheet JSON bytes, sheet pixels, frame side and count) come
+// from [`Limits`]; the functions without a `limits` argument use
+// `Limits::default()`.
 
 /// `job.json` of an Aseprite job. Unknown fields are an error (a typo must
 /// not be silently ignored), as in `pixtween/1`.
@@ -360,6 +356,27 @@ pub fn convert(
     image: &image::RgbaImage,
     mask: Option<PathBuf>,
 ) -> Result<Conversion> {
+    convert_limited(
+        job,
+        job_file,
+        sheet,
+        sheet_file,
+        image,
+        mask,
+        &Limits::default(),
+    )
+}
+
+/// [`convert`] with explicit [`Limits`] (frames, frame size).
+pub fn convert_limited(
+    job: &AsepriteJob,
+    job_file: &Path,
+    sheet: &Sheet,
+    sheet_file: &Path,
+    image: &image::RgbaImage,
+    mask: Option<PathBuf>,
+    limits: &Limits,
+) -> Result<Conversion> {
     if job.format != JOB_FORMAT {
         return Err(Error::request(
             job_file,
@@ -412,11 +429,11 @@ pub fn convert(
             "`from` is after `to`",
         ));
     }
-    if range.to >= MAX_FRAMES {
+    if range.to >= limits.max_frames {
         return Err(Error::too_large(
             job_file,
             Some("frames.to".to_string()),
-            format!("frames are numbered below {MAX_FRAMES}"),
+            format!("frames are numbered below {}", limits.max_frames),
         ));
     }
     let mut frames: BTreeSet<u32> = key_frames.range(range.from..=range.to).copied().collect();
@@ -474,7 +491,7 @@ pub fn convert(
         req.insert("features".into(), features);
     }
 
-    let source = cut_frame(sheet, sheet_file, image, job.source_frame)?;
+    let source = cut_frame_limited(sheet, sheet_file, image, job.source_frame, limits)?;
 
     let last_duration = sheet.frames.last().map(|f| f.duration).unwrap_or(100);
     let durations: Vec<Value> = (range.from..=range.to)
@@ -515,6 +532,18 @@ pub fn cut_frame(
     image: &image::RgbaImage,
     index: u32,
 ) -> Result<image::RgbaImage> {
+    cut_frame_limited(sheet, sheet_file, image, index, &Limits::default())
+}
+
+/// [`cut_frame`] with explicit [`Limits`]: the frame's canvas must be within
+/// `max_side` and `max_pixels` before it is allocated.
+pub fn cut_frame_limited(
+    sheet: &Sheet,
+    sheet_file: &Path,
+    image: &image::RgbaImage,
+    index: u32,
+    limits: &Limits,
+) -> Result<image::RgbaImage> {
     let field = Some(format!("frames[{index}]"));
     let f = sheet
         .frames
@@ -524,11 +553,14 @@ pub fn cut_frame(
     if sw == 0 || sh == 0 {
         return Err(Error::request(sheet_file, field, "empty frame"));
     }
-    if sw > MAX_FRAME_SIDE || sh > MAX_FRAME_SIDE {
+    if !crate::raster::io::size_within(sw, sh, limits) {
         return Err(Error::too_large(
             sheet_file,
             field,
-            format!("frame is {sw}×{sh}; at most {MAX_FRAME_SIDE}×{MAX_FRAME_SIDE}"),
+            format!(
+                "frame is {sw}×{sh}; at most {} per side and {} pixels",
+                limits.max_side, limits.max_pixels
+            ),
         ));
     }
     let r = f.frame;
@@ -586,8 +618,15 @@ pub fn sheet_image_name(sheet: &Sheet, sheet_rel: &str) -> String {
     })
 }
 
-/// Decodes a PNG after checking its size against [`MAX_SHEET_PIXELS`].
+/// Decodes a PNG after checking its size against the default
+/// [`Limits::max_sheet_pixels`].
 pub fn load_png(path: &Path) -> Result<image::RgbaImage> {
+    load_png_limited(path, &Limits::default())
+}
+
+/// Decodes a sheet PNG after checking the size in its header against
+/// `limits.max_sheet_pixels` (nothing is allocated for a bigger one).
+pub fn load_png_limited(path: &Path, limits: &Limits) -> Result<image::RgbaImage> {
     let reader = image::ImageReader::open(path)
         .map_err(|e| Error::image(path, format!("cannot open: {e}")))?
         .with_guessed_format()
@@ -598,11 +637,14 @@ pub fn load_png(path: &Path) -> Result<image::RgbaImage> {
     let (w, h) = reader
         .into_dimensions()
         .map_err(|e| Error::image(path, format!("not a readable PNG: {e}")))?;
-    if u64::from(w) * u64::from(h) > MAX_SHEET_PIXELS {
+    if u64::from(w) * u64::from(h) > limits.max_sheet_pixels {
         return Err(Error::too_large(
             path,
             None,
-            format!("image is {w}×{h}; at most {MAX_SHEET_PIXELS} pixels"),
+            format!(
+                "image is {w}×{h}; at most {} pixels",
+                limits.max_sheet_pixels
+            ),
         ));
     }
     let img = image::ImageReader::open(path)
@@ -614,6 +656,25 @@ pub fn load_png(path: &Path) -> Result<image::RgbaImage> {
     Ok(img.to_rgba8())
 }
 
+/// Reads a UTF-8 text file of at most `max` bytes; reading stops past
+/// `max` even if the file grows while it is read (or is not a regular file).
+pub fn read_text_limited(path: &Path, max: u64) -> Result<String> {
+    use std::io::Read;
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut bytes = Vec::new();
+    file.take(max.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::io(path, e))?;
+    if bytes.len() as u64 > max {
+        return Err(Error::too_large(
+            path,
+            None,
+            format!("larger than {max} bytes"),
+        ));
+    }
+    String::from_utf8(bytes).map_err(|_| Error::request(path, None, "not UTF-8 text"))
+}
+
 /// Resolves a path named by a job file to a readable file inside the job
 /// folder; supplied by the caller (the daemon checks containment).
 pub type Resolve<'a> = &'a dyn Fn(&str, &Path, &str) -> Result<PathBuf>;
@@ -622,6 +683,17 @@ pub type Resolve<'a> = &'a dyn Fn(&str, &Path, &str) -> Result<PathBuf>;
 /// `resolve(relative_path, file_naming_it, field)` must refuse anything
 /// outside the job folder.
 pub fn convert_job(job_file: &Path, job_text: &str, resolve: Resolve<'_>) -> Result<Conversion> {
+    convert_job_limited(job_file, job_text, resolve, &Limits::default())
+}
+
+/// [`convert_job`] with explicit [`Limits`] (sheet JSON bytes, sheet
+/// pixels, frames, frame size).
+pub fn convert_job_limited(
+    job_file: &Path,
+    job_text: &str,
+    resolve: Resolve<'_>,
+    limits: &Limits,
+) -> Result<Conversion> {
     let job: AsepriteJob = serde_json::from_str(job_text).map_err(|e| {
         let msg = e.to_string();
         let field = msg
@@ -642,21 +714,21 @@ pub fn convert_job(job_file: &Path, job_text: &str, resolve: Resolve<'_>) -> Res
     let len = std::fs::metadata(&sheet_file)
         .map_err(|e| Error::io(&sheet_file, e))?
         .len();
-    if len > MAX_SHEET_JSON_BYTES {
+    if len > limits.max_json_bytes {
         return Err(Error::too_large(
             &sheet_file,
             None,
-            format!("larger than {MAX_SHEET_JSON_BYTES} bytes"),
+            format!("larger than {} bytes", limits.max_json_bytes),
         ));
     }
-    let text = std::fs::read_to_string(&sheet_file).map_err(|e| Error::io(&sheet_file, e))?;
+    let text = read_text_limited(&sheet_file, limits.max_json_bytes)?;
     let sheet = parse_sheet(&text, &sheet_file)?;
     let image_name = sheet_image_name(&sheet, &job.sheet);
     let sheet_dir = Path::new(&job.sheet).parent().unwrap_or(Path::new(""));
     let image_rel = sheet_dir.join(&image_name);
     let image_rel = image_rel.to_string_lossy();
     let image_file = resolve(&image_rel, &sheet_file, "meta.image")?;
-    let image = load_png(&image_file)?;
+    let image = load_png_limited(&image_file, limits)?;
     let mask = match job.features.as_ref().and_then(|f| f.get("mask")) {
         Some(Value::String(m)) => Some(resolve(m, job_file, "features.mask")?),
         Some(_) => {
@@ -668,7 +740,7 @@ pub fn convert_job(job_file: &Path, job_text: &str, resolve: Resolve<'_>) -> Res
         }
         None => None,
     };
-    convert(&job, job_file, &sheet, &sheet_file, &image, mask)
+    convert_limited(&job, job_file, &sheet, &sheet_file, &image, mask, limits)
 }
 
 #[cfg(test)]

@@ -17,6 +17,8 @@
 //! silently ignored. The user-facing description of the format is
 //! `docs/request-format.md`.
 
+use std::time::Duration;
+
 pub mod aseprite;
 mod json;
 mod request;
@@ -28,9 +30,12 @@ pub use request::{
 };
 pub use result::{FeatureStats, RESULT_FORMAT, ResultFile, ResultFrame, Timings, frame_file_name};
 
-/// Every size limit of the file interfaces, in one place. The request
-/// parser and the PNG reader ([`crate::raster::io::read_png`]) both take
-/// one, so a daemon can tighten them for untrusted input.
+/// Every limit of the file interfaces and of a job, in one place
+/// (documented in `docs/limits.md`). The request parser, the PNG reader
+/// ([`crate::raster::io::read_png`]), the Aseprite sheet reader, the
+/// daemon's job checks and the run's time budget all take one, and
+/// `pixtween tween` / `pixtween watch` can override each on the command
+/// line (`--max-side`, `--max-frames`, …).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Limits {
     /// Largest width or height of a sprite, a mask or the output canvas.
@@ -41,11 +46,22 @@ pub struct Limits {
     pub max_frames: u32,
     /// Largest number of anchors in a request.
     pub max_anchors: usize,
-    /// Largest request file, in bytes.
+    /// Largest request file, `job.json` or Aseprite sheet JSON, in bytes.
     pub max_json_bytes: u64,
     /// Anchor coordinates must lie in `[-max_coord, max_coord]`; keeps the
     /// deformation far away from floating-point trouble.
     pub max_coord: f64,
+    /// Largest Aseprite sheet PNG (`width × height`; a sheet holds many
+    /// frames, each within `max_side`).
+    pub max_sheet_pixels: u64,
+    /// Largest job folder the daemon accepts: the sum of its files' sizes,
+    /// in bytes (nothing is followed: symlinks count as themselves).
+    pub max_job_bytes: u64,
+    /// Largest number of entries (files and folders) in a job folder.
+    pub max_job_entries: usize,
+    /// Wall-clock budget of one run (extraction to the last frame written);
+    /// a run over it is stopped and reported as `too_large`.
+    pub time_budget: Duration,
 }
 
 impl Default for Limits {
@@ -57,6 +73,10 @@ impl Default for Limits {
             max_anchors: 256,
             max_json_bytes: 4 * 1024 * 1024,
             max_coord: 65_536.0,
+            max_sheet_pixels: 1 << 26,
+            max_job_bytes: 256 * 1024 * 1024,
+            max_job_entries: 10_000,
+            time_budget: Duration::from_secs(60),
         }
     }
 }
