@@ -64,7 +64,18 @@ pub fn dark_mask(sprite: &Sprite, source: &FeatureSource) -> Result<(Vec<bool>, 
                     ),
                 });
             }
-            Ok((m.pixels().iter().map(|c| is_opaque(*c)).collect(), None))
+            // Only the sprite's opaque pixels can be features: a mask pixel
+            // over a transparent one would make a line outside the sprite
+            // (and outside its mesh). Regression: tests/props.rs
+            // `regression_mask_over_transparent_pixels_is_ignored_there`.
+            Ok((
+                m.pixels()
+                    .iter()
+                    .zip(sprite.pixels())
+                    .map(|(c, s)| is_opaque(*c) && is_opaque(*s))
+                    .collect(),
+                None,
+            ))
         }
         FeatureSource::Auto => match auto_threshold(sprite) {
             Some(t) => Ok((threshold_mask(sprite, t), Some(t))),

@@ -32,8 +32,8 @@ pub enum FeatureSource {
     Auto,
     /// Opaque pixels whose R, G and B are all `<=` this value.
     Threshold(u8),
-    /// Any opaque pixel of this mask image (same size as the sprite) is a
-    /// feature pixel.
+    /// Any opaque pixel of this mask image (same size as the sprite) over an
+    /// opaque pixel of the sprite is a feature pixel.
     Mask(Sprite),
 }
 
