@@ -728,7 +728,12 @@ impl Shared {
         lock(&self.running).remove(id);
         let cancel = self.layout.cancel().join(id);
         match outcome {
-            Ok((summary, prep)) => match self.publish(id, &cur, &prep) {
+            Err((_, method)) | Ok((_, Prepared { method, .. })) if !exists(&cur) => {
+                eprintln!(
+                    "pixtween watch: job {id}: its folder cur/{id} was removed while it ran (method={method}); nothing to publish"
+                );
+            }
+            Ok((summary, prep)) => match self.publish(id, &cur, &prep, &files) {
                 Ok(()) => eprintln!(
                     "pixtween watch: job {id}: done frames={} method={} {} ms",
                     summary.frames,
@@ -797,7 +802,8 @@ impl Shared {
                 *l = Some((Instant::now(), r.stage));
                 self.write_progress(cur, r.stage, r.frames_done, r.frames_total);
             }
-            !(self.stop.load(Ordering::SeqCst) || exists(&cancel))
+            // A job folder removed while it runs: stop (the daemon reports it).
+            !(self.stop.load(Ordering::SeqCst) || exists(&cancel) || !exists(&private))
         };
         let out = private.join("out");
         let res = catch_unwind(AssertUnwindSafe(|| {
@@ -815,7 +821,20 @@ impl Shared {
 
     /// Moves the results next to the job's files and renames the folder
     /// into `done/`.
-    fn publish(&self, id: &str, cur: &Path, prep: &Prepared) -> Result<()> {
+    fn publish(&self, id: &str, cur: &Path, prep: &Prepared, files: &[String]) -> Result<()> {
+        // A job folder emptied while it ran (the engine re-creates its
+        // output folder) must not be published as done.
+        let missing: Vec<&str> = files
+            .iter()
+            .filter(|n| !exists(&cur.join(n)))
+            .map(String::as_str)
+            .collect();
+        if !missing.is_empty() {
+            return Err(Error::Internal(format!(
+                "the job's files {} disappeared while it ran",
+                missing.join(", ")
+            )));
+        }
         let out = cur.join(PRIVATE_DIR).join("out");
         let rd = fs::read_dir(&out)
             .map_err(|e| Error::Internal(format!("the engine wrote no output folder: {e}")))?;
@@ -836,14 +855,19 @@ impl Shared {
         }
         remove_any(&cur.join(PRIVATE_DIR));
         remove_any(&cur.join("progress.json"));
-        layout::check_real_dir(&self.layout.done())?;
+        let unpublishable = |why: String| {
+            Error::Internal(format!(
+                "the job ran but its results cannot be published into done/ ({why}); the job's own files are kept: resubmit it once done/ is usable"
+            ))
+        };
+        layout::check_real_dir(&self.layout.done()).map_err(|e| unpublishable(e.to_string()))?;
         let done = self.layout.done().join(id);
         if exists(&done) {
             return Err(Error::Internal(format!(
                 "done/{id} appeared while the job ran"
             )));
         }
-        fs::rename(cur, &done).map_err(|e| Error::io(&done, e))
+        fs::rename(cur, &done).map_err(|e| unpublishable(e.to_string()))
     }
 
     /// Ends a claimed job in `failed/<id>/` with its own files and
@@ -860,7 +884,14 @@ impl Shared {
             .and_then(|()| fs::rename(&cur, &target).map_err(|e| e.to_string()));
         if let Err(err) = moved {
             // Nothing is lost: cur/<id> keeps the job's files and error.json,
-            // and the next daemon on ROOT re-queues it (its owner is gone).
+            // and the next daemon on ROOT re-queues it at once (the owner
+            // record, written again here, names a dead daemon by then).
+            let private = cur.join(PRIVATE_DIR);
+            if fs::create_dir(&private).is_ok() {
+                let owner =
+                    serde_json::to_value(self.me.owner(files.to_vec())).unwrap_or(Value::Null);
+                let _ = layout::write_json(&private.join("owner.json"), &owner, true);
+            }
             eprintln!(
                 "pixtween watch: job {id}: {} ({e}); cannot move it to {}: {err}; it stays in cur/{id} and is re-queued when the daemon restarts",
                 if e.kind() == ErrorKind::Cancelled {
