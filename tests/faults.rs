@@ -267,7 +267,8 @@ fn a_half_written_folder_renamed_into_new_is_refused_at_once() {
     let d = Proc::start(&root, &["--jobs", "1"]);
     let png = png_bytes(&sprite());
     let req = request("bresenham", 3).to_string().into_bytes();
-    let cases: Vec<(&str, Vec<(String, Vec<u8>)>, &str)> = vec![
+    type Files = Vec<(String, Vec<u8>)>;
+    let cases: Vec<(&str, Files, &str)> = vec![
         ("empty", vec![], "bad_request"),
         (
             "nojob",
