@@ -482,3 +482,59 @@ fn a_job_folder_over_the_size_limit_is_too_large() {
     let (state, _) = wait_terminal(&root, "small", TIMEOUT).expect("never ended");
     assert_eq!(state, "done");
 }
+
+/// Found while reviewing the client for this issue: `pixtween submit DIR`
+/// followed symlinks while copying the job folder, so a folder holding a
+/// link to itself (`a -> .`) was copied into itself level after level until
+/// the kernel's symlink limit (40) stopped the copy with an error: the
+/// submit failed (and with several such links the copy grows as a tree
+/// before it fails). Symlinks are now copied as symlinks; the daemon judges
+/// them (one leading out of the job folder is refused if a job names it).
+#[test]
+fn regression_submit_of_a_folder_with_symlink_loops_terminates() {
+    let root = Root::new("looproot");
+    let src = Root::new("loopsrc");
+    for (n, b) in job_files(&request("bresenham", 3)) {
+        fs::write(src.p(&n), b).unwrap();
+    }
+    std::os::unix::fs::symlink(".", src.p("a")).unwrap();
+    std::os::unix::fs::symlink(".", src.p("b")).unwrap();
+    std::os::unix::fs::symlink("sprite.png", src.p("alias.png")).unwrap();
+    let mut child = Command::new(BIN)
+        .args(["submit", "--id", "loops", "--root"])
+        .arg(&root.0)
+        .arg(&src.0)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let ended = wait_until(Duration::from_secs(20), || {
+        child.try_wait().unwrap().is_some()
+    });
+    if !ended {
+        let _ = child.kill();
+        let _ = child.wait();
+        panic!("pixtween submit did not finish on a folder with symlink loops");
+    }
+    assert!(child.wait().unwrap().success());
+    let job = root.p("new/loops");
+    assert_eq!(
+        all_names(&job),
+        vec!["a", "alias.png", "b", "job.json", "sprite.png"]
+    );
+    assert!(
+        fs::symlink_metadata(job.join("a"))
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    // And the daemon runs it (the links stay inside the folder).
+    let _d = Proc::start(&root, &["--jobs", "1"]);
+    let (state, dir) = wait_terminal(&root, "loops", TIMEOUT).expect("never ended");
+    assert_eq!(
+        state,
+        "done",
+        "{:?}",
+        fs::read_to_string(dir.join("error.json"))
+    );
+}

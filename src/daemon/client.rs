@@ -59,6 +59,9 @@ pub fn make_id(stem: &str) -> String {
     )
 }
 
+/// Copies a job folder. Nothing is followed: a symlink is copied as a
+/// symlink (the daemon decides whether it may be used: only if it stays
+/// inside the job folder), so a link to `.` cannot make the copy endless.
 fn copy_tree(from: &Path, to: &Path) -> Result<()> {
     fs::create_dir_all(to).map_err(|e| Error::io(to, e))?;
     let rd = fs::read_dir(from).map_err(|e| Error::io(from, e))?;
@@ -66,8 +69,11 @@ fn copy_tree(from: &Path, to: &Path) -> Result<()> {
         let entry = entry.map_err(|e| Error::io(from, e))?;
         let src = entry.path();
         let dst = to.join(entry.file_name());
-        let meta = fs::metadata(&src).map_err(|e| Error::io(&src, e))?;
-        if meta.is_dir() {
+        let meta = fs::symlink_metadata(&src).map_err(|e| Error::io(&src, e))?;
+        if meta.file_type().is_symlink() {
+            let target = fs::read_link(&src).map_err(|e| Error::io(&src, e))?;
+            std::os::unix::fs::symlink(&target, &dst).map_err(|e| Error::io(&dst, e))?;
+        } else if meta.is_dir() {
             copy_tree(&src, &dst)?;
         } else {
             fs::copy(&src, &dst).map_err(|e| Error::io(&src, e))?;
