@@ -427,6 +427,21 @@ pub fn load_request(
         }
     };
     let canvas = req.canvas_for(source.width(), source.height());
+    let output_pixels =
+        u64::from(req.frame_count()) * u64::from(canvas.width) * u64::from(canvas.height);
+    if output_pixels > limits.max_output_pixels {
+        return Err(Error::too_large(
+            request_path,
+            Some("keyframes".to_string()),
+            format!(
+                "{} frames of {}×{} are {output_pixels} output pixels; at most {} are allowed in one run (fewer frames or a smaller canvas, or raise --max-output-pixels)",
+                req.frame_count(),
+                canvas.width,
+                canvas.height,
+                limits.max_output_pixels
+            ),
+        ));
+    }
     let input = TweenInput {
         anchors: req.anchors.iter().map(|(_, p)| *p).collect(),
         keyframes: req

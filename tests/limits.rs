@@ -48,6 +48,7 @@ fn every_limit_can_be_tightened_on_the_tween_command_line() {
         (&["--max-side", "8"][..], "16×16"),
         (&["--max-pixels", "255"][..], "16×16"),
         (&["--max-anchors", "1"][..], "anchors"),
+        (&["--max-output-pixels", "1279"][..], "output pixels"),
         (&["--max-json-bytes", "50"][..], "bytes"),
         (&["--time-budget-secs", "0.000001"][..], "time budget"),
     ] {
@@ -57,7 +58,17 @@ fn every_limit_can_be_tightened_on_the_tween_command_line() {
         assert!(!d.p("out").exists(), "{args:?} left output");
     }
     // Within the limits (and with them loosened) the run succeeds.
-    let (code, err) = tween(&d, &["--max-frames", "5", "--time-budget-secs", "600"]);
+    let (code, err) = tween(
+        &d,
+        &[
+            "--max-frames",
+            "5",
+            "--max-output-pixels",
+            "1280",
+            "--time-budget-secs",
+            "600",
+        ],
+    );
     assert_eq!(code, Some(0), "{err}");
     // Nonsense values are refused by the argument parser.
     for bad in [

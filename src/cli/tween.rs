@@ -35,6 +35,9 @@ pub struct LimitArgs {
     /// Largest number of output frames [default: 10000].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
     pub max_frames: Option<u32>,
+    /// Largest frames × canvas area of one run, in pixels [default: 67108864].
+    #[arg(long, value_name = "PIXELS", value_parser = clap::value_parser!(u64).range(1..))]
+    pub max_output_pixels: Option<u64>,
     /// Largest number of anchors [default: 256].
     #[arg(long, value_name = "N")]
     pub max_anchors: Option<usize>,
@@ -77,6 +80,9 @@ impl LimitArgs {
         }
         if let Some(v) = self.max_frames {
             l.max_frames = v;
+        }
+        if let Some(v) = self.max_output_pixels {
+            l.max_output_pixels = v;
         }
         if let Some(v) = self.max_anchors {
             l.max_anchors = v;

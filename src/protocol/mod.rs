@@ -44,6 +44,9 @@ pub struct Limits {
     pub max_pixels: u64,
     /// Largest number of output frames (last keyframe's frame + 1).
     pub max_frames: u32,
+    /// Largest `frames × canvas width × canvas height` of one run: every
+    /// frame is held in memory (with its inverse map) until it is written.
+    pub max_output_pixels: u64,
     /// Largest number of anchors in a request.
     pub max_anchors: usize,
     /// Largest request file, `job.json` or Aseprite sheet JSON, in bytes.
@@ -70,6 +73,7 @@ impl Default for Limits {
             max_side: 4096,
             max_pixels: 4096 * 4096,
             max_frames: 10_000,
+            max_output_pixels: 1 << 26,
             max_anchors: 256,
             max_json_bytes: 4 * 1024 * 1024,
             max_coord: 65_536.0,
