@@ -40,7 +40,8 @@ fn kill_9_at_seeded_moments_over_20_jobs_then_restart_every_job_ends_once() {
     let jobs: Vec<(String, u32)> = (0..20)
         .map(|i| (format!("k{i:02}"), 4 + (i * 53 % 240) as u32))
         .collect();
-    let mut d = Proc::start(&root, &["--jobs", "2"]);
+    let args = ["--jobs", "2", "--orphan-grace", "0.5"];
+    let mut d = Proc::start(&root, &args);
     for (id, last) in &jobs {
         drop_job(&root, id, &job_files(&request("bresenham", *last)));
     }
@@ -49,7 +50,7 @@ fn kill_9_at_seeded_moments_over_20_jobs_then_restart_every_job_ends_once() {
         thread::sleep(Duration::from_millis(rng.range(20, 250) as u64));
         d.kill9();
         logs.push_str(&d.log_text());
-        d = Proc::start(&root, &["--jobs", "2"]);
+        d = Proc::start(&root, &args);
     }
     for (id, last) in &jobs {
         let (state, dir) = wait_terminal(&root, id, TIMEOUT)
@@ -536,5 +537,43 @@ fn regression_submit_of_a_folder_with_symlink_loops_terminates() {
         "done",
         "{:?}",
         fs::read_to_string(dir.join("error.json"))
+    );
+}
+
+/// Found by `kill_9_at_seeded_moments_over_20_jobs_then_restart_every_job_ends_once`
+/// (one run in several): a daemon killed while publishing — results
+/// already moved next to the job's files, owner record removed, final
+/// rename to `done/` not done — left `cur/<id>` without an owner. The next
+/// daemon re-queued it with the results still inside, and the job then
+/// failed as `bad_request` ("may not hold `frame_0000.png`"). Re-queuing an
+/// ownerless job now removes every name the daemon writes.
+#[test]
+fn regression_a_daemon_killed_while_publishing_leaves_a_job_that_reruns() {
+    let root = Root::new("killpublish");
+    let cur = root.p("cur/p1");
+    fs::create_dir_all(&cur).unwrap();
+    for (n, b) in job_files(&request("bresenham", 3)) {
+        fs::write(cur.join(n), b).unwrap();
+    }
+    for n in [
+        "frame_0000.png",
+        "frame_0001.png",
+        "result.json",
+        "preview.gif",
+    ] {
+        fs::write(cur.join(n), b"from the killed daemon").unwrap();
+    }
+    let _d = Proc::start(&root, &["--jobs", "1", "--orphan-grace", "0.2"]);
+    let (state, dir) = wait_terminal(&root, "p1", TIMEOUT).expect("never ended");
+    assert_eq!(
+        state,
+        "done",
+        "{:?}",
+        fs::read_to_string(dir.join("error.json"))
+    );
+    assert_eq!(frame_files(&dir), 4);
+    assert_ne!(
+        fs::read(dir.join("result.json")).unwrap(),
+        b"from the killed daemon"
     );
 }

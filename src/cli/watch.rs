@@ -25,6 +25,10 @@ pub struct WatchArgs {
     pub rescan: f64,
     #[command(flatten)]
     pub limits: super::tween::LimitArgs,
+    /// Seconds before a job in cur/ without an owner record is re-queued
+    /// (for tests; default 10).
+    #[arg(long, hide = true)]
+    pub orphan_grace: Option<f64>,
 }
 
 /// Runs the daemon; returns the exit code (0 after a clean stop).
@@ -44,6 +48,9 @@ pub fn run(args: WatchArgs) -> Result<i32> {
     cfg.verbose = args.verbose;
     cfg.rescan = Duration::from_secs_f64(args.rescan.clamp(0.05, 3600.0));
     cfg.limits = args.limits.to_limits();
+    if let Some(g) = args.orphan_grace {
+        cfg.orphan_grace = Duration::from_secs_f64(g.clamp(0.0, 3600.0));
+    }
     let runner = PipelineRunner { limits: cfg.limits };
     let d = Daemon::new(cfg, Arc::new(runner));
     let stop = d.stop_flag();

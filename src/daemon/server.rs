@@ -64,6 +64,9 @@ pub struct Config {
     /// Limits the daemon checks before a job runs (folder size, paths,
     /// JSON and sheet sizes); the runner gets its own copy.
     pub limits: Limits,
+    /// How long a job in `cur/` without an owner record waits before it is
+    /// re-queued (default [`ORPHAN_GRACE`]).
+    pub orphan_grace: Duration,
 }
 
 impl Config {
@@ -77,13 +80,15 @@ impl Config {
             verbose: false,
             rescan: Duration::from_secs(2),
             limits: Limits::default(),
+            orphan_grace: ORPHAN_GRACE,
         }
     }
 }
 
 /// A job in `cur/` with no `owner.json` is re-queued after this long (its
-/// claimer died between the rename and writing the owner file).
-const ORPHAN_GRACE: Duration = Duration::from_secs(10);
+/// claimer died between the rename and writing the owner file, or while
+/// publishing, after the owner record was removed). [`Config::orphan_grace`].
+pub const ORPHAN_GRACE: Duration = Duration::from_secs(10);
 const QUIET: Duration = Duration::from_millis(5);
 const MAX_DELAY: Duration = Duration::from_millis(50);
 const PROGRESS_EVERY: Duration = Duration::from_millis(100);
@@ -104,6 +109,7 @@ struct Shared {
     wake: Condvar,
     running: Mutex<BTreeSet<String>>,
     limits: Limits,
+    orphan_grace: Duration,
 }
 
 /// The folder-watch daemon.
@@ -224,6 +230,7 @@ impl Daemon {
             wake: Condvar::new(),
             running: Mutex::new(BTreeSet::new()),
             limits: self.cfg.limits,
+            orphan_grace: self.cfg.orphan_grace,
         });
         let jobs = self.cfg.jobs.max(1);
         let started = SystemTime::now();
@@ -477,7 +484,7 @@ impl Shared {
                 }
                 None => {
                     let first = *orphans.entry(name.clone()).or_insert_with(Instant::now);
-                    if first.elapsed() >= ORPHAN_GRACE {
+                    if first.elapsed() >= self.orphan_grace {
                         orphans.remove(&name);
                         self.take_over(&name, None, "it has no owner");
                     }
@@ -507,8 +514,17 @@ impl Shared {
         match files {
             Some(f) => strip_to(&stage, f),
             None => {
-                remove_any(&stage.join(PRIVATE_DIR));
-                remove_any(&stage.join("progress.json"));
+                // No owner record, so no list of the job's own files: remove
+                // every name the daemon writes. A job holding such a name is
+                // refused when claimed, so each was added by the daemon
+                // (results moved in by a publish that was killed before its
+                // final rename). Regression: tests/faults.rs
+                // `regression_a_daemon_killed_while_publishing_leaves_a_job_that_reruns`.
+                for n in names(&stage) {
+                    if job::is_reserved(&n) {
+                        remove_any(&stage.join(n));
+                    }
+                }
             }
         }
         self.finish_requeue(&stage, name, why);
