@@ -31,6 +31,7 @@ use super::layout::{self, Layout};
 use super::owner::{self, Me, Owner};
 use crate::error::{Error, ErrorKind, Result};
 use crate::pipeline::{self, Progress, ProgressReport, RunSummary};
+use crate::protocol::Limits;
 
 /// Runs one `pixtween/1` request into `out_dir` (which must not exist and
 /// must appear complete by one rename). The daemon uses the real pipeline;
@@ -39,13 +40,15 @@ pub trait Runner: Send + Sync {
     fn run(&self, request: &Path, out_dir: &Path, progress: Progress<'_>) -> Result<RunSummary>;
 }
 
-/// The engine: [`pipeline::run_request_file`].
+/// The engine: [`pipeline::run_request_file_limited`] within `limits`.
 #[derive(Clone, Copy, Debug, Default)]
-pub struct PipelineRunner;
+pub struct PipelineRunner {
+    pub limits: Limits,
+}
 
 impl Runner for PipelineRunner {
     fn run(&self, request: &Path, out_dir: &Path, progress: Progress<'_>) -> Result<RunSummary> {
-        pipeline::run_request_file(request, out_dir, None, progress)
+        pipeline::run_request_file_limited(request, out_dir, None, &self.limits, progress)
     }
 }
 
@@ -58,6 +61,12 @@ pub struct Config {
     pub verbose: bool,
     /// Fallback rescan period for lost notify events.
     pub rescan: Duration,
+    /// Limits the daemon checks before a job runs (folder size, paths,
+    /// JSON and sheet sizes); the runner gets its own copy.
+    pub limits: Limits,
+    /// How long a job in `cur/` without an owner record waits before it is
+    /// re-queued (default [`ORPHAN_GRACE`]).
+    pub orphan_grace: Duration,
 }
 
 impl Config {
@@ -70,13 +79,16 @@ impl Config {
             jobs,
             verbose: false,
             rescan: Duration::from_secs(2),
+            limits: Limits::default(),
+            orphan_grace: ORPHAN_GRACE,
         }
     }
 }
 
 /// A job in `cur/` with no `owner.json` is re-queued after this long (its
-/// claimer died between the rename and writing the owner file).
-const ORPHAN_GRACE: Duration = Duration::from_secs(10);
+/// claimer died between the rename and writing the owner file, or while
+/// publishing, after the owner record was removed). [`Config::orphan_grace`].
+pub const ORPHAN_GRACE: Duration = Duration::from_secs(10);
 const QUIET: Duration = Duration::from_millis(5);
 const MAX_DELAY: Duration = Duration::from_millis(50);
 const PROGRESS_EVERY: Duration = Duration::from_millis(100);
@@ -96,6 +108,8 @@ struct Shared {
     queue: Mutex<Queue>,
     wake: Condvar,
     running: Mutex<BTreeSet<String>>,
+    limits: Limits,
+    orphan_grace: Duration,
 }
 
 /// The folder-watch daemon.
@@ -205,6 +219,7 @@ impl Daemon {
         let layout0 = Layout::new(&self.cfg.root);
         layout0.create()?;
         let root = fs::canonicalize(&self.cfg.root).map_err(|e| Error::io(&self.cfg.root, e))?;
+        Layout::new(&root).check_real_dirs()?;
         let shared = Arc::new(Shared {
             layout: Layout::new(root),
             runner: self.runner.clone(),
@@ -214,6 +229,8 @@ impl Daemon {
             queue: Mutex::new(Queue::default()),
             wake: Condvar::new(),
             running: Mutex::new(BTreeSet::new()),
+            limits: self.cfg.limits,
+            orphan_grace: self.cfg.orphan_grace,
         });
         let jobs = self.cfg.jobs.max(1);
         let started = SystemTime::now();
@@ -467,7 +484,7 @@ impl Shared {
                 }
                 None => {
                     let first = *orphans.entry(name.clone()).or_insert_with(Instant::now);
-                    if first.elapsed() >= ORPHAN_GRACE {
+                    if first.elapsed() >= self.orphan_grace {
                         orphans.remove(&name);
                         self.take_over(&name, None, "it has no owner");
                     }
@@ -497,8 +514,17 @@ impl Shared {
         match files {
             Some(f) => strip_to(&stage, f),
             None => {
-                remove_any(&stage.join(PRIVATE_DIR));
-                remove_any(&stage.join("progress.json"));
+                // No owner record, so no list of the job's own files: remove
+                // every name the daemon writes. A job holding such a name is
+                // refused when claimed, so each was added by the daemon
+                // (results moved in by a publish that was killed before its
+                // final rename). Regression: tests/faults.rs
+                // `regression_a_daemon_killed_while_publishing_leaves_a_job_that_reruns`.
+                for n in names(&stage) {
+                    if job::is_reserved(&n) {
+                        remove_any(&stage.join(n));
+                    }
+                }
             }
         }
         self.finish_requeue(&stage, name, why);
@@ -572,6 +598,10 @@ impl Shared {
     /// `error.json` and the entry itself as `job` (whatever it is: a folder,
     /// a file, a symlink — nothing is followed).
     fn refuse(&self, entry: &Path, name: &str, e: &Error) {
+        if let Err(err) = layout::check_real_dir(&self.layout.failed()) {
+            eprintln!("pixtween watch: job {name}: cannot refuse it ({e}): {err}");
+            return;
+        }
         let stage = self.layout.failed().join(layout::temp_name("refuse"));
         if fs::create_dir(&stage).is_err() {
             return;
@@ -648,6 +678,10 @@ impl Shared {
                 return;
             }
         }
+        if let Err(e) = layout::check_real_dir(&self.layout.cur()) {
+            eprintln!("pixtween watch: job {id}: not claimed: {e}");
+            return;
+        }
         if let Err(e) = fs::rename(&new, &cur) {
             if e.kind() != std::io::ErrorKind::NotFound {
                 if exists(&cur) && exists(&new) {
@@ -710,7 +744,12 @@ impl Shared {
         lock(&self.running).remove(id);
         let cancel = self.layout.cancel().join(id);
         match outcome {
-            Ok((summary, prep)) => match self.publish(id, &cur, &prep) {
+            Err((_, method)) | Ok((_, Prepared { method, .. })) if !exists(&cur) => {
+                eprintln!(
+                    "pixtween watch: job {id}: its folder cur/{id} was removed while it ran (method={method}); nothing to publish"
+                );
+            }
+            Ok((summary, prep)) => match self.publish(id, &cur, &prep, &files) {
                 Ok(()) => eprintln!(
                     "pixtween watch: job {id}: done frames={} method={} {} ms",
                     summary.frames,
@@ -755,7 +794,7 @@ impl Shared {
         }
         let private = cur.join(PRIVATE_DIR);
         let prep = match catch_unwind(AssertUnwindSafe(|| {
-            job::prepare(cur, &private.join("work"))
+            job::prepare_limited(cur, &private.join("work"), &self.limits)
         })) {
             Ok(Ok(p)) => p,
             Ok(Err(e)) => return Err((e, "-".into())),
@@ -779,7 +818,8 @@ impl Shared {
                 *l = Some((Instant::now(), r.stage));
                 self.write_progress(cur, r.stage, r.frames_done, r.frames_total);
             }
-            !(self.stop.load(Ordering::SeqCst) || exists(&cancel))
+            // A job folder removed while it runs: stop (the daemon reports it).
+            !(self.stop.load(Ordering::SeqCst) || exists(&cancel) || !exists(&private))
         };
         let out = private.join("out");
         let res = catch_unwind(AssertUnwindSafe(|| {
@@ -797,7 +837,20 @@ impl Shared {
 
     /// Moves the results next to the job's files and renames the folder
     /// into `done/`.
-    fn publish(&self, id: &str, cur: &Path, prep: &Prepared) -> Result<()> {
+    fn publish(&self, id: &str, cur: &Path, prep: &Prepared, files: &[String]) -> Result<()> {
+        // A job folder emptied while it ran (the engine re-creates its
+        // output folder) must not be published as done.
+        let missing: Vec<&str> = files
+            .iter()
+            .filter(|n| !exists(&cur.join(n)))
+            .map(String::as_str)
+            .collect();
+        if !missing.is_empty() {
+            return Err(Error::Internal(format!(
+                "the job's files {} disappeared while it ran",
+                missing.join(", ")
+            )));
+        }
         let out = cur.join(PRIVATE_DIR).join("out");
         let rd = fs::read_dir(&out)
             .map_err(|e| Error::Internal(format!("the engine wrote no output folder: {e}")))?;
@@ -818,13 +871,19 @@ impl Shared {
         }
         remove_any(&cur.join(PRIVATE_DIR));
         remove_any(&cur.join("progress.json"));
+        let unpublishable = |why: String| {
+            Error::Internal(format!(
+                "the job ran but its results cannot be published into done/ ({why}); the job's own files are kept: resubmit it once done/ is usable"
+            ))
+        };
+        layout::check_real_dir(&self.layout.done()).map_err(|e| unpublishable(e.to_string()))?;
         let done = self.layout.done().join(id);
         if exists(&done) {
             return Err(Error::Internal(format!(
                 "done/{id} appeared while the job ran"
             )));
         }
-        fs::rename(cur, &done).map_err(|e| Error::io(&done, e))
+        fs::rename(cur, &done).map_err(|e| unpublishable(e.to_string()))
     }
 
     /// Ends a claimed job in `failed/<id>/` with its own files and
@@ -836,9 +895,26 @@ impl Shared {
             eprintln!("pixtween watch: job {id}: cannot write error.json: {err}");
         }
         let target = self.failed_target(id, true);
-        if let Err(err) = fs::rename(&cur, &target) {
+        let moved = layout::check_real_dir(&self.layout.failed())
+            .map_err(|e| e.to_string())
+            .and_then(|()| fs::rename(&cur, &target).map_err(|e| e.to_string()));
+        if let Err(err) = moved {
+            // Nothing is lost: cur/<id> keeps the job's files and error.json,
+            // and the next daemon on ROOT re-queues it at once (the owner
+            // record, written again here, names a dead daemon by then).
+            let private = cur.join(PRIVATE_DIR);
+            if fs::create_dir(&private).is_ok() {
+                let owner =
+                    serde_json::to_value(self.me.owner(files.to_vec())).unwrap_or(Value::Null);
+                let _ = layout::write_json(&private.join("owner.json"), &owner, true);
+            }
             eprintln!(
-                "pixtween watch: job {id}: cannot move to {}: {err}",
+                "pixtween watch: job {id}: {} ({e}); cannot move it to {}: {err}; it stays in cur/{id} and is re-queued when the daemon restarts",
+                if e.kind() == ErrorKind::Cancelled {
+                    "cancelled"
+                } else {
+                    "failed"
+                },
                 target.display()
             );
             return;
