@@ -274,5 +274,6 @@ pub fn input(method: crate::pipeline::Method) -> crate::pipeline::TweenInput {
             offset_x: 8,
             offset_y: 6,
         },
+        weights: crate::optimize::Weights::default(),
     }
 }

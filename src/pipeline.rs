@@ -27,6 +27,7 @@ use crate::raster::io::{StagedDir, encode_gif, read_png, write_bytes_atomic, wri
 use crate::raster::nearest::nearest;
 use crate::raster::warp::{Canvas, inverse_map};
 
+pub use crate::optimize::Weights;
 pub use crate::protocol::Method;
 
 /// One keyframe: its frame number, the full pose of every anchor, and the
@@ -50,6 +51,9 @@ pub struct TweenInput {
     pub method: Method,
     pub features: FeatureSource,
     pub canvas: Canvas,
+    /// Weights of the optimizer's objective (eq. 6), used by
+    /// [`Method::Optimized`].
+    pub weights: Weights,
 }
 
 /// One produced frame.
@@ -67,6 +71,9 @@ pub struct Timings {
     pub mesh: f64,
     pub deform: f64,
     pub raster: f64,
+    /// Feature-aware optimization (method `optimized` only; part of
+    /// `raster`).
+    pub optimize: f64,
     pub total: f64,
 }
 
@@ -77,6 +84,11 @@ pub struct Tween {
     pub features: FeatureSet,
     pub mesh: Mesh,
     pub timings: Timings,
+    /// The feature lines drawn into the frames (methods `bresenham` and
+    /// `optimized`).
+    pub lines: Option<LineSequence>,
+    /// What the optimizer did (method `optimized`).
+    pub optimize_trace: Option<crate::optimize::Trace>,
 }
 
 impl Tween {
@@ -222,6 +234,8 @@ pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
 
     let t = Instant::now();
     let offset = input.canvas.offset();
+    let mut lines: Option<LineSequence> = None;
+    let mut optimize_trace: Option<crate::optimize::Trace> = None;
     let maps: Vec<Vec<Option<Point>>> = motion
         .shapes
         .iter()
@@ -253,21 +267,47 @@ pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
                     junctions: junctions.iter().map(|p| p.to_pixel()).collect(),
                 });
             }
+            let mut initial: Option<LineSequence> = None;
             if input.method == Method::Optimized {
-                return Err(Error::Internal(
-                    "method `optimized` is not available in this build".into(),
-                ));
+                report("optimize", 0)?;
+                let t = Instant::now();
+                let options = crate::optimize::Options {
+                    weights: input.weights,
+                    threads: None,
+                };
+                let frame_progress = |done: usize| {
+                    progress(&ProgressReport {
+                        stage: "optimize",
+                        frames_done: done,
+                        frames_total,
+                    })
+                };
+                let (optimized, trace) = crate::optimize::optimize_sequence(
+                    &sequence,
+                    &features,
+                    &options,
+                    &frame_progress,
+                )?;
+                initial = Some(std::mem::replace(&mut sequence, optimized));
+                optimize_trace = Some(trace);
+                timings.optimize = ms(t);
             }
-            sequence
+            let images = sequence
                 .frames
                 .iter()
                 .zip(&maps)
-                .map(|(f, map)| {
+                .enumerate()
+                .map(|(n, (f, map))| {
                     let mut img = fill_without_lines(&input.source, &features, map, &input.canvas);
                     draw_lines(&mut img, &f.lines);
+                    if let Some(first) = initial.as_ref().and_then(|s| s.frames.get(n)) {
+                        crate::optimize::fill::settle_vacated(&mut img, &first.lines, &f.lines);
+                    }
                     img
                 })
-                .collect()
+                .collect();
+            lines = Some(sequence);
+            images
         }
         m @ (Method::Downsample | Method::Rotsprite) => {
             return Err(Error::Internal(format!(
@@ -292,6 +332,8 @@ pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
         features,
         mesh,
         timings,
+        lines,
+        optimize_trace,
     })
 }
 
@@ -344,7 +386,8 @@ pub struct RunSummary {
 }
 
 /// Methods this build can run.
-pub const IMPLEMENTED_METHODS: [Method; 2] = [Method::Nearest, Method::Bresenham];
+pub const IMPLEMENTED_METHODS: [Method; 3] =
+    [Method::Nearest, Method::Bresenham, Method::Optimized];
 
 /// Loads and validates everything a request names, giving the engine's
 /// input. Every refusal names the file and the field.
@@ -440,6 +483,7 @@ pub fn load_request(
         method,
         features,
         canvas,
+        weights: req.weights,
         source,
     };
     Ok((req, input))
@@ -514,7 +558,7 @@ pub fn write_tween(
             mesh: t.mesh,
             deform: t.deform,
             raster: t.raster,
-            optimize: None,
+            optimize: (input.method == Method::Optimized).then_some(t.optimize),
             total: t.total,
         },
     );

@@ -1,10 +1,170 @@
-//! Feature-aware optimization (paper §4).
+//! Feature-aware optimization (paper §4, Algorithm 1): method `optimized`.
 //!
-//! The optimizer (Algorithm 1) refines the pixels of each rasterized feature
-//! line by local operators, keeping a change when the objective of eq. 6
-//! decreases. The objective is a weighted sum of the five quality metrics of
-//! §4.1, which live in [`metrics`]: shape similarity (eq. 1), coverage
-//! (eq. 2), spiky (eq. 3) and jaggy (eq. 4) pixel-art quality, and temporal
-//! coherence (eq. 5).
+//! The input is the initial animation sequence, every frame's feature lines
+//! rasterized by Bresenham ([`LineSequence`]), together with each line's
+//! reference, its deformed polyline before rasterization. Frames are
+//! optimized in order; within a frame, in two passes (§4.2):
+//!
+//! 1. **Individual line optimization** (Fig. 11). With every junction pixel
+//!    fixed, each line repeatedly takes the legal pixel operator (add,
+//!    delete, shift, merge, split: [`operators`], Fig. 10) that decreases
+//!    the objective `E(s_n)` (eq. 6) the most, until none does. Only the
+//!    touched line's terms of eq. 6 change, so each candidate is scored by
+//!    that line's share alone ([`metrics::line_energy`]), against the
+//!    line's [`metrics::LineReference`], built once per line and frame, and
+//!    the same line in the previous, already optimized frame
+//!    ([`metrics::TemporalRef`]; no temporal term in the first frame).
+//! 2. **Junction optimization** (Fig. 12). Each junction is tried at its 8
+//!    neighbours: its lines are re-routed to the new pixel
+//!    ([`frame::reroute`]) and re-optimized near it (within
+//!    [`frame::JUNCTION_WINDOW`] path steps); the best position is kept if
+//!    the summed energy of those lines drops, and then the junctions of
+//!    those lines are visited again, until no junction moves.
+//!
+//! **Which pixels may move.** Junction pixels move only in the junction
+//! pass. Free line ends (a line tip without a junction) never move: the
+//! rounded deformed end point is where the line ends. A line whose initial
+//! raster is an exact integer translation of its source pixels is left
+//! untouched (*frozen*), and junctions on a frozen line do not move: such a
+//! raster is the artist's own drawing of that line, so there is nothing the
+//! optimizer could correct, while the metrics, which compare pixels with a
+//! simplified polyline and count the artist's deliberate bumps as spikes,
+//! do not always have their minimum exactly at the artist's pixels. This
+//! makes rest poses and integer translations exact, and keeps the lines of
+//! parts that did not move exactly as drawn.
+//!
+//! **Legality.** A line stays one 8-connected path, one pixel wide (no 2×2
+//! block of line pixels, counting all lines), attached to its fixed pixels,
+//! and does not overlap or touch other lines in new ways: the rules are in
+//! [`operators`]. [`check_invariants`] checks the result.
+//!
+//! **Determinism and threads.** The result depends on the input only. In
+//! the line pass every line is optimized in parallel against the same
+//! frozen snapshot of the frame (the occupancy of all lines before the
+//! pass); the results are then taken in line order, each kept if its new
+//! pixels are still legal against the lines already updated, otherwise
+//! that line is optimized again, serially, against the current state. In
+//! the junction pass the eight positions of a junction are tried in
+//! parallel and the best is chosen in a fixed order. Every choice is made by
+//! the same rule whatever the thread count, so 1 and N threads give
+//! identical bytes. [`Options::threads`] runs on a pool of that size
+//! (otherwise on the current rayon pool, sized by `RAYON_NUM_THREADS`).
+//!
+//! **Colours.** Each optimized line pixel takes the colour of the nearest
+//! pixel (Euclidean, ties to the first in path order) of the same line's
+//! initial raster, whose colours come from the source: the palette never
+//! grows. Pixels a line left take the fill of their own side ([`fill`]).
 
+pub mod fill;
+pub mod frame;
 pub mod metrics;
+pub mod operators;
+pub mod topology;
+
+use crate::error::{Error, Result};
+use crate::geom::Pixel;
+use crate::lines::FeatureSet;
+use crate::pipeline::{FrameLines, LineSequence};
+use crate::raster::Rgba;
+use crate::raster::bresenham::RasterLine;
+
+pub use frame::FrameTrace;
+pub use metrics::Weights;
+pub use topology::{LineState, Topology, check_invariants};
+
+/// How to run the optimizer.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Options {
+    pub weights: Weights,
+    /// Threads of a private pool; `None` uses the current rayon pool.
+    pub threads: Option<usize>,
+}
+
+/// What each frame's optimization did, in frame order.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Trace {
+    pub frames: Vec<FrameTrace>,
+}
+
+/// Runs Algorithm 1 over a whole sequence. `features` is the source's
+/// feature set the sequence was rasterized from (same line order).
+/// `progress(done)` is called before each frame; returning `false` stops
+/// with [`Error::Cancelled`].
+pub fn optimize_sequence(
+    sequence: &LineSequence,
+    features: &FeatureSet,
+    options: &Options,
+    progress: &(dyn Fn(usize) -> bool + Sync),
+) -> Result<(LineSequence, Trace)> {
+    match options.threads {
+        Some(n) => {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(n.max(1))
+                .build()
+                .map_err(|e| Error::Internal(format!("thread pool: {e}")))?;
+            pool.install(|| run(sequence, features, &options.weights, progress))
+        }
+        None => run(sequence, features, &options.weights, progress),
+    }
+}
+
+fn run(
+    sequence: &LineSequence,
+    features: &FeatureSet,
+    weights: &Weights,
+    progress: &(dyn Fn(usize) -> bool + Sync),
+) -> Result<(LineSequence, Trace)> {
+    let topology = Topology::new(features);
+    let mut out = LineSequence {
+        frames: Vec::with_capacity(sequence.frames.len()),
+    };
+    let mut trace = Trace::default();
+    for (n, frame) in sequence.frames.iter().enumerate() {
+        if !progress(n) {
+            return Err(Error::Cancelled);
+        }
+        if frame.lines.len() != topology.lines.len() || frame.references.len() != frame.lines.len()
+        {
+            return Err(Error::Internal(format!(
+                "frame {n} has {} lines and {} references for {} feature lines",
+                frame.lines.len(),
+                frame.references.len(),
+                topology.lines.len()
+            )));
+        }
+        let (states, junctions, t) =
+            frame::optimize_frame(frame, &topology, out.frames.last(), weights);
+        let lines = states
+            .into_iter()
+            .zip(&frame.lines)
+            .map(|(s, initial)| recolour(s.pixels, initial))
+            .collect();
+        out.frames.push(FrameLines {
+            lines,
+            references: frame.references.clone(),
+            junctions,
+        });
+        trace.frames.push(t);
+    }
+    Ok((out, trace))
+}
+
+/// Colours of an optimized line: each pixel takes the colour of the
+/// nearest pixel of the initial raster (ties to the first in path order).
+pub fn recolour(pixels: Vec<Pixel>, initial: &RasterLine) -> RasterLine {
+    let colours: Vec<Rgba> = pixels
+        .iter()
+        .map(|p| {
+            let mut best: Option<(i64, Rgba)> = None;
+            for (q, c) in initial.pixels.iter().zip(&initial.colours) {
+                let (dx, dy) = (i64::from(p.x - q.x), i64::from(p.y - q.y));
+                let d = dx * dx + dy * dy;
+                if best.is_none_or(|(b, _)| d < b) {
+                    best = Some((d, *c));
+                }
+            }
+            best.map_or(crate::raster::TRANSPARENT, |b| b.1)
+        })
+        .collect();
+    RasterLine { pixels, colours }
+}

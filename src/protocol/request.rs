@@ -107,33 +107,9 @@ pub enum FeatureSpec {
 
 pub use crate::raster::warp::Canvas;
 
-/// The weights of the optimizer's objective, paper Eq. 6:
-/// `E = w_so E_so + w_sc E_sc + w_qs E_qs + w_qj E_qj + w_tc E_tc`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Weights {
-    /// Shape orientation (turning functions, Eq. 1).
-    pub so: f64,
-    /// Shape coverage (Eq. 2).
-    pub sc: f64,
-    /// Spiky extrema (Eq. 3).
-    pub qs: f64,
-    /// Jaggy, non-monotonic spans (Eq. 4).
-    pub qj: f64,
-    /// Temporal coherence with the previous frame (Eq. 5).
-    pub tc: f64,
-}
-
-impl Default for Weights {
-    fn default() -> Self {
-        Weights {
-            so: 1.0,
-            sc: 0.5,
-            qs: 1.0,
-            qj: 0.5,
-            tc: 2.0,
-        }
-    }
-}
+/// The weights of the optimizer's objective, paper Eq. 6 (one type for
+/// the request and the optimizer).
+pub use crate::optimize::metrics::Weights;
 
 /// One keyframe with its full pose.
 #[derive(Clone, Debug, PartialEq)]

@@ -40,14 +40,22 @@ pub use shape::ShapeRef;
 pub use spiky::SpikyRef;
 pub use temporal::TemporalRef;
 
-/// Weights of eq. 6. [`Default`] gives the paper's values (Algorithm 1,
-/// line 2): `w_so = 1.0, w_sc = 0.5, w_qs = 1.0, w_qj = 0.5, w_tc = 2.0`.
+/// Weights of eq. 6,
+/// `E = w_so E_so + w_sc E_sc + w_qs E_qs + w_qj E_qj + w_tc E_tc`.
+/// [`Default`] gives the paper's values (Algorithm 1, line 2):
+/// `w_so = 1.0, w_sc = 0.5, w_qs = 1.0, w_qj = 0.5, w_tc = 2.0`. Requests
+/// override them (`"weights": {...}`, see [`crate::protocol`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Weights {
+    /// Shape orientation (turning functions, eq. 1).
     pub so: f64,
+    /// Shape coverage (eq. 2).
     pub sc: f64,
+    /// Spiky extrema (eq. 3).
     pub qs: f64,
+    /// Jaggy, non-monotonic spans (eq. 4).
     pub qj: f64,
+    /// Temporal coherence with the previous frame (eq. 5).
     pub tc: f64,
 }
 

@@ -39,7 +39,9 @@ pub struct TurningStep {
 
 /// Wraps an angle difference to `(−π, π]`.
 fn wrap(a: f64) -> f64 {
-    let mut a = a % TAU;
+    // `a % TAU` is `a` itself when `|a| < TAU` (always, for a difference of
+    // two angles in (−π, π]); skipping the division changes no bit.
+    let mut a = if a.abs() < TAU { a } else { a % TAU };
     if a > PI {
         a -= TAU;
     } else if a <= -PI {
@@ -82,11 +84,11 @@ impl<I: Iterator<Item = Point>> Iterator for Steps<I> {
         let prev = self.prev?;
         for q in self.points.by_ref() {
             let e: Vector = q - prev;
-            let len = e.length();
+            let len = unit_step_length(e).unwrap_or_else(|| e.length());
             if len <= 1e-12 {
                 continue;
             }
-            let dir = e.angle();
+            let dir = unit_step_angle(e).unwrap_or_else(|| e.angle());
             self.theta = match self.last_dir {
                 None => dir,
                 Some(d) => self.theta + wrap(dir - d),
@@ -104,6 +106,38 @@ impl<I: Iterator<Item = Point>> Iterator for Steps<I> {
     }
 }
 
+/// `atan2` and length of the nine steps between 8-neighbouring pixel
+/// centres (index `(dy + 1) * 3 + dx + 1`), computed once with the same
+/// functions as [`Vector::angle`] and [`Vector::length`], so a pixel path
+/// gives bit-identical results without a trigonometric call per edge.
+fn unit_tables() -> &'static ([f64; 9], [f64; 9]) {
+    static TABLES: std::sync::OnceLock<([f64; 9], [f64; 9])> = std::sync::OnceLock::new();
+    TABLES.get_or_init(|| {
+        let mut angle = [0.0; 9];
+        let mut length = [0.0; 9];
+        for k in 0..9 {
+            let v = Vector::new(f64::from(k % 3 - 1), f64::from(k / 3 - 1));
+            angle[k as usize] = v.angle();
+            length[k as usize] = v.length();
+        }
+        (angle, length)
+    })
+}
+
+fn unit_index(e: Vector) -> Option<usize> {
+    let (dx, dy) = (e.x, e.y);
+    let unit = |c: f64| c == -1.0 || c == 0.0 || c == 1.0;
+    (unit(dx) && unit(dy)).then(|| ((dy as i32 + 1) * 3 + dx as i32 + 1) as usize)
+}
+
+fn unit_step_angle(e: Vector) -> Option<f64> {
+    unit_index(e).map(|k| unit_tables().0[k])
+}
+
+fn unit_step_length(e: Vector) -> Option<f64> {
+    unit_index(e).map(|k| unit_tables().1[k])
+}
+
 /// Total length and first edge angle of a point sequence (`None` when it
 /// has fewer than two distinct points).
 fn length_and_first_angle(points: impl Iterator<Item = Point>) -> Option<(f64, f64)> {
@@ -113,10 +147,10 @@ fn length_and_first_angle(points: impl Iterator<Item = Point>) -> Option<(f64, f
     for q in points {
         if let Some(p) = prev {
             let e = q - p;
-            let len = e.length();
+            let len = unit_step_length(e).unwrap_or_else(|| e.length());
             if len > 1e-12 {
                 total += len;
-                first.get_or_insert(e.angle());
+                first.get_or_insert_with(|| unit_step_angle(e).unwrap_or_else(|| e.angle()));
             }
         }
         prev = Some(q);

@@ -1,0 +1,496 @@
+//! Algorithm 1 on one frame: individual line optimization, then junction
+//! optimization (paper §4.2, Figures 11 and 12).
+
+use rayon::prelude::*;
+
+use super::metrics::{LineReference, TemporalRef, Weights, line_energy};
+use super::operators::{Ctx, Grid, Op, candidates};
+use super::topology::{LineState, Topology};
+use crate::geom::Pixel;
+use crate::pipeline::FrameLines;
+
+/// A decrease smaller than this is no decrease (floating-point noise).
+pub const MIN_DECREASE: f64 = 1e-12;
+/// Margin (pixels) of the working grid around the frame's lines and
+/// references: new pixels stay inside it.
+pub const GRID_MARGIN: i32 = 4;
+/// Junction pass: after moving a junction, its lines are re-optimized at
+/// path positions within this many steps of the junction (the rest of each
+/// line is already at a local minimum of the line pass).
+pub const JUNCTION_WINDOW: usize = 6;
+/// Junction pass: how many pixels next to a junction a re-route may drop.
+pub const REROUTE_REACH: usize = 3;
+
+/// Energy of one line against its fixed references.
+#[derive(Clone, Copy, Debug)]
+pub struct LineProblem<'a> {
+    pub reference: &'a LineReference,
+    pub previous: Option<&'a TemporalRef>,
+    pub weights: &'a Weights,
+}
+
+impl LineProblem<'_> {
+    pub fn energy(&self, pixels: &[Pixel]) -> f64 {
+        line_energy(pixels, self.reference, self.previous, self.weights)
+    }
+}
+
+/// The greedy loop of Algorithm 1 (lines 9–12) on one line: apply the
+/// legal operator with the largest decrease of the line's energy (the first
+/// in [`candidates`] order on ties) until none decreases it. `window`
+/// restricts the operators to positions near a pixel (junction pass).
+/// Returns the energy after every applied step (the last is the final
+/// energy; empty when nothing changed).
+pub fn greedy_line(
+    state: &mut LineState,
+    problem: &LineProblem<'_>,
+    grid: &Grid,
+    baseline: &[Pixel],
+    mut energy: f64,
+    window: Option<(Pixel, usize)>,
+    evaluations: &mut usize,
+) -> Vec<f64> {
+    let mut steps = Vec::new();
+    if state.frozen {
+        return steps;
+    }
+    let mut ops = Vec::new();
+    let mut buf = Vec::new();
+    let max_steps = 8 * state.pixels.len() + 64;
+    while steps.len() < max_steps {
+        candidates(&state.pixels, &state.fixed, state.closed, &mut ops);
+        if let Some((centre, radius)) = window {
+            let near: Vec<usize> = state
+                .pixels
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| **p == centre)
+                .map(|(i, _)| i)
+                .collect();
+            ops.retain(|op| near.iter().any(|&c| op.index().abs_diff(c) <= radius));
+        }
+        let ctx = Ctx {
+            grid,
+            baseline,
+            junctions: &state.junction_pixels,
+            closed: state.closed,
+            shared: None,
+        };
+        let mut best: Option<(f64, Op)> = None;
+        for op in &ops {
+            let new = op.apply(&state.pixels, &mut buf);
+            if !ctx.op_ok(&buf, &new) {
+                continue;
+            }
+            *evaluations += 1;
+            let e = problem.energy(&buf);
+            if e < energy - MIN_DECREASE && best.is_none_or(|(b, _)| e < b) {
+                best = Some((e, *op));
+            }
+        }
+        let Some((e, op)) = best else { break };
+        op.apply(&state.pixels, &mut buf);
+        std::mem::swap(&mut state.pixels, &mut buf);
+        op.apply_fixed(&mut state.fixed);
+        energy = e;
+        steps.push(e);
+    }
+    steps
+}
+
+fn sorted(pixels: &[Pixel]) -> Vec<Pixel> {
+    let mut v = pixels.to_vec();
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+/// Whether `state`'s pixels that are not in `baseline` are all legal
+/// against `grid` (which counts `baseline` for this line).
+fn path_ok(state: &LineState, grid: &Grid, baseline: &[Pixel]) -> bool {
+    let ctx = Ctx {
+        grid,
+        baseline,
+        junctions: &state.junction_pixels,
+        closed: state.closed,
+        shared: None,
+    };
+    state
+        .pixels
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| baseline.binary_search(p).is_err())
+        .all(|(k, &q)| ctx.new_pixel_ok(&state.pixels, k, q))
+}
+
+/// What happened in one frame.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FrameTrace {
+    /// `E(s_n)` (eq. 6, all lines) before optimization and after every
+    /// applied operator and accepted junction move, in order.
+    pub energy: Vec<f64>,
+    /// Operators applied in the line pass.
+    pub line_steps: usize,
+    /// Lines optimized against a stale snapshot whose result clashed with
+    /// an earlier line and were re-run in line order.
+    pub reruns: usize,
+    /// Junction moves accepted.
+    pub junction_moves: usize,
+    /// Lines left exactly as rasterized (exact translations of the source).
+    pub frozen_lines: usize,
+    /// Candidate line energies computed in the line pass and in the
+    /// junction pass (a measure of the work done).
+    pub line_evaluations: usize,
+    pub junction_evaluations: usize,
+}
+
+/// Optimizes one frame. `previous` is the already optimized previous frame
+/// (none for the first frame: no temporal term).
+pub fn optimize_frame(
+    frame: &FrameLines,
+    topology: &Topology,
+    previous: Option<&FrameLines>,
+    weights: &Weights,
+) -> (Vec<LineState>, Vec<Pixel>, FrameTrace) {
+    let m_count = frame.lines.len().min(topology.lines.len());
+    let mut states: Vec<LineState> = (0..m_count)
+        .map(|m| LineState::new(&topology.lines[m], &frame.lines[m].pixels, &frame.junctions))
+        .collect();
+    let mut junctions = frame.junctions.clone();
+    let refs: Vec<LineReference> = (0..m_count)
+        .map(|m| LineReference::new(&frame.references[m], &frame.lines[m].pixels))
+        .collect();
+    let temporal: Vec<Option<TemporalRef>> = (0..m_count)
+        .map(|m| {
+            previous
+                .and_then(|p| p.lines.get(m))
+                .map(|l| TemporalRef::new(&l.pixels))
+        })
+        .collect();
+    let problem = |m: usize| LineProblem {
+        reference: &refs[m],
+        previous: temporal[m].as_ref(),
+        weights,
+    };
+    let mut grid = frame_grid(frame);
+    for s in &states {
+        grid.apply(&s.pixels, false);
+    }
+    let mut energies: Vec<f64> = (0..m_count)
+        .map(|m| problem(m).energy(&states[m].pixels))
+        .collect();
+    let mut trace = FrameTrace {
+        energy: vec![energies.iter().sum()],
+        frozen_lines: states.iter().filter(|s| s.frozen).count(),
+        ..FrameTrace::default()
+    };
+    let mut total = trace.energy[0];
+
+    // Individual line optimization: every line against the same snapshot,
+    // in parallel; then, in line order, keep a result if it is still legal
+    // against the lines already updated, else re-run that line serially.
+    let snapshot = &grid;
+    let results: Vec<(LineState, Vec<f64>, usize)> = (0..m_count)
+        .into_par_iter()
+        .map(|m| {
+            let mut s = states[m].clone();
+            let base = sorted(&s.pixels);
+            let mut evals = 0;
+            let steps = greedy_line(
+                &mut s,
+                &problem(m),
+                snapshot,
+                &base,
+                energies[m],
+                None,
+                &mut evals,
+            );
+            (s, steps, evals)
+        })
+        .collect();
+    for (m, (mut s, mut steps, evals)) in results.into_iter().enumerate() {
+        trace.line_evaluations += evals;
+        if steps.is_empty() {
+            continue;
+        }
+        let base = sorted(&states[m].pixels);
+        if !path_ok(&s, &grid, &base) {
+            trace.reruns += 1;
+            s = states[m].clone();
+            steps = greedy_line(
+                &mut s,
+                &problem(m),
+                &grid,
+                &base,
+                energies[m],
+                None,
+                &mut trace.line_evaluations,
+            );
+        }
+        for e in &steps {
+            total += e - energies[m];
+            energies[m] = *e;
+            trace.energy.push(total);
+        }
+        trace.line_steps += steps.len();
+        grid.apply(&states[m].pixels, true);
+        grid.apply(&s.pixels, false);
+        states[m] = s;
+    }
+
+    // Junction optimization.
+    let lines_at: Vec<Vec<usize>> = (0..junctions.len()).map(|j| topology.lines_at(j)).collect();
+    let movable = |j: usize, states: &[LineState]| {
+        !lines_at[j].is_empty()
+            && lines_at[j]
+                .iter()
+                .all(|&m| m < states.len() && !states[m].frozen && !states[m].closed)
+    };
+    let mut queue: std::collections::VecDeque<usize> = (0..junctions.len()).collect();
+    let mut queued = vec![true; junctions.len()];
+    let max_moves = 16 * junctions.len() + 16;
+    while let Some(j) = queue.pop_front() {
+        queued[j] = false;
+        if trace.junction_moves >= max_moves || !movable(j, &states) {
+            continue;
+        }
+        let from = junctions[j];
+        let old_sum: f64 = lines_at[j].iter().map(|&m| energies[m]).sum();
+        let tries: Vec<Option<JunctionMove>> = from
+            .neighbours8()
+            .into_par_iter()
+            .map(|to| try_move(&states, &lines_at[j], &grid, from, to, &problem))
+            .collect();
+        let mut best: Option<JunctionMove> = None;
+        for t in tries.into_iter().flatten() {
+            trace.junction_evaluations += t.evaluations;
+            if t.sum < old_sum - MIN_DECREASE && best.as_ref().is_none_or(|b| t.sum < b.sum) {
+                best = Some(t);
+            }
+        }
+        let Some(mv) = best else { continue };
+        for (&m, (s, e)) in lines_at[j].iter().zip(mv.lines) {
+            grid.apply(&states[m].pixels, true);
+            grid.apply(&s.pixels, false);
+            total += e - energies[m];
+            energies[m] = e;
+            states[m] = s;
+        }
+        trace.energy.push(total);
+        trace.junction_moves += 1;
+        junctions[j] = mv.to;
+        for &m in &lines_at[j] {
+            for k in topology.lines[m].junctions() {
+                if !queued[k] {
+                    queued[k] = true;
+                    queue.push_back(k);
+                }
+            }
+        }
+    }
+    (states, junctions, trace)
+}
+
+/// The working grid of a frame: the lines' pixels and references, with a
+/// margin.
+fn frame_grid(frame: &FrameLines) -> Grid {
+    let mut min = Pixel::new(i32::MAX, i32::MAX);
+    let mut max = Pixel::new(i32::MIN, i32::MIN);
+    let mut grow = |p: Pixel| {
+        min = Pixel::new(min.x.min(p.x), min.y.min(p.y));
+        max = Pixel::new(max.x.max(p.x), max.y.max(p.y));
+    };
+    for l in &frame.lines {
+        l.pixels.iter().for_each(|p| grow(*p));
+    }
+    for r in &frame.references {
+        r.iter()
+            .filter(|p| p.is_finite())
+            .for_each(|p| grow(p.to_pixel()));
+    }
+    frame.junctions.iter().for_each(|p| grow(*p));
+    if min.x > max.x {
+        return Grid::new(Pixel::new(0, 0), Pixel::new(0, 0));
+    }
+    Grid::new(
+        min.offset(-GRID_MARGIN, -GRID_MARGIN),
+        max.offset(GRID_MARGIN, GRID_MARGIN),
+    )
+}
+
+/// A junction move: the new pixel, the new state and energy of each line at
+/// the junction (in `lines_at` order), and their energy sum.
+#[derive(Clone, Debug)]
+struct JunctionMove {
+    to: Pixel,
+    lines: Vec<(LineState, f64)>,
+    sum: f64,
+    evaluations: usize,
+}
+
+/// Moves the junction at `from` to `to`: re-routes each of its lines,
+/// checks the new pixels, re-optimizes the lines near the junction.
+fn try_move<'a>(
+    states: &[LineState],
+    lines: &[usize],
+    grid: &Grid,
+    from: Pixel,
+    to: Pixel,
+    problem: &(impl Fn(usize) -> LineProblem<'a> + Sync),
+) -> Option<JunctionMove> {
+    let mut tmp = grid.clone();
+    for &m in lines {
+        tmp.apply(&states[m].pixels, true);
+    }
+    // The new junction pixel is free of the other lines and does not touch
+    // them.
+    if !tmp.contains(to) || tmp.count(to) > 0 || to.neighbours8().iter().any(|r| tmp.count(*r) > 0)
+    {
+        return None;
+    }
+    let mut rerouted: Vec<LineState> = Vec::with_capacity(lines.len());
+    for &m in lines {
+        rerouted.push(reroute(&states[m], from, to)?);
+    }
+    for s in &rerouted {
+        tmp.apply(&s.pixels, false);
+    }
+    for (&m, s) in lines.iter().zip(&rerouted) {
+        let old = sorted(&states[m].pixels);
+        let base = sorted(&s.pixels);
+        let ctx = Ctx {
+            grid: &tmp,
+            baseline: &base,
+            junctions: &s.junction_pixels,
+            closed: s.closed,
+            shared: Some(to),
+        };
+        let ok = s
+            .pixels
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| old.binary_search(p).is_err())
+            .all(|(k, &q)| ctx.new_pixel_ok(&s.pixels, k, q));
+        if !ok {
+            return None;
+        }
+    }
+    let mut out = Vec::with_capacity(lines.len());
+    let mut sum = 0.0;
+    let mut evaluations = 0;
+    for (&m, mut s) in lines.iter().zip(rerouted) {
+        let base = sorted(&s.pixels);
+        let p = problem(m);
+        let e0 = p.energy(&s.pixels);
+        let before = s.pixels.clone();
+        let steps = greedy_line(
+            &mut s,
+            &p,
+            &tmp,
+            &base,
+            e0,
+            Some((to, JUNCTION_WINDOW)),
+            &mut evaluations,
+        );
+        let e = steps.last().copied().unwrap_or(e0);
+        tmp.apply(&before, true);
+        tmp.apply(&s.pixels, false);
+        sum += e;
+        out.push((s, e));
+    }
+    Some(JunctionMove {
+        to,
+        lines: out,
+        sum,
+        evaluations,
+    })
+}
+
+/// Re-routes a line whose junction moves from `from` to `to` (an
+/// 8-neighbour): on each side of each occurrence of the junction, the path
+/// is joined to `to` by dropping up to [`REROUTE_REACH`] free pixels next to
+/// the junction (the most that still leaves a pixel 8-adjacent to, or equal
+/// to, `to`), or else by one bridging pixel. `None` when neither works.
+pub fn reroute(state: &LineState, from: Pixel, to: Pixel) -> Option<LineState> {
+    let mut pixels = state.pixels.clone();
+    let mut fixed = state.fixed.clone();
+    let occurrences: Vec<usize> = (0..pixels.len())
+        .filter(|&i| fixed[i] && pixels[i] == from)
+        .collect();
+    if occurrences.is_empty() {
+        return None;
+    }
+    for &t in occurrences.iter().rev() {
+        // Right side first, so the left side's indices stay valid.
+        if t + 1 < pixels.len() {
+            let chain: Vec<(Pixel, bool)> = (t + 1..pixels.len())
+                .map(|i| (pixels[i], fixed[i]))
+                .collect();
+            let side = reroute_side(to, &chain)?;
+            pixels.truncate(t + 1);
+            fixed.truncate(t + 1);
+            for (p, f) in side {
+                pixels.push(p);
+                fixed.push(f);
+            }
+        }
+        if t > 0 {
+            let chain: Vec<(Pixel, bool)> = (0..t).rev().map(|i| (pixels[i], fixed[i])).collect();
+            let side = reroute_side(to, &chain)?;
+            let mut new_pixels: Vec<Pixel> = side.iter().rev().map(|s| s.0).collect();
+            let mut new_fixed: Vec<bool> = side.iter().rev().map(|s| s.1).collect();
+            new_pixels.extend_from_slice(&pixels[t..]);
+            new_fixed.extend_from_slice(&fixed[t..]);
+            pixels = new_pixels;
+            fixed = new_fixed;
+        }
+    }
+    for (p, f) in pixels.iter_mut().zip(&fixed) {
+        if *f && *p == from {
+            *p = to;
+        }
+    }
+    // `to` may appear only where the junction is.
+    if pixels.iter().zip(&fixed).any(|(p, f)| *p == to && !*f) || pixels.len() < 2 {
+        return None;
+    }
+    let junction_pixels = state
+        .junction_pixels
+        .iter()
+        .map(|&p| if p == from { to } else { p })
+        .collect();
+    Some(LineState {
+        pixels,
+        fixed,
+        closed: state.closed,
+        junction_pixels,
+        frozen: state.frozen,
+    })
+}
+
+/// One side of a junction: `chain` is the path leaving the junction
+/// (pixel, fixed), not including it. Returns the new side.
+fn reroute_side(to: Pixel, chain: &[(Pixel, bool)]) -> Option<Vec<(Pixel, bool)>> {
+    let reach = REROUTE_REACH.min(chain.len());
+    for k in (0..reach).rev() {
+        if chain[..k].iter().any(|c| c.1) {
+            continue;
+        }
+        let (p, f) = chain[k];
+        if p == to {
+            if !f && k + 1 < chain.len() {
+                return Some(chain[k + 1..].to_vec());
+            }
+        } else if p.is_8_neighbour(to) {
+            return Some(chain[k..].to_vec());
+        }
+    }
+    let first = chain.first()?.0;
+    let bridge = to
+        .neighbours8()
+        .into_iter()
+        .find(|b| b.is_8_neighbour(first) && *b != first)?;
+    let mut out = vec![(bridge, false)];
+    out.extend_from_slice(chain);
+    Some(out)
+}

@@ -1,0 +1,342 @@
+//! The pixel refinement operators of paper §4.2 (Figure 10) and the rules
+//! that keep a line a clean one-pixel path.
+//!
+//! A line is a path `p[0..n]` of pixels; `prev(i)`/`next(i)` are its path
+//! neighbours (cyclic for a closed line). Fixed pixels (both ends of an open
+//! line, every junction pixel) never move. The operators, at pixel level:
+//!
+//! - **delete** `i`: remove a free pixel whose neighbours `prev(i)` and
+//!   `next(i)` are 8-adjacent (cuts an "L" corner or a spike tip);
+//! - **add** `i, q`: insert a new pixel `q` between `p[i]` and `p[i+1]`,
+//!   `q` 8-adjacent to both;
+//! - **shift** `i, q`: move a free pixel to one of its 8 neighbours `q` that
+//!   is 8-adjacent to `prev(i)` and `next(i)`;
+//! - **merge** `i, q`: replace two consecutive free pixels `p[i], p[i+1]` by
+//!   one new pixel `q` (8-adjacent or equal to each of them, not one of
+//!   them: that would be a delete), 8-adjacent to `prev(i)` and
+//!   `next(i+1)`;
+//! - **split** `i, q1, q2`: replace a free pixel by two consecutive new
+//!   pixels from its 8-neighbourhood, `q1` 8-adjacent to `prev(i)`, `q2` to
+//!   `next(i)`, `q1` to `q2`.
+//!
+//! For a closed line every operator may act across the seam between the
+//! last and the first pixel except merge (its two pixels are consecutive in
+//! storage order); the seam itself stays where it is.
+//!
+//! By construction consecutive pixels stay 8-adjacent, so the line stays
+//! one 8-connected path attached to its fixed pixels. Each *new* pixel `q`
+//! (at position `k` of the new path) must also pass [`Ctx::new_pixel_ok`]:
+//!
+//! 1. it is inside the frame's working grid;
+//! 2. it is not already a pixel of the line, and it does not touch
+//!    (8-adjacency) a pixel of the line more than two path steps away
+//!    (cyclically for a closed line), unless both lie within one pixel
+//!    (Chebyshev) of one of the line's junction pixels — the line does not
+//!    fold onto itself;
+//! 3. it is not a pixel of another line, and it touches no pixel of another
+//!    line, except that near a junction (both pixels within one pixel of a
+//!    junction pixel this line holds) lines may touch, as they do where they
+//!    meet — lines do not touch or overlap in new ways;
+//! 4. it completes no 2×2 block of line pixels, counting all lines — the
+//!    lines stay one pixel wide.
+//!
+//! "Other lines" are read from an occupancy grid ([`Grid`], a count of lines
+//! per pixel) minus a *baseline* set of pixels of this line that the grid
+//! already counts.
+
+use crate::geom::Pixel;
+
+/// Lines per pixel over a rectangle of the canvas.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Grid {
+    origin: Pixel,
+    width: i32,
+    height: i32,
+    counts: Vec<u8>,
+}
+
+impl Grid {
+    /// An empty grid over `min..=max`.
+    pub fn new(min: Pixel, max: Pixel) -> Self {
+        let width = (max.x - min.x + 1).max(1);
+        let height = (max.y - min.y + 1).max(1);
+        Grid {
+            origin: min,
+            width,
+            height,
+            counts: vec![0; (width * height) as usize],
+        }
+    }
+
+    fn index(&self, p: Pixel) -> Option<usize> {
+        let (dx, dy) = (p.x - self.origin.x, p.y - self.origin.y);
+        (dx >= 0 && dy >= 0 && dx < self.width && dy < self.height)
+            .then(|| (dy * self.width + dx) as usize)
+    }
+
+    pub fn contains(&self, p: Pixel) -> bool {
+        self.index(p).is_some()
+    }
+
+    /// Number of lines holding `p` (0 outside the grid).
+    pub fn count(&self, p: Pixel) -> u8 {
+        self.index(p).map_or(0, |i| self.counts[i])
+    }
+
+    /// Adds (or with `remove`, takes away) one line's pixels; a pixel the
+    /// path repeats counts once.
+    pub fn apply(&mut self, path: &[Pixel], remove: bool) {
+        for (k, &p) in path.iter().enumerate() {
+            if path[..k].contains(&p) {
+                continue;
+            }
+            if let Some(i) = self.index(p) {
+                self.counts[i] = if remove {
+                    self.counts[i].saturating_sub(1)
+                } else {
+                    self.counts[i].saturating_add(1)
+                };
+            }
+        }
+    }
+}
+
+/// One refinement operator (module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Op {
+    Delete(usize),
+    Shift(usize, Pixel),
+    Add(usize, Pixel),
+    Merge(usize, Pixel),
+    Split(usize, Pixel, Pixel),
+}
+
+impl Op {
+    /// The path position the operator acts at.
+    pub fn index(&self) -> usize {
+        match *self {
+            Op::Delete(i)
+            | Op::Shift(i, _)
+            | Op::Add(i, _)
+            | Op::Merge(i, _)
+            | Op::Split(i, ..) => i,
+        }
+    }
+
+    /// Writes the new path into `out` and returns the new pixels with their
+    /// positions in it (at most two).
+    pub fn apply(&self, path: &[Pixel], out: &mut Vec<Pixel>) -> [Option<(usize, Pixel)>; 2] {
+        out.clear();
+        let n = path.len();
+        match *self {
+            Op::Delete(i) => {
+                out.extend_from_slice(&path[..i]);
+                out.extend_from_slice(&path[i + 1..]);
+                [None, None]
+            }
+            Op::Shift(i, q) => {
+                out.extend_from_slice(path);
+                out[i] = q;
+                [Some((i, q)), None]
+            }
+            Op::Add(i, q) => {
+                out.extend_from_slice(&path[..=i]);
+                out.push(q);
+                out.extend_from_slice(&path[i + 1..]);
+                [Some((i + 1, q)), None]
+            }
+            Op::Merge(i, q) => {
+                out.extend_from_slice(&path[..i]);
+                out.push(q);
+                out.extend_from_slice(&path[(i + 2).min(n)..]);
+                [Some((i, q)), None]
+            }
+            Op::Split(i, q1, q2) => {
+                out.extend_from_slice(&path[..i]);
+                out.push(q1);
+                out.push(q2);
+                out.extend_from_slice(&path[i + 1..]);
+                [Some((i, q1)), Some((i + 1, q2))]
+            }
+        }
+    }
+
+    /// The same change applied to the `fixed` flags of the path (new pixels
+    /// are free).
+    pub fn apply_fixed(&self, fixed: &mut Vec<bool>) {
+        match *self {
+            Op::Delete(i) => {
+                fixed.remove(i);
+            }
+            Op::Shift(..) => {}
+            Op::Add(i, _) => fixed.insert(i + 1, false),
+            Op::Merge(i, _) => {
+                fixed.remove(i + 1);
+                fixed[i] = false;
+            }
+            Op::Split(i, ..) => {
+                fixed[i] = false;
+                fixed.insert(i + 1, false);
+            }
+        }
+    }
+}
+
+/// All operators applicable to the path by the adjacency rules alone (not
+/// yet checked against [`Ctx::new_pixel_ok`]), in a fixed order: by path
+/// position, then delete, shift, add, merge, split, neighbours in
+/// [`Pixel::neighbours8`] order.
+pub fn candidates(path: &[Pixel], fixed: &[bool], closed: bool, out: &mut Vec<Op>) {
+    out.clear();
+    let n = path.len();
+    if n < 2 {
+        return;
+    }
+    let prev = |i: usize| -> Option<Pixel> {
+        if i > 0 {
+            Some(path[i - 1])
+        } else if closed {
+            Some(path[n - 1])
+        } else {
+            None
+        }
+    };
+    let next = |i: usize| -> Option<Pixel> {
+        if i + 1 < n {
+            Some(path[i + 1])
+        } else if closed {
+            Some(path[0])
+        } else {
+            None
+        }
+    };
+    let adj = |a: Pixel, b: Pixel| a.is_8_neighbour(b);
+    let min_len = if closed { 4 } else { 2 };
+    for i in 0..n {
+        let p = path[i];
+        let free = !fixed[i];
+        let (a, b) = (prev(i), next(i));
+        if free && let (Some(a), Some(b)) = (a, b) {
+            if n > min_len && adj(a, b) {
+                out.push(Op::Delete(i));
+            }
+            for q in p.neighbours8() {
+                if q != a && q != b && adj(q, a) && adj(q, b) {
+                    out.push(Op::Shift(i, q));
+                }
+            }
+        }
+        if let Some(b) = next(i) {
+            for q in p.neighbours8() {
+                if q != b && adj(q, b) {
+                    out.push(Op::Add(i, q));
+                }
+            }
+        }
+        if free
+            && i + 1 < n
+            && !fixed[i + 1]
+            && let (Some(a), Some(b)) = (prev(i), next(i + 1))
+            && n > min_len
+        {
+            let r = path[i + 1];
+            for q in p.neighbours8() {
+                if q != r && q.chebyshev(r) <= 1 && q != a && q != b && adj(q, a) && adj(q, b) {
+                    out.push(Op::Merge(i, q));
+                }
+            }
+        }
+        if free && let (Some(a), Some(b)) = (a, b) {
+            for q1 in p.neighbours8() {
+                if q1 == a || !adj(q1, a) {
+                    continue;
+                }
+                for q2 in p.neighbours8() {
+                    if q2 != b && q2 != q1 && adj(q2, b) && adj(q1, q2) && q2 != a && q1 != b {
+                        out.push(Op::Split(i, q1, q2));
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// What the legality rules need to know besides the new path.
+#[derive(Clone, Copy, Debug)]
+pub struct Ctx<'a> {
+    /// Lines per pixel, including `baseline`.
+    pub grid: &'a Grid,
+    /// Pixels of this line that `grid` counts (sorted, deduplicated).
+    pub baseline: &'a [Pixel],
+    /// Junction pixels this line holds.
+    pub junctions: &'a [Pixel],
+    pub closed: bool,
+    /// A junction pixel being moved by the junction pass: it is shared by
+    /// the lines that meet there, so rule 2 and the overlap half of rule 3
+    /// do not apply to it (the caller checks it separately).
+    pub shared: Option<Pixel>,
+}
+
+impl Ctx<'_> {
+    /// Lines other than this one at `p`.
+    pub fn others(&self, p: Pixel) -> u8 {
+        let own = u8::from(self.baseline.binary_search(&p).is_ok());
+        self.grid.count(p).saturating_sub(own)
+    }
+
+    fn near_junction(&self, a: Pixel, b: Pixel) -> bool {
+        self.junctions
+            .iter()
+            .any(|j| a.chebyshev(*j) <= 1 && b.chebyshev(*j) <= 1)
+    }
+
+    /// Rules 1–4 of the module doc for the new pixel `q` at position `k` of
+    /// the new path `path`.
+    pub fn new_pixel_ok(&self, path: &[Pixel], k: usize, q: Pixel) -> bool {
+        if !self.grid.contains(q) {
+            return false;
+        }
+        let n = path.len();
+        let shared = self.shared == Some(q);
+        for (j, &r) in path.iter().enumerate() {
+            if shared {
+                break;
+            }
+            if j == k {
+                continue;
+            }
+            if r == q {
+                return false;
+            }
+            if r.is_8_neighbour(q) {
+                let d = j.abs_diff(k);
+                let d = if self.closed { d.min(n - d) } else { d };
+                if d > 2 && !self.near_junction(q, r) {
+                    return false;
+                }
+            }
+        }
+        if !shared && self.others(q) > 0 {
+            return false;
+        }
+        for r in q.neighbours8() {
+            if self.others(r) > 0 && !self.near_junction(q, r) {
+                return false;
+            }
+        }
+        let taken = |r: Pixel| self.others(r) > 0 || path.contains(&r);
+        for (dx, dy) in [(1, 1), (1, -1), (-1, 1), (-1, -1)] {
+            if taken(q.offset(dx, 0)) && taken(q.offset(0, dy)) && taken(q.offset(dx, dy)) {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// Whether every new pixel of an operator is legal.
+    pub fn op_ok(&self, path: &[Pixel], new: &[Option<(usize, Pixel)>; 2]) -> bool {
+        new.iter()
+            .flatten()
+            .all(|&(k, q)| self.new_pixel_ok(path, k, q))
+    }
+}
