@@ -3,7 +3,11 @@
 
 use rayon::prelude::*;
 
-use super::metrics::{LineReference, TemporalRef, Weights, line_energy};
+use super::metrics::extrema::{Axis, Extremum, PathExtrema};
+use super::metrics::shape::TurningStep;
+use super::metrics::spiky::extremum_cost;
+use super::metrics::temporal::TemporalState;
+use super::metrics::{LineEnergy, LineReference, TemporalRef, Weights, jaggy, line_energy};
 use super::operators::{Ctx, Grid, Op, candidates};
 use super::topology::{LineState, Topology};
 use crate::geom::Pixel;
@@ -15,9 +19,10 @@ pub const MIN_DECREASE: f64 = 1e-12;
 /// references: new pixels stay inside it.
 pub const GRID_MARGIN: i32 = 4;
 /// Junction pass: after moving a junction, its lines are re-optimized at
-/// path positions within this many steps of the junction (the rest of each
-/// line is already at a local minimum of the line pass).
-pub const JUNCTION_WINDOW: usize = 6;
+/// path positions within this many steps of the junction: a re-route
+/// changes at most [`REROUTE_REACH`] pixels next to it, and the rest of each
+/// line is already at a local minimum of the line pass.
+pub const JUNCTION_WINDOW: usize = 3;
 /// Junction pass: how many pixels next to a junction a re-route may drop.
 pub const REROUTE_REACH: usize = 3;
 
@@ -32,6 +37,76 @@ pub struct LineProblem<'a> {
 impl LineProblem<'_> {
     pub fn energy(&self, pixels: &[Pixel]) -> f64 {
         line_energy(pixels, self.reference, self.previous, self.weights)
+    }
+}
+
+/// Scores candidates of one line: the same value as
+/// [`LineProblem::energy`] (the terms are summed in the same order), with
+/// the temporal term evaluated incrementally around the current line
+/// ([`TemporalState`]) and evaluated last, so that a candidate whose other
+/// terms alone (all terms are non-negative) already reach the bound is
+/// dropped without it.
+#[derive(Clone, Debug)]
+pub struct LineEval<'a> {
+    problem: LineProblem<'a>,
+    temporal: Option<TemporalState>,
+    steps: Vec<TurningStep>,
+    extrema: Vec<Extremum>,
+    cuts: Vec<(usize, usize)>,
+}
+
+impl<'a> LineEval<'a> {
+    pub fn new(problem: LineProblem<'a>, current: &[Pixel]) -> Self {
+        LineEval {
+            temporal: problem.previous.map(|p| TemporalState::new(p, current)),
+            problem,
+            steps: Vec::new(),
+            extrema: Vec::new(),
+            cuts: Vec::new(),
+        }
+    }
+
+    /// The current line changed.
+    pub fn reset(&mut self, current: &[Pixel]) {
+        if let Some(t) = &mut self.temporal {
+            t.reset(current);
+        }
+    }
+
+    /// The energy of `pixels`, or `None` when it is certainly not below
+    /// `bound`.
+    pub fn energy(&mut self, pixels: &[Pixel], bound: f64) -> Option<f64> {
+        let w = self.problem.weights;
+        let r = self.problem.reference;
+        let sc = r.coverage.evaluate(pixels);
+        // E_qs and E_qj share the extrema (same order and arithmetic as
+        // `SpikyRef::evaluate` and `jaggy_energy`).
+        self.extrema.clear();
+        for axis in Axis::BOTH {
+            self.extrema.extend(PathExtrema::new(pixels, axis));
+        }
+        let qs = self
+            .extrema
+            .iter()
+            .fold(0.0, |acc, e| acc + extremum_cost(e, r.spiky.matching(e)));
+        self.cuts.clear();
+        self.cuts
+            .extend(self.extrema.iter().map(|e| (e.first, e.last)));
+        let qj = jaggy::triplets_between_cuts(pixels, &mut self.cuts) as f64
+            / r.initial_spans.max(1) as f64;
+        let so = r.shape.evaluate_with(pixels, &mut self.steps);
+        let partial = w.so * so + w.sc * sc + w.qs * qs + w.qj * qj;
+        if partial > bound + 1e-9 {
+            return None;
+        }
+        let terms = LineEnergy {
+            so,
+            sc,
+            qs,
+            qj,
+            tc: self.temporal.as_mut().map(|t| t.evaluate(pixels)),
+        };
+        Some(terms.total(w))
     }
 }
 
@@ -56,6 +131,7 @@ pub fn greedy_line(
     }
     let mut ops = Vec::new();
     let mut buf = Vec::new();
+    let mut eval = LineEval::new(*problem, &state.pixels);
     let max_steps = 8 * state.pixels.len() + 64;
     while steps.len() < max_steps {
         candidates(&state.pixels, &state.fixed, state.closed, &mut ops);
@@ -83,7 +159,10 @@ pub fn greedy_line(
                 continue;
             }
             *evaluations += 1;
-            let e = problem.energy(&buf);
+            let bound = best.map_or(energy - MIN_DECREASE, |(b, _)| b);
+            let Some(e) = eval.energy(&buf, bound) else {
+                continue;
+            };
             if e < energy - MIN_DECREASE && best.is_none_or(|(b, _)| e < b) {
                 best = Some((e, *op));
             }
@@ -92,6 +171,7 @@ pub fn greedy_line(
         op.apply(&state.pixels, &mut buf);
         std::mem::swap(&mut state.pixels, &mut buf);
         op.apply_fixed(&mut state.fixed);
+        eval.reset(&state.pixels);
         energy = e;
         steps.push(e);
     }
@@ -255,11 +335,20 @@ pub fn optimize_frame(
             continue;
         }
         let from = junctions[j];
+        // A junction stays within one pixel of its rasterized position (the
+        // rounded deformed junction point): "perturb its location in a
+        // 8-connected neighborhood".
+        let home = frame.junctions[j];
         let old_sum: f64 = lines_at[j].iter().map(|&m| energies[m]).sum();
         let tries: Vec<Option<JunctionMove>> = from
             .neighbours8()
             .into_par_iter()
-            .map(|to| try_move(&states, &lines_at[j], &grid, from, to, &problem))
+            .map(|to| {
+                if to.chebyshev(home) > 1 {
+                    return None;
+                }
+                try_move(&states, &lines_at[j], &grid, from, to, &problem)
+            })
             .collect();
         let mut best: Option<JunctionMove> = None;
         for t in tries.into_iter().flatten() {

@@ -280,8 +280,11 @@ pub struct Ctx<'a> {
 impl Ctx<'_> {
     /// Lines other than this one at `p`.
     pub fn others(&self, p: Pixel) -> u8 {
-        let own = u8::from(self.baseline.binary_search(&p).is_ok());
-        self.grid.count(p).saturating_sub(own)
+        let c = self.grid.count(p);
+        if c == 0 {
+            return 0;
+        }
+        c - u8::from(self.baseline.binary_search(&p).is_ok())
     }
 
     fn near_junction(&self, a: Pixel, b: Pixel) -> bool {
@@ -296,41 +299,63 @@ impl Ctx<'_> {
         if !self.grid.contains(q) {
             return false;
         }
-        let n = path.len();
         let shared = self.shared == Some(q);
-        for (j, &r) in path.iter().enumerate() {
-            if shared {
-                break;
+        // Rule 3 first (grid lookups only).
+        if !shared && self.others(q) > 0 {
+            return false;
+        }
+        let ring = q.neighbours8();
+        let mut other_ring = 0u8;
+        for (b, r) in ring.iter().enumerate() {
+            if self.others(*r) > 0 {
+                if !self.near_junction(q, *r) {
+                    return false;
+                }
+                other_ring |= 1 << b;
             }
+        }
+        // Rule 2, and which ring pixels the line holds, in one pass.
+        let n = path.len();
+        let mut own_ring = 0u8;
+        for (j, &r) in path.iter().enumerate() {
             if j == k {
                 continue;
             }
-            if r == q {
+            let (dx, dy) = (r.x - q.x, r.y - q.y);
+            if dx.abs() > 1 || dy.abs() > 1 {
+                continue;
+            }
+            if dx == 0 && dy == 0 {
+                if shared {
+                    continue;
+                }
                 return false;
             }
-            if r.is_8_neighbour(q) {
+            if !shared {
                 let d = j.abs_diff(k);
                 let d = if self.closed { d.min(n - d) } else { d };
                 if d > 2 && !self.near_junction(q, r) {
                     return false;
                 }
             }
+            // Index in `neighbours8` order: E, SE, S, SW, W, NW, N, NE.
+            let b = match (dx, dy) {
+                (1, 0) => 0,
+                (1, 1) => 1,
+                (0, 1) => 2,
+                (-1, 1) => 3,
+                (-1, 0) => 4,
+                (-1, -1) => 5,
+                (0, -1) => 6,
+                _ => 7,
+            };
+            own_ring |= 1 << b;
         }
-        if !shared && self.others(q) > 0 {
-            return false;
-        }
-        for r in q.neighbours8() {
-            if self.others(r) > 0 && !self.near_junction(q, r) {
-                return false;
-            }
-        }
-        let taken = |r: Pixel| self.others(r) > 0 || path.contains(&r);
-        for (dx, dy) in [(1, 1), (1, -1), (-1, 1), (-1, -1)] {
-            if taken(q.offset(dx, 0)) && taken(q.offset(0, dy)) && taken(q.offset(dx, dy)) {
-                return false;
-            }
-        }
-        true
+        // Rule 4: the 2×2 blocks around q are E,SE,S / S,SW,W / W,NW,N /
+        // N,NE,E.
+        let taken = own_ring | other_ring;
+        let full = |m: u8| taken & m == m;
+        !(full(0b0000_0111) || full(0b0001_1100) || full(0b0111_0000) || full(0b1100_0001))
     }
 
     /// Whether every new pixel of an operator is legal.

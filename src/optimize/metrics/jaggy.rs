@@ -63,10 +63,17 @@ pub fn nonmonotonic_triplets(pixels: &[Pixel]) -> usize {
         .flat_map(|&axis| PathExtrema::new(pixels, axis))
         .map(|e| (e.first, e.last))
         .collect();
+    triplets_between_cuts(pixels, &mut cuts)
+}
+
+/// [`nonmonotonic_triplets`] given the extremum plateaus `cuts` as
+/// `(first, last)` index ranges in any order (sorted here), for a caller
+/// that already has the extrema.
+pub fn triplets_between_cuts(pixels: &[Pixel], cuts: &mut [(usize, usize)]) -> usize {
     cuts.sort_unstable();
     let mut count = 0;
     let mut from = 0;
-    for (first, last) in cuts {
+    for &(first, last) in cuts.iter() {
         if first > from {
             count += count_in(&pixels[from..first]);
         }

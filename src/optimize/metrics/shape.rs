@@ -124,6 +124,22 @@ fn unit_tables() -> &'static ([f64; 9], [f64; 9]) {
     })
 }
 
+/// [`unit_tables`] plus `wrap(angle[k] − angle[l])` at `l * 9 + k`.
+fn pixel_tables() -> (&'static [f64; 9], &'static [f64; 9], &'static [f64; 81]) {
+    static TURN: std::sync::OnceLock<[f64; 81]> = std::sync::OnceLock::new();
+    let (angle, length) = unit_tables();
+    let turn = TURN.get_or_init(|| {
+        let mut t = [0.0; 81];
+        for l in 0..9 {
+            for k in 0..9 {
+                t[l * 9 + k] = wrap(angle[k] - angle[l]);
+            }
+        }
+        t
+    });
+    (angle, length, turn)
+}
+
 fn unit_index(e: Vector) -> Option<usize> {
     let (dx, dy) = (e.x, e.y);
     let unit = |c: f64| c == -1.0 || c == 0.0 || c == 1.0;
@@ -212,6 +228,50 @@ where
     area
 }
 
+/// [`area_between`] over two slices (the same arithmetic, in the same
+/// order).
+fn area_between_slices(a: &[TurningStep], b: &[TurningStep]) -> f64 {
+    if a.is_empty() || b.is_empty() {
+        return 0.0;
+    }
+    let (mut ia, mut ib) = (0, 0);
+    let (mut a_done, mut b_done) = (false, false);
+    let mut s = 0.0;
+    let mut area = 0.0;
+    while !(a_done && b_done) {
+        let ea = if a_done || ia + 1 == a.len() {
+            1.0
+        } else {
+            a[ia].end.min(1.0)
+        };
+        let eb = if b_done || ib + 1 == b.len() {
+            1.0
+        } else {
+            b[ib].end.min(1.0)
+        };
+        let e = ea.min(eb);
+        if e > s {
+            area += (e - s) * (a[ia].angle - b[ib].angle).abs();
+            s = e;
+        }
+        if ea <= eb {
+            if ia + 1 < a.len() {
+                ia += 1;
+            } else {
+                a_done = true;
+            }
+        }
+        if eb <= ea {
+            if ib + 1 < b.len() {
+                ib += 1;
+            } else {
+                b_done = true;
+            }
+        }
+    }
+    area
+}
+
 /// Area between two turning functions given as steps (as returned by
 /// [`turning_function`]), without any angle shift.
 pub fn turning_area(a: &[TurningStep], b: &[TurningStep]) -> f64 {
@@ -258,6 +318,60 @@ impl ShapeRef {
     /// `E_so` of a pixel path against this reference.
     pub fn evaluate(&self, pixels: &[Pixel]) -> f64 {
         self.evaluate_points(pixels.iter().map(|p| p.center()))
+    }
+
+    /// The same value as [`ShapeRef::evaluate`], bit for bit, faster: the
+    /// path's turning function is written into `scratch` (no per-edge
+    /// trigonometry for 8-neighbour steps) and merged with the reference's
+    /// over two slices.
+    pub fn evaluate_with(&self, pixels: &[Pixel], scratch: &mut Vec<TurningStep>) -> f64 {
+        let Some(first_ref) = self.steps.first() else {
+            return 0.0;
+        };
+        let (angle, length, turn) = pixel_tables();
+        // Step codes: 0..9 for 8-neighbour steps, None for others (then the
+        // general iterator is used, which gives the same value).
+        let code = |a: Pixel, b: Pixel| {
+            let (dx, dy) = (b.x - a.x, b.y - a.y);
+            (dx.abs() <= 1 && dy.abs() <= 1).then(|| ((dy + 1) * 3 + dx + 1) as usize)
+        };
+        let mut total = 0.0;
+        let mut first: Option<usize> = None;
+        for w in pixels.windows(2) {
+            match code(w[0], w[1]) {
+                Some(4) => {}
+                Some(k) => {
+                    total += length[k];
+                    first.get_or_insert(k);
+                }
+                None => return self.evaluate(pixels),
+            }
+        }
+        let Some(first) = first else {
+            return 0.0;
+        };
+        let shift = align_shift(angle[first], first_ref.angle);
+        scratch.clear();
+        let mut theta = 0.0;
+        let mut last: Option<usize> = None;
+        let mut acc = 0.0;
+        for w in pixels.windows(2) {
+            let k = code(w[0], w[1]).unwrap_or(4);
+            if k == 4 {
+                continue;
+            }
+            theta = match last {
+                None => angle[k],
+                Some(l) => theta + turn[l * 9 + k],
+            };
+            last = Some(k);
+            acc += length[k];
+            scratch.push(TurningStep {
+                end: acc / total,
+                angle: theta + shift,
+            });
+        }
+        area_between_slices(&self.steps, scratch)
     }
 
     /// The same for any point sequence (e.g. a polyline).

@@ -202,3 +202,196 @@ impl TemporalRef {
 pub fn temporal_energy(previous: &[Pixel], current: &[Pixel]) -> f64 {
     TemporalRef::new(previous).evaluate(current)
 }
+
+/// `E_tc` of many candidate lines that each differ from one *current* line
+/// by a local change (the optimizer's operators), computed exactly but
+/// without redoing the whole dynamic programme.
+///
+/// For the current line it keeps the forward table `F[i][j]` (cost of
+/// `old[..i]` → `cur[..j]`, as in [`min_cost`]) and the backward table
+/// `S[i][j]` (cost of `old[i..]` → `cur[j..]`). A candidate's spans share a
+/// prefix of `a` spans and a suffix of `b` spans with the current line; only
+/// the forward columns of the differing middle are computed, and they are
+/// joined to the suffix through column `c` (the first suffix column): every
+/// path of the programme passes through column `c` except those that split
+/// one old span into the spans `c − 1` and `c`, which the join adds. The
+/// result equals [`min_cost`] exactly (integer costs).
+#[derive(Clone, Debug, Default)]
+pub struct TemporalState {
+    old: Vec<SpanGeom>,
+    old_len: u64,
+    cur: Vec<SpanGeom>,
+    cur_len: u64,
+    /// `(n + 1) × (m + 1)`, row `i`, column `j` at `j * (n + 1) + i`
+    /// (column-major: the candidate's columns are appended the same way).
+    fwd: Vec<u64>,
+    bwd: Vec<u64>,
+    cand: Vec<SpanGeom>,
+    cols: Vec<u64>,
+}
+
+impl TemporalState {
+    /// Prepares for candidates around `current`; `previous` is the same
+    /// line in the previous frame.
+    pub fn new(previous: &TemporalRef, current: &[Pixel]) -> Self {
+        let mut s = TemporalState {
+            old: previous.old.clone(),
+            old_len: total_len(&previous.old),
+            ..TemporalState::default()
+        };
+        s.reset(current);
+        s
+    }
+
+    /// The current line changed (an operator was applied).
+    pub fn reset(&mut self, current: &[Pixel]) {
+        self.cur = span_geoms(current);
+        self.cur_len = total_len(&self.cur);
+        let (n, m) = (self.old.len(), self.cur.len());
+        let h = n + 1;
+        self.fwd.clear();
+        self.fwd.resize(h * (m + 1), 0);
+        for j in 0..=m {
+            forward_column(&self.old, &self.cur, j, &mut self.fwd, j * h);
+        }
+        self.bwd.clear();
+        self.bwd.resize(h * (m + 1), 0);
+        let (old, cur, b) = (&self.old, &self.cur, &mut self.bwd);
+        for j in (0..=m).rev() {
+            for i in (0..=n).rev() {
+                if i == n && j == m {
+                    continue;
+                }
+                let at = |i: usize, j: usize| j * h + i;
+                let mut best = u64::MAX;
+                if i < n {
+                    best = best.min(b[at(i + 1, j)] + add_delete_cost(&old[i]));
+                }
+                if j < m {
+                    best = best.min(b[at(i, j + 1)] + add_delete_cost(&cur[j]));
+                }
+                if i < n && j < m {
+                    best = best.min(b[at(i + 1, j + 1)] + substitute_cost(&old[i], &cur[j]));
+                }
+                if i + 1 < n
+                    && j < m
+                    && let Some(c) = merge_cost(&old[i], &old[i + 1], &cur[j])
+                {
+                    best = best.min(b[at(i + 2, j + 1)] + c);
+                }
+                if i < n
+                    && j + 1 < m
+                    && let Some(c) = split_cost(&old[i], &cur[j], &cur[j + 1])
+                {
+                    best = best.min(b[at(i + 1, j + 2)] + c);
+                }
+                b[at(i, j)] = best;
+            }
+        }
+    }
+
+    /// `E_tc` of the current line.
+    pub fn current(&self) -> f64 {
+        let norm = self.old_len + self.cur_len;
+        if norm == 0 {
+            return 0.0;
+        }
+        let h = self.old.len() + 1;
+        self.fwd[self.cur.len() * h + self.old.len()] as f64 / norm as f64
+    }
+
+    /// `E_tc` of a candidate line (any path; cheapest when it differs from
+    /// the current line only locally).
+    pub fn evaluate(&mut self, candidate: &[Pixel]) -> f64 {
+        self.cand.clear();
+        self.cand.extend(SpanIter::new(candidate).map(|s| SpanGeom {
+            start: candidate[s.start],
+            end: candidate[s.end()],
+            len: s.len,
+        }));
+        let cand_len = total_len(&self.cand);
+        let norm = self.old_len + cand_len;
+        if norm == 0 {
+            return 0.0;
+        }
+        let (n, m, mc) = (self.old.len(), self.cur.len(), self.cand.len());
+        let h = n + 1;
+        let limit = m.min(mc);
+        let a = self
+            .cur
+            .iter()
+            .zip(&self.cand)
+            .take_while(|(x, y)| x == y)
+            .count();
+        let b = self
+            .cur
+            .iter()
+            .rev()
+            .zip(self.cand.iter().rev())
+            .take(limit - a)
+            .take_while(|(x, y)| x == y)
+            .count();
+        let c = mc - b;
+        let c_cur = m - b;
+        // Forward columns a+1 ..= c of the candidate: the first a + 1
+        // columns are the current line's (column-major, so a copy of a
+        // prefix of the table), the rest are computed.
+        self.cols.clear();
+        self.cols.extend_from_slice(&self.fwd[..(a + 1) * h]);
+        self.cols.resize((c + 1) * h, 0);
+        for j in a + 1..=c {
+            forward_column(&self.old, &self.cand, j, &mut self.cols, j * h);
+        }
+        let f = |i: usize, j: usize| self.cols[j * h + i];
+        let s = |i: usize, j: usize| self.bwd[j * h + i];
+        let mut best = u64::MAX;
+        for i in 0..=n {
+            best = best.min(f(i, c).saturating_add(s(i, c_cur)));
+        }
+        if c >= 1 && c < mc {
+            for i in 1..=n {
+                if let Some(cost) = split_cost(&self.old[i - 1], &self.cand[c - 1], &self.cand[c]) {
+                    best = best.min(f(i - 1, c - 1) + cost + s(i, c_cur + 1));
+                }
+            }
+        }
+        best as f64 / norm as f64
+    }
+}
+
+/// Column `j` of the forward table of `old` → `new` into `t[base..]`
+/// (rows `0..=old.len()`); columns `j − 1` and `j − 2` must be at
+/// `base − h` and `base − 2h`.
+fn forward_column(old: &[SpanGeom], new: &[SpanGeom], j: usize, t: &mut [u64], base: usize) {
+    let n = old.len();
+    let h = n + 1;
+    for i in 0..=n {
+        if i == 0 && j == 0 {
+            t[base] = 0;
+            continue;
+        }
+        let mut best = u64::MAX;
+        if i > 0 {
+            best = best.min(t[base + i - 1] + add_delete_cost(&old[i - 1]));
+        }
+        if j > 0 {
+            let prev = base - h;
+            best = best.min(t[prev + i] + add_delete_cost(&new[j - 1]));
+            if i > 0 {
+                best = best.min(t[prev + i - 1] + substitute_cost(&old[i - 1], &new[j - 1]));
+            }
+            if i > 1
+                && let Some(c) = merge_cost(&old[i - 2], &old[i - 1], &new[j - 1])
+            {
+                best = best.min(t[prev + i - 2] + c);
+            }
+            if i > 0
+                && j > 1
+                && let Some(c) = split_cost(&old[i - 1], &new[j - 2], &new[j - 1])
+            {
+                best = best.min(t[prev - h + i - 1] + c);
+            }
+        }
+        t[base + i] = best;
+    }
+}
