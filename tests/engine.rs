@@ -12,7 +12,7 @@ use pixtween::pipeline::{KeyPose, Method, TweenInput, no_progress, tween};
 use pixtween::raster::Sprite;
 use pixtween::raster::warp::Canvas;
 
-const METHODS: [Method; 2] = [Method::Nearest, Method::Bresenham];
+const METHODS: [Method; 3] = [Method::Nearest, Method::Bresenham, Method::Optimized];
 
 fn demo(method: Method) -> TweenInput {
     pixtween::demo::input(method)
