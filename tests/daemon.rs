@@ -284,7 +284,6 @@ fn daemon_json_heartbeat_and_clean_stop_on_sigterm() {
 }
 
 #[test]
-#[ignore = "needs method optimized (issue 3)"]
 fn bad_jobs_end_in_failed_with_the_right_kind_and_the_daemon_keeps_serving() {
     let root = Root::new("bad");
     let outside = root.p("outside.png");
@@ -974,7 +973,6 @@ fn engine_job_ends_in_done_with_the_frames_of_a_direct_run() {
 }
 
 #[test]
-#[ignore = "needs method optimized (issue 3)"]
 fn engine_aseprite_fixture_job_gives_the_frames_of_its_twin_request() {
     let root = Root::new("engine-ase");
     let _d = Proc::start(&root, &["--jobs", "2"]);
@@ -1028,7 +1026,6 @@ fn engine_aseprite_fixture_job_gives_the_frames_of_its_twin_request() {
 }
 
 #[test]
-#[ignore = "needs method optimized (issue 3)"]
 fn engine_kill_9_mid_job_then_restart_completes_once() {
     let root = Root::new("engine-kill");
     let mut a = Proc::start(&root, &["--jobs", "1"]);
