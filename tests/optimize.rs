@@ -760,3 +760,82 @@ fn scratch_sheets() {
         .unwrap();
     }
 }
+
+#[test]
+#[ignore = "report: prints the quality table"]
+fn quality_table() {
+    use pixtween::quality::{dark_components, flicker, l_corners};
+    let dark = |c: [u8; 4]| c == pixtween::demo::OUTLINE;
+    let src = dark_components(&demo().source, dark);
+    println!(
+        "source: {src} dark components, {} L corners",
+        l_corners(&demo().source, dark)
+    );
+    println!(
+        "| case | method | extra dark components (sum / worst frame) | L corners (sum) | flicker |"
+    );
+    println!("|---|---|---|---|---|");
+    for (name, mk) in [
+        (
+            "demo tween (13 f)",
+            &(|m| pixtween::demo::input(m)) as &dyn Fn(Method) -> TweenInput,
+        ),
+        ("30° turn (7 f)", &turn_30),
+    ] {
+        for m in [Method::Nearest, Method::Bresenham, Method::Optimized] {
+            let t = tween(&mk(m), &no_progress).unwrap();
+            let imgs: Vec<_> = t.frames.iter().map(|f| f.image.clone()).collect();
+            let extra: Vec<usize> = imgs
+                .iter()
+                .map(|i| dark_components(i, dark).saturating_sub(src))
+                .collect();
+            let l: usize = imgs.iter().map(|i| l_corners(i, dark)).sum();
+            println!(
+                "| {name} | {m} | {} / {} | {l} | {} |",
+                extra.iter().sum::<usize>(),
+                extra.iter().max().unwrap(),
+                flicker(&imgs, dark)
+            );
+        }
+    }
+}
+
+#[test]
+#[ignore = "scratch: checker on the initial rasters"]
+fn scratch_initial_invariants() {
+    for input in [
+        pixtween::demo::input(Method::Bresenham),
+        turn_30(Method::Bresenham),
+    ] {
+        let t = tween(&input, &no_progress).unwrap();
+        let topo = Topology::new(&t.features);
+        for (n, f) in t.lines.as_ref().unwrap().frames.iter().enumerate() {
+            if let Err(e) = check_invariants(f, &topo) {
+                println!("initial frame {n}: {e}");
+            }
+        }
+    }
+    for input in [demo(), turn_30(Method::Optimized)] {
+        let t = tween(&input, &no_progress).unwrap();
+        let topo = Topology::new(&t.features);
+        for (n, f) in t.lines.as_ref().unwrap().frames.iter().enumerate() {
+            if let Err(e) = check_invariants(f, &topo) {
+                println!("optimized frame {n}: {e}");
+                for (m, l) in f.lines.iter().enumerate() {
+                    let hit: Vec<_> = l
+                        .pixels
+                        .iter()
+                        .filter(|p| {
+                            p.chebyshev(Pixel::new(24, 28)) <= 1
+                                || p.chebyshev(Pixel::new(25, 29)) <= 1
+                        })
+                        .collect();
+                    if !hit.is_empty() {
+                        println!("  line {m}: {hit:?}");
+                    }
+                }
+                println!("  junctions {:?}", f.junctions);
+            }
+        }
+    }
+}

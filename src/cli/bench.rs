@@ -1,8 +1,8 @@
 //! `pixtween bench`: the speed goals, measured (never asserted in tests).
 //!
 //! Times preprocessing (extract + vectorize + mesh) and whole tweens of the
-//! demo creature drawn at 64×64, on one thread, and prints the median of
-//! several runs.
+//! demo creature drawn at 64×64 with every method (on all cores), then the
+//! `optimized` tween on one thread, and prints the median of several runs.
 
 use std::time::Instant;
 
@@ -79,5 +79,28 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
             t / frames.max(1) as f64
         );
     }
+    // The optimizer on one core: the whole tween and the optimization
+    // alone, per frame (the first frame is the rest pose, left as drawn).
+    input.method = Method::Optimized;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .map_err(|e| crate::error::Error::Internal(format!("thread pool: {e}")))?;
+    let mut frames = 0;
+    let mut optimize = Vec::new();
+    let t = median_ms(args.runs, || {
+        let tw = pool.install(|| tween(&input, &no_progress))?;
+        frames = tw.frames.len();
+        optimize.push(tw.timings.optimize);
+        Ok(())
+    })?;
+    optimize.sort_by(f64::total_cmp);
+    let opt = optimize.get(optimize.len() / 2).copied().unwrap_or(0.0);
+    let per = |x: f64| x / frames.max(1) as f64;
+    println!(
+        "tween optimized on 1 thread, {frames} frames 64x64, total: {t:.2} ms ({:.2} ms/frame); optimization alone {opt:.2} ms ({:.2} ms/frame)",
+        per(t),
+        per(opt)
+    );
     Ok(0)
 }

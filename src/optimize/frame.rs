@@ -218,6 +218,11 @@ pub struct FrameTrace {
     pub junction_moves: usize,
     /// Lines left exactly as rasterized (exact translations of the source).
     pub frozen_lines: usize,
+    /// `E(s_n)` of the initial raster, before the width repair.
+    pub initial_energy: f64,
+    /// Width repairs: operators applied, before the line pass, to break a
+    /// 2×2 block of line pixels that the initial raster already had.
+    pub repairs: usize,
     /// Candidate line energies computed in the line pass and in the
     /// junction pass (a measure of the work done).
     pub line_evaluations: usize,
@@ -256,12 +261,18 @@ pub fn optimize_frame(
     for s in &states {
         grid.apply(&s.pixels, false);
     }
+    let initial_energy = (0..m_count)
+        .map(|m| problem(m).energy(&states[m].pixels))
+        .sum();
+    let repairs = repair_width(&mut states, &mut grid, &problem);
     let mut energies: Vec<f64> = (0..m_count)
         .map(|m| problem(m).energy(&states[m].pixels))
         .collect();
     let mut trace = FrameTrace {
         energy: vec![energies.iter().sum()],
         frozen_lines: states.iter().filter(|s| s.frozen).count(),
+        initial_energy,
+        repairs,
         ..FrameTrace::default()
     };
     let mut total = trace.energy[0];
@@ -380,6 +391,81 @@ pub fn optimize_frame(
     (states, junctions, trace)
 }
 
+/// Makes the lines one pixel wide where the initial raster is not (two
+/// lines, or one, rasterized side by side into a 2×2 block of line pixels):
+/// while a block is left, among the legal operators of the non-frozen lines
+/// that take one of the block's pixels out of the block, the one giving the
+/// lowest energy of its line is applied (lines in order, then [`candidates`]
+/// order, on ties), even if it raises the energy — one pixel width is a
+/// constraint of the result, not a term of eq. 6. A block no operator can
+/// break is left. Returns the operators applied.
+fn repair_width<'a>(
+    states: &mut [LineState],
+    grid: &mut Grid,
+    problem: &impl Fn(usize) -> LineProblem<'a>,
+) -> usize {
+    let mut repairs = 0;
+    let mut stuck: Vec<Pixel> = Vec::new();
+    let mut ops = Vec::new();
+    let mut buf = Vec::new();
+    for _ in 0..4 * states.len() + 16 {
+        // The first block in row-major order of its top-left pixel.
+        let mut blocks: Vec<Pixel> = states
+            .iter()
+            .flat_map(|s| s.pixels.iter().copied())
+            .filter(|p| {
+                grid.count(p.offset(1, 0)) > 0
+                    && grid.count(p.offset(0, 1)) > 0
+                    && grid.count(p.offset(1, 1)) > 0
+            })
+            .filter(|p| !stuck.contains(p))
+            .collect();
+        blocks.sort_by_key(|p| (p.y, p.x));
+        let Some(&corner) = blocks.first() else { break };
+        let in_block =
+            |p: Pixel| (0..=1).contains(&(p.x - corner.x)) && (0..=1).contains(&(p.y - corner.y));
+        let mut best: Option<(f64, usize, Op)> = None;
+        for (m, s) in states.iter().enumerate() {
+            if s.frozen || !s.pixels.iter().any(|p| in_block(*p)) {
+                continue;
+            }
+            let base = sorted(&s.pixels);
+            let ctx = Ctx {
+                grid,
+                baseline: &base,
+                junctions: &s.junction_pixels,
+                closed: s.closed,
+                shared: None,
+            };
+            candidates(&s.pixels, &s.fixed, s.closed, &mut ops);
+            let before = s.pixels.iter().filter(|p| in_block(**p)).count();
+            for op in &ops {
+                let new = op.apply(&s.pixels, &mut buf);
+                if buf.iter().filter(|p| in_block(**p)).count() >= before || !ctx.op_ok(&buf, &new)
+                {
+                    continue;
+                }
+                let e = problem(m).energy(&buf);
+                if best.is_none_or(|(b, _, _)| e < b) {
+                    best = Some((e, m, *op));
+                }
+            }
+        }
+        let Some((_, m, op)) = best else {
+            stuck.push(corner);
+            continue;
+        };
+        let s = &mut states[m];
+        op.apply(&s.pixels, &mut buf);
+        grid.apply(&s.pixels, true);
+        grid.apply(&buf, false);
+        std::mem::swap(&mut s.pixels, &mut buf);
+        op.apply_fixed(&mut s.fixed);
+        repairs += 1;
+    }
+    repairs
+}
+
 /// The working grid of a frame: the lines' pixels and references, with a
 /// margin.
 fn frame_grid(frame: &FrameLines) -> Grid {
@@ -454,11 +540,12 @@ fn try_move<'a>(
             closed: s.closed,
             shared: Some(to),
         };
+        // New pixels, and the vacated junction pixel if a re-route kept it.
         let ok = s
             .pixels
             .iter()
             .enumerate()
-            .filter(|(_, p)| old.binary_search(p).is_err())
+            .filter(|(_, p)| **p == from || old.binary_search(p).is_err())
             .all(|(k, &q)| ctx.new_pixel_ok(&s.pixels, k, q));
         if !ok {
             return None;
@@ -539,9 +626,16 @@ pub fn reroute(state: &LineState, from: Pixel, to: Pixel) -> Option<LineState> {
             *p = to;
         }
     }
-    // `to` may appear only where the junction is.
-    if pixels.iter().zip(&fixed).any(|(p, f)| *p == to && !*f) || pixels.len() < 2 {
+    // A pixel may repeat only where the junction is (a loop back to it),
+    // and `to` appears only there.
+    if pixels.len() < 2 {
         return None;
+    }
+    for (i, p) in pixels.iter().enumerate() {
+        let at_junction = fixed[i] && *p == to;
+        if (*p == to || pixels[..i].contains(p)) && !at_junction {
+            return None;
+        }
     }
     let junction_pixels = state
         .junction_pixels

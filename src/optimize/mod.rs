@@ -33,10 +33,14 @@
 //! makes rest poses and integer translations exact, and keeps the lines of
 //! parts that did not move exactly as drawn.
 //!
-//! **Legality.** A line stays one 8-connected path, one pixel wide (no 2×2
-//! block of line pixels, counting all lines), attached to its fixed pixels,
-//! and does not overlap or touch other lines in new ways: the rules are in
-//! [`operators`]. [`check_invariants`] checks the result.
+//! **Legality.** A line stays one 8-connected, thin path, one pixel wide (no
+//! 2×2 block of line pixels, counting all lines), attached to its fixed
+//! pixels, and does not overlap or touch other lines in new ways: the rules
+//! are in [`operators`]. Where the initial raster itself has a 2×2 block
+//! (two lines rasterized side by side next to a junction), a width repair
+//! runs first and breaks it with the cheapest legal operator, even at a cost
+//! in energy; Algorithm 1 then never increases `E(s_n)` (recorded per step
+//! in [`FrameTrace::energy`]). [`check_invariants`] checks the result.
 //!
 //! **Determinism and threads.** The result depends on the input only. In
 //! the line pass every line is optimized in parallel against the same

@@ -28,17 +28,27 @@
 //! (at position `k` of the new path) must also pass [`Ctx::new_pixel_ok`]:
 //!
 //! 1. it is inside the frame's working grid;
-//! 2. it is not already a pixel of the line, and it does not touch
-//!    (8-adjacency) a pixel of the line more than two path steps away
-//!    (cyclically for a closed line), unless both lie within one pixel
-//!    (Chebyshev) of one of the line's junction pixels — the line does not
-//!    fold onto itself;
+//! 2. it is not already a pixel of the line, and it touches (8-adjacency)
+//!    no pixel of the line but its two path neighbours (cyclically for a
+//!    closed line), unless both lie within one pixel (Chebyshev) of one of
+//!    the line's junction pixels — the line does not fold onto itself, and
+//!    no path neighbour of `q` becomes a staircase "L" corner;
 //! 3. it is not a pixel of another line, and it touches no pixel of another
 //!    line, except that near a junction (both pixels within one pixel of a
 //!    junction pixel this line holds) lines may touch, as they do where they
 //!    meet — lines do not touch or overlap in new ways;
 //! 4. it completes no 2×2 block of line pixels, counting all lines — the
-//!    lines stay one pixel wide.
+//!    lines stay one pixel wide;
+//! 5. it is not itself redundant: its path neighbours do not touch each
+//!    other (except near a junction).
+//!
+//! Rules 2 and 5 keep a line *thin*, as pixel artists draw it: no new pixel
+//! could be deleted without breaking the line. This matters because eq. 2
+//! divides by the pixel count, so a well-covered redundant corner pixel
+//! lowers `E_sc`, and without the rule the optimizer would thicken
+//! staircases into "L" corners. One consequence: *add* (whose new pixel is
+//! always redundant, since `p[i]` and `p[i+1]` touch) only applies within a
+//! pixel of a junction; elsewhere lengthening a line goes through *split*.
 //!
 //! "Other lines" are read from an occupancy grid ([`Grid`], a count of lines
 //! per pixel) minus a *baseline* set of pixels of this line that the grid
@@ -293,7 +303,7 @@ impl Ctx<'_> {
             .any(|j| a.chebyshev(*j) <= 1 && b.chebyshev(*j) <= 1)
     }
 
-    /// Rules 1–4 of the module doc for the new pixel `q` at position `k` of
+    /// Rules 1–5 of the module doc for the new pixel `q` at position `k` of
     /// the new path `path`.
     pub fn new_pixel_ok(&self, path: &[Pixel], k: usize, q: Pixel) -> bool {
         if !self.grid.contains(q) {
@@ -334,7 +344,7 @@ impl Ctx<'_> {
             if !shared {
                 let d = j.abs_diff(k);
                 let d = if self.closed { d.min(n - d) } else { d };
-                if d > 2 && !self.near_junction(q, r) {
+                if d > 1 && !self.near_junction(q, r) {
                     return false;
                 }
             }
@@ -350,6 +360,26 @@ impl Ctx<'_> {
                 _ => 7,
             };
             own_ring |= 1 << b;
+        }
+        // Rule 5: q itself is not redundant (its path neighbours touch).
+        if !shared {
+            let at = |i: isize| -> Option<Pixel> {
+                let n = n as isize;
+                if self.closed {
+                    Some(path[i.rem_euclid(n) as usize])
+                } else if (0..n).contains(&i) {
+                    Some(path[i as usize])
+                } else {
+                    None
+                }
+            };
+            let k = k as isize;
+            if let (Some(a), Some(b)) = (at(k - 1), at(k + 1))
+                && a.is_8_neighbour(b)
+                && !self.near_junction(a, b)
+            {
+                return false;
+            }
         }
         // Rule 4: the 2×2 blocks around q are E,SE,S / S,SW,W / W,NW,N /
         // N,NE,E.
