@@ -481,6 +481,37 @@ fn legality_refuses_overlap_contact_blocks_and_folds() {
     // Overlap with another line.
     let new = Op::Shift(2, Pixel::new(2, 0)).apply(&line, &mut out);
     assert!(!ctx.op_ok(&out, &new));
+    // Thin lines: an added pixel is always redundant (its path neighbours
+    // touch), so add is refused away from junctions...
+    let new = Op::Add(1, Pixel::new(1, 3)).apply(&line, &mut out);
+    assert!(connected(&out));
+    assert!(!ctx.op_ok(&out, &new));
+    // ...and a split that would leave a neighbour as an L corner too.
+    let diag = px(&[(0, 4), (1, 5), (2, 6), (3, 7)]);
+    let mut g4 = Grid::new(Pixel::new(-3, -3), Pixel::new(9, 9));
+    g4.apply(&diag, false);
+    let mut b4 = diag.clone();
+    b4.sort();
+    let ctx4 = Ctx {
+        grid: &g4,
+        baseline: &b4,
+        junctions: &[],
+        closed: false,
+        shared: None,
+    };
+    // (1, 5) -> (1, 4), (2, 5): (1, 4) touches (0, 4) and (2, 5), fine, but
+    // (2, 5) touches (1, 5)? gone; it touches (2, 6) and (1, 4): thin.
+    let new = Op::Split(1, Pixel::new(1, 4), Pixel::new(2, 5)).apply(&diag, &mut out);
+    assert!(ctx4.op_ok(&out, &new), "{out:?}");
+    // Near a junction pixel the thin rule does not apply (lines meet in
+    // corners there).
+    let junctions = [Pixel::new(0, 2)];
+    let near = Ctx {
+        junctions: &junctions,
+        ..ctx
+    };
+    let new = Op::Add(0, Pixel::new(0, 3)).apply(&line, &mut out);
+    assert!(near.op_ok(&out, &new));
 }
 
 // ------------------------------------------------------------ hand cases
@@ -657,61 +688,6 @@ fn scratch_stats() {
     }
 }
 
-#[test]
-#[ignore = "scratch: prints the demo's lines"]
-fn scratch_lines() {
-    let input = demo();
-    let f = pixtween::lines::extract(&input.source, &input.features).unwrap();
-    println!(
-        "junctions: {:?}",
-        f.junctions
-            .iter()
-            .map(|j| (j.pixel.x, j.pixel.y))
-            .collect::<Vec<_>>()
-    );
-    for (m, l) in f.lines.iter().enumerate() {
-        println!(
-            "line {m}: closed {} start {:?} end {:?} through {:?} len {} px {:?}",
-            l.closed,
-            l.start_junction,
-            l.end_junction,
-            l.through_junctions,
-            l.pixels.len(),
-            l.pixels.iter().map(|p| (p.x, p.y)).collect::<Vec<_>>()
-        );
-    }
-}
-
-#[test]
-#[ignore = "scratch: metric costs"]
-fn scratch_metric_costs() {
-    use pixtween::optimize::metrics::*;
-    let input = demo();
-    let f = pixtween::lines::extract(&input.source, &input.features).unwrap();
-    let line = &f.lines[3];
-    let r = LineReference::new(&line.polyline, &line.pixels);
-    let prev = TemporalRef::new(&line.pixels);
-    let n = 20000;
-    let time = |name: &str, g: &dyn Fn() -> f64| {
-        let t = std::time::Instant::now();
-        let mut s = 0.0;
-        for _ in 0..n {
-            s += g();
-        }
-        println!(
-            "{name}: {:.3} us ({s})",
-            t.elapsed().as_secs_f64() * 1e6 / n as f64
-        );
-    };
-    let p = &line.pixels;
-    time("so", &|| r.shape.evaluate(p));
-    time("sc", &|| r.coverage.evaluate(p));
-    time("qs", &|| r.spiky.evaluate(p));
-    time("qj", &|| jaggy::jaggy_energy(p, r.initial_spans));
-    time("tc", &|| prev.evaluate(p));
-    println!("len {}", p.len());
-}
-
 /// Rows of frames (one row per tween), scaled, as one image.
 fn sheet(rows: &[Vec<pixtween::raster::Sprite>], scale: u32) -> pixtween::raster::Sprite {
     let w = rows[0][0].width();
@@ -796,46 +772,6 @@ fn quality_table() {
                 extra.iter().max().unwrap(),
                 flicker(&imgs, dark)
             );
-        }
-    }
-}
-
-#[test]
-#[ignore = "scratch: checker on the initial rasters"]
-fn scratch_initial_invariants() {
-    for input in [
-        pixtween::demo::input(Method::Bresenham),
-        turn_30(Method::Bresenham),
-    ] {
-        let t = tween(&input, &no_progress).unwrap();
-        let topo = Topology::new(&t.features);
-        for (n, f) in t.lines.as_ref().unwrap().frames.iter().enumerate() {
-            if let Err(e) = check_invariants(f, &topo) {
-                println!("initial frame {n}: {e}");
-            }
-        }
-    }
-    for input in [demo(), turn_30(Method::Optimized)] {
-        let t = tween(&input, &no_progress).unwrap();
-        let topo = Topology::new(&t.features);
-        for (n, f) in t.lines.as_ref().unwrap().frames.iter().enumerate() {
-            if let Err(e) = check_invariants(f, &topo) {
-                println!("optimized frame {n}: {e}");
-                for (m, l) in f.lines.iter().enumerate() {
-                    let hit: Vec<_> = l
-                        .pixels
-                        .iter()
-                        .filter(|p| {
-                            p.chebyshev(Pixel::new(24, 28)) <= 1
-                                || p.chebyshev(Pixel::new(25, 29)) <= 1
-                        })
-                        .collect();
-                    if !hit.is_empty() {
-                        println!("  line {m}: {hit:?}");
-                    }
-                }
-                println!("  junctions {:?}", f.junctions);
-            }
         }
     }
 }
