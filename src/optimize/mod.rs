@@ -54,6 +54,17 @@
 //! identical bytes. [`Options::threads`] runs on a pool of that size
 //! (otherwise on the current rayon pool, sized by `RAYON_NUM_THREADS`).
 //!
+//! **Speed.** Each line's references are built once per frame; a
+//! candidate is scored by [`frame::LineEval`]: coverage is a lookup per
+//! pixel in the cached 10× grid, the turning function of `E_so` uses tables
+//! for the eight pixel steps, `E_qs` and `E_qj` share one extrema pass, and
+//! `E_tc` reuses the forward and backward dynamic-programming tables of the
+//! current line so only the spans the operator touched are recomputed
+//! ([`metrics::temporal::TemporalState`]); all give the same bits as the
+//! plain metrics. The temporal term is computed last and skipped when the
+//! other (non-negative) terms already exceed the best candidate so far.
+//! Legality is one pass over the path plus grid lookups.
+//!
 //! **Colours.** Each optimized line pixel takes the colour of the nearest
 //! pixel (Euclidean, ties to the first in path order) of the same line's
 //! initial raster, whose colours come from the source: the palette never

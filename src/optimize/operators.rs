@@ -310,7 +310,27 @@ impl Ctx<'_> {
             return false;
         }
         let shared = self.shared == Some(q);
-        // Rule 3 first (grid lookups only).
+        // Rule 5: q itself is not redundant (its path neighbours touch).
+        if !shared {
+            let at = |i: isize| -> Option<Pixel> {
+                let n = path.len() as isize;
+                if self.closed {
+                    Some(path[i.rem_euclid(n) as usize])
+                } else if (0..n).contains(&i) {
+                    Some(path[i as usize])
+                } else {
+                    None
+                }
+            };
+            let k = k as isize;
+            if let (Some(a), Some(b)) = (at(k - 1), at(k + 1))
+                && a.is_8_neighbour(b)
+                && !self.near_junction(a, b)
+            {
+                return false;
+            }
+        }
+        // Rule 3 (grid lookups only).
         if !shared && self.others(q) > 0 {
             return false;
         }
@@ -360,26 +380,6 @@ impl Ctx<'_> {
                 _ => 7,
             };
             own_ring |= 1 << b;
-        }
-        // Rule 5: q itself is not redundant (its path neighbours touch).
-        if !shared {
-            let at = |i: isize| -> Option<Pixel> {
-                let n = n as isize;
-                if self.closed {
-                    Some(path[i.rem_euclid(n) as usize])
-                } else if (0..n).contains(&i) {
-                    Some(path[i as usize])
-                } else {
-                    None
-                }
-            };
-            let k = k as isize;
-            if let (Some(a), Some(b)) = (at(k - 1), at(k + 1))
-                && a.is_8_neighbour(b)
-                && !self.near_junction(a, b)
-            {
-                return false;
-            }
         }
         // Rule 4: the 2×2 blocks around q are E,SE,S / S,SW,W / W,NW,N /
         // N,NE,E.
