@@ -345,6 +345,7 @@ pub fn turn_input(sprite: &Sprite, angle: f64, frames: u32, method: Method) -> T
         method,
         features: FeatureSource::Auto,
         canvas: turn_canvas(sprite, 3),
+        weights: Default::default(),
     }
 }
 
@@ -364,6 +365,7 @@ pub fn nod_input(sprite: &Sprite, angle: f64, frames: u32, method: Method) -> Tw
         method,
         features: FeatureSource::Auto,
         canvas: turn_canvas(sprite, 3),
+        weights: Default::default(),
     }
 }
 

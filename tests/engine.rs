@@ -16,7 +16,7 @@ use pixtween::raster::warp::Canvas;
 /// is not here: it thins every line to one pixel without staircase "L"
 /// corners, so a source drawn with L corners is not reproduced at rest; its
 /// own exactness tests are in `tests/peers.rs`.
-const METHODS: [Method; 3] = [Method::Nearest, Method::Bresenham, Method::Rotsprite];
+const METHODS: [Method; 4] = [Method::Nearest, Method::Bresenham, Method::Rotsprite, Method::Optimized];
 
 fn demo(method: Method) -> TweenInput {
     pixtween::demo::input(method)

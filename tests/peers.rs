@@ -98,6 +98,7 @@ fn sprite_input(sprite: &Sprite, method: Method) -> TweenInput {
         method,
         features: FeatureSource::Auto,
         canvas: Canvas::of_source(sprite.width(), sprite.height()),
+        weights: Default::default(),
     }
 }
 

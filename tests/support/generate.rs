@@ -365,6 +365,7 @@ pub fn tween_input(
         method,
         features,
         canvas,
+        weights: Default::default(),
     })
 }
 

@@ -39,7 +39,9 @@ pub struct TurningStep {
 
 /// Wraps an angle difference to `(−π, π]`.
 fn wrap(a: f64) -> f64 {
-    let mut a = a % TAU;
+    // `a % TAU` is `a` itself when `|a| < TAU` (always, for a difference of
+    // two angles in (−π, π]); skipping the division changes no bit.
+    let mut a = if a.abs() < TAU { a } else { a % TAU };
     if a > PI {
         a -= TAU;
     } else if a <= -PI {
@@ -82,11 +84,11 @@ impl<I: Iterator<Item = Point>> Iterator for Steps<I> {
         let prev = self.prev?;
         for q in self.points.by_ref() {
             let e: Vector = q - prev;
-            let len = e.length();
+            let len = unit_step_length(e).unwrap_or_else(|| e.length());
             if len <= 1e-12 {
                 continue;
             }
-            let dir = e.angle();
+            let dir = unit_step_angle(e).unwrap_or_else(|| e.angle());
             self.theta = match self.last_dir {
                 None => dir,
                 Some(d) => self.theta + wrap(dir - d),
@@ -104,6 +106,54 @@ impl<I: Iterator<Item = Point>> Iterator for Steps<I> {
     }
 }
 
+/// `atan2` and length of the nine steps between 8-neighbouring pixel
+/// centres (index `(dy + 1) * 3 + dx + 1`), computed once with the same
+/// functions as [`Vector::angle`] and [`Vector::length`], so a pixel path
+/// gives bit-identical results without a trigonometric call per edge.
+fn unit_tables() -> &'static ([f64; 9], [f64; 9]) {
+    static TABLES: std::sync::OnceLock<([f64; 9], [f64; 9])> = std::sync::OnceLock::new();
+    TABLES.get_or_init(|| {
+        let mut angle = [0.0; 9];
+        let mut length = [0.0; 9];
+        for k in 0..9 {
+            let v = Vector::new(f64::from(k % 3 - 1), f64::from(k / 3 - 1));
+            angle[k as usize] = v.angle();
+            length[k as usize] = v.length();
+        }
+        (angle, length)
+    })
+}
+
+/// [`unit_tables`] plus `wrap(angle[k] − angle[l])` at `l * 9 + k`.
+fn pixel_tables() -> (&'static [f64; 9], &'static [f64; 9], &'static [f64; 81]) {
+    static TURN: std::sync::OnceLock<[f64; 81]> = std::sync::OnceLock::new();
+    let (angle, length) = unit_tables();
+    let turn = TURN.get_or_init(|| {
+        let mut t = [0.0; 81];
+        for l in 0..9 {
+            for k in 0..9 {
+                t[l * 9 + k] = wrap(angle[k] - angle[l]);
+            }
+        }
+        t
+    });
+    (angle, length, turn)
+}
+
+fn unit_index(e: Vector) -> Option<usize> {
+    let (dx, dy) = (e.x, e.y);
+    let unit = |c: f64| c == -1.0 || c == 0.0 || c == 1.0;
+    (unit(dx) && unit(dy)).then(|| ((dy as i32 + 1) * 3 + dx as i32 + 1) as usize)
+}
+
+fn unit_step_angle(e: Vector) -> Option<f64> {
+    unit_index(e).map(|k| unit_tables().0[k])
+}
+
+fn unit_step_length(e: Vector) -> Option<f64> {
+    unit_index(e).map(|k| unit_tables().1[k])
+}
+
 /// Total length and first edge angle of a point sequence (`None` when it
 /// has fewer than two distinct points).
 fn length_and_first_angle(points: impl Iterator<Item = Point>) -> Option<(f64, f64)> {
@@ -113,10 +163,10 @@ fn length_and_first_angle(points: impl Iterator<Item = Point>) -> Option<(f64, f
     for q in points {
         if let Some(p) = prev {
             let e = q - p;
-            let len = e.length();
+            let len = unit_step_length(e).unwrap_or_else(|| e.length());
             if len > 1e-12 {
                 total += len;
-                first.get_or_insert(e.angle());
+                first.get_or_insert_with(|| unit_step_angle(e).unwrap_or_else(|| e.angle()));
             }
         }
         prev = Some(q);
@@ -178,6 +228,50 @@ where
     area
 }
 
+/// [`area_between`] over two slices (the same arithmetic, in the same
+/// order).
+fn area_between_slices(a: &[TurningStep], b: &[TurningStep]) -> f64 {
+    if a.is_empty() || b.is_empty() {
+        return 0.0;
+    }
+    let (mut ia, mut ib) = (0, 0);
+    let (mut a_done, mut b_done) = (false, false);
+    let mut s = 0.0;
+    let mut area = 0.0;
+    while !(a_done && b_done) {
+        let ea = if a_done || ia + 1 == a.len() {
+            1.0
+        } else {
+            a[ia].end.min(1.0)
+        };
+        let eb = if b_done || ib + 1 == b.len() {
+            1.0
+        } else {
+            b[ib].end.min(1.0)
+        };
+        let e = ea.min(eb);
+        if e > s {
+            area += (e - s) * (a[ia].angle - b[ib].angle).abs();
+            s = e;
+        }
+        if ea <= eb {
+            if ia + 1 < a.len() {
+                ia += 1;
+            } else {
+                a_done = true;
+            }
+        }
+        if eb <= ea {
+            if ib + 1 < b.len() {
+                ib += 1;
+            } else {
+                b_done = true;
+            }
+        }
+    }
+    area
+}
+
 /// Area between two turning functions given as steps (as returned by
 /// [`turning_function`]), without any angle shift.
 pub fn turning_area(a: &[TurningStep], b: &[TurningStep]) -> f64 {
@@ -224,6 +318,60 @@ impl ShapeRef {
     /// `E_so` of a pixel path against this reference.
     pub fn evaluate(&self, pixels: &[Pixel]) -> f64 {
         self.evaluate_points(pixels.iter().map(|p| p.center()))
+    }
+
+    /// The same value as [`ShapeRef::evaluate`], bit for bit, faster: the
+    /// path's turning function is written into `scratch` (no per-edge
+    /// trigonometry for 8-neighbour steps) and merged with the reference's
+    /// over two slices.
+    pub fn evaluate_with(&self, pixels: &[Pixel], scratch: &mut Vec<TurningStep>) -> f64 {
+        let Some(first_ref) = self.steps.first() else {
+            return 0.0;
+        };
+        let (angle, length, turn) = pixel_tables();
+        // Step codes: 0..9 for 8-neighbour steps, None for others (then the
+        // general iterator is used, which gives the same value).
+        let code = |a: Pixel, b: Pixel| {
+            let (dx, dy) = (b.x - a.x, b.y - a.y);
+            (dx.abs() <= 1 && dy.abs() <= 1).then(|| ((dy + 1) * 3 + dx + 1) as usize)
+        };
+        let mut total = 0.0;
+        let mut first: Option<usize> = None;
+        for w in pixels.windows(2) {
+            match code(w[0], w[1]) {
+                Some(4) => {}
+                Some(k) => {
+                    total += length[k];
+                    first.get_or_insert(k);
+                }
+                None => return self.evaluate(pixels),
+            }
+        }
+        let Some(first) = first else {
+            return 0.0;
+        };
+        let shift = align_shift(angle[first], first_ref.angle);
+        scratch.clear();
+        let mut theta = 0.0;
+        let mut last: Option<usize> = None;
+        let mut acc = 0.0;
+        for w in pixels.windows(2) {
+            let k = code(w[0], w[1]).unwrap_or(4);
+            if k == 4 {
+                continue;
+            }
+            theta = match last {
+                None => angle[k],
+                Some(l) => theta + turn[l * 9 + k],
+            };
+            last = Some(k);
+            acc += length[k];
+            scratch.push(TurningStep {
+                end: acc / total,
+                angle: theta + shift,
+            });
+        }
+        area_between_slices(&self.steps, scratch)
     }
 
     /// The same for any point sequence (e.g. a polyline).

@@ -1,0 +1,679 @@
+//! Algorithm 1 on one frame: individual line optimization, then junction
+//! optimization (paper §4.2, Figures 11 and 12).
+
+use rayon::prelude::*;
+
+use super::metrics::extrema::{Axis, Extremum, PathExtrema};
+use super::metrics::shape::TurningStep;
+use super::metrics::spiky::extremum_cost;
+use super::metrics::temporal::TemporalState;
+use super::metrics::{LineEnergy, LineReference, TemporalRef, Weights, jaggy, line_energy};
+use super::operators::{Ctx, Grid, Op, candidates};
+use super::topology::{LineState, Topology};
+use crate::geom::Pixel;
+use crate::pipeline::FrameLines;
+
+/// A decrease smaller than this is no decrease (floating-point noise).
+pub const MIN_DECREASE: f64 = 1e-12;
+/// Margin (pixels) of the working grid around the frame's lines and
+/// references: new pixels stay inside it.
+pub const GRID_MARGIN: i32 = 4;
+/// Junction pass: after moving a junction, its lines are re-optimized at
+/// path positions within this many steps of the junction: a re-route
+/// changes at most [`REROUTE_REACH`] pixels next to it, and the rest of each
+/// line is already at a local minimum of the line pass.
+pub const JUNCTION_WINDOW: usize = 3;
+/// Junction pass: how many pixels next to a junction a re-route may drop.
+pub const REROUTE_REACH: usize = 3;
+
+/// Energy of one line against its fixed references.
+#[derive(Clone, Copy, Debug)]
+pub struct LineProblem<'a> {
+    pub reference: &'a LineReference,
+    pub previous: Option<&'a TemporalRef>,
+    pub weights: &'a Weights,
+}
+
+impl LineProblem<'_> {
+    pub fn energy(&self, pixels: &[Pixel]) -> f64 {
+        line_energy(pixels, self.reference, self.previous, self.weights)
+    }
+}
+
+/// Scores candidates of one line: the same value as
+/// [`LineProblem::energy`] (the terms are summed in the same order), with
+/// the temporal term evaluated incrementally around the current line
+/// ([`TemporalState`]) and evaluated last, so that a candidate whose other
+/// terms alone (all terms are non-negative) already reach the bound is
+/// dropped without it.
+#[derive(Clone, Debug)]
+pub struct LineEval<'a> {
+    problem: LineProblem<'a>,
+    temporal: Option<TemporalState>,
+    steps: Vec<TurningStep>,
+    extrema: Vec<Extremum>,
+    cuts: Vec<(usize, usize)>,
+}
+
+impl<'a> LineEval<'a> {
+    pub fn new(problem: LineProblem<'a>, current: &[Pixel]) -> Self {
+        LineEval {
+            temporal: problem.previous.map(|p| TemporalState::new(p, current)),
+            problem,
+            steps: Vec::new(),
+            extrema: Vec::new(),
+            cuts: Vec::new(),
+        }
+    }
+
+    /// The current line changed.
+    pub fn reset(&mut self, current: &[Pixel]) {
+        if let Some(t) = &mut self.temporal {
+            t.reset(current);
+        }
+    }
+
+    /// The energy of `pixels`, or `None` when it is certainly not below
+    /// `bound`.
+    pub fn energy(&mut self, pixels: &[Pixel], bound: f64) -> Option<f64> {
+        let w = self.problem.weights;
+        let r = self.problem.reference;
+        let sc = r.coverage.evaluate(pixels);
+        // E_qs and E_qj share the extrema (same order and arithmetic as
+        // `SpikyRef::evaluate` and `jaggy_energy`).
+        self.extrema.clear();
+        for axis in Axis::BOTH {
+            self.extrema.extend(PathExtrema::new(pixels, axis));
+        }
+        let qs = self
+            .extrema
+            .iter()
+            .fold(0.0, |acc, e| acc + extremum_cost(e, r.spiky.matching(e)));
+        self.cuts.clear();
+        self.cuts
+            .extend(self.extrema.iter().map(|e| (e.first, e.last)));
+        let qj = jaggy::triplets_between_cuts(pixels, &mut self.cuts) as f64
+            / r.initial_spans.max(1) as f64;
+        let so = r.shape.evaluate_with(pixels, &mut self.steps);
+        let partial = w.so * so + w.sc * sc + w.qs * qs + w.qj * qj;
+        if partial > bound + 1e-9 {
+            return None;
+        }
+        let terms = LineEnergy {
+            so,
+            sc,
+            qs,
+            qj,
+            tc: self.temporal.as_mut().map(|t| t.evaluate(pixels)),
+        };
+        Some(terms.total(w))
+    }
+}
+
+/// The greedy loop of Algorithm 1 (lines 9–12) on one line: apply the
+/// legal operator with the largest decrease of the line's energy (the first
+/// in [`candidates`] order on ties) until none decreases it. `window`
+/// restricts the operators to positions near a pixel (junction pass).
+/// Returns the energy after every applied step (the last is the final
+/// energy; empty when nothing changed).
+pub fn greedy_line(
+    state: &mut LineState,
+    problem: &LineProblem<'_>,
+    grid: &Grid,
+    baseline: &[Pixel],
+    mut energy: f64,
+    window: Option<(Pixel, usize)>,
+    evaluations: &mut usize,
+) -> Vec<f64> {
+    let mut steps = Vec::new();
+    if state.frozen {
+        return steps;
+    }
+    let mut ops = Vec::new();
+    let mut buf = Vec::new();
+    let mut eval = LineEval::new(*problem, &state.pixels);
+    let max_steps = 8 * state.pixels.len() + 64;
+    while steps.len() < max_steps {
+        candidates(&state.pixels, &state.fixed, state.closed, &mut ops);
+        if let Some((centre, radius)) = window {
+            let near: Vec<usize> = state
+                .pixels
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| **p == centre)
+                .map(|(i, _)| i)
+                .collect();
+            ops.retain(|op| near.iter().any(|&c| op.index().abs_diff(c) <= radius));
+        }
+        let ctx = Ctx {
+            grid,
+            baseline,
+            junctions: &state.junction_pixels,
+            closed: state.closed,
+            shared: None,
+        };
+        let mut best: Option<(f64, Op)> = None;
+        for op in &ops {
+            let new = op.apply(&state.pixels, &mut buf);
+            if !ctx.op_ok(&buf, &new) {
+                continue;
+            }
+            *evaluations += 1;
+            let bound = best.map_or(energy - MIN_DECREASE, |(b, _)| b);
+            let Some(e) = eval.energy(&buf, bound) else {
+                continue;
+            };
+            if e < energy - MIN_DECREASE && best.is_none_or(|(b, _)| e < b) {
+                best = Some((e, *op));
+            }
+        }
+        let Some((e, op)) = best else { break };
+        op.apply(&state.pixels, &mut buf);
+        std::mem::swap(&mut state.pixels, &mut buf);
+        op.apply_fixed(&mut state.fixed);
+        eval.reset(&state.pixels);
+        energy = e;
+        steps.push(e);
+    }
+    steps
+}
+
+fn sorted(pixels: &[Pixel]) -> Vec<Pixel> {
+    let mut v = pixels.to_vec();
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+/// Whether `state`'s pixels that are not in `baseline` are all legal
+/// against `grid` (which counts `baseline` for this line).
+fn path_ok(state: &LineState, grid: &Grid, baseline: &[Pixel]) -> bool {
+    let ctx = Ctx {
+        grid,
+        baseline,
+        junctions: &state.junction_pixels,
+        closed: state.closed,
+        shared: None,
+    };
+    state
+        .pixels
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| baseline.binary_search(p).is_err())
+        .all(|(k, &q)| ctx.new_pixel_ok(&state.pixels, k, q))
+}
+
+/// What happened in one frame.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FrameTrace {
+    /// `E(s_n)` (eq. 6, all lines) before optimization and after every
+    /// applied operator and accepted junction move, in order.
+    pub energy: Vec<f64>,
+    /// Operators applied in the line pass.
+    pub line_steps: usize,
+    /// Lines optimized against a stale snapshot whose result clashed with
+    /// an earlier line and were re-run in line order.
+    pub reruns: usize,
+    /// Junction moves accepted.
+    pub junction_moves: usize,
+    /// Lines left exactly as rasterized (exact translations of the source).
+    pub frozen_lines: usize,
+    /// `E(s_n)` of the initial raster, before the width repair.
+    pub initial_energy: f64,
+    /// Width repairs: operators applied, before the line pass, to break a
+    /// 2×2 block of line pixels that the initial raster already had.
+    pub repairs: usize,
+    /// Candidate line energies computed in the line pass and in the
+    /// junction pass (a measure of the work done).
+    pub line_evaluations: usize,
+    pub junction_evaluations: usize,
+}
+
+/// Optimizes one frame. `previous` is the already optimized previous frame
+/// (none for the first frame: no temporal term).
+pub fn optimize_frame(
+    frame: &FrameLines,
+    topology: &Topology,
+    previous: Option<&FrameLines>,
+    weights: &Weights,
+) -> (Vec<LineState>, Vec<Pixel>, FrameTrace) {
+    let m_count = frame.lines.len().min(topology.lines.len());
+    let mut states: Vec<LineState> = (0..m_count)
+        .map(|m| LineState::new(&topology.lines[m], &frame.lines[m].pixels, &frame.junctions))
+        .collect();
+    let mut junctions = frame.junctions.clone();
+    let refs: Vec<LineReference> = (0..m_count)
+        .map(|m| LineReference::new(&frame.references[m], &frame.lines[m].pixels))
+        .collect();
+    let temporal: Vec<Option<TemporalRef>> = (0..m_count)
+        .map(|m| {
+            previous
+                .and_then(|p| p.lines.get(m))
+                .map(|l| TemporalRef::new(&l.pixels))
+        })
+        .collect();
+    let problem = |m: usize| LineProblem {
+        reference: &refs[m],
+        previous: temporal[m].as_ref(),
+        weights,
+    };
+    let mut grid = frame_grid(frame);
+    for s in &states {
+        grid.apply(&s.pixels, false);
+    }
+    let initial_energy = (0..m_count)
+        .map(|m| problem(m).energy(&states[m].pixels))
+        .sum();
+    let repairs = repair_width(&mut states, &mut grid, &problem);
+    let mut energies: Vec<f64> = (0..m_count)
+        .map(|m| problem(m).energy(&states[m].pixels))
+        .collect();
+    let mut trace = FrameTrace {
+        energy: vec![energies.iter().sum()],
+        frozen_lines: states.iter().filter(|s| s.frozen).count(),
+        initial_energy,
+        repairs,
+        ..FrameTrace::default()
+    };
+    let mut total = trace.energy[0];
+
+    // Individual line optimization: every line against the same snapshot,
+    // in parallel; then, in line order, keep a result if it is still legal
+    // against the lines already updated, else re-run that line serially.
+    let snapshot = &grid;
+    let results: Vec<(LineState, Vec<f64>, usize)> = (0..m_count)
+        .into_par_iter()
+        .map(|m| {
+            let mut s = states[m].clone();
+            let base = sorted(&s.pixels);
+            let mut evals = 0;
+            let steps = greedy_line(
+                &mut s,
+                &problem(m),
+                snapshot,
+                &base,
+                energies[m],
+                None,
+                &mut evals,
+            );
+            (s, steps, evals)
+        })
+        .collect();
+    for (m, (mut s, mut steps, evals)) in results.into_iter().enumerate() {
+        trace.line_evaluations += evals;
+        if steps.is_empty() {
+            continue;
+        }
+        let base = sorted(&states[m].pixels);
+        if !path_ok(&s, &grid, &base) {
+            trace.reruns += 1;
+            s = states[m].clone();
+            steps = greedy_line(
+                &mut s,
+                &problem(m),
+                &grid,
+                &base,
+                energies[m],
+                None,
+                &mut trace.line_evaluations,
+            );
+        }
+        for e in &steps {
+            total += e - energies[m];
+            energies[m] = *e;
+            trace.energy.push(total);
+        }
+        trace.line_steps += steps.len();
+        grid.apply(&states[m].pixels, true);
+        grid.apply(&s.pixels, false);
+        states[m] = s;
+    }
+
+    // Junction optimization.
+    let lines_at: Vec<Vec<usize>> = (0..junctions.len()).map(|j| topology.lines_at(j)).collect();
+    let movable = |j: usize, states: &[LineState]| {
+        !lines_at[j].is_empty()
+            && lines_at[j]
+                .iter()
+                .all(|&m| m < states.len() && !states[m].frozen && !states[m].closed)
+    };
+    let mut queue: std::collections::VecDeque<usize> = (0..junctions.len()).collect();
+    let mut queued = vec![true; junctions.len()];
+    let max_moves = 16 * junctions.len() + 16;
+    while let Some(j) = queue.pop_front() {
+        queued[j] = false;
+        if trace.junction_moves >= max_moves || !movable(j, &states) {
+            continue;
+        }
+        let from = junctions[j];
+        // A junction stays within one pixel of its rasterized position (the
+        // rounded deformed junction point): "perturb its location in a
+        // 8-connected neighborhood".
+        let home = frame.junctions[j];
+        let old_sum: f64 = lines_at[j].iter().map(|&m| energies[m]).sum();
+        let tries: Vec<Option<JunctionMove>> = from
+            .neighbours8()
+            .into_par_iter()
+            .map(|to| {
+                if to.chebyshev(home) > 1 {
+                    return None;
+                }
+                try_move(&states, &lines_at[j], &grid, from, to, &problem)
+            })
+            .collect();
+        let mut best: Option<JunctionMove> = None;
+        for t in tries.into_iter().flatten() {
+            trace.junction_evaluations += t.evaluations;
+            if t.sum < old_sum - MIN_DECREASE && best.as_ref().is_none_or(|b| t.sum < b.sum) {
+                best = Some(t);
+            }
+        }
+        let Some(mv) = best else { continue };
+        for (&m, (s, e)) in lines_at[j].iter().zip(mv.lines) {
+            grid.apply(&states[m].pixels, true);
+            grid.apply(&s.pixels, false);
+            total += e - energies[m];
+            energies[m] = e;
+            states[m] = s;
+        }
+        trace.energy.push(total);
+        trace.junction_moves += 1;
+        junctions[j] = mv.to;
+        for &m in &lines_at[j] {
+            for k in topology.lines[m].junctions() {
+                if !queued[k] {
+                    queued[k] = true;
+                    queue.push_back(k);
+                }
+            }
+        }
+    }
+    (states, junctions, trace)
+}
+
+/// Makes the lines one pixel wide where the initial raster is not (two
+/// lines, or one, rasterized side by side into a 2×2 block of line pixels):
+/// while a block is left, among the legal operators of the non-frozen lines
+/// that take one of the block's pixels out of the block, the one giving the
+/// lowest energy of its line is applied (lines in order, then [`candidates`]
+/// order, on ties), even if it raises the energy — one pixel width is a
+/// constraint of the result, not a term of eq. 6. A block no operator can
+/// break is left. Returns the operators applied.
+fn repair_width<'a>(
+    states: &mut [LineState],
+    grid: &mut Grid,
+    problem: &impl Fn(usize) -> LineProblem<'a>,
+) -> usize {
+    let mut repairs = 0;
+    let mut stuck: Vec<Pixel> = Vec::new();
+    let mut ops = Vec::new();
+    let mut buf = Vec::new();
+    for _ in 0..4 * states.len() + 16 {
+        // The first block in row-major order of its top-left pixel.
+        let mut blocks: Vec<Pixel> = states
+            .iter()
+            .flat_map(|s| s.pixels.iter().copied())
+            .filter(|p| {
+                grid.count(p.offset(1, 0)) > 0
+                    && grid.count(p.offset(0, 1)) > 0
+                    && grid.count(p.offset(1, 1)) > 0
+            })
+            .filter(|p| !stuck.contains(p))
+            .collect();
+        blocks.sort_by_key(|p| (p.y, p.x));
+        let Some(&corner) = blocks.first() else { break };
+        let in_block =
+            |p: Pixel| (0..=1).contains(&(p.x - corner.x)) && (0..=1).contains(&(p.y - corner.y));
+        let mut best: Option<(f64, usize, Op)> = None;
+        for (m, s) in states.iter().enumerate() {
+            if s.frozen || !s.pixels.iter().any(|p| in_block(*p)) {
+                continue;
+            }
+            let base = sorted(&s.pixels);
+            let ctx = Ctx {
+                grid,
+                baseline: &base,
+                junctions: &s.junction_pixels,
+                closed: s.closed,
+                shared: None,
+            };
+            candidates(&s.pixels, &s.fixed, s.closed, &mut ops);
+            let before = s.pixels.iter().filter(|p| in_block(**p)).count();
+            for op in &ops {
+                let new = op.apply(&s.pixels, &mut buf);
+                if buf.iter().filter(|p| in_block(**p)).count() >= before || !ctx.op_ok(&buf, &new)
+                {
+                    continue;
+                }
+                let e = problem(m).energy(&buf);
+                if best.is_none_or(|(b, _, _)| e < b) {
+                    best = Some((e, m, *op));
+                }
+            }
+        }
+        let Some((_, m, op)) = best else {
+            stuck.push(corner);
+            continue;
+        };
+        let s = &mut states[m];
+        op.apply(&s.pixels, &mut buf);
+        grid.apply(&s.pixels, true);
+        grid.apply(&buf, false);
+        std::mem::swap(&mut s.pixels, &mut buf);
+        op.apply_fixed(&mut s.fixed);
+        repairs += 1;
+    }
+    repairs
+}
+
+/// The working grid of a frame: the lines' pixels and references, with a
+/// margin.
+fn frame_grid(frame: &FrameLines) -> Grid {
+    let mut min = Pixel::new(i32::MAX, i32::MAX);
+    let mut max = Pixel::new(i32::MIN, i32::MIN);
+    let mut grow = |p: Pixel| {
+        min = Pixel::new(min.x.min(p.x), min.y.min(p.y));
+        max = Pixel::new(max.x.max(p.x), max.y.max(p.y));
+    };
+    for l in &frame.lines {
+        l.pixels.iter().for_each(|p| grow(*p));
+    }
+    for r in &frame.references {
+        r.iter()
+            .filter(|p| p.is_finite())
+            .for_each(|p| grow(p.to_pixel()));
+    }
+    frame.junctions.iter().for_each(|p| grow(*p));
+    if min.x > max.x {
+        return Grid::new(Pixel::new(0, 0), Pixel::new(0, 0));
+    }
+    Grid::new(
+        min.offset(-GRID_MARGIN, -GRID_MARGIN),
+        max.offset(GRID_MARGIN, GRID_MARGIN),
+    )
+}
+
+/// A junction move: the new pixel, the new state and energy of each line at
+/// the junction (in `lines_at` order), and their energy sum.
+#[derive(Clone, Debug)]
+struct JunctionMove {
+    to: Pixel,
+    lines: Vec<(LineState, f64)>,
+    sum: f64,
+    evaluations: usize,
+}
+
+/// Moves the junction at `from` to `to`: re-routes each of its lines,
+/// checks the new pixels, re-optimizes the lines near the junction.
+fn try_move<'a>(
+    states: &[LineState],
+    lines: &[usize],
+    grid: &Grid,
+    from: Pixel,
+    to: Pixel,
+    problem: &(impl Fn(usize) -> LineProblem<'a> + Sync),
+) -> Option<JunctionMove> {
+    let mut tmp = grid.clone();
+    for &m in lines {
+        tmp.apply(&states[m].pixels, true);
+    }
+    // The new junction pixel is free of the other lines and does not touch
+    // them.
+    if !tmp.contains(to) || tmp.count(to) > 0 || to.neighbours8().iter().any(|r| tmp.count(*r) > 0)
+    {
+        return None;
+    }
+    let mut rerouted: Vec<LineState> = Vec::with_capacity(lines.len());
+    for &m in lines {
+        rerouted.push(reroute(&states[m], from, to)?);
+    }
+    for s in &rerouted {
+        tmp.apply(&s.pixels, false);
+    }
+    for (&m, s) in lines.iter().zip(&rerouted) {
+        let old = sorted(&states[m].pixels);
+        let base = sorted(&s.pixels);
+        let ctx = Ctx {
+            grid: &tmp,
+            baseline: &base,
+            junctions: &s.junction_pixels,
+            closed: s.closed,
+            shared: Some(to),
+        };
+        // New pixels, and the vacated junction pixel if a re-route kept it.
+        let ok = s
+            .pixels
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| **p == from || old.binary_search(p).is_err())
+            .all(|(k, &q)| ctx.new_pixel_ok(&s.pixels, k, q));
+        if !ok {
+            return None;
+        }
+    }
+    let mut out = Vec::with_capacity(lines.len());
+    let mut sum = 0.0;
+    let mut evaluations = 0;
+    for (&m, mut s) in lines.iter().zip(rerouted) {
+        let base = sorted(&s.pixels);
+        let p = problem(m);
+        let e0 = p.energy(&s.pixels);
+        let before = s.pixels.clone();
+        let steps = greedy_line(
+            &mut s,
+            &p,
+            &tmp,
+            &base,
+            e0,
+            Some((to, JUNCTION_WINDOW)),
+            &mut evaluations,
+        );
+        let e = steps.last().copied().unwrap_or(e0);
+        tmp.apply(&before, true);
+        tmp.apply(&s.pixels, false);
+        sum += e;
+        out.push((s, e));
+    }
+    Some(JunctionMove {
+        to,
+        lines: out,
+        sum,
+        evaluations,
+    })
+}
+
+/// Re-routes a line whose junction moves from `from` to `to` (an
+/// 8-neighbour): on each side of each occurrence of the junction, the path
+/// is joined to `to` by dropping up to [`REROUTE_REACH`] free pixels next to
+/// the junction (the most that still leaves a pixel 8-adjacent to, or equal
+/// to, `to`), or else by one bridging pixel. `None` when neither works.
+pub fn reroute(state: &LineState, from: Pixel, to: Pixel) -> Option<LineState> {
+    let mut pixels = state.pixels.clone();
+    let mut fixed = state.fixed.clone();
+    let occurrences: Vec<usize> = (0..pixels.len())
+        .filter(|&i| fixed[i] && pixels[i] == from)
+        .collect();
+    if occurrences.is_empty() {
+        return None;
+    }
+    for &t in occurrences.iter().rev() {
+        // Right side first, so the left side's indices stay valid.
+        if t + 1 < pixels.len() {
+            let chain: Vec<(Pixel, bool)> = (t + 1..pixels.len())
+                .map(|i| (pixels[i], fixed[i]))
+                .collect();
+            let side = reroute_side(to, &chain)?;
+            pixels.truncate(t + 1);
+            fixed.truncate(t + 1);
+            for (p, f) in side {
+                pixels.push(p);
+                fixed.push(f);
+            }
+        }
+        if t > 0 {
+            let chain: Vec<(Pixel, bool)> = (0..t).rev().map(|i| (pixels[i], fixed[i])).collect();
+            let side = reroute_side(to, &chain)?;
+            let mut new_pixels: Vec<Pixel> = side.iter().rev().map(|s| s.0).collect();
+            let mut new_fixed: Vec<bool> = side.iter().rev().map(|s| s.1).collect();
+            new_pixels.extend_from_slice(&pixels[t..]);
+            new_fixed.extend_from_slice(&fixed[t..]);
+            pixels = new_pixels;
+            fixed = new_fixed;
+        }
+    }
+    for (p, f) in pixels.iter_mut().zip(&fixed) {
+        if *f && *p == from {
+            *p = to;
+        }
+    }
+    // A pixel may repeat only where the junction is (a loop back to it),
+    // and `to` appears only there.
+    if pixels.len() < 2 {
+        return None;
+    }
+    for (i, p) in pixels.iter().enumerate() {
+        let at_junction = fixed[i] && *p == to;
+        if (*p == to || pixels[..i].contains(p)) && !at_junction {
+            return None;
+        }
+    }
+    let junction_pixels = state
+        .junction_pixels
+        .iter()
+        .map(|&p| if p == from { to } else { p })
+        .collect();
+    Some(LineState {
+        pixels,
+        fixed,
+        closed: state.closed,
+        junction_pixels,
+        frozen: state.frozen,
+    })
+}
+
+/// One side of a junction: `chain` is the path leaving the junction
+/// (pixel, fixed), not including it. Returns the new side.
+fn reroute_side(to: Pixel, chain: &[(Pixel, bool)]) -> Option<Vec<(Pixel, bool)>> {
+    let reach = REROUTE_REACH.min(chain.len());
+    for k in (0..reach).rev() {
+        if chain[..k].iter().any(|c| c.1) {
+            continue;
+        }
+        let (p, f) = chain[k];
+        if p == to {
+            if !f && k + 1 < chain.len() {
+                return Some(chain[k + 1..].to_vec());
+            }
+        } else if p.is_8_neighbour(to) {
+            return Some(chain[k..].to_vec());
+        }
+    }
+    let first = chain.first()?.0;
+    let bridge = to
+        .neighbours8()
+        .into_iter()
+        .find(|b| b.is_8_neighbour(first) && *b != first)?;
+    let mut out = vec![(bridge, false)];
+    out.extend_from_slice(chain);
+    Some(out)
+}
