@@ -22,7 +22,8 @@ use crate::protocol::{
 };
 use crate::raster::Sprite;
 use crate::raster::bresenham::{
-    RasterLine, draw_lines, fill_without_lines, polyline_path_indices, rasterize_lines,
+    RasterLine, attachments, draw_attachments, draw_lines, fill_without_lines,
+    polyline_path_indices, rasterize_lines,
 };
 use crate::raster::downsample::downsample_lines;
 use crate::raster::io::{StagedDir, encode_gif, read_png, write_bytes_atomic, write_png_atomic};
@@ -228,6 +229,11 @@ pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
         .locate_all(&junction_points)
         .ok_or_else(|| Error::Internal("a junction lies outside the mesh".into()))?;
     let path_indices = polyline_path_indices(&features);
+    let attached = attachments(&features);
+    let attached_points: Vec<Point> = attached.iter().map(|a| a.area_pixel.center()).collect();
+    let attached_barys = locator
+        .locate_all(&attached_points)
+        .ok_or_else(|| Error::Internal("a dark area lies outside the mesh".into()))?;
     timings.mesh = ms(t);
 
     report("deform", 0)?;
@@ -299,13 +305,16 @@ pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
                 .frames
                 .iter()
                 .zip(&maps)
+                .zip(&motion.shapes)
                 .enumerate()
-                .map(|(n, (f, map))| {
+                .map(|(n, ((f, map), (_, _, shape)))| {
                     let mut img = fill_without_lines(&input.source, &features, map, &input.canvas);
                     draw_lines(&mut img, &f.lines);
                     if let Some(first) = initial.as_ref().and_then(|s| s.frames.get(n)) {
                         crate::optimize::fill::settle_vacated(&mut img, &first.lines, &f.lines);
                     }
+                    let targets = moved_pixels(&mesh, shape, &attached_barys, offset);
+                    draw_attachments(&mut img, &input.source, &f.lines, &attached, &targets);
                     img
                 })
                 .collect();
@@ -332,6 +341,8 @@ pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
                 let lines = downsample_lines(&features, &f.references, &f.lines, &f.junctions);
                 let mut img = fill_without_lines(&input.source, &features, map, &input.canvas);
                 draw_lines(&mut img, &lines);
+                let targets = moved_pixels(&mesh, shape, &attached_barys, offset);
+                draw_attachments(&mut img, &input.source, &lines, &attached, &targets);
                 images.push(img);
             }
             images
@@ -398,6 +409,19 @@ fn frame_lines(
         references: polylines,
         junctions: junctions.iter().map(|p| p.to_pixel()).collect(),
     }
+}
+
+/// The canvas pixels where embedded source points land in a frame.
+fn moved_pixels(
+    mesh: &Mesh,
+    shape: &[Point],
+    barys: &[Bary],
+    offset: crate::geom::Vector,
+) -> Vec<Pixel> {
+    barys
+        .iter()
+        .map(|b| (mesh.eval(shape, b) + offset).to_pixel())
+        .collect()
 }
 
 /// Deformed polylines of every line and deformed junction centres, in canvas
@@ -586,6 +610,16 @@ pub fn write_tween(
     tween: &Tween,
     progress: Progress<'_>,
 ) -> Result<()> {
+    // Ask before creating anything: a daemon whose job folder vanished while
+    // the frames were computed cancels here, so the folder is not re-created.
+    let frames_total = tween.frames.len();
+    if !progress(&ProgressReport {
+        stage: "write",
+        frames_done: 0,
+        frames_total,
+    }) {
+        return Err(Error::Cancelled);
+    }
     let staged = StagedDir::new(out_dir)?;
     let total = tween.frames.len();
     let mut listed = Vec::with_capacity(total);

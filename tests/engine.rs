@@ -16,7 +16,12 @@ use pixtween::raster::warp::Canvas;
 /// is not here: it thins every line to one pixel without staircase "L"
 /// corners, so a source drawn with L corners is not reproduced at rest; its
 /// own exactness tests are in `tests/peers.rs`.
-const METHODS: [Method; 4] = [Method::Nearest, Method::Bresenham, Method::Rotsprite, Method::Optimized];
+const METHODS: [Method; 4] = [
+    Method::Nearest,
+    Method::Bresenham,
+    Method::Rotsprite,
+    Method::Optimized,
+];
 
 fn demo(method: Method) -> TweenInput {
     pixtween::demo::input(method)
@@ -313,4 +318,135 @@ fn feature_source_threshold_and_mask_drive_extraction() {
     let explicit =
         pixtween::lines::extract(&input.source, &FeatureSource::Threshold(30)).expect("t");
     assert_eq!(explicit.lines, auto.lines);
+}
+
+/// Outlines that run into 2×2 dark blocks stay attached to them at every
+/// angle (the block is moved by the fill, the line by the rasterizer).
+#[test]
+fn outlines_running_into_dark_blocks_stay_attached() {
+    let k = [20, 12, 28, 255];
+    let sprite = Sprite::from_ascii(
+        &[
+            "..............",
+            "...#######....",
+            "..#ooooooo#...",
+            "..#ooooooo#...",
+            "..##oooooo##..",
+            "..##oooooo##..",
+            ".#oo#oooo#oo#.",
+            ".#oo#oooo#oo#.",
+            "..###oooo###..",
+            "....#oooo#....",
+            "....######....",
+            "..............",
+        ],
+        &[('#', k), ('o', [180, 120, 200, 255])],
+    );
+    let dark = |c: [u8; 4]| c == k;
+    let source_parts = pixtween::quality::dark_components(&sprite, dark);
+    assert_eq!(source_parts, 1);
+    for method in [Method::Bresenham, Method::Optimized, Method::Downsample] {
+        let anchors = vec![
+            Point::new(6.0, 2.0),
+            Point::new(6.0, 8.0),
+            Point::new(3.0, 5.0),
+        ];
+        for deg in 1..=40 {
+            let c = Point::new(6.5, 5.0);
+            let pose: Vec<Point> = anchors
+                .iter()
+                .map(|p| c + (*p - c).rotate(f64::from(deg).to_radians()))
+                .collect();
+            let input = TweenInput {
+                source: sprite.clone(),
+                anchors: anchors.clone(),
+                keyframes: vec![
+                    KeyPose {
+                        frame: 0,
+                        pose: anchors.clone(),
+                        easing: Easing::Linear,
+                    },
+                    KeyPose {
+                        frame: 1,
+                        pose,
+                        easing: Easing::Linear,
+                    },
+                ],
+                method,
+                features: FeatureSource::Auto,
+                canvas: Canvas {
+                    width: 20,
+                    height: 17,
+                    offset_x: 3,
+                    offset_y: 3,
+                },
+                weights: Default::default(),
+            };
+            let t = tween(&input, &no_progress).expect("tween");
+            let parts = pixtween::quality::dark_components(&t.frames[1].image, dark);
+            assert_eq!(
+                parts, 1,
+                "{method} at {deg}°: the outline broke into {parts} pieces"
+            );
+        }
+    }
+}
+
+/// Regression found by `pixtween quality` on gk_lilwiz (CC0, in
+/// `../shared/sprites/`) at 5°: its outline runs into two 2×2 dark blocks
+/// and broke away from them with `bresenham`. Reads the sprite where
+/// `../shared` exists (as on CI) and says so when it does not.
+#[test]
+fn regression_lilwiz_outline_stays_attached_to_its_dark_blocks() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/sprites/gk_lilwiz.png");
+    if !path.exists() {
+        eprintln!("skipped: {} is absent", path.display());
+        return;
+    }
+    let sprite = pixtween::raster::io::read_png(&path, &Default::default()).expect("png");
+    let dark = |c: [u8; 4]| c[3] != 0 && c[0].max(c[1]).max(c[2]) <= 30;
+    let before = pixtween::quality::dark_components(&sprite, dark);
+    let anchors = vec![
+        Point::new(11.0, 16.0),
+        Point::new(9.0, 2.0),
+        Point::new(10.0, 27.0),
+    ];
+    let c = Point::new(11.5, 14.5);
+    let pose: Vec<Point> = anchors
+        .iter()
+        .map(|p| c + (*p - c).rotate(5f64.to_radians()))
+        .collect();
+    for method in [Method::Bresenham, Method::Optimized] {
+        let input = TweenInput {
+            source: sprite.clone(),
+            anchors: anchors.clone(),
+            keyframes: vec![
+                KeyPose {
+                    frame: 0,
+                    pose: anchors.clone(),
+                    easing: Easing::Linear,
+                },
+                KeyPose {
+                    frame: 1,
+                    pose: pose.clone(),
+                    easing: Easing::Linear,
+                },
+            ],
+            method,
+            features: FeatureSource::Auto,
+            canvas: Canvas {
+                width: 36,
+                height: 42,
+                offset_x: 6,
+                offset_y: 6,
+            },
+            weights: Default::default(),
+        };
+        let t = tween(&input, &no_progress).expect("tween");
+        let after = pixtween::quality::dark_components(&t.frames[1].image, dark);
+        assert!(
+            after <= before,
+            "{method}: {after} outline pieces, the source has {before}"
+        );
+    }
 }

@@ -705,13 +705,22 @@ fn compare_writes_a_sheet_of_rows_by_columns() {
     let notes = write_comparison(&request, &out, true, None).unwrap();
     let sheet = read_png(&out, &Default::default()).unwrap();
     let (methods, skipped) = pixtween::quality::available_methods();
-    assert_eq!(notes.len(), skipped.len() + 1, "{notes:?}");
+    let ablation_rows = if pixtween::cli::compare::ablation_unavailable().is_none() {
+        3
+    } else {
+        0
+    };
+    assert_eq!(
+        notes.len(),
+        skipped.len() + usize::from(ablation_rows == 0),
+        "{notes:?}"
+    );
     let layout = Layout {
         frame_w: 26,
         frame_h: 24,
         scale: default_scale(26, 24),
         columns: 5,
-        rows: methods.len() as u32,
+        rows: methods.len() as u32 + ablation_rows,
         text_scale: 2,
     };
     // The widest caption decides the width when the frames are narrower.

@@ -213,7 +213,12 @@ struct OwnDaemon {
 impl OwnDaemon {
     /// Starts the daemon on `root` and waits for its first heartbeat.
     fn start(root: &Path, temporary: bool) -> Result<OwnDaemon> {
-        let d = Daemon::new(Config::new(root), Arc::new(PipelineRunner { limits: Default::default() }));
+        let d = Daemon::new(
+            Config::new(root),
+            Arc::new(PipelineRunner {
+                limits: Default::default(),
+            }),
+        );
         let stop = d.stop_flag();
         let handle = std::thread::Builder::new()
             .name("pixtween-daemon".into())

@@ -733,16 +733,38 @@ pub fn comparison_rows(input: &TweenInput) -> Result<(Vec<Row>, Vec<Method>)> {
 /// Why `--ablation` adds no rows in this build, or `None` when it can.
 pub fn ablation_unavailable() -> Option<&'static str> {
     if IMPLEMENTED_METHODS.contains(&Method::Optimized) {
-        // The optimizer's weights are not part of TweenInput in this build
-        // yet; the ablation rows are added when they are.
-        Some(
-            "--ablation needs the optimizer's weights in the tween input (w_qs = w_qj = w_tc = 0; w_tc = 0; full), which this build does not have yet",
-        )
+        None
     } else {
         Some(
             "--ablation needs the optimizer (method `optimized`), which this build lacks; no ablation rows drawn",
         )
     }
+}
+
+/// The paper's Figure 16 settings as extra `optimized` rows: shape only
+/// (w_qs = w_qj = w_tc = 0), no temporal term (w_tc = 0), and the full model
+/// (the request's own weights).
+fn ablation_rows(input: &TweenInput, outline: &Outline) -> Result<Vec<Row>> {
+    let full = input.weights;
+    let shape_only = crate::optimize::Weights {
+        qs: 0.0,
+        qj: 0.0,
+        tc: 0.0,
+        ..full
+    };
+    let no_temporal = crate::optimize::Weights { tc: 0.0, ..full };
+    [
+        ("optimized: shape only", shape_only),
+        ("optimized: no temporal", no_temporal),
+        ("optimized: full", full),
+    ]
+    .into_iter()
+    .map(|(label, w)| {
+        let mut inp = input.clone();
+        inp.weights = w;
+        row_for(&inp, Method::Optimized, label, outline)
+    })
+    .collect()
 }
 
 /// Writes the comparison sheet of `request` to `out`; returns the messages
@@ -756,20 +778,28 @@ pub fn write_comparison(
     let limits = Limits::default();
     // The request's own method does not matter: every method is run.
     let (_req, input) = load_request(request, Some(Method::Nearest.as_str()), &limits)?;
-    let (rows, skipped) = comparison_rows(&input).map_err(|e| match e {
+    let relabel = |e: Error| match e {
         Error::Request { field, message, .. } => Error::Request {
             file: request.to_path_buf(),
             field,
             message,
         },
         other => other,
-    })?;
+    };
+    let (mut rows, skipped) = comparison_rows(&input).map_err(relabel)?;
     let mut notes: Vec<String> = skipped
         .iter()
         .map(|m| format!("skipped method `{m}`: not available in this build"))
         .collect();
-    if ablation && let Some(why) = ablation_unavailable() {
-        notes.push(why.to_string());
+    if ablation {
+        match ablation_unavailable() {
+            Some(why) => notes.push(why.to_string()),
+            None => {
+                let outline =
+                    Outline::of_source(&input.source, &input.features).map_err(relabel)?;
+                rows.extend(ablation_rows(&input, &outline).map_err(relabel)?);
+            }
+        }
     }
     let (fw, fh) = (input.canvas.width, input.canvas.height);
     let scale = scale.unwrap_or_else(|| default_scale(fw, fh));

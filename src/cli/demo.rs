@@ -13,7 +13,7 @@ pub struct DemoArgs {
     #[arg(long, default_value = "pixtween-demo")]
     pub out: PathBuf,
     /// Rasterization method.
-    #[arg(long, default_value = "bresenham")]
+    #[arg(long, default_value = "optimized")]
     pub method: String,
 }
 

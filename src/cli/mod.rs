@@ -6,14 +6,14 @@
 
 pub mod aseprite;
 mod bench;
+pub mod compare;
 mod demo;
 mod inspect;
 pub mod package;
+pub mod quality;
 pub mod submit;
 mod tween;
 pub mod watch;
-pub mod compare;
-pub mod quality;
 
 use clap::{Parser, Subcommand};
 

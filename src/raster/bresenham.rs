@@ -191,13 +191,24 @@ pub fn attachments(features: &FeatureSet) -> Vec<Attachment> {
         if line.closed || line.pixels.is_empty() {
             continue;
         }
-        let ends = [(false, line.pixels[0], line.start_junction), (true, line.pixels[line.pixels.len() - 1], line.end_junction)];
+        let ends = [
+            (false, line.pixels[0], line.start_junction),
+            (true, line.pixels[line.pixels.len() - 1], line.end_junction),
+        ];
         for (at_end, p, junction) in ends {
             if junction.is_some() || (at_end && line.pixels.len() == 1) {
                 continue;
             }
-            if let Some(q) = p.neighbours8().into_iter().find(|q| features.is_dark_area(*q)) {
-                out.push(Attachment { line: m, at_end, area_pixel: q });
+            if let Some(q) = p
+                .neighbours8()
+                .into_iter()
+                .find(|q| features.is_dark_area(*q))
+            {
+                out.push(Attachment {
+                    line: m,
+                    at_end,
+                    area_pixel: q,
+                });
             }
         }
     }
@@ -208,10 +219,22 @@ pub fn attachments(features: &FeatureSet) -> Vec<Attachment> {
 /// in this frame to `targets[i]` (the attachment's dark-area pixel moved into
 /// this frame, canvas coordinates), in that pixel's source colour. When the
 /// two already touch this only repaints the area pixel itself.
-pub fn draw_attachments(frame: &mut Sprite, source: &Sprite, lines: &[RasterLine], attachments: &[Attachment], targets: &[Pixel]) {
+pub fn draw_attachments(
+    frame: &mut Sprite,
+    source: &Sprite,
+    lines: &[RasterLine],
+    attachments: &[Attachment],
+    targets: &[Pixel],
+) {
     for (a, target) in attachments.iter().zip(targets) {
-        let Some(line) = lines.get(a.line) else { continue };
-        let end = if a.at_end { line.pixels.last() } else { line.pixels.first() };
+        let Some(line) = lines.get(a.line) else {
+            continue;
+        };
+        let end = if a.at_end {
+            line.pixels.last()
+        } else {
+            line.pixels.first()
+        };
         let Some(&end) = end else { continue };
         let colour = source.get(a.area_pixel);
         for p in bresenham_segment(end, *target).into_iter().skip(1) {
