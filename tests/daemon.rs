@@ -1,8 +1,7 @@
 //! The folder protocol of `pixtween watch`, driven through the real binary
 //! (child processes) and, for engine behaviour that must be controlled
 //! (slow jobs, panics, cancel while running), through an in-process daemon
-//! with a fake engine. Tests that need real frames are `#[ignore = "needs
-//! engine"]` until the pipeline lands.
+//! with a fake engine. Tests named `engine_*` run the real pipeline.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 

@@ -1266,7 +1266,6 @@ fn dialog_submits_polls_with_a_timer_and_cancels() {
 
 /// Against the real `pixtween watch` once the daemon lands (issue 4).
 #[test]
-#[ignore = "needs daemon"]
 fn batch_tween_with_the_real_daemon() {
     let root = temp_dir("e2e-real");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_pixtween"))
