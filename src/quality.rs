@@ -338,6 +338,18 @@ pub fn turn_input(sprite: &Sprite, angle: f64, frames: u32, method: Method) -> T
     let anchors = auto_anchors(sprite);
     let c = sprite_centre(sprite);
     let pose = anchors.iter().map(|p| c + (*p - c).rotate(angle)).collect();
+    report_input(sprite, anchors, pose, frames, method)
+}
+
+/// A report motion: rest pose at frame 0, `pose` at `frames - 1`, on a
+/// [`turn_canvas`] with a margin of 3, automatic outline threshold.
+fn report_input(
+    sprite: &Sprite,
+    anchors: Vec<Point>,
+    pose: Vec<Point>,
+    frames: u32,
+    method: Method,
+) -> TweenInput {
     TweenInput {
         source: sprite.clone(),
         keyframes: two_keys(&anchors, pose, frames),
@@ -358,15 +370,7 @@ pub fn nod_input(sprite: &Sprite, angle: f64, frames: u32, method: Method) -> Tw
     if let (Some(&centre), Some(top)) = (anchors.first(), pose.get_mut(1)) {
         *top = centre + (*top - centre).rotate(angle);
     }
-    TweenInput {
-        source: sprite.clone(),
-        keyframes: two_keys(&anchors, pose, frames),
-        anchors,
-        method,
-        features: FeatureSource::Auto,
-        canvas: turn_canvas(sprite, 3),
-        weights: Default::default(),
-    }
+    report_input(sprite, anchors, pose, frames, method)
 }
 
 /// The methods of a comparison, in the order of the paper's discussion:
