@@ -25,10 +25,12 @@ mod request;
 mod result;
 
 pub use request::{
-    Canvas, Easing, FeatureSpec, Keyframe, Method, REQUEST_FORMAT, Request, Weights, parse_request,
-    parse_request_str,
+    Canvas, Easing, FeatureSpec, Keyframe, LayerRole, LayerSpec, MAX_LAYER_NAME_CHARS, Method,
+    REQUEST_FORMAT, Request, Weights, parse_request, parse_request_str,
 };
-pub use result::{FeatureStats, RESULT_FORMAT, ResultFile, ResultFrame, Timings, frame_file_name};
+pub use result::{
+    FeatureStats, RESULT_FORMAT, ResultFile, ResultFrame, ResultLayer, Timings, frame_file_name,
+};
 
 /// Every limit of the file interfaces and of a job, in one place
 /// (documented in `docs/limits.md`). The request parser, the PNG reader

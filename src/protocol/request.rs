@@ -123,11 +123,51 @@ pub struct Keyframe {
     pub easing: Easing,
 }
 
+/// What a layer of a layered request does (see [`LayerSpec`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum LayerRole {
+    /// Line art: every opaque pixel is a feature pixel, rasterized by the
+    /// request's method.
+    Lines,
+    /// Colours, deformed by the same motion as the lines.
+    #[default]
+    Fill,
+}
+
+impl LayerRole {
+    /// The name used in JSON.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LayerRole::Lines => "lines",
+            LayerRole::Fill => "fill",
+        }
+    }
+}
+
+/// One layer of a layered request: its own PNG, tweened with one shared
+/// mesh and motion (`docs/request-format.md`, "Layers").
+#[derive(Clone, Debug, PartialEq)]
+pub struct LayerSpec {
+    /// `[A-Za-z0-9_-]{1,64}`, unique (ignoring ASCII case): the name of the
+    /// layer's output folder.
+    pub name: String,
+    /// The layer's PNG, resolved against the request file's folder.
+    pub source: PathBuf,
+    pub role: LayerRole,
+}
+
+/// Longest layer name, in characters.
+pub const MAX_LAYER_NAME_CHARS: usize = 64;
+
 /// A validated `pixtween/1` request.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Request {
-    /// The sprite, resolved against the request file's folder.
+    /// The sprite, resolved against the request file's folder; empty when
+    /// the request gives [`Request::layers`] instead.
     pub source: PathBuf,
+    /// The layers, top first, when the request gives `layers` instead of
+    /// `source` (then never empty); empty otherwise.
+    pub layers: Vec<LayerSpec>,
     /// Anchor names and rest positions, sorted by name (byte order).
     pub anchors: Vec<(String, Point)>,
     /// At least one; frames strictly increase and the first is frame 0.
@@ -242,6 +282,18 @@ impl Serialize for KeyframeJson<'_> {
     }
 }
 
+struct LayerJson<'a>(&'a LayerSpec);
+
+impl Serialize for LayerJson<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let mut st = s.serialize_struct("Layer", 3)?;
+        st.serialize_field("name", &self.0.name)?;
+        st.serialize_field("source", &path_string(&self.0.source))?;
+        st.serialize_field("role", self.0.role.as_str())?;
+        st.end()
+    }
+}
+
 impl Serialize for FeatureSpec {
     fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
         let mut m = s.serialize_map(Some(1))?;
@@ -292,7 +344,12 @@ impl Serialize for Request {
         let n = if self.canvas.is_some() { 8 } else { 7 };
         let mut st = s.serialize_struct("Request", n)?;
         st.serialize_field("format", REQUEST_FORMAT)?;
-        st.serialize_field("source", &path_string(&self.source))?;
+        if self.layers.is_empty() {
+            st.serialize_field("source", &path_string(&self.source))?;
+        } else {
+            let layers: Vec<LayerJson<'_>> = self.layers.iter().map(LayerJson).collect();
+            st.serialize_field("layers", &layers)?;
+        }
         let rest = self.rest_pose();
         let rest_pose = Pose {
             names: &self.anchors,
@@ -529,6 +586,7 @@ impl Parser<'_> {
         const FIELDS: &[&str] = &[
             "format",
             "source",
+            "layers",
             "anchors",
             "keyframes",
             "method",
@@ -549,10 +607,19 @@ impl Parser<'_> {
             return Err(self.type_err("format", &format!("\"{REQUEST_FORMAT}\""), format));
         }
 
-        let source = self.file_path(
-            "source",
-            self.required(&obj, "source", "the sprite's PNG file")?,
-        )?;
+        let (source, layers) = match (obj.get("source"), obj.get("layers")) {
+            (Some(_), Some(_)) => {
+                return Err(self.err("layers", "give either `source` or `layers`, not both"));
+            }
+            (None, None) => {
+                return Err(self.err(
+                    "source",
+                    "missing required field; expected the sprite's PNG file (or `layers`)",
+                ));
+            }
+            (Some(v), None) => (self.file_path("source", v)?, Vec::new()),
+            (None, Some(v)) => (PathBuf::new(), self.layers(v)?),
+        };
         let anchors =
             self.anchors(self.required(&obj, "anchors", "an object of named points")?)?;
         let keyframes = self.keyframes(
@@ -578,8 +645,15 @@ impl Parser<'_> {
             None => Weights::default(),
             Some(v) => self.weights(v)?,
         };
+        if layers.iter().any(|l| l.role == LayerRole::Lines) && obj.get("features").is_some() {
+            return Err(self.err(
+                "features",
+                "a request with a `lines` layer takes its feature lines from that layer; leave `features` out",
+            ));
+        }
         Ok(Request {
             source,
+            layers,
             anchors,
             keyframes,
             method,
@@ -587,6 +661,89 @@ impl Parser<'_> {
             canvas,
             weights,
         })
+    }
+
+    fn layers(&self, value: &Json) -> Result<Vec<LayerSpec>> {
+        let Json::Arr(items) = value else {
+            return Err(self.type_err("layers", "an array of layers", value));
+        };
+        if items.is_empty() {
+            return Err(self.err("layers", "expected at least one layer"));
+        }
+        if items.len() > self.limits.max_anchors {
+            return Err(self.too_large(
+                "layers",
+                format!(
+                    "{} layers; at most {} are allowed",
+                    items.len(),
+                    self.limits.max_anchors
+                ),
+            ));
+        }
+        let mut out: Vec<LayerSpec> = Vec::with_capacity(items.len());
+        for (i, item) in items.iter().enumerate() {
+            let obj = self.object(
+                index_path("layers", i),
+                item,
+                "a layer object {\"name\": …, \"source\": …, \"role\": …}",
+                &["name", "source", "role"],
+            )?;
+            let name_path = obj.child("name");
+            let what = format!(
+                "a layer name of 1 to {MAX_LAYER_NAME_CHARS} characters from A-Z, a-z, 0-9, `_` and `-`"
+            );
+            let name_v = self.required(&obj, "name", &what)?;
+            let name = self.string(&name_path, name_v, &what)?;
+            let len = name.chars().count();
+            if len == 0
+                || len > MAX_LAYER_NAME_CHARS
+                || !name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+            {
+                return Err(self.type_err(&name_path, &what, name_v));
+            }
+            if let Some(prev) = out.iter().position(|l| l.name.eq_ignore_ascii_case(name)) {
+                return Err(self.err(
+                    &name_path,
+                    format!(
+                        "layer name {} is already used by layers[{prev}] (names are folder names and must differ, ignoring case)",
+                        quote(name)
+                    ),
+                ));
+            }
+            let source_path = obj.child("source");
+            let source = self.file_path(
+                &source_path,
+                self.required(&obj, "source", "the layer's PNG file")?,
+            )?;
+            let role = match obj.get("role") {
+                None => LayerRole::default(),
+                Some(v) => {
+                    let path = obj.child("role");
+                    let what = "one of lines, fill";
+                    match self.string(&path, v, what)? {
+                        "lines" => LayerRole::Lines,
+                        "fill" => LayerRole::Fill,
+                        _ => return Err(self.type_err(&path, what, v)),
+                    }
+                }
+            };
+            if role == LayerRole::Lines
+                && let Some(prev) = out.iter().position(|l| l.role == LayerRole::Lines)
+            {
+                return Err(self.err(
+                    &obj.child("role"),
+                    format!("only one layer may have role `lines`; layers[{prev}] already has it"),
+                ));
+            }
+            out.push(LayerSpec {
+                name: name.to_string(),
+                source,
+                role,
+            });
+        }
+        Ok(out)
     }
 
     fn anchor_name(&self, path: &str, name: &str) -> Result<()> {

@@ -57,6 +57,19 @@ pub struct Timings {
     pub total: f64,
 }
 
+/// The frames of one layer of a layered request.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ResultLayer {
+    /// The layer's name, which is also its folder inside the output folder.
+    pub name: String,
+    /// `lines` or `fill`.
+    pub role: String,
+    /// The layer's frames, file names relative to the output folder
+    /// (`<name>/frame_0000.png`), in frame order.
+    pub files: Vec<String>,
+}
+
 /// The whole `result.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -67,6 +80,10 @@ pub struct ResultFile {
     pub frames: Vec<ResultFrame>,
     pub features: FeatureStats,
     pub timings_ms: Timings,
+    /// Layered requests only: each layer's frames, top layer first (the
+    /// `frames` are then the composite).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub layers: Vec<ResultLayer>,
     /// Free-form additions (statistics, diagnostics); written only when
     /// not empty. Sorted by key.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
@@ -86,6 +103,7 @@ impl ResultFile {
             frames,
             features,
             timings_ms,
+            layers: Vec::new(),
             extra: BTreeMap::new(),
         }
     }
