@@ -31,6 +31,8 @@ use crate::raster::nearest::nearest;
 use crate::raster::rotsprite::rotsprite;
 use crate::raster::warp::{Canvas, inverse_map};
 
+pub mod layers;
+
 pub use crate::optimize::Weights;
 pub use crate::protocol::Method;
 
@@ -93,6 +95,9 @@ pub struct Tween {
     pub lines: Option<LineSequence>,
     /// What the optimizer did (method `optimized`).
     pub optimize_trace: Option<crate::optimize::Trace>,
+    /// The deformed vertex positions of `mesh` in each frame (source
+    /// coordinates), in frame order: the motion every layer shares.
+    pub shapes: Vec<Vec<Point>>,
 }
 
 impl Tween {
@@ -367,6 +372,7 @@ pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
         timings,
         lines,
         optimize_trace,
+        shapes: motion.shapes.into_iter().map(|(_, _, s)| s).collect(),
     })
 }
 
@@ -470,6 +476,26 @@ pub fn load_request(
     limits: &Limits,
 ) -> Result<(Request, TweenInput)> {
     let req = crate::protocol::parse_request(request_path, limits)?;
+    if !req.layers.is_empty() {
+        return Err(Error::request(
+            request_path,
+            Some("layers".to_string()),
+            "this command takes a request with one `source`, not `layers`",
+        ));
+    }
+    let method = request_method(request_path, &req, method)?;
+    let source = read_png(&req.source, limits)?;
+    let input = input_for_source(request_path, &req, method, source, &req.source, limits)?;
+    Ok((req, input))
+}
+
+/// The method to run: `method` (a command-line override) or the request's,
+/// refused when this build cannot run it.
+pub(crate) fn request_method(
+    request_path: &Path,
+    req: &Request,
+    method: Option<&str>,
+) -> Result<Method> {
     let method = match method {
         None => req.method,
         Some(name) => Method::parse(name).ok_or_else(|| {
@@ -495,10 +521,23 @@ pub fn load_request(
             ),
         ));
     }
-    let source = read_png(&req.source, limits)?;
+    Ok(method)
+}
+
+/// The engine's input for `req` with its sprite `source` (read from
+/// `source_path`, named in errors) already loaded: anchors checked against
+/// the sprite, the mask read, the canvas and output size checked.
+pub(crate) fn input_for_source(
+    request_path: &Path,
+    req: &Request,
+    method: Method,
+    source: Sprite,
+    source_path: &Path,
+    limits: &Limits,
+) -> Result<TweenInput> {
     if source.opaque_count() == 0 {
         return Err(Error::image(
-            &req.source,
+            source_path,
             "the sprite is fully transparent: there is nothing to animate",
         ));
     }
@@ -574,7 +613,7 @@ pub fn load_request(
         weights: req.weights,
         source,
     };
-    Ok((req, input))
+    Ok(input)
 }
 
 /// Errors from the core carry no file name; give them the request's.
@@ -715,6 +754,16 @@ pub fn run_request_file_limited(
         progress(r)
     };
     let run = || -> Result<RunSummary> {
+        let req = crate::protocol::parse_request(request, limits)?;
+        if !req.layers.is_empty() {
+            let input = layers::load_layered(request, &req, method, limits)?;
+            let tween = layers::tween_layers(&input, &budgeted).map_err(|e| relabel(e, request))?;
+            layers::write_layered(out_dir, &input, &tween, &budgeted)?;
+            return Ok(RunSummary {
+                frames: tween.composite.frames.len(),
+                method: input.base.method,
+            });
+        }
         let (_req, input) = load_request(request, method, limits)?;
         let tween = tween(&input, &budgeted).map_err(|e| relabel(e, request))?;
         write_tween(out_dir, &input, &tween, &budgeted)?;

@@ -1,0 +1,382 @@
+//! Layered sprites: one deformation for many layers, with a line-art layer
+//! driving the outlines (issue 8).
+//!
+//! The paper (§3) tweens one sprite: one mesh over its opaque pixels, one
+//! set of anchors, one ARAP motion, one set of feature lines. Artists often
+//! keep line art and flat colours on separate layers; tweening each layer
+//! on its own would give each its own mesh and motion, and the character
+//! would fall apart. Here the layers (listed top first) are **composited**
+//! into one sprite (each pixel takes the topmost opaque layer's colour), and
+//! that composite is what is meshed, anchored and deformed, exactly as a
+//! single sprite. The feature lines are those of the `lines` layer, if any
+//! (every opaque pixel of it is a feature pixel whatever its colour:
+//! [`FeatureSource::Mask`] of that layer), otherwise those the request's
+//! `features` find in the composite (dark pixels, as for one layer).
+//!
+//! **Splitting by provenance.** Methods `nearest`, `bresenham`,
+//! `optimized` and `downsample` never blend: every output pixel is a copy
+//! of one source pixel (the fill samples the nearest non-line source pixel,
+//! a line pixel takes the colour of the source line pixel it came from, the
+//! optimizer and the down-sampler recolour from those). So the single-layer
+//! pipeline is run once on a *provenance sprite*: the composite with every
+//! opaque pixel replaced by a unique colour that encodes its position
+//! (feature lines fixed beforehand from the real composite, so the run is
+//! the same run). Each output pixel then names the source pixel `s` it
+//! shows, and **every layer's frame shows that layer's own pixel at `s`**
+//! (transparent where the layer has none). Consequences, all tested in
+//! `tests/layers.rs`:
+//!
+//! * the layers stacked again (top first) give exactly the single-layer
+//!   result of the composite sprite;
+//! * the `lines` layer is what the chosen method rasterized (its line
+//!   pixels come from source line pixels, which belong to it); a `fill`
+//!   layer is the method's nearest-neighbour fill of that layer (pixels
+//!   that land on an old outline pixel take the nearest non-line pixel, so
+//!   flats reach up to the moved lines without holes), plus its own pixels
+//!   under the moved lines when the flats were drawn under the line art;
+//! * a layer's colours stay within its own palette, and a layer empty on
+//!   the source gives fully transparent frames.
+//!
+//! **RotSprite** compares colours (Scale2x), so a provenance sprite would
+//! change what it does. With `rotsprite` each layer is instead run through
+//! [`rotsprite`] with the same inverse maps (same mesh, same motion), and
+//! the composite frames are the layer frames stacked. Its colour decisions
+//! then see only the layer's own pixels, so the stack can differ from
+//! RotSprite of the composite near where layers meet.
+
+use std::path::Path;
+
+use crate::error::{Error, Result};
+use crate::lines::FeatureSource;
+use crate::protocol::{
+    FeatureStats, LayerRole, Limits, Request, ResultFile, ResultFrame, ResultLayer,
+    Timings as ProtocolTimings, frame_file_name,
+};
+use crate::raster::Sprite;
+use crate::raster::bresenham::RasterLine;
+use crate::raster::image::{Rgba, TRANSPARENT, is_opaque};
+use crate::raster::io::{StagedDir, encode_gif, read_png, write_bytes_atomic, write_png_atomic};
+use crate::raster::rotsprite::rotsprite;
+use crate::raster::warp::inverse_map;
+
+use super::{
+    Method, Progress, ProgressReport, Tween, TweenInput, input_for_source, preview_scale,
+    request_method, tween,
+};
+
+/// One layer's source image.
+#[derive(Clone, Debug)]
+pub struct Layer {
+    /// Folder-safe, unique name (see [`crate::protocol::LayerSpec`]).
+    pub name: String,
+    pub role: LayerRole,
+    pub image: Sprite,
+}
+
+/// A validated layered tween.
+#[derive(Clone, Debug)]
+pub struct LayeredInput {
+    /// Top first; all the size of `base.source`.
+    pub layers: Vec<Layer>,
+    /// The tween of the composite: `base.source` is [`composite`] of the
+    /// layers, `base.features` the `lines` layer as a mask (when there is
+    /// one) or the request's features.
+    pub base: TweenInput,
+}
+
+/// The result of a layered tween.
+#[derive(Clone, Debug)]
+pub struct LayeredTween {
+    /// The tween of the composite, its frames the layer frames stacked.
+    pub composite: Tween,
+    /// `frames[layer][i]`: layer `layer` (input order) in frame `i` of
+    /// `composite.frames`.
+    pub frames: Vec<Vec<Sprite>>,
+}
+
+/// The layers stacked, top first: each pixel is the first layer's that is
+/// opaque there. `None` without layers or when sizes differ.
+pub fn composite<'a>(layers: impl IntoIterator<Item = &'a Sprite>) -> Option<Sprite> {
+    let mut it = layers.into_iter();
+    let mut out = it.next()?.clone();
+    for layer in it {
+        if (layer.width(), layer.height()) != (out.width(), out.height()) {
+            return None;
+        }
+        for (o, c) in out.pixels_mut().iter_mut().zip(layer.pixels()) {
+            if !is_opaque(*o) {
+                *o = *c;
+            }
+        }
+    }
+    Some(out)
+}
+
+/// Builds the layered input from the layers (top first) and a
+/// single-layer input whose `source` is ignored (replaced by the
+/// composite) and whose `features` apply only when no layer has role
+/// [`LayerRole::Lines`].
+pub fn layered_input(layers: Vec<Layer>, mut base: TweenInput) -> Result<LayeredInput> {
+    let source = composite(layers.iter().map(|l| &l.image)).ok_or_else(|| {
+        Error::request(
+            Path::new(""),
+            Some("layers".to_string()),
+            "the layers must all be the same size",
+        )
+    })?;
+    if let Some(lines) = layers.iter().find(|l| l.role == LayerRole::Lines) {
+        base.features = FeatureSource::Mask(lines.image.clone());
+    }
+    base.source = source;
+    Ok(LayeredInput { layers, base })
+}
+
+/// Loads a request with `layers`: every layer read and checked to be the
+/// size of the first, then the composite checked as a single source would
+/// be (anchors on it, canvas, output size).
+pub fn load_layered(
+    request_path: &Path,
+    req: &Request,
+    method: Option<&str>,
+    limits: &Limits,
+) -> Result<LayeredInput> {
+    let method = request_method(request_path, req, method)?;
+    let mut layers: Vec<Layer> = Vec::with_capacity(req.layers.len());
+    for spec in &req.layers {
+        let image = read_png(&spec.source, limits)?;
+        if let Some(first) = layers.first()
+            && (image.width(), image.height()) != (first.image.width(), first.image.height())
+        {
+            return Err(Error::image(
+                &spec.source,
+                format!(
+                    "layer `{}` is {}×{} but layer `{}` is {}×{}: all layers must be the same size",
+                    spec.name,
+                    image.width(),
+                    image.height(),
+                    first.name,
+                    first.image.width(),
+                    first.image.height()
+                ),
+            ));
+        }
+        layers.push(Layer {
+            name: spec.name.clone(),
+            role: spec.role,
+            image,
+        });
+    }
+    let source = composite(layers.iter().map(|l| &l.image))
+        .ok_or_else(|| Error::Internal("layers of different sizes".into()))?;
+    let base = input_for_source(request_path, req, method, source, request_path, limits)?;
+    layered_input(layers, base)
+}
+
+/// The provenance colour of source pixel index `i` (alpha never 0).
+fn encode(i: usize) -> Option<Rgba> {
+    let hi = i >> 24;
+    (hi < 255).then_some([i as u8, (i >> 8) as u8, (i >> 16) as u8, hi as u8 + 1])
+}
+
+/// The source pixel index a provenance colour names.
+fn decode(c: Rgba) -> Option<usize> {
+    is_opaque(c).then(|| {
+        usize::from(c[0])
+            | usize::from(c[1]) << 8
+            | usize::from(c[2]) << 16
+            | usize::from(c[3] - 1) << 24
+    })
+}
+
+/// The composite with every opaque pixel replaced by its provenance colour.
+fn provenance_sprite(source: &Sprite) -> Result<Sprite> {
+    let pixels = source
+        .pixels()
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            if is_opaque(*c) {
+                encode(i).ok_or_else(|| Error::Internal("sprite too large for layers".into()))
+            } else {
+                Ok(TRANSPARENT)
+            }
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Sprite::from_pixels(source.width(), source.height(), pixels)
+        .ok_or_else(|| Error::Internal("provenance sprite size".into()))
+}
+
+/// `image` (provenance colours) with each pixel replaced by `layer`'s pixel
+/// at the source pixel it names.
+fn resolve(image: &Sprite, layer: &Sprite) -> Result<Sprite> {
+    let pixels = image
+        .pixels()
+        .iter()
+        .map(|c| match decode(*c) {
+            None => Ok(TRANSPARENT),
+            Some(i) => layer
+                .pixels()
+                .get(i)
+                .copied()
+                .ok_or_else(|| Error::Internal(format!("provenance {i} outside the sprite"))),
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Sprite::from_pixels(image.width(), image.height(), pixels)
+        .ok_or_else(|| Error::Internal("frame size".into()))
+}
+
+fn resolve_line(line: &mut RasterLine, source: &Sprite) {
+    for c in &mut line.colours {
+        *c = decode(*c)
+            .and_then(|i| source.pixels().get(i).copied())
+            .unwrap_or(TRANSPARENT);
+    }
+}
+
+/// Runs a layered tween (module doc): one mesh, one motion, one set of
+/// feature lines for all layers.
+pub fn tween_layers(input: &LayeredInput, progress: Progress<'_>) -> Result<LayeredTween> {
+    let base = &input.base;
+    if base.method == Method::Rotsprite {
+        let mut t = tween(base, progress)?;
+        let mut frames: Vec<Vec<Sprite>> = vec![Vec::new(); input.layers.len()];
+        for shape in &t.shapes {
+            let map = inverse_map(&t.mesh, shape, &base.canvas);
+            for (layer, out) in input.layers.iter().zip(&mut frames) {
+                out.push(rotsprite(&layer.image, &map, &base.canvas));
+            }
+        }
+        for (i, f) in t.frames.iter_mut().enumerate() {
+            f.image = composite(frames.iter().filter_map(|l| l.get(i)))
+                .unwrap_or_else(|| Sprite::new(base.canvas.width, base.canvas.height));
+        }
+        return Ok(LayeredTween {
+            composite: t,
+            frames,
+        });
+    }
+    // Fix the feature pixels from the real composite, then run on the
+    // provenance sprite with exactly those pixels as its mask.
+    let (raw, threshold) = crate::lines::extract::dark_mask(&base.source, &base.features)?;
+    let mask_pixels = raw
+        .iter()
+        .map(|&d| if d { [0, 0, 0, 255] } else { TRANSPARENT })
+        .collect();
+    let mask = Sprite::from_pixels(base.source.width(), base.source.height(), mask_pixels)
+        .ok_or_else(|| Error::Internal("mask size".into()))?;
+    let mut prov = base.clone();
+    prov.source = provenance_sprite(&base.source)?;
+    prov.features = FeatureSource::Mask(mask);
+    let mut t = tween(&prov, progress)?;
+    t.features.threshold = threshold;
+    let frames = input
+        .layers
+        .iter()
+        .map(|l| {
+            t.frames
+                .iter()
+                .map(|f| resolve(&f.image, &l.image))
+                .collect::<Result<Vec<_>>>()
+        })
+        .collect::<Result<Vec<_>>>()?;
+    for f in &mut t.frames {
+        f.image = resolve(&f.image, &base.source)?;
+    }
+    if let Some(seq) = &mut t.lines {
+        for fl in &mut seq.frames {
+            for line in &mut fl.lines {
+                resolve_line(line, &base.source);
+            }
+        }
+    }
+    Ok(LayeredTween {
+        composite: t,
+        frames,
+    })
+}
+
+/// Writes a layered tween into `out_dir` (created complete by one rename):
+/// the composite as `frame_NNNN.png` and `preview.gif`, each layer's
+/// frames as `<layer>/frame_NNNN.png`, and `result.json` listing both.
+pub fn write_layered(
+    out_dir: &Path,
+    input: &LayeredInput,
+    tween: &LayeredTween,
+    progress: Progress<'_>,
+) -> Result<()> {
+    let t = &tween.composite;
+    let total = t.frames.len() * (input.layers.len() + 1);
+    let ask = |done: usize| {
+        if progress(&ProgressReport {
+            stage: "write",
+            frames_done: done,
+            frames_total: total,
+        }) {
+            Ok(())
+        } else {
+            Err(Error::Cancelled)
+        }
+    };
+    ask(0)?;
+    let staged = StagedDir::new(out_dir)?;
+    let mut done = 0;
+    let mut listed = Vec::with_capacity(t.frames.len());
+    for f in &t.frames {
+        ask(done)?;
+        let name = frame_file_name(f.frame);
+        write_png_atomic(&staged.path().join(&name), &f.image)?;
+        listed.push(ResultFrame {
+            frame: f.frame,
+            file: name,
+            keyframe: f.keyframe,
+        });
+        done += 1;
+    }
+    let mut layers = Vec::with_capacity(input.layers.len());
+    for (layer, frames) in input.layers.iter().zip(&tween.frames) {
+        let dir = staged.path().join(&layer.name);
+        std::fs::create_dir(&dir).map_err(|e| Error::io(&dir, e))?;
+        let mut files = Vec::with_capacity(frames.len());
+        for (f, image) in t.frames.iter().zip(frames) {
+            ask(done)?;
+            let name = frame_file_name(f.frame);
+            write_png_atomic(&dir.join(&name), image)?;
+            files.push(format!("{}/{name}", layer.name));
+            done += 1;
+        }
+        layers.push(ResultLayer {
+            name: layer.name.clone(),
+            role: layer.role.as_str().to_string(),
+            files,
+        });
+    }
+    let images: Vec<Sprite> = t.frames.iter().map(|f| f.image.clone()).collect();
+    let gif = encode_gif(&images, preview_scale(&input.base.canvas), 100)?;
+    write_bytes_atomic(&staged.path().join("preview.gif"), &gif)?;
+    let tm = &t.timings;
+    let method = input.base.method;
+    let mut result = ResultFile::new(
+        method,
+        listed,
+        FeatureStats {
+            threshold: t.features.threshold,
+            lines: t.features.lines.len(),
+            junctions: t.features.junctions.len(),
+        },
+        ProtocolTimings {
+            extract: tm.extract,
+            mesh: tm.mesh,
+            deform: tm.deform,
+            raster: tm.raster,
+            optimize: (method == Method::Optimized).then_some(tm.optimize),
+            total: tm.total,
+        },
+    );
+    result.layers = layers;
+    write_bytes_atomic(
+        &staged.path().join("result.json"),
+        result.to_json_string().as_bytes(),
+    )?;
+    staged.commit()?;
+    Ok(())
+}
