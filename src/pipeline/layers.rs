@@ -38,15 +38,19 @@
 //!   the source gives fully transparent frames.
 //!
 //! **RotSprite** compares colours (Scale2x), so a provenance sprite would
-//! change what it does. With `rotsprite` each layer is instead run through
-//! [`rotsprite`] with the same inverse maps (same mesh, same motion), and
-//! the composite frames are the layer frames stacked. Its colour decisions
-//! then see only the layer's own pixels, so the stack can differ from
-//! RotSprite of the composite near where layers meet.
+//! change what it does. With `rotsprite` the composite is run as one
+//! sprite, and each output pixel is attributed to the source pixel nearest
+//! to its inverse-mapped point (within the 5×5 block around it) that has
+//! the colour RotSprite chose; every layer shows its own pixel there. The
+//! stack is again exactly RotSprite of the composite. (Running RotSprite
+//! on each layer alone was tried first: its Scale2x decisions then see
+//! transparency where the other layers are, and the stacked outlines of
+//! the demo differ from the composite's from frame 1 on.)
 
 use std::path::Path;
 
 use crate::error::{Error, Result};
+use crate::geom::Point;
 use crate::lines::FeatureSource;
 use crate::protocol::{
     FeatureStats, LayerRole, Limits, Request, ResultFile, ResultFrame, ResultLayer,
@@ -56,8 +60,7 @@ use crate::raster::Sprite;
 use crate::raster::bresenham::RasterLine;
 use crate::raster::image::{Rgba, TRANSPARENT, is_opaque};
 use crate::raster::io::{StagedDir, encode_gif, read_png, write_bytes_atomic, write_png_atomic};
-use crate::raster::rotsprite::rotsprite;
-use crate::raster::warp::inverse_map;
+use crate::raster::warp::{Canvas, inverse_map};
 
 use super::{
     Method, Progress, ProgressReport, Tween, TweenInput, input_for_source, preview_scale,
@@ -225,6 +228,51 @@ fn resolve(image: &Sprite, layer: &Sprite) -> Result<Sprite> {
         .ok_or_else(|| Error::Internal("frame size".into()))
 }
 
+/// For each pixel of a RotSprite frame of `source`, the source pixel it
+/// shows: of the pixels within the 5×5 block around the mapped point that
+/// have the colour RotSprite chose, the nearest to the point (ties: first
+/// in row-major order); `None` for transparent pixels.
+fn attribute(image: &Sprite, map: &[Option<Point>], source: &Sprite) -> Vec<Option<usize>> {
+    image
+        .pixels()
+        .iter()
+        .zip(map)
+        .map(|(c, m)| {
+            let p = (*m)?;
+            if !is_opaque(*c) {
+                return None;
+            }
+            let centre = p.to_pixel();
+            let mut best: Option<(f64, usize)> = None;
+            for dy in -2..=2 {
+                for dx in -2..=2 {
+                    let q = centre.offset(dx, dy);
+                    if source.contains(q) && source.get(q) == *c {
+                        let d = (q.center() - p).length_squared();
+                        if best.is_none_or(|(bd, _)| d < bd) {
+                            best = source.index(q).map(|i| (d, i));
+                        }
+                    }
+                }
+            }
+            best.map(|(_, i)| i).or_else(|| source.index(centre))
+        })
+        .collect()
+}
+
+/// `layer`'s pixel at each attributed source pixel.
+fn pick(origin: &[Option<usize>], layer: &Sprite, canvas: &Canvas) -> Result<Sprite> {
+    let pixels = origin
+        .iter()
+        .map(|o| {
+            o.and_then(|i| layer.pixels().get(i).copied())
+                .unwrap_or(TRANSPARENT)
+        })
+        .collect();
+    Sprite::from_pixels(canvas.width, canvas.height, pixels)
+        .ok_or_else(|| Error::Internal("frame size".into()))
+}
+
 fn resolve_line(line: &mut RasterLine, source: &Sprite) {
     for c in &mut line.colours {
         *c = decode(*c)
@@ -238,17 +286,14 @@ fn resolve_line(line: &mut RasterLine, source: &Sprite) {
 pub fn tween_layers(input: &LayeredInput, progress: Progress<'_>) -> Result<LayeredTween> {
     let base = &input.base;
     if base.method == Method::Rotsprite {
-        let mut t = tween(base, progress)?;
+        let t = tween(base, progress)?;
         let mut frames: Vec<Vec<Sprite>> = vec![Vec::new(); input.layers.len()];
-        for shape in &t.shapes {
+        for (f, shape) in t.frames.iter().zip(&t.shapes) {
             let map = inverse_map(&t.mesh, shape, &base.canvas);
+            let origin = attribute(&f.image, &map, &base.source);
             for (layer, out) in input.layers.iter().zip(&mut frames) {
-                out.push(rotsprite(&layer.image, &map, &base.canvas));
+                out.push(pick(&origin, &layer.image, &base.canvas)?);
             }
-        }
-        for (i, f) in t.frames.iter_mut().enumerate() {
-            f.image = composite(frames.iter().filter_map(|l| l.get(i)))
-                .unwrap_or_else(|| Sprite::new(base.canvas.width, base.canvas.height));
         }
         return Ok(LayeredTween {
             composite: t,

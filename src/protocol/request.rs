@@ -375,7 +375,10 @@ impl Serialize for Request {
             .collect();
         st.serialize_field("keyframes", &keyframes)?;
         st.serialize_field("method", &self.method)?;
-        st.serialize_field("features", &self.features)?;
+        // A `lines` layer gives the features; the field is refused then.
+        if !self.layers.iter().any(|l| l.role == LayerRole::Lines) {
+            st.serialize_field("features", &self.features)?;
+        }
         if let Some(c) = &self.canvas {
             st.serialize_field("canvas", c)?;
         }
