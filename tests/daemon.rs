@@ -1073,3 +1073,46 @@ fn engine_fifty_jobs_all_end_in_done() {
         );
     }
 }
+
+#[test]
+fn engine_layered_job_ends_in_done_with_each_layers_frames() {
+    let root = Root::new("layers");
+    let _d = Proc::start(&root, &["--jobs", "1"]);
+    let mut r = request(Some("bresenham"));
+    r.as_object_mut().unwrap().remove("source");
+    r["layers"] = json!([{"name": "top", "source": "sprite.png", "role": "fill"},
+                         {"name": "under", "source": "under.png", "role": "fill"}]);
+    let under = image::RgbaImage::new(sprite().width(), sprite().height());
+    drop_job(
+        &root,
+        "layered",
+        &[
+            ("job.json".into(), r.to_string().into_bytes()),
+            ("sprite.png".into(), png_bytes(&sprite())),
+            ("under.png".into(), png_bytes(&under)),
+        ],
+    );
+    let (state, dir) = wait_terminal(&root, "layered");
+    assert_eq!(
+        state,
+        "done",
+        "{:?}",
+        fs::read_to_string(dir.join("error.json"))
+    );
+    assert!(dir.join("top/frame_0004.png").is_file());
+    assert!(dir.join("under/frame_0004.png").is_file());
+    // A layer whose image lies outside the job folder is refused.
+    r["layers"][1]["source"] = json!("../under.png");
+    drop_job(
+        &root,
+        "escape",
+        &[
+            ("job.json".into(), r.to_string().into_bytes()),
+            ("sprite.png".into(), png_bytes(&sprite())),
+        ],
+    );
+    let (state, dir) = wait_terminal(&root, "escape");
+    assert_eq!(state, "failed");
+    assert_eq!(error_of(&dir)["kind"], "bad_request");
+    assert_eq!(error_of(&dir)["field"], "layers[1].source");
+}

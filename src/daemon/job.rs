@@ -53,6 +53,7 @@ pub struct Prepared {
 
 fn image_field(field: &str) -> bool {
     matches!(field, "source" | "features.mask" | "meta.image")
+        || (field.starts_with("layers[") && field.ends_with("].source"))
 }
 
 /// Resolves `rel` (relative to the job folder `root`, which must be
@@ -202,7 +203,27 @@ pub fn prepare_limited(job_dir: &Path, work_dir: &Path, limits: &Limits) -> Resu
                         "must be a file name",
                     ));
                 }
-                None => return Err(Error::request(&job_path, Some("source".into()), "missing")),
+                None => match obj.get("layers") {
+                    // A layered request: every layer's image is checked.
+                    Some(Value::Array(layers)) => {
+                        for (i, layer) in layers.iter().enumerate() {
+                            let field = format!("layers[{i}].source");
+                            match layer.get("source") {
+                                Some(Value::String(s)) => {
+                                    resolve_inside(&root, s, &job_path, &field)?;
+                                }
+                                _ => {
+                                    return Err(Error::request(
+                                        &job_path,
+                                        Some(field),
+                                        "must be a file name",
+                                    ));
+                                }
+                            }
+                        }
+                    }
+                    _ => return Err(Error::request(&job_path, Some("source".into()), "missing")),
+                },
             }
             if let Some(m) = obj.get("features").and_then(|f| f.get("mask")) {
                 match m {
