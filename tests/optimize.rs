@@ -176,17 +176,34 @@ fn energy_never_increases_and_ends_at_the_lines_energy() {
         .lines
         .unwrap();
     let mut steps = 0;
-    for (n, f) in trace.frames.iter().enumerate() {
+    let count = lines.frames.len();
+    assert_eq!(trace.frames.len(), count);
+    // The refinement sweep re-optimizes frames 1.. against both neighbours.
+    assert_eq!(trace.refinement.len(), count - 1);
+    let all = trace.frames.iter().enumerate().map(|(n, f)| (n, false, f));
+    let refined = trace
+        .refinement
+        .iter()
+        .enumerate()
+        .map(|(k, f)| (k + 1, true, f));
+    for (n, refine, f) in all.chain(refined) {
         for w in f.energy.windows(2) {
             assert!(
                 w[1] <= w[0],
-                "frame {n}: E went up from {} to {}",
+                "frame {n} (refinement {refine}): E went up from {} to {}",
                 w[0],
                 w[1]
             );
         }
         steps += f.energy.len() - 1;
-        // The last recorded energy is E(s_n) of the frame's final lines.
+        assert!(*f.energy.last().unwrap() <= f.energy[0]);
+        // The last recorded energy is E(s_n) of the frame's final lines:
+        // frame 0 is final after the forward pass, the last frame after its
+        // refinement (it has no next frame, so E(s_n) is eq. 6 exactly).
+        let is_final = (n == 0 && !refine) || (n == count - 1 && refine);
+        if !is_final {
+            continue;
+        }
         let frame = &lines.frames[n];
         let e: f64 = frame
             .lines
@@ -204,7 +221,6 @@ fn energy_never_increases_and_ends_at_the_lines_energy() {
             (e - last).abs() < 1e-9,
             "frame {n}: trace {last}, lines {e}"
         );
-        assert!(last <= f.energy[0]);
     }
     assert!(steps > 20, "only {steps} steps: the demo should need work");
 }

@@ -31,12 +31,22 @@ pub const REROUTE_REACH: usize = 3;
 pub struct LineProblem<'a> {
     pub reference: &'a LineReference,
     pub previous: Option<&'a TemporalRef>,
+    /// The same line in the next frame, in the refinement sweep (the
+    /// second `E_tc` term of the sequence objective that involves this
+    /// frame, see the module doc of [`super`]); `None` in the forward pass.
+    pub next: Option<&'a TemporalRef>,
     pub weights: &'a Weights,
 }
 
 impl LineProblem<'_> {
     pub fn energy(&self, pixels: &[Pixel]) -> f64 {
-        line_energy(pixels, self.reference, self.previous, self.weights)
+        line_energy(pixels, self.reference, self.previous, self.weights) + self.next_term(pixels)
+    }
+
+    /// `w_tc E_tc` against the next frame (0 without one).
+    pub fn next_term(&self, pixels: &[Pixel]) -> f64 {
+        self.next
+            .map_or(0.0, |n| self.weights.tc * n.evaluate(pixels))
     }
 }
 
@@ -106,7 +116,7 @@ impl<'a> LineEval<'a> {
             qj,
             tc: self.temporal.as_mut().map(|t| t.evaluate(pixels)),
         };
-        Some(terms.total(w))
+        Some(terms.total(w) + self.problem.next_term(pixels))
     }
 }
 
@@ -237,11 +247,31 @@ pub fn optimize_frame(
     previous: Option<&FrameLines>,
     weights: &Weights,
 ) -> (Vec<LineState>, Vec<Pixel>, FrameTrace) {
-    let m_count = frame.lines.len().min(topology.lines.len());
+    refine_frame(frame, frame, topology, previous, None, weights)
+}
+
+/// Optimizes one frame starting from the lines and junctions of `start`
+/// (the initial raster `frame` in the forward pass, the frame's optimized
+/// lines in the refinement sweep), with temporal terms against `previous`
+/// and `next` (module doc of [`super`]). The references, the initial span
+/// counts of `E_qj` and the junctions' home pixels stay those of `frame`.
+pub fn refine_frame(
+    frame: &FrameLines,
+    start: &FrameLines,
+    topology: &Topology,
+    previous: Option<&FrameLines>,
+    next: Option<&FrameLines>,
+    weights: &Weights,
+) -> (Vec<LineState>, Vec<Pixel>, FrameTrace) {
+    let m_count = frame
+        .lines
+        .len()
+        .min(start.lines.len())
+        .min(topology.lines.len());
     let mut states: Vec<LineState> = (0..m_count)
-        .map(|m| LineState::new(&topology.lines[m], &frame.lines[m].pixels, &frame.junctions))
+        .map(|m| LineState::new(&topology.lines[m], &start.lines[m].pixels, &start.junctions))
         .collect();
-    let mut junctions = frame.junctions.clone();
+    let mut junctions = start.junctions.clone();
     let refs: Vec<LineReference> = (0..m_count)
         .map(|m| LineReference::new(&frame.references[m], &frame.lines[m].pixels))
         .collect();
@@ -252,9 +282,16 @@ pub fn optimize_frame(
                 .map(|l| TemporalRef::new(&l.pixels))
         })
         .collect();
+    let temporal_next: Vec<Option<TemporalRef>> = (0..m_count)
+        .map(|m| {
+            next.and_then(|p| p.lines.get(m))
+                .map(|l| TemporalRef::new(&l.pixels))
+        })
+        .collect();
     let problem = |m: usize| LineProblem {
         reference: &refs[m],
         previous: temporal[m].as_ref(),
+        next: temporal_next[m].as_ref(),
         weights,
     };
     let mut grid = frame_grid(frame);

@@ -21,6 +21,19 @@
 //!    the summed energy of those lines drops, and then the junctions of
 //!    those lines are visited again, until no junction moves.
 //!
+//! **Refinement sweep.** Algorithm 1 is one forward sweep of a descent on
+//! the sequence objective `Σ_n E(s_n)`, in which frame `n`'s lines appear in
+//! `E(s_n)` and in the temporal term of `E(s_{n+1})`. The forward pass sees
+//! only the first, so frame `n` may pick a local minimum that frame `n+1`
+//! then leaves again: a span that steps one pixel away for one frame and
+//! back (one-frame flicker of outline pixels). After the forward pass every
+//! frame `n ≥ 1` is therefore optimized once more, in order, from its
+//! optimized lines, with both terms of the sequence objective that involve
+//! it: `E(s_n)` against the (refined) frame `n − 1`, plus `w_tc E_tc`
+//! against frame `n + 1` ([`frame::refine_frame`]; same operators, rules
+//! and references; recorded in [`Trace::refinement`]). Neither term can go
+//! up, so the sequence objective does not either.
+//!
 //! **Which pixels may move.** Junction pixels move only in the junction
 //! pass. Free line ends (a line tip without a junction) never move: the
 //! rounded deformed end point is where the line ends. A line whose initial
@@ -99,6 +112,8 @@ pub struct Options {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Trace {
     pub frames: Vec<FrameTrace>,
+    /// The refinement sweep, frames 1, 2, … in order.
+    pub refinement: Vec<FrameTrace>,
 }
 
 /// Runs Algorithm 1 over a whole sequence. `features` is the source's
@@ -160,6 +175,29 @@ fn run(
             junctions,
         });
         trace.frames.push(t);
+    }
+    // Refinement sweep: each later frame again, against both neighbours.
+    for n in 1..out.frames.len() {
+        let frame = &sequence.frames[n];
+        let (states, junctions, t) = frame::refine_frame(
+            frame,
+            &out.frames[n],
+            &topology,
+            out.frames.get(n - 1),
+            out.frames.get(n + 1),
+            weights,
+        );
+        let lines = states
+            .into_iter()
+            .zip(&frame.lines)
+            .map(|(s, initial)| recolour(s.pixels, initial))
+            .collect();
+        out.frames[n] = FrameLines {
+            lines,
+            references: frame.references.clone(),
+            junctions,
+        };
+        trace.refinement.push(t);
     }
     Ok((out, trace))
 }
