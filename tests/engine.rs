@@ -27,6 +27,19 @@ fn demo(method: Method) -> TweenInput {
     pixtween::demo::input(method)
 }
 
+/// The demo on a 64×64 canvas with the sprite at (8, 8): room for any turn
+/// about its centre (24, 24).
+fn demo_on_64(method: Method) -> TweenInput {
+    let mut base = demo(method);
+    base.canvas = Canvas {
+        width: 64,
+        height: 64,
+        offset_x: 8,
+        offset_y: 8,
+    };
+    base
+}
+
 /// A copy of `input` whose keyframes are `(frame, pose)`.
 fn with_keys(input: &TweenInput, keys: &[(u32, Vec<Point>)]) -> TweenInput {
     let mut out = input.clone();
@@ -127,13 +140,7 @@ fn turned(base: &TweenInput, centre: Point, angle: f64, frames: u32) -> TweenInp
 
 #[test]
 fn quarter_and_half_turns_are_exact_with_nearest() {
-    let mut base = demo(Method::Nearest);
-    base.canvas = Canvas {
-        width: 64,
-        height: 64,
-        offset_x: 8,
-        offset_y: 8,
-    };
+    let base = demo_on_64(Method::Nearest);
     let c = Point::new(24.0, 24.0);
     for (quarters, angle) in [(1, std::f64::consts::FRAC_PI_2), (2, std::f64::consts::PI)] {
         let input = turned(&base, c, angle, 2);
@@ -184,13 +191,7 @@ fn in_betweens_of_a_rigid_turn_are_the_turn_at_the_eased_angle() {
     // Through the whole pipeline: a 160° rigid turn over 4 frames with
     // ease-in puts frame 3 at (3/4)² · 160° = 90°, so the nearest result
     // equals the source turned a quarter.
-    let mut base = demo(Method::Nearest);
-    base.canvas = Canvas {
-        width: 64,
-        height: 64,
-        offset_x: 8,
-        offset_y: 8,
-    };
+    let base = demo_on_64(Method::Nearest);
     let c = Point::new(24.0, 24.0);
     let mut input = turned(&base, c, 160f64.to_radians(), 4);
     input.keyframes[1].easing = Easing::EaseIn;
@@ -206,13 +207,7 @@ fn a_half_turn_in_one_segment_turns_the_whole_mesh_one_way() {
     // Each triangle alone could go either way round at exactly 180°; the
     // mesh must not tear: halfway, the sprite is turned a quarter (one way
     // or the other), exactly.
-    let mut base = demo(Method::Nearest);
-    base.canvas = Canvas {
-        width: 64,
-        height: 64,
-        offset_x: 8,
-        offset_y: 8,
-    };
+    let base = demo_on_64(Method::Nearest);
     let input = turned(&base, Point::new(24.0, 24.0), std::f64::consts::PI, 2);
     let t = tween(&input, &no_progress).expect("tween");
     let cw = place(&input.source, &input.canvas, |p| {
