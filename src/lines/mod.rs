@@ -87,12 +87,20 @@ pub struct FeatureSet {
 }
 
 impl FeatureSet {
+    /// Row-major index of `p` in the masks, `None` outside the sprite.
+    fn index(&self, p: Pixel) -> Option<usize> {
+        (p.x >= 0 && p.y >= 0 && (p.x as u32) < self.width && (p.y as u32) < self.height)
+            .then(|| p.y as usize * self.width as usize + p.x as usize)
+    }
+
     pub fn is_feature(&self, p: Pixel) -> bool {
-        p.x >= 0
-            && p.y >= 0
-            && (p.x as u32) < self.width
-            && (p.y as u32) < self.height
-            && self.feature_mask[p.y as usize * self.width as usize + p.x as usize]
+        self.index(p).is_some_and(|i| self.feature_mask[i])
+    }
+
+    /// True for a dark pixel of a non-line dark area (see
+    /// [`FeatureSet::dark_areas`]).
+    pub fn is_dark_area(&self, p: Pixel) -> bool {
+        self.index(p).is_some_and(|i| self.dark_areas[i])
     }
 
     /// Checks the structural invariants and returns the first violation:
@@ -132,18 +140,6 @@ fn areas_of(raw: &[bool], lines: &[bool], width: u32, height: u32) -> Vec<bool> 
             raw[i as usize] && !lines[i as usize] && p.neighbours8().iter().any(|q| at(*q))
         })
         .collect()
-}
-
-impl FeatureSet {
-    /// True for a dark pixel of a non-line dark area (see
-    /// [`FeatureSet::dark_areas`]).
-    pub fn is_dark_area(&self, p: Pixel) -> bool {
-        p.x >= 0
-            && p.y >= 0
-            && (p.x as u32) < self.width
-            && (p.y as u32) < self.height
-            && self.dark_areas[p.y as usize * self.width as usize + p.x as usize]
-    }
 }
 
 /// Extracts the feature lines of `sprite` (paper §3 "Preprocessing",
