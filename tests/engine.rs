@@ -12,6 +12,10 @@ use pixtween::pipeline::{KeyPose, Method, TweenInput, no_progress, tween};
 use pixtween::raster::Sprite;
 use pixtween::raster::warp::Canvas;
 
+#[path = "support/tweens.rs"]
+mod tweens;
+use tweens::{first_difference, turned, with_keys};
+
 /// Every method that keeps the engine's exactness guarantees. `downsample`
 /// is not here: it thins every line to one pixel without staircase "L"
 /// corners, so a source drawn with L corners is not reproduced at rest; its
@@ -40,20 +44,6 @@ fn demo_on_64(method: Method) -> TweenInput {
     base
 }
 
-/// A copy of `input` whose keyframes are `(frame, pose)`.
-fn with_keys(input: &TweenInput, keys: &[(u32, Vec<Point>)]) -> TweenInput {
-    let mut out = input.clone();
-    out.keyframes = keys
-        .iter()
-        .map(|(f, p)| KeyPose {
-            frame: *f,
-            pose: p.clone(),
-            easing: Easing::Linear,
-        })
-        .collect();
-    out
-}
-
 fn place(source: &Sprite, canvas: &Canvas, f: impl Fn(Pixel) -> Pixel) -> Sprite {
     let mut out = Sprite::new(canvas.width, canvas.height);
     for p in source.positions() {
@@ -61,12 +51,6 @@ fn place(source: &Sprite, canvas: &Canvas, f: impl Fn(Pixel) -> Pixel) -> Sprite
         out.set(q, source.get(p));
     }
     out
-}
-
-fn first_difference(a: &Sprite, b: &Sprite) -> Option<(Pixel, [u8; 4], [u8; 4])> {
-    a.positions()
-        .find(|p| a.get(*p) != b.get(*p))
-        .map(|p| (p, a.get(p), b.get(p)))
 }
 
 #[test]
@@ -127,15 +111,6 @@ fn integer_translation_is_exact_for_every_method() {
             "{method}"
         );
     }
-}
-
-fn turned(base: &TweenInput, centre: Point, angle: f64, frames: u32) -> TweenInput {
-    let pose: Vec<Point> = base
-        .anchors
-        .iter()
-        .map(|p| centre + (*p - centre).rotate(angle))
-        .collect();
-    with_keys(base, &[(0, base.anchors.clone()), (frames, pose)])
 }
 
 #[test]

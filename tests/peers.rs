@@ -4,7 +4,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use pixtween::arap::Easing;
 use pixtween::cli::compare::{Layout, default_scale, write_comparison};
@@ -20,6 +20,10 @@ use pixtween::raster::io::read_png;
 use pixtween::raster::rotsprite::{Upscaled8, scale2x, scale2x_block};
 use pixtween::raster::warp::Canvas;
 use pixtween::raster::{Rgba, Sprite};
+
+#[path = "support/tweens.rs"]
+mod tweens;
+use tweens::{first_difference, turned, with_keys};
 
 const K: Rgba = [0, 0, 0, 255];
 const A: Rgba = [200, 40, 40, 255];
@@ -62,26 +66,6 @@ impl Drop for SpriteDir {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.0);
     }
-}
-
-fn first_difference(a: &Sprite, b: &Sprite) -> Option<(Pixel, Rgba, Rgba)> {
-    a.positions()
-        .find(|p| a.get(*p) != b.get(*p))
-        .map(|p| (p, a.get(p), b.get(p)))
-}
-
-/// `input` with keyframes `(frame, pose)`, linear.
-fn with_keys(input: &TweenInput, keys: &[(u32, Vec<Point>)]) -> TweenInput {
-    let mut out = input.clone();
-    out.keyframes = keys
-        .iter()
-        .map(|(f, p)| KeyPose {
-            frame: *f,
-            pose: p.clone(),
-            easing: Easing::Linear,
-        })
-        .collect();
-    out
 }
 
 /// A tween input for `sprite` with its automatic anchors and `method`.
@@ -267,15 +251,6 @@ fn rotsprite_rest_pose_and_integer_translation_are_exact() {
             "{name} translated"
         );
     }
-}
-
-fn turned(base: &TweenInput, centre: Point, angle: f64, frames: u32) -> TweenInput {
-    let pose: Vec<Point> = base
-        .anchors
-        .iter()
-        .map(|p| centre + (*p - centre).rotate(angle))
-        .collect();
-    with_keys(base, &[(0, base.anchors.clone()), (frames, pose)])
 }
 
 fn demo_turn(method: Method) -> TweenInput {
