@@ -300,3 +300,268 @@ fn real_probe_sheet_parses_with_negative_bounds_pivot_and_pingpong_reverse() {
     assert_eq!(d, vec![100, 250, 100]);
     assert_eq!(sidecar["tags"][0]["direction"], "pingpong_reverse");
 }
+
+// ------------------------------------------------------- layered jobs
+
+/// The layers of `fixtures/aseprite/layers/`: the sprite's pixels of one
+/// letter each (`k` lines, `g` flats, `y` shade).
+const LAYERS: [(&str, char, &str); 3] = [
+    ("lines", 'k', "lines"),
+    ("flats", 'g', "fill"),
+    ("shade", 'y', "fill"),
+];
+
+fn fixture_layer(letter: char) -> image::RgbaImage {
+    let text = fs::read_to_string(fixtures().join("sprite.txt")).unwrap();
+    let all = fixture_sprite();
+    let mut img = image::RgbaImage::new(12, 10);
+    for (y, row) in text.lines().enumerate() {
+        for (x, ch) in row.chars().enumerate() {
+            if ch == letter {
+                img.put_pixel(x as u32, y as u32, *all.get_pixel(x as u32, y as u32));
+            }
+        }
+    }
+    img
+}
+
+/// A job folder holding the layered fixture job, its three sheets and
+/// their PNGs (the layer on frame 0, frames 1–3 empty).
+fn layered_job(tag: &str) -> Temp {
+    let t = Temp::new(tag);
+    let fx = fixtures().join("layers");
+    for f in ["job.json", "lines.json", "flats.json", "shade.json"] {
+        fs::copy(fx.join(f), t.0.join(f)).unwrap();
+    }
+    for (name, letter, _) in LAYERS {
+        let mut sheet = image::RgbaImage::new(48, 10);
+        image::imageops::replace(&mut sheet, &fixture_layer(letter), 0, 0);
+        sheet.save(t.0.join(format!("{name}.png"))).unwrap();
+    }
+    t
+}
+
+fn edit_json(path: &Path, f: impl FnOnce(&mut Value)) {
+    let mut v: Value = serde_json::from_str(&fs::read_to_string(path).unwrap()).unwrap();
+    f(&mut v);
+    fs::write(path, v.to_string()).unwrap();
+}
+
+#[test]
+fn layered_job_converts_to_the_layered_twin_request() {
+    let t = layered_job("layered");
+    let work = t.0.join(".work");
+    let prep = job::prepare(&t.0, &work).unwrap();
+    let req: Value = serde_json::from_str(&fs::read_to_string(&prep.request).unwrap()).unwrap();
+    let mut want: Value =
+        serde_json::from_str(&fs::read_to_string(fixtures().join("twin.json")).unwrap()).unwrap();
+    let obj = want.as_object_mut().unwrap();
+    obj.remove("source");
+    obj.insert(
+        "layers".into(),
+        json!([{"name": "lines", "source": "layers/lines.png", "role": "lines"},
+               {"name": "flats", "source": "layers/flats.png", "role": "fill"},
+               {"name": "shade", "source": "layers/shade.png", "role": "fill"}]),
+    );
+    assert_eq!(req, want);
+    assert!(
+        !work.join("source.png").exists(),
+        "a layered job has no single source"
+    );
+    for (name, letter, _) in LAYERS {
+        let img = image::open(work.join(format!("layers/{name}.png")))
+            .unwrap()
+            .to_rgba8();
+        assert_same_pixels(&img, &fixture_layer(letter), name);
+    }
+    // The request is a valid layered pixtween/1 request.
+    let parsed = pixtween::protocol::parse_request(&prep.request, &Default::default()).unwrap();
+    assert_eq!(parsed.layers.len(), 3);
+    assert_eq!(parsed.layers[0].role, pixtween::protocol::LayerRole::Lines);
+    let side = prep.sidecar.unwrap();
+    assert_eq!(
+        side["layers"],
+        json!([{"name": "lines", "dir": "lines"}, {"name": "flats", "dir": "flats"},
+               {"name": "shade", "dir": "shade"}])
+    );
+    assert_eq!(side["sheet"], "lines.json");
+    let d: Vec<u64> = side["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["duration_ms"].as_u64().unwrap())
+        .collect();
+    assert_eq!(d, vec![100, 100, 150, 200]);
+    assert_eq!(side["tags"][0]["direction"], "pingpong_reverse");
+}
+
+#[test]
+fn layered_job_trimmed_sheets_and_method_reach_the_request() {
+    // A trimmed layer sheet (Aseprite trims each layer on its own) and a
+    // job without a `lines` layer, whose `features` pass through.
+    let t = layered_job("layered-trim");
+    edit_json(&t.0.join("job.json"), |j| {
+        j["layers"][0]["role"] = json!("fill");
+        j["method"] = json!("nearest");
+        j["features"] = json!({"threshold": 40});
+    });
+    // flats: only the `g` pixels' bounding box, at its offset.
+    let flats = fixture_layer('g');
+    let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
+    for (x, y, p) in flats.enumerate_pixels() {
+        if p.0[3] != 0 {
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+        }
+    }
+    let (w, h) = (x1 - x0 + 1, y1 - y0 + 1);
+    let cut = image::imageops::crop_imm(&flats, x0, y0, w, h).to_image();
+    cut.save(t.0.join("flats.png")).unwrap();
+    edit_json(&t.0.join("flats.json"), |s| {
+        for (i, f) in s["frames"].as_array_mut().unwrap().iter_mut().enumerate() {
+            f["trimmed"] = json!(true);
+            f["frame"] = if i == 0 {
+                json!({"x": 0, "y": 0, "w": w, "h": h})
+            } else {
+                json!({"x": 0, "y": 0, "w": 1, "h": 1})
+            };
+            f["spriteSourceSize"] = json!({"x": x0, "y": y0, "w": w, "h": h});
+        }
+        s["meta"]["size"] = json!({"w": w, "h": h});
+    });
+    let prep = job::prepare(&t.0, &t.0.join(".work")).unwrap();
+    let req: Value = serde_json::from_str(&fs::read_to_string(&prep.request).unwrap()).unwrap();
+    assert_eq!(req["method"], "nearest");
+    assert_eq!(req["features"], json!({"threshold": 40}));
+    assert_eq!(req["layers"][0]["role"], "fill");
+    let img = image::open(t.0.join(".work/layers/flats.png"))
+        .unwrap()
+        .to_rgba8();
+    assert_same_pixels(&img, &flats, "trimmed flats back on the canvas");
+}
+
+#[test]
+fn bad_layered_jobs_are_refused_naming_the_field() {
+    type Edit = Box<dyn Fn(&Path)>;
+    let job_edit =
+        |f: fn(&mut Value)| -> Edit { Box::new(move |d: &Path| edit_json(&d.join("job.json"), f)) };
+    let cases: Vec<(&str, Edit, &str, Option<&str>)> = vec![
+        (
+            "framecount",
+            Box::new(|d: &Path| {
+                edit_json(&d.join("flats.json"), |s| {
+                    s["frames"].as_array_mut().unwrap().pop();
+                })
+            }),
+            "bad_request",
+            Some("layers[1].sheet"),
+        ),
+        (
+            "size",
+            Box::new(|d: &Path| {
+                edit_json(&d.join("shade.json"), |s| {
+                    s["frames"][2]["sourceSize"] = json!({"w": 13, "h": 10});
+                })
+            }),
+            "bad_request",
+            Some("layers[2].sheet"),
+        ),
+        (
+            "duration",
+            Box::new(|d: &Path| {
+                edit_json(&d.join("flats.json"), |s| {
+                    s["frames"][3]["duration"] = json!(90)
+                })
+            }),
+            "bad_request",
+            Some("layers[1].sheet"),
+        ),
+        (
+            "both",
+            job_edit(|j| j["sheet"] = json!("lines.json")),
+            "bad_request",
+            Some("layers"),
+        ),
+        (
+            "neither",
+            job_edit(|j| {
+                j.as_object_mut().unwrap().remove("layers");
+            }),
+            "bad_request",
+            Some("sheet"),
+        ),
+        (
+            "layerfield",
+            job_edit(|j| j["layer"] = json!("body")),
+            "bad_request",
+            Some("layer"),
+        ),
+        (
+            "norole",
+            job_edit(|j| {
+                j["layers"][0].as_object_mut().unwrap().remove("role");
+            }),
+            "bad_request",
+            Some("layers[0].role"),
+        ),
+        (
+            "badrole",
+            job_edit(|j| j["layers"][2]["role"] = json!("ink")),
+            "bad_request",
+            Some("layers[2].role"),
+        ),
+        (
+            "twolines",
+            job_edit(|j| j["layers"][1]["role"] = json!("lines")),
+            "bad_request",
+            Some("layers[1].role"),
+        ),
+        (
+            "dupname",
+            job_edit(|j| j["layers"][2]["name"] = json!("Flats")),
+            "bad_request",
+            Some("layers[2].name"),
+        ),
+        (
+            "spacename",
+            job_edit(|j| j["layers"][0]["name"] = json!("Line Art")),
+            "bad_request",
+            Some("layers[0].name"),
+        ),
+        (
+            "unknown",
+            job_edit(|j| j["layers"][0]["opacity"] = json!(255)),
+            "bad_request",
+            Some("layers[0].opacity"),
+        ),
+        (
+            "escape",
+            job_edit(|j| j["layers"][1]["sheet"] = json!("../flats.json")),
+            "bad_request",
+            Some("layers[1].sheet"),
+        ),
+        (
+            "features",
+            job_edit(|j| j["features"] = json!({"threshold": 20})),
+            "bad_request",
+            Some("features"),
+        ),
+        (
+            "collide",
+            Box::new(|d: &Path| fs::create_dir(d.join("shade")).unwrap()),
+            "bad_request",
+            Some("layers[2].name"),
+        ),
+        (
+            "nopng",
+            Box::new(|d: &Path| fs::remove_file(d.join("shade.png")).unwrap()),
+            "bad_image",
+            None,
+        ),
+    ];
+    for (tag, edit, kind, field) in cases {
+        let t = layered_job(tag);
+        edit(&t.0);
+        let e = job::prepare(&t.0, &t.0.join(".work")).unwrap_err();
+        assert_eq!((e.kind().as_str(), e.field()), (kind, field), "{tag}: {e}");
+    }
+}

@@ -1116,3 +1116,144 @@ fn engine_layered_job_ends_in_done_with_each_layers_frames() {
     assert_eq!(error_of(&dir)["kind"], "bad_request");
     assert_eq!(error_of(&dir)["field"], "layers[1].source");
 }
+
+/// The fixture sprite of `fixtures/aseprite/sprite.txt`, only the pixels
+/// whose letter is in `letters`.
+fn aseprite_fixture_pixels(letters: &str) -> image::RgbaImage {
+    let fx = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite");
+    let text = fs::read_to_string(fx.join("sprite.txt")).unwrap();
+    let mut img = image::RgbaImage::new(12, 10);
+    for (y, row) in text.lines().enumerate() {
+        for (x, ch) in row.chars().enumerate() {
+            let c = match ch {
+                'k' => [0x14, 0x0c, 0x1c, 255],
+                'g' => [0x3c, 0xa0, 0x40, 255],
+                'y' => [0xf0, 0xd0, 0x40, 255],
+                _ => continue,
+            };
+            if letters.contains(ch) {
+                img.put_pixel(x as u32, y as u32, image::Rgba(c));
+            }
+        }
+    }
+    img
+}
+
+/// The layered fixture job (`fixtures/aseprite/layers/`) with its sheet PNGs.
+fn layered_aseprite_files() -> Vec<(String, Vec<u8>)> {
+    let fx = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite/layers");
+    let mut files: Vec<(String, Vec<u8>)> = ["job.json", "lines.json", "flats.json", "shade.json"]
+        .iter()
+        .map(|f| (f.to_string(), fs::read(fx.join(f)).unwrap()))
+        .collect();
+    for (name, letter) in [("lines", "k"), ("flats", "g"), ("shade", "y")] {
+        let mut sheet = image::RgbaImage::new(48, 10);
+        image::imageops::replace(&mut sheet, &aseprite_fixture_pixels(letter), 0, 0);
+        files.push((format!("{name}.png"), png_bytes(&sheet)));
+    }
+    files
+}
+
+#[test]
+fn engine_layered_aseprite_job_writes_each_layers_frames_and_aseprite_json() {
+    let root = Root::new("ase-layers");
+    let _d = Proc::start(&root, &["--jobs", "2"]);
+    drop_job(&root, "alayers", &layered_aseprite_files());
+    // Its twin: the layered pixtween/1 request with the same layer images.
+    let fx = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite");
+    let mut twin: Value =
+        serde_json::from_str(&fs::read_to_string(fx.join("twin.json")).unwrap()).unwrap();
+    twin.as_object_mut().unwrap().remove("source");
+    twin["layers"] = json!([{"name": "lines", "source": "l.png", "role": "lines"},
+                            {"name": "flats", "source": "f.png", "role": "fill"},
+                            {"name": "shade", "source": "s.png", "role": "fill"}]);
+    drop_job(
+        &root,
+        "ltwin",
+        &[
+            ("job.json".into(), twin.to_string().into_bytes()),
+            ("l.png".into(), png_bytes(&aseprite_fixture_pixels("k"))),
+            ("f.png".into(), png_bytes(&aseprite_fixture_pixels("g"))),
+            ("s.png".into(), png_bytes(&aseprite_fixture_pixels("y"))),
+        ],
+    );
+    // A sheet of another sprite (one frame fewer) is refused, naming it.
+    let mut bad = layered_aseprite_files();
+    for (name, bytes) in &mut bad {
+        if name == "shade.json" {
+            let mut s: Value = serde_json::from_slice(bytes).unwrap();
+            s["frames"].as_array_mut().unwrap().pop();
+            *bytes = s.to_string().into_bytes();
+        }
+    }
+    drop_job(&root, "abad", &bad);
+
+    let (state, twin_dir) = wait_terminal(&root, "ltwin");
+    assert_eq!(
+        state,
+        "done",
+        "{:?}",
+        fs::read_to_string(twin_dir.join("error.json"))
+    );
+    let (state, dir) = wait_terminal(&root, "alayers");
+    assert_eq!(
+        state,
+        "done",
+        "{:?}",
+        fs::read_to_string(dir.join("error.json"))
+    );
+    let composite = frames_of(&dir);
+    assert_eq!(
+        composite
+            .iter()
+            .map(|(n, _)| n.as_str())
+            .collect::<Vec<_>>(),
+        [
+            "frame_0000.png",
+            "frame_0001.png",
+            "frame_0002.png",
+            "frame_0003.png"
+        ]
+    );
+    assert_eq!(composite, frames_of(&twin_dir));
+    for layer in ["lines", "flats", "shade"] {
+        let frames = frames_of(&dir.join(layer));
+        assert_eq!(frames.len(), 4, "{layer}");
+        assert_eq!(frames, frames_of(&twin_dir.join(layer)), "{layer}");
+    }
+    // The layers stacked (top first) are the composite.
+    for (i, (_, c)) in composite.iter().enumerate() {
+        let name = format!("frame_{i:04}.png");
+        let mut stacked = image::RgbaImage::new(c.width(), c.height());
+        for layer in ["shade", "flats", "lines"] {
+            let img = image::open(dir.join(layer).join(&name)).unwrap().to_rgba8();
+            for (o, p) in stacked.pixels_mut().zip(img.pixels()) {
+                if p.0[3] != 0 {
+                    *o = *p;
+                }
+            }
+        }
+        assert_eq!(&stacked, c, "{name}");
+    }
+    let side: Value =
+        serde_json::from_str(&fs::read_to_string(dir.join("aseprite.json")).unwrap()).unwrap();
+    assert_eq!(side["format"], "pixtween/1-aseprite-frames");
+    assert_eq!(
+        side["layers"],
+        json!([{"name": "lines", "dir": "lines"}, {"name": "flats", "dir": "flats"},
+               {"name": "shade", "dir": "shade"}])
+    );
+    let result: Value =
+        serde_json::from_str(&fs::read_to_string(dir.join("result.json")).unwrap()).unwrap();
+    assert_eq!(result["layers"].as_array().unwrap().len(), 3);
+    // The job's own files are kept as they came.
+    for f in ["job.json", "lines.json", "lines.png", "shade.json"] {
+        assert!(dir.join(f).is_file(), "{f}");
+    }
+
+    let (state, dir) = wait_terminal(&root, "abad");
+    assert_eq!(state, "failed");
+    let e = error_of(&dir);
+    assert_eq!(e["kind"], "bad_request");
+    assert_eq!(e["field"], "layers[2].sheet");
+}

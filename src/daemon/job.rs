@@ -152,6 +152,48 @@ pub fn check_folder_size(root: &Path, limits: &Limits) -> Result<()> {
     Ok(())
 }
 
+/// A layered job's results include one folder per layer (`<name>/`): a
+/// job whose own top-level files hold such a name would collide with its
+/// results, so it is refused before it runs (`bad_request`,
+/// `layers[i].name`).
+fn check_layer_dirs_free<'a>(
+    root: &Path,
+    job_path: &Path,
+    names: impl IntoIterator<Item = (usize, &'a str)>,
+) -> Result<()> {
+    for (i, name) in names {
+        // A name breaking the layer-name rule is the parser's to report.
+        let safe = !name.is_empty()
+            && name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+        if safe && fs::symlink_metadata(root.join(name)).is_ok() {
+            return Err(Error::request(
+                job_path,
+                Some(format!("layers[{i}].name")),
+                format!(
+                    "the job folder holds `{name}`, the name of this layer's result folder; rename the layer or the file"
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Writes a layered Aseprite job's layer images next to the request
+/// (`layers/<name>.png`, see [`aseprite::layer_source_file`]).
+fn write_layer_sources(work_dir: &Path, layers: &[(String, image::RgbaImage)]) -> Result<()> {
+    for (name, img) in layers {
+        let path = work_dir.join(aseprite::layer_source_file(name));
+        if let Some(parent) = path.parent() {
+            fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+        }
+        img.save_with_format(&path, image::ImageFormat::Png)
+            .map_err(|e| Error::Internal(format!("{}: {e}", path.display())))?;
+    }
+    Ok(())
+}
+
 /// Validates the job in `job_dir` and returns the request to run; an
 /// Aseprite job's request is written into `work_dir` (created here).
 /// Uses the default [`Limits`].
@@ -206,6 +248,13 @@ pub fn prepare_limited(job_dir: &Path, work_dir: &Path, limits: &Limits) -> Resu
                 None => match obj.get("layers") {
                     // A layered request: every layer's image is checked.
                     Some(Value::Array(layers)) => {
+                        check_layer_dirs_free(
+                            &root,
+                            &job_path,
+                            layers.iter().enumerate().filter_map(|(i, l)| {
+                                l.get("name").and_then(Value::as_str).map(|n| (i, n))
+                            }),
+                        )?;
                         for (i, layer) in layers.iter().enumerate() {
                             let field = format!("layers[{i}].source");
                             match layer.get("source") {
@@ -255,10 +304,19 @@ pub fn prepare_limited(job_dir: &Path, work_dir: &Path, limits: &Limits) -> Resu
                 |rel: &str, file: &Path, field: &str| resolve_inside(&root, rel, file, field);
             let conv = aseprite::convert_job_limited(&job_path, &text, &resolve, limits)?;
             fs::create_dir_all(work_dir).map_err(|e| Error::io(work_dir, e))?;
-            let source = work_dir.join("source.png");
-            conv.source
-                .save_with_format(&source, image::ImageFormat::Png)
-                .map_err(|e| Error::Internal(format!("{}: {e}", source.display())))?;
+            if conv.layers.is_empty() {
+                let source = work_dir.join("source.png");
+                conv.source
+                    .save_with_format(&source, image::ImageFormat::Png)
+                    .map_err(|e| Error::Internal(format!("{}: {e}", source.display())))?;
+            } else {
+                check_layer_dirs_free(
+                    &root,
+                    &job_path,
+                    conv.layers.iter().map(|(n, _)| n.as_str()).enumerate(),
+                )?;
+                write_layer_sources(work_dir, &conv.layers)?;
+            }
             if let Some(mask) = &conv.mask {
                 let to = work_dir.join("mask.png");
                 fs::copy(mask, &to).map_err(|e| Error::io(&to, e))?;

@@ -22,6 +22,12 @@
 //!   moved since the previous keyframe (the first: since the rest pose, which
 //!   is the anchors' value on `source_frame`).
 //!
+//! A **layered** job gives `layers` (one sheet per layer, each that layer's
+//! own export of the same sprite) instead of `sheet`: anchors, keyframes and
+//! durations come from the first sheet as above, each sheet gives its layer's
+//! source image, and the request is the layered `pixtween/1` request (issue
+//! 8: one mesh and one motion for every layer).
+//!
 //! Frames, sizes and durations are read with the `aseprite` crate's `Frame`;
 //! `meta` is read here with serde because that crate neither reads
 //! `meta.slices` nor accepts the `pingpong_reverse` tag direction or group
@@ -35,7 +41,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value, json};
 
-use super::Limits;
+use super::{Limits, MAX_LAYER_NAME_CHARS};
 use crate::error::{Error, Result};
 
 /// The `format` string of an Aseprite job.
@@ -52,8 +58,13 @@ pub const SIDECAR_FORMAT: &str = "pixtween/1-aseprite-frames";
 #[serde(deny_unknown_fields)]
 pub struct AsepriteJob {
     pub format: String,
-    /// The sheet JSON, relative to the job folder.
+    /// The sheet JSON, relative to the job folder; empty when the job gives
+    /// [`AsepriteJob::layers`] instead (exactly one of the two).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
     pub sheet: String,
+    /// A layered job: one sheet per layer, top first (see [`AsepriteLayer`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layers: Option<Vec<AsepriteLayer>>,
     /// The exported layer's name (checked against `meta.layers` when listed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub layer: Option<String>,
@@ -73,6 +84,18 @@ pub struct AsepriteJob {
     /// `{"mask": "file.png"}`, the mask relative to the job folder).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub features: Option<Value>,
+}
+
+/// One layer of a layered Aseprite job: a layer's own `ExportSpriteSheet`
+/// of the sprite. `name` follows `pixtween/1`'s layer-name rule (the
+/// extension maps Aseprite's names, which may hold spaces, to safe ones);
+/// `role` is `lines` or `fill` (required).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(deny_unknown_fields)]
+pub struct AsepriteLayer {
+    pub name: String,
+    pub sheet: String,
+    pub role: String,
 }
 
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
@@ -340,6 +363,16 @@ pub struct Conversion {
     /// The mask file to copy next to the request as `mask.png`, if any.
     pub mask: Option<PathBuf>,
     pub sidecar: Value,
+    /// A layered job's layers (job order, top first): each layer's name and
+    /// its `source_frame` image, written as [`layer_source_file`] next to
+    /// the request. Empty for a single-sheet job (then `source` is used).
+    pub layers: Vec<(String, image::RgbaImage)>,
+}
+
+/// Where a layered job's layer image goes, relative to the request:
+/// `layers/<name>.png` (names are `[A-Za-z0-9_-]`, unique ignoring case).
+pub fn layer_source_file(name: &str) -> String {
+    format!("layers/{name}.png")
 }
 
 fn pos_json(p: AnchorPos) -> Value {
@@ -520,6 +553,7 @@ pub fn convert_limited(
         source,
         mask,
         sidecar,
+        layers: Vec::new(),
     })
 }
 
@@ -694,6 +728,9 @@ pub fn convert_job_limited(
     resolve: Resolve<'_>,
     limits: &Limits,
 ) -> Result<Conversion> {
+    let raw: Value = serde_json::from_str(job_text)
+        .map_err(|e| Error::request(job_file, None, format!("not valid JSON: {e}")))?;
+    check_sheet_or_layers(&raw, job_file, limits)?;
     let job: AsepriteJob = serde_json::from_str(job_text).map_err(|e| {
         let msg = e.to_string();
         let field = msg
@@ -709,6 +746,9 @@ pub fn convert_job_limited(
             Some("format".to_string()),
             format!("expected `{JOB_FORMAT}`, found `{}`", job.format),
         ));
+    }
+    if let Some(layers) = &job.layers {
+        return convert_layered_job(&job, layers, job_file, resolve, limits);
     }
     let sheet_file = resolve(&job.sheet, job_file, "sheet")?;
     let len = std::fs::metadata(&sheet_file)
@@ -741,6 +781,316 @@ pub fn convert_job_limited(
         None => None,
     };
     convert_limited(&job, job_file, &sheet, &sheet_file, &image, mask, limits)
+}
+
+/// Checks the `sheet` / `layer` / `layers` fields of a job before it is
+/// deserialized, so every mistake names its field: exactly one of `sheet`
+/// and `layers`; `layer` only with `sheet`; each `layers[i]` an object of
+/// exactly `name` (`[A-Za-z0-9_-]{1,64}`, unique ignoring ASCII case, as in
+/// `pixtween/1`), `sheet` (a string) and `role` (`lines` | `fill`), at most
+/// one `lines`; at most `limits.max_anchors` layers (`pixtween/1`'s bound).
+fn check_sheet_or_layers(raw: &Value, job_file: &Path, limits: &Limits) -> Result<()> {
+    let bad = |field: String, msg: String| Error::request(job_file, Some(field), msg);
+    let Some(obj) = raw.as_object() else {
+        return Err(Error::request(job_file, None, "must be a JSON object"));
+    };
+    let layers = match (obj.get("sheet"), obj.get("layers")) {
+        (Some(_), Some(_)) => {
+            return Err(bad(
+                "layers".into(),
+                "give either `sheet` (one layer) or `layers`, not both".into(),
+            ));
+        }
+        (None, None) => {
+            return Err(bad(
+                "sheet".into(),
+                "missing: give `sheet` (one layer's sheet) or `layers`".into(),
+            ));
+        }
+        (Some(_), None) => return Ok(()),
+        (None, Some(l)) => l,
+    };
+    if obj.contains_key("layer") {
+        return Err(bad(
+            "layer".into(),
+            "`layer` goes with `sheet`; a layered job names its layers in `layers`".into(),
+        ));
+    }
+    let Some(items) = layers.as_array() else {
+        return Err(bad("layers".into(), "must be an array of layers".into()));
+    };
+    if items.is_empty() {
+        return Err(bad("layers".into(), "expected at least one layer".into()));
+    }
+    if items.len() > limits.max_anchors {
+        return Err(Error::too_large(
+            job_file,
+            Some("layers".to_string()),
+            format!(
+                "{} layers; at most {} are allowed",
+                items.len(),
+                limits.max_anchors
+            ),
+        ));
+    }
+    let mut names: Vec<&str> = Vec::with_capacity(items.len());
+    let mut lines: Option<usize> = None;
+    for (i, item) in items.iter().enumerate() {
+        let at = |key: &str| format!("layers[{i}].{key}");
+        let Some(layer) = item.as_object() else {
+            return Err(bad(
+                format!("layers[{i}]"),
+                "must be a layer object {\"name\": …, \"sheet\": …, \"role\": …}".into(),
+            ));
+        };
+        if let Some(key) = layer
+            .keys()
+            .find(|k| !matches!(k.as_str(), "name" | "sheet" | "role"))
+        {
+            return Err(bad(
+                at(key),
+                format!("unknown field `{key}`; a layer has `name`, `sheet` and `role`"),
+            ));
+        }
+        let name_rule = format!(
+            "a layer name of 1 to {MAX_LAYER_NAME_CHARS} characters from A-Z, a-z, 0-9, `_` and `-`"
+        );
+        let name = match layer.get("name") {
+            Some(Value::String(n))
+                if (1..=MAX_LAYER_NAME_CHARS).contains(&n.chars().count())
+                    && n.chars()
+                        .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') =>
+            {
+                n.as_str()
+            }
+            Some(_) => return Err(bad(at("name"), format!("expected {name_rule}"))),
+            None => return Err(bad(at("name"), format!("missing: {name_rule}"))),
+        };
+        if let Some(prev) = names.iter().position(|n| n.eq_ignore_ascii_case(name)) {
+            return Err(bad(
+                at("name"),
+                format!(
+                    "layer name `{name}` is already used by layers[{prev}] (names are folder names and must differ, ignoring case)"
+                ),
+            ));
+        }
+        names.push(name);
+        match layer.get("sheet") {
+            Some(Value::String(_)) => {}
+            Some(_) => return Err(bad(at("sheet"), "must be a file name".into())),
+            None => return Err(bad(at("sheet"), "missing: the layer's sheet JSON".into())),
+        }
+        match layer.get("role").and_then(Value::as_str) {
+            Some("lines") => {
+                if let Some(prev) = lines {
+                    return Err(bad(
+                        at("role"),
+                        format!(
+                            "only one layer may have role `lines`; layers[{prev}] already has it"
+                        ),
+                    ));
+                }
+                lines = Some(i);
+            }
+            Some("fill") => {}
+            _ => {
+                return Err(bad(
+                    at("role"),
+                    "expected `lines` or `fill` (required)".into(),
+                ));
+            }
+        }
+    }
+    if lines.is_some() && obj.contains_key("features") {
+        return Err(bad(
+            "features".into(),
+            "a job with a `lines` layer takes its feature lines from that layer; leave `features` out"
+                .into(),
+        ));
+    }
+    Ok(())
+}
+
+/// Reads sheet JSON `rel` (named by `file` at `field`) within the limits.
+fn load_sheet(
+    rel: &str,
+    file: &Path,
+    field: &str,
+    resolve: Resolve<'_>,
+    limits: &Limits,
+) -> Result<(Sheet, PathBuf)> {
+    let sheet_file = resolve(rel, file, field)?;
+    let len = std::fs::metadata(&sheet_file)
+        .map_err(|e| Error::io(&sheet_file, e))?
+        .len();
+    if len > limits.max_json_bytes {
+        return Err(Error::too_large(
+            &sheet_file,
+            None,
+            format!("larger than {} bytes", limits.max_json_bytes),
+        ));
+    }
+    let text = read_text_limited(&sheet_file, limits.max_json_bytes)?;
+    let sheet = parse_sheet(&text, &sheet_file)?;
+    Ok((sheet, sheet_file))
+}
+
+/// Decodes the PNG of sheet `rel` (see [`sheet_image_name`]).
+fn load_sheet_image(
+    sheet: &Sheet,
+    rel: &str,
+    sheet_file: &Path,
+    resolve: Resolve<'_>,
+    limits: &Limits,
+) -> Result<image::RgbaImage> {
+    let image_name = sheet_image_name(sheet, rel);
+    let sheet_dir = Path::new(rel).parent().unwrap_or(Path::new(""));
+    let image_rel = sheet_dir.join(&image_name);
+    let image_file = resolve(&image_rel.to_string_lossy(), sheet_file, "meta.image")?;
+    load_png_limited(&image_file, limits)
+}
+
+/// Why sheet `other` cannot be a layer of the same sprite as `first`
+/// (frame count, each frame's `sourceSize` and duration must agree).
+fn sheet_mismatch(first: &Sheet, other: &Sheet) -> Option<String> {
+    if first.frames.len() != other.frames.len() {
+        return Some(format!(
+            "it has {} frames but layers[0].sheet has {}",
+            other.frames.len(),
+            first.frames.len()
+        ));
+    }
+    for (f, (a, b)) in first.frames.iter().zip(&other.frames).enumerate() {
+        if (a.source_size.w, a.source_size.h) != (b.source_size.w, b.source_size.h) {
+            return Some(format!(
+                "frame {f} is {}×{} (sourceSize) but {}×{} in layers[0].sheet",
+                b.source_size.w, b.source_size.h, a.source_size.w, a.source_size.h
+            ));
+        }
+        if a.duration != b.duration {
+            return Some(format!(
+                "frame {f} lasts {} ms but {} ms in layers[0].sheet",
+                b.duration, a.duration
+            ));
+        }
+    }
+    None
+}
+
+/// A layered job (`layers` instead of `sheet`, `docs/protocol.md`): anchors,
+/// keyframes, tags and durations come from the first sheet exactly as for a
+/// single-sheet job; every sheet must be an export of the same sprite (same
+/// frame count, `sourceSize`s and durations, else `bad_request` naming
+/// `layers[i].sheet`), and each gives its layer's `source_frame` image. The
+/// request names the layers instead of `source` (the `pixtween/1` layered
+/// form), the sidecar lists them with their output folders. Sheets are
+/// read one at a time, so at most one sheet image is held.
+fn convert_layered_job(
+    job: &AsepriteJob,
+    layers: &[AsepriteLayer],
+    job_file: &Path,
+    resolve: Resolve<'_>,
+    limits: &Limits,
+) -> Result<Conversion> {
+    let mask = match job.features.as_ref().and_then(|f| f.get("mask")) {
+        Some(Value::String(m)) => Some(resolve(m, job_file, "features.mask")?),
+        Some(_) => {
+            return Err(Error::request(
+                job_file,
+                Some("features.mask".to_string()),
+                "must be a file name",
+            ));
+        }
+        None => None,
+    };
+    let mut conv: Option<Conversion> = None;
+    let mut first: Option<Sheet> = None;
+    let mut images: Vec<(String, image::RgbaImage)> = Vec::with_capacity(layers.len());
+    for (i, layer) in layers.iter().enumerate() {
+        let field = format!("layers[{i}].sheet");
+        let (sheet, sheet_file) = load_sheet(&layer.sheet, job_file, &field, resolve, limits)?;
+        if let Some(f) = &first
+            && let Some(why) = sheet_mismatch(f, &sheet)
+        {
+            return Err(Error::request(
+                job_file,
+                Some(field),
+                format!(
+                    "`{}` is not a sheet of the same sprite as `{}`: {why}",
+                    layer.sheet, layers[0].sheet
+                ),
+            ));
+        }
+        let image = load_sheet_image(&sheet, &layer.sheet, &sheet_file, resolve, limits)?;
+        match &conv {
+            None => {
+                let mut one = job.clone();
+                one.layers = None;
+                one.sheet = layer.sheet.clone();
+                let c = convert_limited(
+                    &one,
+                    job_file,
+                    &sheet,
+                    &sheet_file,
+                    &image,
+                    mask.clone(),
+                    limits,
+                )?;
+                images.push((layer.name.clone(), c.source.clone()));
+                conv = Some(c);
+                first = Some(sheet);
+            }
+            Some(_) => {
+                let frame =
+                    cut_frame_limited(&sheet, &sheet_file, &image, job.source_frame, limits)?;
+                images.push((layer.name.clone(), frame));
+            }
+        }
+    }
+    let mut conv = conv.ok_or_else(|| {
+        Error::request(
+            job_file,
+            Some("layers".to_string()),
+            "expected at least one layer",
+        )
+    })?;
+    let entries: Vec<Value> = layers
+        .iter()
+        .map(|l| json!({"name": l.name, "source": layer_source_file(&l.name), "role": l.role}))
+        .collect();
+    if let Some(req) = conv.request.as_object_mut() {
+        // Rebuilt so `layers` stands where `source` stood.
+        let old = std::mem::take(req);
+        for (k, v) in old {
+            if k == "source" {
+                req.insert("layers".into(), Value::Array(entries.clone()));
+            } else {
+                req.insert(k, v);
+            }
+        }
+    }
+    if let Some(side) = conv.sidecar.as_object_mut() {
+        side.insert("sheet".into(), json!(layers[0].sheet));
+        let listed: Vec<Value> = layers
+            .iter()
+            .map(|l| json!({"name": l.name, "dir": l.name}))
+            .collect();
+        side.insert("layers".into(), Value::Array(listed));
+    }
+    if let Some((_, top)) = images.first() {
+        // `source` of a layered conversion: the layers stacked (top first).
+        let mut stacked = top.clone();
+        for (_, img) in images.iter().skip(1) {
+            for (o, c) in stacked.pixels_mut().zip(img.pixels()) {
+                if o.0[3] == 0 {
+                    *o = *c;
+                }
+            }
+        }
+        conv.source = stacked;
+    }
+    conv.layers = images;
+    Ok(conv)
 }
 
 #[cfg(test)]
@@ -850,6 +1200,7 @@ mod tests {
         let job = AsepriteJob {
             format: JOB_FORMAT.into(),
             sheet: "s.json".into(),
+            layers: None,
             layer: None,
             source_frame: 0,
             frames: Some(FrameRange { from: 0, to: 4 }),
@@ -895,6 +1246,7 @@ mod tests {
         let mut job = AsepriteJob {
             format: JOB_FORMAT.into(),
             sheet: "s.json".into(),
+            layers: None,
             layer: None,
             source_frame: 2,
             frames: None,
