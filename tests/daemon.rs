@@ -1257,3 +1257,119 @@ fn engine_layered_aseprite_job_writes_each_layers_frames_and_aseprite_json() {
     assert_eq!(e["kind"], "bad_request");
     assert_eq!(e["field"], "layers[2].sheet");
 }
+
+/// Every file under `dir`, as sorted relative paths.
+fn tree(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push(p.strip_prefix(dir).unwrap().to_string_lossy().into_owned());
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn submit_copies_every_layer_image_of_a_layered_request_and_aseprite_job() {
+    let root = Root::new("submit-layers");
+    let src = Root::new("submit-layers-src");
+    // A layered pixtween/1 request, one layer in a sub-folder.
+    let mut r = request(Some("nearest"));
+    r.as_object_mut().unwrap().remove("source");
+    r["layers"] = json!([{"name": "top", "source": "sprite.png", "role": "fill"},
+                         {"name": "under", "source": "art/under.png", "role": "fill"}]);
+    fs::write(src.p("layered.json"), r.to_string()).unwrap();
+    fs::write(src.p("sprite.png"), png_bytes(&sprite())).unwrap();
+    fs::create_dir_all(src.p("art")).unwrap();
+    let under = image::RgbaImage::new(16, 16);
+    fs::write(src.p("art/under.png"), png_bytes(&under)).unwrap();
+    fs::write(src.p("unrelated.png"), b"not copied").unwrap();
+    // A layered Aseprite job whose sheets live in `sheets/`.
+    let mut job: Value = serde_json::from_slice(
+        &layered_aseprite_files()
+            .iter()
+            .find(|(n, _)| n == "job.json")
+            .unwrap()
+            .1,
+    )
+    .unwrap();
+    for l in job["layers"].as_array_mut().unwrap() {
+        l["sheet"] = json!(format!("sheets/{}", l["sheet"].as_str().unwrap()));
+    }
+    fs::write(src.p("ase.json"), job.to_string()).unwrap();
+    fs::create_dir_all(src.p("sheets")).unwrap();
+    for (name, bytes) in layered_aseprite_files() {
+        if name != "job.json" {
+            fs::write(src.p("sheets").join(name), bytes).unwrap();
+        }
+    }
+    let submit = |file: &str, id: &str| {
+        let out = Command::new(BIN)
+            .args(["submit", "--id", id])
+            .arg(src.p(file))
+            .arg("--root")
+            .arg(&root.0)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    submit("layered.json", "req");
+    submit("ase.json", "ase");
+    assert_eq!(
+        tree(&root.p("new/req")),
+        ["art/under.png", "job.json", "sprite.png"]
+    );
+    assert_eq!(
+        tree(&root.p("new/ase")),
+        [
+            "job.json",
+            "sheets/flats.json",
+            "sheets/flats.png",
+            "sheets/lines.json",
+            "sheets/lines.png",
+            "sheets/shade.json",
+            "sheets/shade.png"
+        ]
+    );
+    // A layer outside the request's folder is refused by submit itself.
+    r["layers"][1]["source"] = json!("../under.png");
+    fs::write(src.p("escape.json"), r.to_string()).unwrap();
+    let out = Command::new(BIN)
+        .args(["submit", "--id", "esc"])
+        .arg(src.p("escape.json"))
+        .arg("--root")
+        .arg(&root.0)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("layers[1].source"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!root.p("new/esc").exists() && names(&root.p("tmp")).is_empty());
+    // Both run to the end.
+    let _d = Proc::start(&root, &["--jobs", "2"]);
+    for id in ["req", "ase"] {
+        let (state, dir) = wait_terminal(&root, id);
+        assert_eq!(
+            state,
+            "done",
+            "{id}: {:?}",
+            fs::read_to_string(dir.join("error.json"))
+        );
+    }
+    assert!(root.p("done/req/under/frame_0004.png").is_file());
+    assert!(root.p("done/ase/shade/frame_0003.png").is_file());
+}

@@ -104,6 +104,32 @@ fn copy_named(base: &Path, rel: &str, to: &Path, file: &Path, field: &str) -> Re
     Ok(())
 }
 
+/// The `layers` array of a request or job (empty when there is none).
+fn layers_of(v: &Value) -> &[Value] {
+    v.get("layers")
+        .and_then(Value::as_array)
+        .map_or(&[], Vec::as_slice)
+}
+
+/// Copies an Aseprite sheet JSON `rel` and the PNG it names.
+fn copy_sheet(base: &Path, rel: &str, to: &Path, file: &Path, field: &str) -> Result<()> {
+    copy_named(base, rel, to, file, field)?;
+    let sheet_file = base.join(rel);
+    let sheet_text = fs::read_to_string(&sheet_file).map_err(|e| Error::io(&sheet_file, e))?;
+    let sheet = aseprite::parse_sheet(&sheet_text, &sheet_file)?;
+    let image = Path::new(rel)
+        .parent()
+        .unwrap_or(Path::new(""))
+        .join(aseprite::sheet_image_name(&sheet, rel));
+    copy_named(
+        base,
+        &image.to_string_lossy(),
+        to,
+        &sheet_file,
+        "meta.image",
+    )
+}
+
 /// Fills `to` with a job built from a request or Aseprite job file and
 /// the files it names.
 fn build_from_file(file: &Path, to: &Path) -> Result<()> {
@@ -122,25 +148,22 @@ fn build_from_file(file: &Path, to: &Path) -> Result<()> {
             if let Some(s) = v.get("source").and_then(Value::as_str) {
                 copy_named(base, s, to, file, "source")?;
             }
+            // A layered request: every layer's image.
+            for (i, layer) in layers_of(&v).iter().enumerate() {
+                if let Some(s) = layer.get("source").and_then(Value::as_str) {
+                    copy_named(base, s, to, file, &format!("layers[{i}].source"))?;
+                }
+            }
         }
         Some(aseprite::JOB_FORMAT) => {
             if let Some(s) = v.get("sheet").and_then(Value::as_str) {
-                copy_named(base, s, to, file, "sheet")?;
-                let sheet_file = base.join(s);
-                let sheet_text =
-                    fs::read_to_string(&sheet_file).map_err(|e| Error::io(&sheet_file, e))?;
-                let sheet = aseprite::parse_sheet(&sheet_text, &sheet_file)?;
-                let image = Path::new(s)
-                    .parent()
-                    .unwrap_or(Path::new(""))
-                    .join(aseprite::sheet_image_name(&sheet, s));
-                copy_named(
-                    base,
-                    &image.to_string_lossy(),
-                    to,
-                    &sheet_file,
-                    "meta.image",
-                )?;
+                copy_sheet(base, s, to, file, "sheet")?;
+            }
+            // A layered job: every layer's sheet and its PNG.
+            for (i, layer) in layers_of(&v).iter().enumerate() {
+                if let Some(s) = layer.get("sheet").and_then(Value::as_str) {
+                    copy_sheet(base, s, to, file, &format!("layers[{i}].sheet"))?;
+                }
             }
         }
         _ => {} // the daemon will say what is wrong
