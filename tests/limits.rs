@@ -145,3 +145,79 @@ fn the_daemon_applies_its_command_line_limits_to_every_job() {
         "{e}"
     );
 }
+
+#[test]
+fn the_output_pixel_limit_counts_every_layers_frames_and_the_composite() {
+    // Two 16×16 layers, 5 frames: 5 × 256 × (2 layers + 1 composite) = 3840
+    // output pixels (a single sprite of that size would be 1280).
+    let d = Root::new("layers-output");
+    fs::write(d.p("sprite.png"), png_bytes(&sprite())).unwrap();
+    let under = image::RgbaImage::new(16, 16);
+    fs::write(d.p("under.png"), png_bytes(&under)).unwrap();
+    let mut r = request("nearest", 4);
+    r.as_object_mut().unwrap().remove("source");
+    r["layers"] = serde_json::json!([{"name": "top", "source": "sprite.png", "role": "fill"},
+                                     {"name": "under", "source": "under.png", "role": "fill"}]);
+    fs::write(d.p("req.json"), r.to_string()).unwrap();
+    let (code, err) = tween(&d, &["--max-output-pixels", "3839"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("3840 output pixels"), "{err}");
+    assert!(err.contains("2 layers + the composite"), "{err}");
+    assert!(!d.p("out").exists());
+    let limits = Limits {
+        max_output_pixels: 3839,
+        ..Limits::default()
+    };
+    let e = run_request_file_limited(&d.p("req.json"), &d.p("out"), None, &limits, &|_| true)
+        .unwrap_err();
+    assert_eq!(
+        (e.kind(), e.field()),
+        (ErrorKind::TooLarge, Some("keyframes"))
+    );
+    let (code, err) = tween(&d, &["--max-output-pixels", "3840"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(d.p("out/under/frame_0004.png").is_file());
+}
+
+#[test]
+fn the_daemon_counts_the_layers_of_a_layered_aseprite_job_in_the_output_limit() {
+    // The fixture job of fixtures/aseprite/layers: 3 layers of 12×10,
+    // frames 0..=3: 4 × 120 × (3 + 1) = 1920 output pixels.
+    let fx = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite");
+    let text = fs::read_to_string(fx.join("sprite.txt")).unwrap();
+    let mut files: Vec<(String, Vec<u8>)> = ["job.json", "lines.json", "flats.json", "shade.json"]
+        .iter()
+        .map(|f| (f.to_string(), fs::read(fx.join("layers").join(f)).unwrap()))
+        .collect();
+    for (name, letter) in [("lines", 'k'), ("flats", 'g'), ("shade", 'y')] {
+        let mut sheet = image::RgbaImage::new(48, 10);
+        for (y, row) in text.lines().enumerate() {
+            for (x, ch) in row.chars().enumerate() {
+                if ch == letter {
+                    sheet.put_pixel(x as u32, y as u32, image::Rgba([0x14, 0x60, 0x1c, 255]));
+                }
+            }
+        }
+        files.push((format!("{name}.png"), png_bytes(&sheet)));
+    }
+    for (limit, want) in [("1919", "failed"), ("1920", "done")] {
+        let root = Root::new(&format!("ase-layers-limit-{limit}"));
+        let _d = Proc::start(&root, &["--jobs", "1", "--max-output-pixels", limit]);
+        harness::drop_job(&root, "j", &files);
+        let (state, dir) = wait_terminal(&root, "j", TIMEOUT).expect("never ended");
+        assert_eq!(state, want, "limit {limit}");
+        if want == "failed" {
+            let e = error_of(&dir);
+            assert_eq!(e["kind"], "too_large", "{e}");
+            assert!(
+                e["message"]
+                    .as_str()
+                    .unwrap()
+                    .contains("1920 output pixels"),
+                "{e}"
+            );
+        } else {
+            assert!(dir.join("shade/frame_0003.png").is_file());
+        }
+    }
+}

@@ -171,6 +171,16 @@ pub fn load_layered(
     }
     let source = composite(layers.iter().map(|l| &l.image))
         .ok_or_else(|| Error::Internal("layers of different sizes".into()))?;
+    // Every layer's frames are held with the composite's.
+    let canvas = req.canvas_for(source.width(), source.height());
+    limits.check_output_pixels(
+        request_path,
+        "keyframes",
+        req.frame_count(),
+        canvas.width,
+        canvas.height,
+        layers.len() + 1,
+    )?;
     let base = input_for_source(request_path, req, method, source, request_path, limits)?;
     layered_input(layers, base)
 }

@@ -17,7 +17,10 @@
 //! silently ignored. The user-facing description of the format is
 //! `docs/request-format.md`.
 
+use std::path::Path;
 use std::time::Duration;
+
+use crate::error::{Error, Result};
 
 pub mod aseprite;
 mod json;
@@ -84,6 +87,47 @@ impl Default for Limits {
             max_job_entries: 10_000,
             time_budget: Duration::from_secs(60),
         }
+    }
+}
+
+impl Limits {
+    /// The output-size check of one run ([`Limits::max_output_pixels`]):
+    /// `frames` frames of a `width × height` canvas, `images` images per
+    /// frame — 1 for a single sprite, the layers + 1 (the composite) for a
+    /// layered run, since every layer's frames are held too. `file` and
+    /// `field` name the request in the error (`too_large`).
+    pub fn check_output_pixels(
+        &self,
+        file: &Path,
+        field: &str,
+        frames: u32,
+        width: u32,
+        height: u32,
+        images: usize,
+    ) -> Result<()> {
+        let per_frame = u64::from(width) * u64::from(height);
+        let total = u64::from(frames)
+            .saturating_mul(per_frame)
+            .saturating_mul(images as u64);
+        if total <= self.max_output_pixels {
+            return Ok(());
+        }
+        let what = if images > 1 {
+            format!(
+                "{frames} frames × {images} images ({} layers + the composite) of {width}×{height}",
+                images - 1
+            )
+        } else {
+            format!("{frames} frames of {width}×{height}")
+        };
+        Err(Error::too_large(
+            file,
+            Some(field.to_string()),
+            format!(
+                "{what} are {total} output pixels; at most {} are allowed in one run (fewer frames, layers or a smaller canvas, or raise --max-output-pixels)",
+                self.max_output_pixels
+            ),
+        ))
     }
 }
 
