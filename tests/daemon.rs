@@ -1116,3 +1116,260 @@ fn engine_layered_job_ends_in_done_with_each_layers_frames() {
     assert_eq!(error_of(&dir)["kind"], "bad_request");
     assert_eq!(error_of(&dir)["field"], "layers[1].source");
 }
+
+/// The fixture sprite of `fixtures/aseprite/sprite.txt`, only the pixels
+/// whose letter is in `letters`.
+fn aseprite_fixture_pixels(letters: &str) -> image::RgbaImage {
+    let fx = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite");
+    let text = fs::read_to_string(fx.join("sprite.txt")).unwrap();
+    let mut img = image::RgbaImage::new(12, 10);
+    for (y, row) in text.lines().enumerate() {
+        for (x, ch) in row.chars().enumerate() {
+            let c = match ch {
+                'k' => [0x14, 0x0c, 0x1c, 255],
+                'g' => [0x3c, 0xa0, 0x40, 255],
+                'y' => [0xf0, 0xd0, 0x40, 255],
+                _ => continue,
+            };
+            if letters.contains(ch) {
+                img.put_pixel(x as u32, y as u32, image::Rgba(c));
+            }
+        }
+    }
+    img
+}
+
+/// The layered fixture job (`fixtures/aseprite/layers/`) with its sheet PNGs.
+fn layered_aseprite_files() -> Vec<(String, Vec<u8>)> {
+    let fx = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite/layers");
+    let mut files: Vec<(String, Vec<u8>)> = ["job.json", "lines.json", "flats.json", "shade.json"]
+        .iter()
+        .map(|f| (f.to_string(), fs::read(fx.join(f)).unwrap()))
+        .collect();
+    for (name, letter) in [("lines", "k"), ("flats", "g"), ("shade", "y")] {
+        let mut sheet = image::RgbaImage::new(48, 10);
+        image::imageops::replace(&mut sheet, &aseprite_fixture_pixels(letter), 0, 0);
+        files.push((format!("{name}.png"), png_bytes(&sheet)));
+    }
+    files
+}
+
+#[test]
+fn engine_layered_aseprite_job_writes_each_layers_frames_and_aseprite_json() {
+    let root = Root::new("ase-layers");
+    let _d = Proc::start(&root, &["--jobs", "2"]);
+    drop_job(&root, "alayers", &layered_aseprite_files());
+    // Its twin: the layered pixtween/1 request with the same layer images.
+    let fx = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite");
+    let mut twin: Value =
+        serde_json::from_str(&fs::read_to_string(fx.join("twin.json")).unwrap()).unwrap();
+    twin.as_object_mut().unwrap().remove("source");
+    twin["layers"] = json!([{"name": "lines", "source": "l.png", "role": "lines"},
+                            {"name": "flats", "source": "f.png", "role": "fill"},
+                            {"name": "shade", "source": "s.png", "role": "fill"}]);
+    drop_job(
+        &root,
+        "ltwin",
+        &[
+            ("job.json".into(), twin.to_string().into_bytes()),
+            ("l.png".into(), png_bytes(&aseprite_fixture_pixels("k"))),
+            ("f.png".into(), png_bytes(&aseprite_fixture_pixels("g"))),
+            ("s.png".into(), png_bytes(&aseprite_fixture_pixels("y"))),
+        ],
+    );
+    // A sheet of another sprite (one frame fewer) is refused, naming it.
+    let mut bad = layered_aseprite_files();
+    for (name, bytes) in &mut bad {
+        if name == "shade.json" {
+            let mut s: Value = serde_json::from_slice(bytes).unwrap();
+            s["frames"].as_array_mut().unwrap().pop();
+            *bytes = s.to_string().into_bytes();
+        }
+    }
+    drop_job(&root, "abad", &bad);
+
+    let (state, twin_dir) = wait_terminal(&root, "ltwin");
+    assert_eq!(
+        state,
+        "done",
+        "{:?}",
+        fs::read_to_string(twin_dir.join("error.json"))
+    );
+    let (state, dir) = wait_terminal(&root, "alayers");
+    assert_eq!(
+        state,
+        "done",
+        "{:?}",
+        fs::read_to_string(dir.join("error.json"))
+    );
+    let composite = frames_of(&dir);
+    assert_eq!(
+        composite
+            .iter()
+            .map(|(n, _)| n.as_str())
+            .collect::<Vec<_>>(),
+        [
+            "frame_0000.png",
+            "frame_0001.png",
+            "frame_0002.png",
+            "frame_0003.png"
+        ]
+    );
+    assert_eq!(composite, frames_of(&twin_dir));
+    for layer in ["lines", "flats", "shade"] {
+        let frames = frames_of(&dir.join(layer));
+        assert_eq!(frames.len(), 4, "{layer}");
+        assert_eq!(frames, frames_of(&twin_dir.join(layer)), "{layer}");
+    }
+    // The layers stacked (top first) are the composite.
+    for (i, (_, c)) in composite.iter().enumerate() {
+        let name = format!("frame_{i:04}.png");
+        let mut stacked = image::RgbaImage::new(c.width(), c.height());
+        for layer in ["shade", "flats", "lines"] {
+            let img = image::open(dir.join(layer).join(&name)).unwrap().to_rgba8();
+            for (o, p) in stacked.pixels_mut().zip(img.pixels()) {
+                if p.0[3] != 0 {
+                    *o = *p;
+                }
+            }
+        }
+        assert_eq!(&stacked, c, "{name}");
+    }
+    let side: Value =
+        serde_json::from_str(&fs::read_to_string(dir.join("aseprite.json")).unwrap()).unwrap();
+    assert_eq!(side["format"], "pixtween/1-aseprite-frames");
+    assert_eq!(
+        side["layers"],
+        json!([{"name": "lines", "dir": "lines"}, {"name": "flats", "dir": "flats"},
+               {"name": "shade", "dir": "shade"}])
+    );
+    let result: Value =
+        serde_json::from_str(&fs::read_to_string(dir.join("result.json")).unwrap()).unwrap();
+    assert_eq!(result["layers"].as_array().unwrap().len(), 3);
+    // The job's own files are kept as they came.
+    for f in ["job.json", "lines.json", "lines.png", "shade.json"] {
+        assert!(dir.join(f).is_file(), "{f}");
+    }
+
+    let (state, dir) = wait_terminal(&root, "abad");
+    assert_eq!(state, "failed");
+    let e = error_of(&dir);
+    assert_eq!(e["kind"], "bad_request");
+    assert_eq!(e["field"], "layers[2].sheet");
+}
+
+/// Every file under `dir`, as sorted relative paths.
+fn tree(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push(p.strip_prefix(dir).unwrap().to_string_lossy().into_owned());
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn submit_copies_every_layer_image_of_a_layered_request_and_aseprite_job() {
+    let root = Root::new("submit-layers");
+    let src = Root::new("submit-layers-src");
+    // A layered pixtween/1 request, one layer in a sub-folder.
+    let mut r = request(Some("nearest"));
+    r.as_object_mut().unwrap().remove("source");
+    r["layers"] = json!([{"name": "top", "source": "sprite.png", "role": "fill"},
+                         {"name": "under", "source": "art/under.png", "role": "fill"}]);
+    fs::write(src.p("layered.json"), r.to_string()).unwrap();
+    fs::write(src.p("sprite.png"), png_bytes(&sprite())).unwrap();
+    fs::create_dir_all(src.p("art")).unwrap();
+    let under = image::RgbaImage::new(16, 16);
+    fs::write(src.p("art/under.png"), png_bytes(&under)).unwrap();
+    fs::write(src.p("unrelated.png"), b"not copied").unwrap();
+    // A layered Aseprite job whose sheets live in `sheets/`.
+    let mut job: Value = serde_json::from_slice(
+        &layered_aseprite_files()
+            .iter()
+            .find(|(n, _)| n == "job.json")
+            .unwrap()
+            .1,
+    )
+    .unwrap();
+    for l in job["layers"].as_array_mut().unwrap() {
+        l["sheet"] = json!(format!("sheets/{}", l["sheet"].as_str().unwrap()));
+    }
+    fs::write(src.p("ase.json"), job.to_string()).unwrap();
+    fs::create_dir_all(src.p("sheets")).unwrap();
+    for (name, bytes) in layered_aseprite_files() {
+        if name != "job.json" {
+            fs::write(src.p("sheets").join(name), bytes).unwrap();
+        }
+    }
+    let submit = |file: &str, id: &str| {
+        let out = Command::new(BIN)
+            .args(["submit", "--id", id])
+            .arg(src.p(file))
+            .arg("--root")
+            .arg(&root.0)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    submit("layered.json", "req");
+    submit("ase.json", "ase");
+    assert_eq!(
+        tree(&root.p("new/req")),
+        ["art/under.png", "job.json", "sprite.png"]
+    );
+    assert_eq!(
+        tree(&root.p("new/ase")),
+        [
+            "job.json",
+            "sheets/flats.json",
+            "sheets/flats.png",
+            "sheets/lines.json",
+            "sheets/lines.png",
+            "sheets/shade.json",
+            "sheets/shade.png"
+        ]
+    );
+    // A layer outside the request's folder is refused by submit itself.
+    r["layers"][1]["source"] = json!("../under.png");
+    fs::write(src.p("escape.json"), r.to_string()).unwrap();
+    let out = Command::new(BIN)
+        .args(["submit", "--id", "esc"])
+        .arg(src.p("escape.json"))
+        .arg("--root")
+        .arg(&root.0)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("layers[1].source"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!root.p("new/esc").exists() && names(&root.p("tmp")).is_empty());
+    // Both run to the end.
+    let _d = Proc::start(&root, &["--jobs", "2"]);
+    for id in ["req", "ase"] {
+        let (state, dir) = wait_terminal(&root, id);
+        assert_eq!(
+            state,
+            "done",
+            "{id}: {:?}",
+            fs::read_to_string(dir.join("error.json"))
+        );
+    }
+    assert!(root.p("done/req/under/frame_0004.png").is_file());
+    assert!(root.p("done/ase/shade/frame_0003.png").is_file());
+}
