@@ -25,11 +25,12 @@ mod request;
 mod result;
 
 pub use request::{
-    Canvas, Easing, FeatureSpec, Keyframe, LayerRole, LayerSpec, MAX_LAYER_NAME_CHARS, Method,
+    Canvas, Easing, FeatureSpec, Keyframe, LayerRole, LayerSpec, LockSpec, MAX_LAYER_NAME_CHARS, Method,
     REQUEST_FORMAT, Request, Weights, parse_request, parse_request_str,
 };
 pub use result::{
-    FeatureStats, RESULT_FORMAT, ResultFile, ResultFrame, ResultLayer, Timings, frame_file_name,
+    FeatureStats, RESULT_FORMAT, ResultFile, ResultFrame, ResultLayer, ResultLocked, Timings,
+    frame_file_name,
 };
 
 /// Every limit of the file interfaces and of a job, in one place

@@ -159,6 +159,22 @@ pub struct LayerSpec {
 /// Longest layer name, in characters.
 pub const MAX_LAYER_NAME_CHARS: usize = 64;
 
+/// A frame the artist fixed by hand (issue 7, `docs/request-format.md`,
+/// "Locked frames"): written out exactly as given, and the optimizer's
+/// temporal term (paper eq. 5) of the frames next to it is measured
+/// against its feature lines.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct LockSpec {
+    /// Output frame number, `0 ..= last keyframe's frame`.
+    pub frame: u32,
+    /// The frame's PNG (the output canvas size), resolved against the
+    /// request file's folder.
+    pub file: PathBuf,
+    /// With [`Request::layers`]: the layer whose frame this is (one of the
+    /// layer names); `None` without layers.
+    pub layer: Option<String>,
+}
+
 /// A validated `pixtween/1` request.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Request {
@@ -177,6 +193,8 @@ pub struct Request {
     /// `None`: the sprite's size, no offset (see [`Request::canvas_for`]).
     pub canvas: Option<Canvas>,
     pub weights: Weights,
+    /// Frames fixed by hand, in request order; `(frame, layer)` unique.
+    pub locked: Vec<LockSpec>,
 }
 
 impl Request {
@@ -341,7 +359,7 @@ impl Serialize for Weights {
 
 impl Serialize for Request {
     fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
-        let n = if self.canvas.is_some() { 8 } else { 7 };
+        let n = 7 + usize::from(self.canvas.is_some()) + usize::from(!self.locked.is_empty());
         let mut st = s.serialize_struct("Request", n)?;
         st.serialize_field("format", REQUEST_FORMAT)?;
         if self.layers.is_empty() {
@@ -383,6 +401,25 @@ impl Serialize for Request {
             st.serialize_field("canvas", c)?;
         }
         st.serialize_field("weights", &self.weights)?;
+        if !self.locked.is_empty() {
+            let locked: Vec<LockJson<'_>> = self.locked.iter().map(LockJson).collect();
+            st.serialize_field("locked", &locked)?;
+        }
+        st.end()
+    }
+}
+
+struct LockJson<'a>(&'a LockSpec);
+
+impl Serialize for LockJson<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let n = if self.0.layer.is_some() { 3 } else { 2 };
+        let mut st = s.serialize_struct("Locked", n)?;
+        st.serialize_field("frame", &self.0.frame)?;
+        st.serialize_field("file", &path_string(&self.0.file))?;
+        if let Some(layer) = &self.0.layer {
+            st.serialize_field("layer", layer)?;
+        }
         st.end()
     }
 }
@@ -596,6 +633,7 @@ impl Parser<'_> {
             "features",
             "canvas",
             "weights",
+            "locked",
         ];
         let obj = self.object(
             String::new(),
@@ -654,6 +692,10 @@ impl Parser<'_> {
                 "a request with a `lines` layer takes its feature lines from that layer; leave `features` out",
             ));
         }
+        let locked = match obj.get("locked") {
+            None => Vec::new(),
+            Some(v) => self.locked(v, &keyframes, &layers)?,
+        };
         Ok(Request {
             source,
             layers,
@@ -663,7 +705,98 @@ impl Parser<'_> {
             features,
             canvas,
             weights,
+            locked,
         })
+    }
+
+    /// `locked`: frames within the animation, unique per (frame, layer),
+    /// `layer` exactly when the request has layers.
+    fn locked(
+        &self,
+        value: &Json,
+        keyframes: &[Keyframe],
+        layers: &[LayerSpec],
+    ) -> Result<Vec<LockSpec>> {
+        let Json::Arr(items) = value else {
+            return Err(self.type_err("locked", "an array of locked frames", value));
+        };
+        let last = keyframes.last().map_or(0, |k| k.frame);
+        if items.len() > self.limits.max_frames as usize {
+            return Err(self.too_large(
+                "locked",
+                format!(
+                    "{} locked frames; at most {} are allowed",
+                    items.len(),
+                    self.limits.max_frames
+                ),
+            ));
+        }
+        let mut out: Vec<LockSpec> = Vec::with_capacity(items.len());
+        for (i, item) in items.iter().enumerate() {
+            let obj = self.object(
+                index_path("locked", i),
+                item,
+                "a locked frame {\"frame\": …, \"file\": …}",
+                &["frame", "file", "layer"],
+            )?;
+            let frame_path = obj.child("frame");
+            let frame_v = self.required(&obj, "frame", "an output frame number")?;
+            let frame = self.integer(&frame_path, frame_v, 0, i128::from(u32::MAX), false)?;
+            if frame > i128::from(last) {
+                return Err(self.err(
+                    &frame_path,
+                    format!(
+                        "frame {frame} is outside the animation: expected an output frame in 0..={last} (up to the last keyframe)"
+                    ),
+                ));
+            }
+            let frame = frame as u32;
+            let file_path = obj.child("file");
+            let file = self.file_path(
+                &file_path,
+                self.required(&obj, "file", "the frame's PNG file")?,
+            )?;
+            let layer_path = obj.child("layer");
+            let layer = match (obj.get("layer"), layers.is_empty()) {
+                (Some(_), true) => {
+                    return Err(self.err(
+                        &layer_path,
+                        "`layer` is only for a request with `layers`; this request has one `source`",
+                    ));
+                }
+                (None, true) => None,
+                (None, false) => {
+                    return Err(self.err(
+                        &layer_path,
+                        "missing required field; a request with `layers` locks one layer's frame: expected a layer name",
+                    ));
+                }
+                (Some(v), false) => {
+                    let names: Vec<String> = layers.iter().map(|l| quote(&l.name)).collect();
+                    let what = format!("one of the layer names {}", names.join(", "));
+                    let name = self.string(&layer_path, v, &what)?;
+                    if !layers.iter().any(|l| l.name == name) {
+                        return Err(self.type_err(&layer_path, &what, v));
+                    }
+                    Some(name.to_string())
+                }
+            };
+            if let Some(prev) = out
+                .iter()
+                .position(|l| l.frame == frame && l.layer == layer)
+            {
+                let what = match &layer {
+                    Some(name) => format!("frame {frame} of layer {} ", quote(name)),
+                    None => format!("frame {frame} "),
+                };
+                return Err(self.err(
+                    &frame_path,
+                    format!("{what}is already locked by locked[{prev}]; lock each frame once"),
+                ));
+            }
+            out.push(LockSpec { frame, file, layer });
+        }
+        Ok(out)
     }
 
     fn layers(&self, value: &Json) -> Result<Vec<LayerSpec>> {

@@ -70,6 +70,21 @@ pub struct ResultLayer {
     pub files: Vec<String>,
 }
 
+/// What became of one locked frame (issue 7): written as given; these
+/// source feature lines could not be matched in it, so the frames next to
+/// it have no temporal term for them.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ResultLocked {
+    pub frame: u32,
+    /// The locked layer, in a layered request.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layer: Option<String>,
+    /// Source line indices (the order of `features.lines`), ascending;
+    /// empty when every line was matched.
+    pub unmatched_lines: Vec<usize>,
+}
+
 /// The whole `result.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -84,6 +99,9 @@ pub struct ResultFile {
     /// `frames` are then the composite).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub layers: Vec<ResultLayer>,
+    /// Requests with `locked` frames only, in request order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub locked: Vec<ResultLocked>,
     /// Free-form additions (statistics, diagnostics); written only when
     /// not empty. Sorted by key.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
@@ -104,6 +122,7 @@ impl ResultFile {
             features,
             timings_ms,
             layers: Vec::new(),
+            locked: Vec::new(),
             extra: BTreeMap::new(),
         }
     }
