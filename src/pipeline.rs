@@ -17,7 +17,7 @@ use crate::geom::{Pixel, Point};
 use crate::lines::{FeatureSet, FeatureSource};
 use crate::mesh::{Bary, Mesh, MeshParams};
 use crate::protocol::{
-    FeatureSpec, FeatureStats, Limits, Request, ResultFile, ResultFrame,
+    FeatureSpec, FeatureStats, Limits, Request, ResultFile, ResultFrame, ResultLayer, ResultLocked,
     Timings as ProtocolTimings, frame_file_name,
 };
 use crate::raster::Sprite;
@@ -32,6 +32,9 @@ use crate::raster::rotsprite::rotsprite;
 use crate::raster::warp::{Canvas, inverse_map};
 
 pub mod layers;
+pub mod locked;
+
+pub use locked::{LockReport, LockedFrame};
 
 pub use crate::optimize::Weights;
 pub use crate::protocol::Method;
@@ -98,12 +101,16 @@ pub struct Tween {
     /// The deformed vertex positions of `mesh` in each frame (source
     /// coordinates), in frame order: the motion every layer shares.
     pub shapes: Vec<Vec<Point>>,
+    /// The locked frames (issue 7), in the order they were given: each is
+    /// written as given, and these lines of it could not be matched.
+    pub locked: Vec<LockReport>,
 }
 
 impl Tween {
     /// Checks what every tween must satisfy: one frame per frame number from
     /// the first keyframe to the last, keyframes flagged, every frame of the
-    /// canvas size, and no colour that the source lacks.
+    /// canvas size, and no colour that the source lacks (except in locked
+    /// frames, whose colours are the artist's).
     pub fn check_invariants(&self, input: &TweenInput) -> std::result::Result<(), String> {
         let (Some(first), Some(last)) = (input.keyframes.first(), input.keyframes.last()) else {
             return Err("no keyframes".into());
@@ -115,6 +122,7 @@ impl Tween {
         }
         let palette = input.source.palette();
         for f in &self.frames {
+            let locked = self.locked.iter().any(|l| l.frame == f.frame);
             let is_key = input.keyframes.iter().any(|k| k.frame == f.frame);
             if f.keyframe != is_key {
                 return Err(format!("frame {} keyframe flag is {}", f.frame, f.keyframe));
@@ -127,12 +135,9 @@ impl Tween {
                     f.image.height()
                 ));
             }
-            if let Some(c) = f
-                .image
-                .pixels()
-                .iter()
-                .find(|c| crate::raster::is_opaque(**c) && palette.binary_search(c).is_err())
-            {
+            if let Some(c) = f.image.pixels().iter().find(|c| {
+                !locked && crate::raster::is_opaque(**c) && palette.binary_search(c).is_err()
+            }) {
                 return Err(format!(
                     "frame {} has colour {c:?}, which the source lacks",
                     f.frame
@@ -191,10 +196,104 @@ fn solve_motion(mesh: &Mesh, anchor_vertices: &[usize], keys: &[KeyPose]) -> Res
 
 /// Runs a validated tween.
 pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
+    tween_guided(input, &[], progress)
+}
+
+/// Runs a validated tween with some frames fixed by hand ([`locked`]):
+/// each locked frame comes out exactly as given, and with method
+/// `optimized` the frames next to it are optimized against its feature
+/// lines. Each frame must lie within the animation and have the canvas
+/// size, at most once.
+pub fn tween_locked(
+    input: &TweenInput,
+    locks: &[LockedFrame],
+    progress: Progress<'_>,
+) -> Result<Tween> {
+    let guides: Vec<Guide<'_>> = locks
+        .iter()
+        .map(|l| Guide {
+            frame: l.frame,
+            image: &l.image,
+            features: None,
+            layer: None,
+        })
+        .collect();
+    let mut t = tween_guided(input, &guides, progress)?;
+    for l in locks {
+        if let Some(f) = t.frames.iter_mut().find(|f| f.frame == l.frame) {
+            f.image = l.image.clone();
+        }
+    }
+    Ok(t)
+}
+
+/// A locked frame's pixels as the optimizer's fixed neighbour: its
+/// feature lines are extracted by `features` (`None`: the source's rule,
+/// [`locked::locked_feature_source`]).
+pub(crate) struct Guide<'a> {
+    pub frame: u32,
+    pub image: &'a Sprite,
+    pub features: Option<FeatureSource>,
+    pub layer: Option<String>,
+}
+
+/// Checks the locked frame numbers and sizes (the boundary checks them
+/// too, with file names).
+fn check_guides(input: &TweenInput, guides: &[Guide<'_>], first: u32, last: u32) -> Result<()> {
+    for (i, g) in guides.iter().enumerate() {
+        let field = Some(format!("locked[{i}]"));
+        if g.frame < first || g.frame > last {
+            return Err(Error::request(
+                Path::new(""),
+                field,
+                format!(
+                    "frame {} is outside the animation ({first}..={last})",
+                    g.frame
+                ),
+            ));
+        }
+        if (g.image.width(), g.image.height()) != (input.canvas.width, input.canvas.height) {
+            return Err(Error::request(
+                Path::new(""),
+                field,
+                format!(
+                    "the locked frame is {}×{} but the frames are {}×{}",
+                    g.image.width(),
+                    g.image.height(),
+                    input.canvas.width,
+                    input.canvas.height
+                ),
+            ));
+        }
+        if guides[..i]
+            .iter()
+            .any(|h| h.frame == g.frame && h.layer == g.layer)
+        {
+            return Err(Error::request(
+                Path::new(""),
+                field,
+                format!("frame {} is locked twice", g.frame),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// [`tween`] with `guides`: the locked frames' lines are matched (reported
+/// in [`Tween::locked`]) and, for `optimized`, fixed in the optimizer. The
+/// frame images are not replaced here.
+pub(crate) fn tween_guided(
+    input: &TweenInput,
+    guides: &[Guide<'_>],
+    progress: Progress<'_>,
+) -> Result<Tween> {
     let t_total = Instant::now();
     let mut timings = Timings::default();
-    let frames_total = match (input.keyframes.first(), input.keyframes.last()) {
-        (Some(a), Some(b)) => (b.frame - a.frame) as usize + 1,
+    let (first_frame, frames_total) = match (input.keyframes.first(), input.keyframes.last()) {
+        (Some(a), Some(b)) => {
+            check_guides(input, guides, a.frame, b.frame)?;
+            (a.frame, (b.frame - a.frame) as usize + 1)
+        }
         _ => return Err(Error::Internal("tween without keyframes".into())),
     };
     let report = |stage, done| {
@@ -246,8 +345,41 @@ pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
     let motion = solve_motion(&mesh, &built.required_vertices, &input.keyframes)?;
     timings.deform = ms(t);
 
-    let t = Instant::now();
+    // Locked frames: their lines re-extracted and matched to the source's.
     let offset = input.canvas.offset();
+    let closed: Vec<bool> = features.lines.iter().map(|l| l.closed).collect();
+    let mut fixed: Vec<Option<FrameLines>> = vec![None; motion.shapes.len()];
+    let mut locked_reports = Vec::with_capacity(guides.len());
+    for g in guides {
+        let n = (g.frame - first_frame) as usize;
+        let Some((_, _, shape)) = motion.shapes.get(n) else {
+            return Err(Error::Internal(format!(
+                "locked frame {} has no shape",
+                g.frame
+            )));
+        };
+        let (references, junctions) =
+            deformed_polylines(&mesh, shape, &line_barys, &junction_barys, offset);
+        let rule = match &g.features {
+            Some(f) => f.clone(),
+            None => locked::locked_feature_source(&input.source, &features, g.image),
+        };
+        let extracted = crate::lines::extract(g.image, &rule)?;
+        let matched = locked::match_lines(&extracted, &references, &closed);
+        let (lines, unmatched_lines) = locked::locked_lines(g.image, matched);
+        fixed[n] = Some(FrameLines {
+            lines,
+            references,
+            junctions: junctions.iter().map(|p| p.to_pixel()).collect(),
+        });
+        locked_reports.push(LockReport {
+            frame: g.frame,
+            layer: g.layer.clone(),
+            unmatched_lines,
+        });
+    }
+
+    let t = Instant::now();
     let mut lines: Option<LineSequence> = None;
     let mut optimize_trace: Option<crate::optimize::Trace> = None;
     let maps: Vec<Vec<Option<Point>>> = motion
@@ -296,10 +428,11 @@ pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
                         frames_total,
                     })
                 };
-                let (optimized, trace) = crate::optimize::optimize_sequence(
+                let (optimized, trace) = crate::optimize::optimize_sequence_locked(
                     &sequence,
                     &features,
                     &options,
+                    &fixed,
                     &frame_progress,
                 )?;
                 initial = Some(std::mem::replace(&mut sequence, optimized));
@@ -323,6 +456,12 @@ pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
                     img
                 })
                 .collect();
+            // A locked frame's lines are the ones found in it.
+            for (f, l) in sequence.frames.iter_mut().zip(&fixed) {
+                if let Some(l) = l {
+                    *f = l.clone();
+                }
+            }
             lines = Some(sequence);
             images
         }
@@ -373,6 +512,7 @@ pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
         lines,
         optimize_trace,
         shapes: motion.shapes.into_iter().map(|(_, _, s)| s).collect(),
+        locked: locked_reports,
     })
 }
 
@@ -649,27 +789,49 @@ pub fn write_tween(
     tween: &Tween,
     progress: Progress<'_>,
 ) -> Result<()> {
-    // Ask before creating anything: a daemon whose job folder vanished while
-    // the frames were computed cancels here, so the folder is not re-created.
-    let frames_total = tween.frames.len();
-    if !progress(&ProgressReport {
-        stage: "write",
-        frames_done: 0,
-        frames_total,
-    }) {
-        return Err(Error::Cancelled);
-    }
-    let staged = StagedDir::new(out_dir)?;
-    let total = tween.frames.len();
-    let mut listed = Vec::with_capacity(total);
-    for (i, f) in tween.frames.iter().enumerate() {
-        if !progress(&ProgressReport {
+    write_output(out_dir, &input.canvas, input.method, tween, &[], progress)
+}
+
+/// One layer's frames for [`write_output`], in the tween's frame order.
+pub(crate) struct LayerFrames<'a> {
+    pub name: &'a str,
+    pub role: crate::protocol::LayerRole,
+    pub frames: &'a [Sprite],
+}
+
+/// The one writer of a run's output folder, for single-layer and layered
+/// tweens: `frame_NNNN.png` (the composite, when layered), each layer's
+/// frames as `<layer>/frame_NNNN.png`, `preview.gif` and `result.json`
+/// (with `layers` and `locked` when there are any). `out_dir` is filled as
+/// a staged sibling and appears by one rename. Progress is asked before
+/// anything is created (a daemon whose job folder vanished cancels there,
+/// so the folder is not re-created) and before each file.
+pub(crate) fn write_output(
+    out_dir: &Path,
+    canvas: &Canvas,
+    method: Method,
+    tween: &Tween,
+    layers: &[LayerFrames<'_>],
+    progress: Progress<'_>,
+) -> Result<()> {
+    let total = tween.frames.len() * (layers.len() + 1);
+    let ask = |done: usize| {
+        if progress(&ProgressReport {
             stage: "write",
-            frames_done: i,
+            frames_done: done,
             frames_total: total,
         }) {
-            return Err(Error::Cancelled);
+            Ok(())
+        } else {
+            Err(Error::Cancelled)
         }
+    };
+    ask(0)?;
+    let staged = StagedDir::new(out_dir)?;
+    let mut done = 0;
+    let mut listed = Vec::with_capacity(tween.frames.len());
+    for f in &tween.frames {
+        ask(done)?;
         let name = frame_file_name(f.frame);
         write_png_atomic(&staged.path().join(&name), &f.image)?;
         listed.push(ResultFrame {
@@ -677,13 +839,32 @@ pub fn write_tween(
             file: name,
             keyframe: f.keyframe,
         });
+        done += 1;
+    }
+    let mut result_layers = Vec::with_capacity(layers.len());
+    for layer in layers {
+        let dir = staged.path().join(layer.name);
+        std::fs::create_dir(&dir).map_err(|e| Error::io(&dir, e))?;
+        let mut files = Vec::with_capacity(layer.frames.len());
+        for (f, image) in tween.frames.iter().zip(layer.frames) {
+            ask(done)?;
+            let name = frame_file_name(f.frame);
+            write_png_atomic(&dir.join(&name), image)?;
+            files.push(format!("{}/{name}", layer.name));
+            done += 1;
+        }
+        result_layers.push(ResultLayer {
+            name: layer.name.to_string(),
+            role: layer.role.as_str().to_string(),
+            files,
+        });
     }
     let images: Vec<Sprite> = tween.frames.iter().map(|f| f.image.clone()).collect();
-    let gif = encode_gif(&images, preview_scale(&input.canvas), 100)?;
+    let gif = encode_gif(&images, preview_scale(canvas), 100)?;
     write_bytes_atomic(&staged.path().join("preview.gif"), &gif)?;
     let t = &tween.timings;
-    let result = ResultFile::new(
-        input.method,
+    let mut result = ResultFile::new(
+        method,
         listed,
         FeatureStats {
             threshold: tween.features.threshold,
@@ -695,16 +876,86 @@ pub fn write_tween(
             mesh: t.mesh,
             deform: t.deform,
             raster: t.raster,
-            optimize: (input.method == Method::Optimized).then_some(t.optimize),
+            optimize: (method == Method::Optimized).then_some(t.optimize),
             total: t.total,
         },
     );
+    result.layers = result_layers;
+    result.locked = tween
+        .locked
+        .iter()
+        .map(|l| ResultLocked {
+            frame: l.frame,
+            layer: l.layer.clone(),
+            unmatched_lines: l.unmatched_lines.clone(),
+        })
+        .collect();
     write_bytes_atomic(
         &staged.path().join("result.json"),
         result.to_json_string().as_bytes(),
     )?;
     staged.commit()?;
     Ok(())
+}
+
+/// Reads the locked frames of a request (`req.locked`, without `layer`)
+/// and checks each against the output canvas; errors name
+/// `locked[i].file`.
+pub fn load_locked(
+    request_path: &Path,
+    req: &Request,
+    canvas: &Canvas,
+    limits: &Limits,
+) -> Result<Vec<LockedFrame>> {
+    req.locked
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            Ok(LockedFrame {
+                frame: l.frame,
+                image: read_locked_png(request_path, i, &l.file, canvas, limits)?,
+            })
+        })
+        .collect()
+}
+
+/// Locked frame `i`'s PNG, which must be the canvas size.
+pub(crate) fn read_locked_png(
+    request_path: &Path,
+    i: usize,
+    file: &Path,
+    canvas: &Canvas,
+    limits: &Limits,
+) -> Result<Sprite> {
+    let field = format!("locked[{i}].file");
+    let image = read_png(file, limits).map_err(|e| match e {
+        Error::TooLarge { file, message, .. } => Error::TooLarge {
+            file,
+            field: Some(field.clone()),
+            message,
+        },
+        Error::Cancelled | Error::Internal(_) => e,
+        other => Error::request(
+            request_path,
+            Some(field.clone()),
+            format!("cannot use the locked frame: {other}"),
+        ),
+    })?;
+    if (image.width(), image.height()) != (canvas.width, canvas.height) {
+        return Err(Error::request(
+            request_path,
+            Some(field),
+            format!(
+                "{} is {}×{}; a locked frame must be the size of the output frames, {}×{}",
+                file.display(),
+                image.width(),
+                image.height(),
+                canvas.width,
+                canvas.height
+            ),
+        ));
+    }
+    Ok(image)
 }
 
 /// Runs a `pixtween/1` request file and writes `frame_NNNN.png`,
@@ -764,8 +1015,9 @@ pub fn run_request_file_limited(
                 method: input.base.method,
             });
         }
-        let (_req, input) = load_request(request, method, limits)?;
-        let tween = tween(&input, &budgeted).map_err(|e| relabel(e, request))?;
+        let (req, input) = load_request(request, method, limits)?;
+        let locks = load_locked(request, &req, &input.canvas, limits)?;
+        let tween = tween_locked(&input, &locks, &budgeted).map_err(|e| relabel(e, request))?;
         write_tween(out_dir, &input, &tween, &budgeted)?;
         Ok(RunSummary {
             frames: tween.frames.len(),

@@ -34,6 +34,16 @@
 //! and references; recorded in [`Trace::refinement`]). Neither term can go
 //! up, so the sequence objective does not either.
 //!
+//! **Locked frames** (issue 7). [`optimize_sequence_locked`] takes, per
+//! frame, optional fixed lines (a frame the artist edited by hand, its
+//! lines re-extracted and matched by [`crate::pipeline::locked`]). Such a
+//! frame is never optimized: its lines are copied to the output as given
+//! and serve as the previous frame in the forward pass and as a neighbour
+//! in the refinement sweep, so `E_tc` of the frames next to it is measured
+//! against the edit. A line that could not be matched is an empty path
+//! there; `E_tc` against an empty line is 1 whatever the new line is, so
+//! that line simply has no temporal pull towards the locked frame.
+//!
 //! **Which pixels may move.** Junction pixels move only in the junction
 //! pass. Free line ends (a line tip without a junction) never move: the
 //! rounded deformed end point is where the line ends. A line whose initial
@@ -126,15 +136,29 @@ pub fn optimize_sequence(
     options: &Options,
     progress: &(dyn Fn(usize) -> bool + Sync),
 ) -> Result<(LineSequence, Trace)> {
+    optimize_sequence_locked(sequence, features, options, &[], progress)
+}
+
+/// [`optimize_sequence`] with some frames fixed: `locked[n]` (when present
+/// and `Some`) is frame `n`'s output as is, never optimized, and the
+/// neighbour the frames next to it are measured against (module doc,
+/// "Locked frames"). Its trace entries are empty.
+pub fn optimize_sequence_locked(
+    sequence: &LineSequence,
+    features: &FeatureSet,
+    options: &Options,
+    locked: &[Option<FrameLines>],
+    progress: &(dyn Fn(usize) -> bool + Sync),
+) -> Result<(LineSequence, Trace)> {
     match options.threads {
         Some(n) => {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(n.max(1))
                 .build()
                 .map_err(|e| Error::Internal(format!("thread pool: {e}")))?;
-            pool.install(|| run(sequence, features, &options.weights, progress))
+            pool.install(|| run(sequence, features, &options.weights, locked, progress))
         }
-        None => run(sequence, features, &options.weights, progress),
+        None => run(sequence, features, &options.weights, locked, progress),
     }
 }
 
@@ -142,8 +166,10 @@ fn run(
     sequence: &LineSequence,
     features: &FeatureSet,
     weights: &Weights,
+    locked: &[Option<FrameLines>],
     progress: &(dyn Fn(usize) -> bool + Sync),
 ) -> Result<(LineSequence, Trace)> {
+    let fixed = |n: usize| locked.get(n).and_then(Option::as_ref);
     let topology = Topology::new(features);
     let mut out = LineSequence {
         frames: Vec::with_capacity(sequence.frames.len()),
@@ -162,6 +188,11 @@ fn run(
                 topology.lines.len()
             )));
         }
+        if let Some(lines) = fixed(n) {
+            out.frames.push(lines.clone());
+            trace.frames.push(FrameTrace::default());
+            continue;
+        }
         let (states, junctions, t) =
             frame::optimize_frame(frame, &topology, out.frames.last(), weights);
         let lines = states
@@ -178,6 +209,10 @@ fn run(
     }
     // Refinement sweep: each later frame again, against both neighbours.
     for n in 1..out.frames.len() {
+        if fixed(n).is_some() {
+            trace.refinement.push(FrameTrace::default());
+            continue;
+        }
         let frame = &sequence.frames[n];
         let (states, junctions, t) = frame::refine_frame(
             frame,

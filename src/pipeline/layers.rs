@@ -37,6 +37,15 @@
 //! * a layer's colours stay within its own palette, and a layer empty on
 //!   the source gives fully transparent frames.
 //!
+//! **Locked layer frames** (issue 7). A lock names one layer's frame; that
+//! layer's output frame is exactly the given image, and the composite
+//! frame is the layer frames stacked again with it. Only a lock of the
+//! `lines` layer steers the optimizer (its lines, every opaque pixel of the
+//! locked image as for that layer, are matched as in
+//! [`super::locked`]); a `fill` layer lock, and any lock in a request
+//! without a `lines` layer, is written exactly but does not drive
+//! coherence, and `result.json` lists all its lines as unmatched.
+//!
 //! **RotSprite** compares colours (Scale2x), so a provenance sprite would
 //! change what it does. With `rotsprite` the composite is run as one
 //! sprite, and each output pixel is attributed to the source pixel nearest
@@ -52,19 +61,16 @@ use std::path::Path;
 use crate::error::{Error, Result};
 use crate::geom::Point;
 use crate::lines::FeatureSource;
-use crate::protocol::{
-    FeatureStats, LayerRole, Limits, Request, ResultFile, ResultFrame, ResultLayer,
-    Timings as ProtocolTimings, frame_file_name,
-};
+use crate::protocol::{LayerRole, Limits, Request};
 use crate::raster::Sprite;
 use crate::raster::bresenham::RasterLine;
 use crate::raster::image::{Rgba, TRANSPARENT, is_opaque};
-use crate::raster::io::{StagedDir, encode_gif, read_png, write_bytes_atomic, write_png_atomic};
+use crate::raster::io::read_png;
 use crate::raster::warp::{Canvas, inverse_map};
 
 use super::{
-    Method, Progress, ProgressReport, Tween, TweenInput, input_for_source, preview_scale,
-    request_method, tween,
+    Guide, LayerFrames, LockReport, Method, Progress, Tween, TweenInput, input_for_source,
+    read_locked_png, request_method, tween_guided, write_output,
 };
 
 /// One layer's source image.
@@ -85,6 +91,19 @@ pub struct LayeredInput {
     /// layers, `base.features` the `lines` layer as a mask (when there is
     /// one) or the request's features.
     pub base: TweenInput,
+    /// Layer frames fixed by hand, in request order (empty from
+    /// [`layered_input`]; see the module doc).
+    pub locked: Vec<LayerLock>,
+}
+
+/// One layer's frame fixed by hand.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LayerLock {
+    /// The layer's name (one of [`LayeredInput::layers`]).
+    pub layer: String,
+    pub frame: u32,
+    /// The canvas size.
+    pub image: Sprite,
 }
 
 /// The result of a layered tween.
@@ -131,7 +150,11 @@ pub fn layered_input(layers: Vec<Layer>, mut base: TweenInput) -> Result<Layered
         base.features = FeatureSource::Mask(lines.image.clone());
     }
     base.source = source;
-    Ok(LayeredInput { layers, base })
+    Ok(LayeredInput {
+        layers,
+        base,
+        locked: Vec::new(),
+    })
 }
 
 /// Loads a request with `layers`: every layer read and checked to be the
@@ -172,7 +195,23 @@ pub fn load_layered(
     let source = composite(layers.iter().map(|l| &l.image))
         .ok_or_else(|| Error::Internal("layers of different sizes".into()))?;
     let base = input_for_source(request_path, req, method, source, request_path, limits)?;
-    layered_input(layers, base)
+    let mut input = layered_input(layers, base)?;
+    for (i, l) in req.locked.iter().enumerate() {
+        let layer = l.layer.clone().ok_or_else(|| {
+            Error::request(
+                request_path,
+                Some(format!("locked[{i}].layer")),
+                "missing required field; expected a layer name",
+            )
+        })?;
+        let image = read_locked_png(request_path, i, &l.file, &input.base.canvas, limits)?;
+        input.locked.push(LayerLock {
+            layer,
+            frame: l.frame,
+            image,
+        });
+    }
+    Ok(input)
 }
 
 /// The provenance colour of source pixel index `i` (alpha never 0).
@@ -284,9 +323,86 @@ fn resolve_line(line: &mut RasterLine, source: &Sprite) {
 /// Runs a layered tween (module doc): one mesh, one motion, one set of
 /// feature lines for all layers.
 pub fn tween_layers(input: &LayeredInput, progress: Progress<'_>) -> Result<LayeredTween> {
+    // Only `lines` layer locks steer the optimizer (module doc).
+    let guides: Vec<Guide<'_>> = input
+        .locked
+        .iter()
+        .filter(|l| {
+            input
+                .layers
+                .iter()
+                .any(|layer| layer.name == l.layer && layer.role == LayerRole::Lines)
+        })
+        .map(|l| Guide {
+            frame: l.frame,
+            image: &l.image,
+            features: Some(FeatureSource::Mask(l.image.clone())),
+            layer: Some(l.layer.clone()),
+        })
+        .collect();
+    let mut out = tween_layers_guided(input, &guides, progress)?;
+    apply_locks(input, &mut out)?;
+    Ok(out)
+}
+
+/// Puts the locked layer frames in, stacks the composite frames they are
+/// in again, and lists every lock (in request order) in the report.
+fn apply_locks(input: &LayeredInput, out: &mut LayeredTween) -> Result<()> {
+    let first = out.composite.frames.first().map_or(0, |f| f.frame);
+    let line_count = out.composite.features.lines.len();
+    let mut reports = Vec::with_capacity(input.locked.len());
+    for lock in &input.locked {
+        let li = input
+            .layers
+            .iter()
+            .position(|l| l.name == lock.layer)
+            .ok_or_else(|| {
+                Error::request(
+                    Path::new(""),
+                    Some("locked".to_string()),
+                    format!("no layer `{}`", lock.layer),
+                )
+            })?;
+        let n = lock.frame.checked_sub(first).map(|n| n as usize);
+        let slot = n.and_then(|n| out.frames.get_mut(li).and_then(|f| f.get_mut(n)));
+        let Some(slot) = slot else {
+            return Err(Error::Internal(format!(
+                "locked frame {} missing",
+                lock.frame
+            )));
+        };
+        *slot = lock.image.clone();
+        if let Some(n) = n {
+            let stacked = composite(out.frames.iter().filter_map(|f| f.get(n)))
+                .ok_or_else(|| Error::Internal("locked layer frame size".into()))?;
+            if let Some(f) = out.composite.frames.get_mut(n) {
+                f.image = stacked;
+            }
+        }
+        let found = out
+            .composite
+            .locked
+            .iter()
+            .find(|r| r.frame == lock.frame && r.layer.as_deref() == Some(lock.layer.as_str()))
+            .cloned();
+        reports.push(found.unwrap_or_else(|| LockReport {
+            frame: lock.frame,
+            layer: Some(lock.layer.clone()),
+            unmatched_lines: (0..line_count).collect(),
+        }));
+    }
+    out.composite.locked = reports;
+    Ok(())
+}
+
+fn tween_layers_guided(
+    input: &LayeredInput,
+    guides: &[Guide<'_>],
+    progress: Progress<'_>,
+) -> Result<LayeredTween> {
     let base = &input.base;
     if base.method == Method::Rotsprite {
-        let t = tween(base, progress)?;
+        let t = tween_guided(base, guides, progress)?;
         let mut frames: Vec<Vec<Sprite>> = vec![Vec::new(); input.layers.len()];
         for (f, shape) in t.frames.iter().zip(&t.shapes) {
             let map = inverse_map(&t.mesh, shape, &base.canvas);
@@ -312,7 +428,7 @@ pub fn tween_layers(input: &LayeredInput, progress: Progress<'_>) -> Result<Laye
     let mut prov = base.clone();
     prov.source = provenance_sprite(&base.source)?;
     prov.features = FeatureSource::Mask(mask);
-    let mut t = tween(&prov, progress)?;
+    let mut t = tween_guided(&prov, guides, progress)?;
     t.features.threshold = threshold;
     let frames = input
         .layers
@@ -349,79 +465,22 @@ pub fn write_layered(
     tween: &LayeredTween,
     progress: Progress<'_>,
 ) -> Result<()> {
-    let t = &tween.composite;
-    let total = t.frames.len() * (input.layers.len() + 1);
-    let ask = |done: usize| {
-        if progress(&ProgressReport {
-            stage: "write",
-            frames_done: done,
-            frames_total: total,
-        }) {
-            Ok(())
-        } else {
-            Err(Error::Cancelled)
-        }
-    };
-    ask(0)?;
-    let staged = StagedDir::new(out_dir)?;
-    let mut done = 0;
-    let mut listed = Vec::with_capacity(t.frames.len());
-    for f in &t.frames {
-        ask(done)?;
-        let name = frame_file_name(f.frame);
-        write_png_atomic(&staged.path().join(&name), &f.image)?;
-        listed.push(ResultFrame {
-            frame: f.frame,
-            file: name,
-            keyframe: f.keyframe,
-        });
-        done += 1;
-    }
-    let mut layers = Vec::with_capacity(input.layers.len());
-    for (layer, frames) in input.layers.iter().zip(&tween.frames) {
-        let dir = staged.path().join(&layer.name);
-        std::fs::create_dir(&dir).map_err(|e| Error::io(&dir, e))?;
-        let mut files = Vec::with_capacity(frames.len());
-        for (f, image) in t.frames.iter().zip(frames) {
-            ask(done)?;
-            let name = frame_file_name(f.frame);
-            write_png_atomic(&dir.join(&name), image)?;
-            files.push(format!("{}/{name}", layer.name));
-            done += 1;
-        }
-        layers.push(ResultLayer {
-            name: layer.name.clone(),
-            role: layer.role.as_str().to_string(),
-            files,
-        });
-    }
-    let images: Vec<Sprite> = t.frames.iter().map(|f| f.image.clone()).collect();
-    let gif = encode_gif(&images, preview_scale(&input.base.canvas), 100)?;
-    write_bytes_atomic(&staged.path().join("preview.gif"), &gif)?;
-    let tm = &t.timings;
-    let method = input.base.method;
-    let mut result = ResultFile::new(
-        method,
-        listed,
-        FeatureStats {
-            threshold: t.features.threshold,
-            lines: t.features.lines.len(),
-            junctions: t.features.junctions.len(),
-        },
-        ProtocolTimings {
-            extract: tm.extract,
-            mesh: tm.mesh,
-            deform: tm.deform,
-            raster: tm.raster,
-            optimize: (method == Method::Optimized).then_some(tm.optimize),
-            total: tm.total,
-        },
-    );
-    result.layers = layers;
-    write_bytes_atomic(
-        &staged.path().join("result.json"),
-        result.to_json_string().as_bytes(),
-    )?;
-    staged.commit()?;
-    Ok(())
+    let layers: Vec<LayerFrames<'_>> = input
+        .layers
+        .iter()
+        .zip(&tween.frames)
+        .map(|(layer, frames)| LayerFrames {
+            name: &layer.name,
+            role: layer.role,
+            frames,
+        })
+        .collect();
+    write_output(
+        out_dir,
+        &input.base.canvas,
+        input.base.method,
+        &tween.composite,
+        &layers,
+        progress,
+    )
 }

@@ -25,8 +25,8 @@ mod request;
 mod result;
 
 pub use request::{
-    Canvas, Easing, FeatureSpec, Keyframe, LayerRole, LayerSpec, LockSpec, MAX_LAYER_NAME_CHARS, Method,
-    REQUEST_FORMAT, Request, Weights, parse_request, parse_request_str,
+    Canvas, Easing, FeatureSpec, Keyframe, LayerRole, LayerSpec, LockSpec, MAX_LAYER_NAME_CHARS,
+    Method, REQUEST_FORMAT, Request, Weights, parse_request, parse_request_str,
 };
 pub use result::{
     FeatureStats, RESULT_FORMAT, ResultFile, ResultFrame, ResultLayer, ResultLocked, Timings,
