@@ -364,8 +364,14 @@ pub(crate) fn tween_guided(
             Some(f) => f.clone(),
             None => locked::locked_feature_source(&input.source, &features, g.image),
         };
-        let extracted = crate::lines::extract(g.image, &rule)?;
-        let matched = locked::match_lines(&extracted, &references, &closed);
+        let (mask, _) = crate::lines::extract::dark_mask(g.image, &rule)?;
+        let matched = locked::match_lines(
+            &mask,
+            g.image.width(),
+            g.image.height(),
+            &references,
+            &closed,
+        );
         let (lines, unmatched_lines) = locked::locked_lines(g.image, matched);
         fixed[n] = Some(FrameLines {
             lines,

@@ -239,6 +239,7 @@ pub fn prepare_limited(job_dir: &Path, work_dir: &Path, limits: &Limits) -> Resu
                     }
                 }
             }
+            check_locked_files(&root, obj.get("locked"), &job_path)?;
             let method = obj
                 .get("method")
                 .and_then(Value::as_str)
@@ -286,6 +287,21 @@ pub fn prepare_limited(job_dir: &Path, work_dir: &Path, limits: &Limits) -> Resu
             ),
         )),
     }
+}
+
+/// Every `locked[i].file` of a `pixtween/1` job must be a file inside the
+/// job folder (same rules as `source`); other mistakes in `locked` are
+/// left to the request parser, which names them.
+fn check_locked_files(root: &Path, locked: Option<&Value>, job_path: &Path) -> Result<()> {
+    let Some(Value::Array(items)) = locked else {
+        return Ok(());
+    };
+    for (i, item) in items.iter().enumerate() {
+        if let Some(Value::String(file)) = item.get("file") {
+            resolve_inside(root, file, job_path, &format!("locked[{i}].file"))?;
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -31,7 +31,7 @@
 //!   `E_tc` compares spans in path order.
 
 use crate::geom::{Pixel, Point};
-use crate::lines::{FeatureLine, FeatureSet, FeatureSource};
+use crate::lines::{FeatureSet, FeatureSource};
 use crate::raster::Sprite;
 use crate::raster::bresenham::RasterLine;
 use crate::raster::image::{Rgba, TRANSPARENT, is_opaque};
@@ -183,82 +183,211 @@ fn point_at(r: &[Point], closed: bool, f: f64) -> Option<Point> {
     segs.last().map(|(_, b)| *b)
 }
 
-/// `line`'s pixels oriented like the reference (module doc).
-fn oriented(line: &FeatureLine, reference: &[Point], ref_closed: bool) -> Vec<Pixel> {
-    let n = line.pixels.len();
-    let (Some(start), Some(_)) = (reference.first(), reference.last()) else {
-        return line.pixels.clone();
-    };
-    let mut candidates: Vec<Vec<Pixel>> = if line.closed {
-        let s = (0..n)
-            .min_by(|&a, &b| {
-                let da = line.pixels[a].center().distance(*start);
-                let db = line.pixels[b].center().distance(*start);
-                da.total_cmp(&db)
-            })
-            .unwrap_or(0);
-        let forward: Vec<Pixel> = (0..n).map(|i| line.pixels[(s + i) % n]).collect();
-        let backward: Vec<Pixel> = (0..n).map(|i| line.pixels[(s + n - i) % n]).collect();
-        vec![forward, backward]
-    } else {
-        let mut rev = line.pixels.clone();
-        rev.reverse();
-        vec![line.pixels.clone(), rev]
-    };
-    // Compare both orientations at a few fractions of their length.
-    let cost = |path: &[Pixel]| -> f64 {
-        let m = path.len().max(1);
-        (0..=8)
-            .map(|k| {
-                let f = f64::from(k) / 8.0;
-                let i = ((f * (m - 1) as f64).round() as usize).min(m - 1);
-                point_at(reference, ref_closed, f)
-                    .map_or(0.0, |q| path.get(i).map_or(0.0, |p| p.center().distance(q)))
-            })
-            .sum()
-    };
-    let mut best = 0;
-    for (i, c) in candidates.iter().enumerate() {
-        if cost(c) < cost(&candidates[best]) {
-            best = i;
+/// The part of the polyline between fractions `f0 < f1` of its length.
+fn sub_polyline(r: &[Point], closed: bool, f0: f64, f1: f64) -> Vec<Point> {
+    let segs = segments(r, closed);
+    let total: f64 = segs.iter().map(|(a, b)| a.distance(*b)).sum();
+    let (lo, hi) = (f0 * total, f1 * total);
+    let mut out: Vec<Point> = point_at(r, closed, f0).into_iter().collect();
+    let mut at = 0.0;
+    for (a, b) in &segs {
+        at += a.distance(*b);
+        if at > lo && at < hi {
+            out.push(*b);
         }
     }
-    candidates.swap_remove(best)
+    out.extend(point_at(r, closed, f1));
+    out
 }
 
-/// Matches each source line (`references[m]`, its reference in this frame;
-/// `closed[m]` whether the source line is closed) to one line of
-/// `extracted`, in line order, one to one, nearest first and within
-/// [`MATCH_DISTANCE`]. Returns the matched pixel path of every source line
-/// (`None`: unmatched).
+/// Extra cost of stepping onto a pixel an earlier line already took (its
+/// interior), so two source lines do not trace the same pixels.
+const TAKEN_COST: f64 = 4.0;
+/// Weight of a pixel's distance to the reference in the path cost.
+const DISTANCE_COST: f64 = 2.0;
+
+/// The feature pixels of a locked frame as a grid.
+struct Grid<'a> {
+    mask: &'a [bool],
+    width: i32,
+    height: i32,
+}
+
+impl Grid<'_> {
+    fn index(&self, p: Pixel) -> Option<usize> {
+        (p.x >= 0 && p.y >= 0 && p.x < self.width && p.y < self.height)
+            .then(|| (p.y * self.width + p.x) as usize)
+    }
+
+    /// The feature pixel nearest to `q`, within [`MATCH_DISTANCE`].
+    fn nearest(&self, q: Point) -> Option<Pixel> {
+        let c = q.to_pixel();
+        let reach = MATCH_DISTANCE.ceil() as i32 + 1;
+        let mut best: Option<(f64, Pixel)> = None;
+        for dy in -reach..=reach {
+            for dx in -reach..=reach {
+                let p = c.offset(dx, dy);
+                if self.index(p).is_some_and(|i| self.mask[i]) {
+                    let d = p.center().distance(q);
+                    if d <= MATCH_DISTANCE && best.is_none_or(|(b, _)| d < b) {
+                        best = Some((d, p));
+                    }
+                }
+            }
+        }
+        best.map(|(_, p)| p)
+    }
+
+    /// The cheapest 8-connected path of feature pixels from `from` to `to`
+    /// (Dijkstra; a step costs its length, plus [`DISTANCE_COST`] times the
+    /// pixel's distance to `guide`, plus [`TAKEN_COST`] on a taken pixel).
+    fn path(&self, from: Pixel, to: Pixel, guide: &[Point], taken: &[bool]) -> Option<Vec<Pixel>> {
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
+        let n = self.mask.len();
+        let start = self.index(from)?;
+        let goal = self.index(to)?;
+        let mut dist = vec![f64::INFINITY; n];
+        let mut prev: Vec<Option<usize>> = vec![None; n];
+        let mut penalty: Vec<Option<f64>> = vec![None; n];
+        dist[start] = 0.0;
+        // Costs are non-negative floats, ordered by their bits; ties go to
+        // the smaller index, so the path is deterministic.
+        let mut heap = BinaryHeap::new();
+        heap.push(Reverse((0u64, start)));
+        while let Some(Reverse((bits, i))) = heap.pop() {
+            let d = f64::from_bits(bits);
+            if d > dist[i] {
+                continue;
+            }
+            if i == goal {
+                break;
+            }
+            let p = Pixel::new(i as i32 % self.width, i as i32 / self.width);
+            for q in p.neighbours8() {
+                let Some(j) = self.index(q).filter(|&j| self.mask[j]) else {
+                    continue;
+                };
+                let pen = *penalty[j].get_or_insert_with(|| {
+                    DISTANCE_COST * distance_to_polyline(q.center(), guide, false)
+                        + if taken[j] { TAKEN_COST } else { 0.0 }
+                });
+                let step = if q.x != p.x && q.y != p.y {
+                    std::f64::consts::SQRT_2
+                } else {
+                    1.0
+                };
+                let nd = d + step + pen;
+                if nd < dist[j] {
+                    dist[j] = nd;
+                    prev[j] = Some(i);
+                    heap.push(Reverse((nd.to_bits(), j)));
+                }
+            }
+        }
+        if start != goal {
+            prev[goal]?;
+        }
+        let mut out = Vec::new();
+        let mut i = goal;
+        loop {
+            out.push(Pixel::new(i as i32 % self.width, i as i32 / self.width));
+            if i == start || out.len() > n {
+                break;
+            }
+            i = prev[i]?;
+        }
+        out.reverse();
+        Some(out)
+    }
+}
+
+/// Traces each source line (`references[m]`, its reference in this frame;
+/// `closed[m]` whether it is closed) through the locked frame's feature
+/// pixels `mask` (`width × height`, row-major), in line order (module doc).
+/// Returns each line's pixel path, oriented like the source line, or
+/// `None` when it cannot be found within [`MATCH_DISTANCE`].
 pub fn match_lines(
-    extracted: &FeatureSet,
+    mask: &[bool],
+    width: u32,
+    height: u32,
     references: &[Vec<Point>],
     closed: &[bool],
 ) -> Vec<Option<Vec<Pixel>>> {
-    let mut used = vec![false; extracted.lines.len()];
+    let grid = Grid {
+        mask,
+        width: width as i32,
+        height: height as i32,
+    };
+    let mut taken = vec![false; mask.len()];
     references
         .iter()
         .enumerate()
         .map(|(m, reference)| {
             let ref_closed = closed.get(m).copied().unwrap_or(false);
+            let path = trace(&grid, reference, ref_closed, &taken)?;
             let along = samples(reference, ref_closed);
-            let mut best: Option<(f64, usize)> = None;
-            for (k, line) in extracted.lines.iter().enumerate() {
-                if used[k] {
-                    continue;
-                }
-                let s = score(&line.pixels, reference, ref_closed, &along);
-                if s <= MATCH_DISTANCE && best.is_none_or(|(b, _)| s < b) {
-                    best = Some((s, k));
+            if score(&path, reference, ref_closed, &along) > MATCH_DISTANCE {
+                return None;
+            }
+            let ends = if ref_closed { 0 } else { 1 };
+            for p in path
+                .iter()
+                .skip(ends)
+                .take(path.len().saturating_sub(2 * ends))
+            {
+                if let Some(i) = grid.index(*p) {
+                    taken[i] = true;
                 }
             }
-            best.map(|(_, k)| {
-                used[k] = true;
-                oriented(&extracted.lines[k], reference, ref_closed)
-            })
+            Some(path)
         })
         .collect()
+}
+
+/// Arc length, in pixels, between the waypoints of [`trace`].
+const WAYPOINT_STEP: f64 = 3.0;
+
+/// One line's path: the feature pixels nearest to waypoints every
+/// [`WAYPOINT_STEP`] pixels along the reference (start and end included;
+/// all must exist), joined in order by cheapest paths each guided by its
+/// piece of the reference, spurs cut out. A closed line comes back to its
+/// first pixel, which is not repeated.
+fn trace(grid: &Grid<'_>, reference: &[Point], closed: bool, taken: &[bool]) -> Option<Vec<Pixel>> {
+    let length: f64 = segments(reference, closed)
+        .iter()
+        .map(|(a, b)| a.distance(*b))
+        .sum();
+    let pieces = ((length / WAYPOINT_STEP).ceil() as usize).max(2);
+    let fraction = |i: usize| i as f64 / pieces as f64;
+    let waypoints = (0..=pieces)
+        .map(|i| grid.nearest(point_at(reference, closed, fraction(i))?))
+        .collect::<Option<Vec<Pixel>>>()?;
+    let mut path: Vec<Pixel> = vec![waypoints[0]];
+    for i in 0..pieces {
+        let (a, b) = (waypoints[i], waypoints[i + 1]);
+        if a == b {
+            continue;
+        }
+        let guide = sub_polyline(reference, closed, fraction(i), fraction(i + 1));
+        let piece = grid.path(a, b, &guide, taken)?;
+        path.extend(piece.into_iter().skip(1));
+    }
+    if closed && path.len() > 1 && path.first() == path.last() {
+        path.pop();
+    }
+    // Waypoints snapped a little back and forth give `a, b, a`: drop
+    // the spur. (A real line may pass through its own junction pixel
+    // twice, so other repeats stay.)
+    let mut simple: Vec<Pixel> = Vec::with_capacity(path.len());
+    for p in path {
+        if simple.len() >= 2 && simple[simple.len() - 2] == p {
+            simple.pop();
+        } else if simple.last() != Some(&p) {
+            simple.push(p);
+        }
+    }
+    (simple.len() >= 2).then_some(simple)
 }
 
 /// The raster lines of a locked frame for the optimizer: each matched path
