@@ -347,3 +347,104 @@ fn daemon_job_with_a_locked_frame() {
     let err = harness::error_of(&dir);
     assert_eq!(err["field"], json!("locked[0].file"), "{err}");
 }
+
+/// `fixtures/aseprite/sprite.txt` drawn on frame 0 of its 4-frame sheet.
+fn aseprite_sheet_png() -> image::RgbaImage {
+    let fx = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite/sprite.txt");
+    let text = fs::read_to_string(fx).unwrap();
+    let mut img = image::RgbaImage::new(48, 10);
+    for (y, row) in text.lines().enumerate() {
+        for (x, c) in row.chars().enumerate() {
+            let colour = match c {
+                'k' => [0x14, 0x0c, 0x1c, 255],
+                'g' => [0x3c, 0xa0, 0x40, 255],
+                'y' => [0xf0, 0xd0, 0x40, 255],
+                _ => continue,
+            };
+            img.put_pixel(x as u32, y as u32, image::Rgba(colour));
+        }
+    }
+    img
+}
+
+fn aseprite_job(locked: Value, edit: &image::RgbaImage) -> Vec<(String, Vec<u8>)> {
+    let fx = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite");
+    let mut job: Value =
+        serde_json::from_str(&fs::read_to_string(fx.join("job.json")).unwrap()).unwrap();
+    job["method"] = json!("optimized");
+    job["locked"] = locked;
+    vec![
+        ("job.json".into(), job.to_string().into_bytes()),
+        (
+            "sheet.json".into(),
+            fs::read(fx.join("keyed.json")).unwrap(),
+        ),
+        ("sheet.png".into(), png_bytes(&aseprite_sheet_png())),
+        ("locked_0002.png".into(), png_bytes(edit)),
+    ]
+}
+
+#[test]
+fn daemon_aseprite_job_with_a_locked_frame() {
+    let root = Root::new("locked-ase");
+    let _d = Proc::start(&root, &[]);
+    let sheet = aseprite_sheet_png();
+    let mut edit = image::imageops::crop_imm(&sheet, 0, 0, 12, 10).to_image();
+    edit.put_pixel(5, 3, image::Rgba(MAGENTA));
+    edit.put_pixel(6, 3, image::Rgba(HALF_GREEN));
+    drop_job(
+        &root,
+        "ase-lock",
+        &aseprite_job(json!([{"frame": 2, "file": "locked_0002.png"}]), &edit),
+    );
+    let (state, dir) = wait_terminal(&root, "ase-lock", TIMEOUT).unwrap();
+    assert_eq!(
+        state,
+        "done",
+        "{:?}",
+        fs::read_to_string(dir.join("error.json"))
+    );
+    assert_eq!(
+        rgba_of(&dir.join("frame_0002.png")),
+        (12, 10, edit.clone().into_raw())
+    );
+    let result: Value =
+        serde_json::from_str(&fs::read_to_string(dir.join("result.json")).unwrap()).unwrap();
+    assert_eq!(result["locked"][0]["frame"], json!(2), "{result}");
+    // Refusals name the field: a frame the job does not produce, a file of
+    // the wrong size, a `layer` without layers.
+    let small = image::RgbaImage::new(4, 4);
+    for (id, locked, img, field) in [
+        (
+            "bad-frame",
+            json!([{"frame": 7, "file": "locked_0002.png"}]),
+            &edit,
+            "locked[0].frame",
+        ),
+        (
+            "bad-size",
+            json!([{"frame": 2, "file": "locked_0002.png"}]),
+            &small,
+            "locked[0].file",
+        ),
+        (
+            "bad-layer",
+            json!([{"frame": 2, "file": "locked_0002.png", "layer": "body"}]),
+            &edit,
+            "locked[0].layer",
+        ),
+        (
+            "bad-path",
+            json!([{"frame": 2, "file": "../x.png"}]),
+            &edit,
+            "locked[0].file",
+        ),
+    ] {
+        drop_job(&root, id, &aseprite_job(locked, img));
+        let (state, dir) = wait_terminal(&root, id, TIMEOUT).unwrap();
+        assert_eq!(state, "failed", "{id}");
+        let err = harness::error_of(&dir);
+        assert_eq!(err["field"], json!(field), "{id}: {err}");
+        assert!(!dir.join("frame_0000.png").exists(), "{id}");
+    }
+}

@@ -73,6 +73,109 @@ pub struct AsepriteJob {
     /// `{"mask": "file.png"}`, the mask relative to the job folder).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub features: Option<Value>,
+    /// Frames edited by hand (issue 7): written back exactly, and the
+    /// optimizer's neighbours follow them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub locked: Vec<AsepriteLock>,
+}
+
+/// One locked frame of an Aseprite job.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(deny_unknown_fields)]
+pub struct AsepriteLock {
+    /// The sheet's 0-based frame number (the number the output
+    /// `frame_NNNN.png` carries), within the produced `frames` range.
+    pub frame: u32,
+    /// A PNG of the sheet's `sourceSize` in the job folder.
+    pub file: String,
+    /// With a layered job: the layer this frame belongs to.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layer: Option<String>,
+}
+
+/// Checks `job.locked` against the produced frame range and the job's
+/// layer names (`layers`: empty for a single-sheet job, where `layer` is
+/// refused) and gives the request's `locked` array (files as the job names
+/// them; [`convert_job_limited`] resolves them). Errors name
+/// `locked[i].frame` / `locked[i].file` / `locked[i].layer`.
+pub fn locked_entries(
+    job: &AsepriteJob,
+    job_file: &Path,
+    range: FrameRange,
+    layers: &[&str],
+) -> Result<Vec<Value>> {
+    let mut out: Vec<Value> = Vec::with_capacity(job.locked.len());
+    let mut seen: Vec<(u32, Option<&str>)> = Vec::with_capacity(job.locked.len());
+    for (i, lock) in job.locked.iter().enumerate() {
+        let field = |f: &str| Some(format!("locked[{i}].{f}"));
+        if lock.frame < range.from || lock.frame > range.to {
+            return Err(Error::request(
+                job_file,
+                field("frame"),
+                format!(
+                    "frame {} is not produced by this job: expected a frame in {}..={} (0-based)",
+                    lock.frame, range.from, range.to
+                ),
+            ));
+        }
+        if lock.file.is_empty() {
+            return Err(Error::request(
+                job_file,
+                field("file"),
+                "expected a file name",
+            ));
+        }
+        match (&lock.layer, layers.is_empty()) {
+            (Some(_), true) => {
+                return Err(Error::request(
+                    job_file,
+                    field("layer"),
+                    "`layer` is only for a job with `layers`; this job has one `sheet`",
+                ));
+            }
+            (None, false) => {
+                return Err(Error::request(
+                    job_file,
+                    field("layer"),
+                    format!(
+                        "missing; expected one of the job's layers: {}",
+                        layers.join(", ")
+                    ),
+                ));
+            }
+            (Some(l), false) if !layers.contains(&l.as_str()) => {
+                return Err(Error::request(
+                    job_file,
+                    field("layer"),
+                    format!(
+                        "`{l}` is not one of the job's layers: {}",
+                        layers.join(", ")
+                    ),
+                ));
+            }
+            _ => {}
+        }
+        let key = (lock.frame, lock.layer.as_deref());
+        if let Some(prev) = seen.iter().position(|k| *k == key) {
+            return Err(Error::request(
+                job_file,
+                field("frame"),
+                format!(
+                    "frame {} is already locked by locked[{prev}]; lock each frame once",
+                    lock.frame
+                ),
+            ));
+        }
+        seen.push(key);
+        let mut entry = Map::new();
+        entry.insert("frame".into(), json!(lock.frame));
+        entry.insert("file".into(), json!(lock.file));
+        if let Some(l) = &lock.layer {
+            entry.insert("layer".into(), json!(l));
+        }
+        out.push(Value::Object(entry));
+    }
+    Ok(out)
 }
 
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
@@ -491,6 +594,11 @@ pub fn convert_limited(
         req.insert("features".into(), features);
     }
 
+    let locked = locked_entries(job, job_file, range, &[])?;
+    if !locked.is_empty() {
+        req.insert("locked".into(), Value::Array(locked));
+    }
+
     let source = cut_frame_limited(sheet, sheet_file, image, job.source_frame, limits)?;
 
     let last_duration = sheet.frames.last().map(|f| f.duration).unwrap_or(100);
@@ -740,7 +848,46 @@ pub fn convert_job_limited(
         }
         None => None,
     };
-    convert_limited(&job, job_file, &sheet, &sheet_file, &image, mask, limits)
+    let mut conv = convert_limited(&job, job_file, &sheet, &sheet_file, &image, mask, limits)?;
+    resolve_locked(&job, job_file, resolve, &mut conv)?;
+    Ok(conv)
+}
+
+/// Resolves every locked frame's file inside the job folder, checks it is
+/// a PNG of the source's size, and puts its resolved path in the request.
+fn resolve_locked(
+    job: &AsepriteJob,
+    job_file: &Path,
+    resolve: Resolve<'_>,
+    conv: &mut Conversion,
+) -> Result<()> {
+    let (w, h) = (conv.source.width(), conv.source.height());
+    let Some(Value::Array(entries)) = conv.request.get_mut("locked") else {
+        return Ok(());
+    };
+    for (i, (lock, entry)) in job.locked.iter().zip(entries.iter_mut()).enumerate() {
+        let field = format!("locked[{i}].file");
+        let path = resolve(&lock.file, job_file, &field)?;
+        let size = image::image_dimensions(&path).map_err(|e| {
+            Error::request(
+                job_file,
+                Some(field.clone()),
+                format!("`{}` is not a readable PNG: {e}", lock.file),
+            )
+        })?;
+        if size != (w, h) {
+            return Err(Error::request(
+                job_file,
+                Some(field),
+                format!(
+                    "`{}` is {}×{}; a locked frame must be the sheet's frame size {w}×{h}",
+                    lock.file, size.0, size.1
+                ),
+            ));
+        }
+        entry["file"] = json!(path.to_string_lossy());
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -856,6 +1003,7 @@ mod tests {
             method: Some("nearest".into()),
             easing: Some("ease-in".into()),
             features: None,
+            locked: Vec::new(),
         };
         let img = image::RgbaImage::new(12, 3);
         let c = convert(
@@ -901,6 +1049,7 @@ mod tests {
             method: None,
             easing: None,
             features: None,
+            locked: Vec::new(),
         };
         let img = image::RgbaImage::new(8, 3);
         let e = convert(&job, Path::new("j"), &s, Path::new("s"), &img, None).unwrap_err();
