@@ -452,6 +452,14 @@ pub(crate) fn tween_guided(
                 .zip(&motion.shapes)
                 .enumerate()
                 .map(|(n, ((f, map), (_, _, shape)))| {
+                    // A locked frame's image is replaced by the caller; it
+                    // is drawn with its initial lines so that it only holds
+                    // source colours (a layered run decodes them).
+                    let initial_lines = initial.as_ref().and_then(|s| s.frames.get(n));
+                    let f = match (&fixed[n], initial_lines) {
+                        (Some(_), Some(first)) => first,
+                        _ => f,
+                    };
                     let mut img = fill_without_lines(&input.source, &features, map, &input.canvas);
                     draw_lines(&mut img, &f.lines);
                     if let Some(first) = initial.as_ref().and_then(|s| s.frames.get(n)) {

@@ -448,3 +448,104 @@ fn daemon_aseprite_job_with_a_locked_frame() {
         assert!(!dir.join("frame_0000.png").exists(), "{id}");
     }
 }
+
+/// The harness sprite split into a `lines` layer (its outline) and a
+/// `flats` layer (the rest), as a layered request in `dir`.
+fn write_layered_request(dir: &Path, method: &str, locked: Value) -> PathBuf {
+    fs::create_dir_all(dir).unwrap();
+    let sprite = harness::sprite();
+    let mut lines = image::RgbaImage::new(16, 16);
+    let mut flats = image::RgbaImage::new(16, 16);
+    for (x, y, p) in sprite.enumerate_pixels() {
+        if p.0[3] == 0 {
+            continue;
+        }
+        if p.0[0] < 0x30 {
+            lines.put_pixel(x, y, *p);
+        } else {
+            flats.put_pixel(x, y, *p);
+        }
+    }
+    fs::write(dir.join("lines.png"), png_bytes(&lines)).unwrap();
+    fs::write(dir.join("flats.png"), png_bytes(&flats)).unwrap();
+    let mut req = harness::request(method, 4);
+    let obj = req.as_object_mut().unwrap();
+    obj.remove("source");
+    obj.insert(
+        "layers".into(),
+        json!([{"name": "lines", "source": "lines.png", "role": "lines"},
+               {"name": "flats", "source": "flats.png", "role": "fill"}]),
+    );
+    obj.insert("locked".into(), locked);
+    let path = dir.join("request.json");
+    fs::write(&path, serde_json::to_vec_pretty(&req).unwrap()).unwrap();
+    path
+}
+
+#[test]
+fn layered_locks_write_each_layer_frame_exactly() {
+    let dir = temp("layered");
+    for method in IMPLEMENTED_METHODS {
+        let mdir = dir.join(method.as_str());
+        let plain_req = write_layered_request(&mdir, method.as_str(), json!([]));
+        run_request_file(&plain_req, &mdir.join("plain"), None, &no_progress).unwrap();
+        let read = |p: PathBuf| image::open(p).unwrap().to_rgba8();
+        let mut lines2 = read(mdir.join("plain/lines/frame_0002.png"));
+        lines2.put_pixel(0, 0, image::Rgba(MAGENTA));
+        let mut flats3 = read(mdir.join("plain/flats/frame_0003.png"));
+        flats3.put_pixel(8, 8, image::Rgba(HALF_GREEN));
+        fs::write(mdir.join("l2.png"), png_bytes(&lines2)).unwrap();
+        fs::write(mdir.join("f3.png"), png_bytes(&flats3)).unwrap();
+        let req = write_layered_request(
+            &mdir,
+            method.as_str(),
+            json!([{"frame": 2, "file": "l2.png", "layer": "lines"},
+                   {"frame": 3, "file": "f3.png", "layer": "flats"}]),
+        );
+        let out = mdir.join("out");
+        run_request_file(&req, &out, None, &no_progress).unwrap();
+        assert_eq!(read(out.join("lines/frame_0002.png")), lines2, "{method}");
+        assert_eq!(read(out.join("flats/frame_0003.png")), flats3, "{method}");
+        // The composite is the layer frames stacked (lines on top).
+        for f in ["frame_0002.png", "frame_0003.png"] {
+            let top = read(out.join("lines").join(f));
+            let bottom = read(out.join("flats").join(f));
+            let mut stacked = bottom.clone();
+            for (x, y, p) in top.enumerate_pixels() {
+                if p.0[3] != 0 {
+                    stacked.put_pixel(x, y, *p);
+                }
+            }
+            assert_eq!(read(out.join(f)), stacked, "{method} {f}");
+        }
+        let result: Value =
+            serde_json::from_str(&fs::read_to_string(out.join("result.json")).unwrap()).unwrap();
+        assert_eq!(result["locked"][0]["layer"], json!("lines"), "{result}");
+        assert_eq!(
+            result["locked"][0]["unmatched_lines"],
+            json!([]),
+            "{result}"
+        );
+        // A fill lock does not drive coherence: all its lines are listed.
+        let all: Vec<usize> = (0..result["features"]["lines"].as_u64().unwrap() as usize).collect();
+        assert_eq!(
+            result["locked"][1]["unmatched_lines"],
+            json!(all),
+            "{result}"
+        );
+    }
+    // `layer` is required with layers, and must name one.
+    for (locked, field) in [
+        (json!([{"frame": 1, "file": "l2.png"}]), "locked[0].layer"),
+        (
+            json!([{"frame": 1, "file": "l2.png", "layer": "ink"}]),
+            "locked[0].layer",
+        ),
+    ] {
+        let req = write_layered_request(&dir.join("bad"), "nearest", locked);
+        let e = run_request_file(&req, &dir.join("bad/out"), None, &no_progress).unwrap_err();
+        assert_eq!(e.field(), Some(field), "{e}");
+        assert!(!dir.join("bad/out").exists());
+    }
+    let _ = fs::remove_dir_all(&dir);
+}
