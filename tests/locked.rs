@@ -549,3 +549,36 @@ fn layered_locks_write_each_layer_frame_exactly() {
     }
     let _ = fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn compare_outlines_locked_frames() {
+    use pixtween::cli::compare::{LOCKED_COLOUR, write_comparison};
+    let dir = temp("compare");
+    fs::write(
+        dir.join("edit.png"),
+        png_bytes(&to_image(&hand_edit(&Sprite::new(16, 16)))),
+    )
+    .unwrap();
+    let orange = |sheet: &Path| {
+        image::open(sheet)
+            .unwrap()
+            .to_rgba8()
+            .pixels()
+            .filter(|p| p.0 == LOCKED_COLOUR)
+            .count()
+    };
+    let plain = write_request(&dir, "nearest", 4, Value::Null);
+    write_comparison(&plain, &dir.join("plain.png"), false, Some(2)).unwrap();
+    assert_eq!(orange(&dir.join("plain.png")), 0);
+    let req = write_request(
+        &dir,
+        "nearest",
+        4,
+        json!([{"frame": 2, "file": "edit.png"}]),
+    );
+    write_comparison(&req, &dir.join("locked.png"), false, Some(2)).unwrap();
+    // One 2-px frame around a 32×32 cell per method row.
+    let rows = pixtween::quality::available_methods().0.len();
+    assert_eq!(orange(&dir.join("locked.png")), rows * (36 * 36 - 32 * 32));
+    let _ = fs::remove_dir_all(&dir);
+}

@@ -9,14 +9,20 @@
 //! with the line-artefact counts of [`crate::quality`]: extra outline
 //! components over the source summed over the frames (broken outlines) and
 //! the worst frame, staircase L corners, jaggies and flicker, and whether
-//! the palette stayed the source's. The text is drawn with a hand-made 5×7
+//! the palette stayed the source's. Frames the request locks (issue 7:
+//! fixed by hand, written as given) are run as locked by every method and
+//! drawn with an orange frame around their cell, explained by a legend
+//! line under the title. The text is drawn with a hand-made 5×7
 //! bitmap font ([`FONT`]); no font files or crates are involved.
 
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 use crate::geom::Pixel;
-use crate::pipeline::{IMPLEMENTED_METHODS, Method, TweenInput, load_request, no_progress, tween};
+use crate::pipeline::{
+    IMPLEMENTED_METHODS, LockedFrame, Method, TweenInput, load_locked, load_request, no_progress,
+    tween_locked,
+};
 use crate::protocol::Limits;
 use crate::quality::{Outline, SequenceCounts, available_methods, count_sequence};
 use crate::raster::io::write_png_atomic;
@@ -613,6 +619,9 @@ pub struct Row {
     pub label: String,
     pub frames: Vec<Sprite>,
     pub counts: SequenceCounts,
+    /// Per frame: true when the frame is locked (drawn outlined); may be
+    /// shorter than `frames` (the rest unlocked).
+    pub locked: Vec<bool>,
 }
 
 /// The text line under a row.
@@ -631,6 +640,10 @@ pub fn row_caption(row: &Row) -> String {
 }
 
 const INK: Rgba = [0x20, 0x20, 0x28, 255];
+/// The frame drawn around a locked frame's cell.
+pub const LOCKED_COLOUR: Rgba = [0xff, 0x80, 0x00, 255];
+/// Width of that frame, in sheet pixels (inside the gap between cells).
+pub const LOCKED_BORDER: u32 = 2;
 const PAPER: Rgba = [0xff, 0xff, 0xff, 255];
 const CHECK_A: Rgba = [0xec, 0xec, 0xf0, 255];
 const CHECK_B: Rgba = [0xd8, 0xd8, 0xe0, 255];
@@ -690,6 +703,10 @@ pub fn render_sheet(title: &str, rows: &[Row], scale: u32) -> Sprite {
                 }
             }
         }
+        for (c, _) in row.locked.iter().enumerate().filter(|(_, l)| **l) {
+            let (x0, y0) = layout.frame_origin(r as u32, c as u32);
+            outline_cell(&mut img, (x0, y0), (cw, ch));
+        }
         let (x0, y0) = layout.frame_origin(r as u32, 0);
         draw_text(
             &mut img,
@@ -703,17 +720,47 @@ pub fn render_sheet(title: &str, rows: &[Row], scale: u32) -> Sprite {
     img
 }
 
-/// Runs one method on `input` and counts its artefacts.
-fn row_for(input: &TweenInput, method: Method, label: &str, outline: &Outline) -> Result<Row> {
+/// Draws the [`LOCKED_BORDER`]-wide frame just outside a cell at `origin`
+/// of `size`.
+fn outline_cell(img: &mut Sprite, origin: (u32, u32), size: (u32, u32)) {
+    let b = LOCKED_BORDER as i32;
+    let (x0, y0) = (origin.0 as i32, origin.1 as i32);
+    let (x1, y1) = (x0 + size.0 as i32, y0 + size.1 as i32);
+    for y in y0 - b..y1 + b {
+        for x in x0 - b..x1 + b {
+            let inside = x >= x0 && x < x1 && y >= y0 && y < y1;
+            let p = Pixel::new(x, y);
+            if !inside && img.contains(p) {
+                img.set(p, LOCKED_COLOUR);
+            }
+        }
+    }
+}
+
+/// Runs one method on `input` (with the request's locked frames) and
+/// counts its artefacts.
+fn row_for(
+    input: &TweenInput,
+    locks: &[LockedFrame],
+    method: Method,
+    label: &str,
+    outline: &Outline,
+) -> Result<Row> {
     let mut inp = input.clone();
     inp.method = method;
-    let t = tween(&inp, &no_progress)?;
+    let t = tween_locked(&inp, locks, &no_progress)?;
+    let locked = t
+        .frames
+        .iter()
+        .map(|f| locks.iter().any(|l| l.frame == f.frame))
+        .collect();
     let frames: Vec<Sprite> = t.frames.into_iter().map(|f| f.image).collect();
     let counts = count_sequence(&inp.source, &frames, outline)?;
     Ok(Row {
         label: label.to_string(),
         frames,
         counts,
+        locked,
     })
 }
 
@@ -721,11 +768,19 @@ fn row_for(input: &TweenInput, method: Method, label: &str, outline: &Outline) -
 /// [`crate::quality::COMPARED_METHODS`] order. Also returns the methods
 /// skipped because this build lacks them.
 pub fn comparison_rows(input: &TweenInput) -> Result<(Vec<Row>, Vec<Method>)> {
+    comparison_rows_locked(input, &[])
+}
+
+/// [`comparison_rows`] with locked frames (outlined in the sheet).
+pub fn comparison_rows_locked(
+    input: &TweenInput,
+    locks: &[LockedFrame],
+) -> Result<(Vec<Row>, Vec<Method>)> {
     let outline = Outline::of_source(&input.source, &input.features)?;
     let (methods, skipped) = available_methods();
     let rows = methods
         .iter()
-        .map(|m| row_for(input, *m, m.as_str(), &outline))
+        .map(|m| row_for(input, locks, *m, m.as_str(), &outline))
         .collect::<Result<Vec<_>>>()?;
     Ok((rows, skipped))
 }
@@ -744,7 +799,7 @@ pub fn ablation_unavailable() -> Option<&'static str> {
 /// The paper's Figure 16 settings as extra `optimized` rows: shape only
 /// (w_qs = w_qj = w_tc = 0), no temporal term (w_tc = 0), and the full model
 /// (the request's own weights).
-fn ablation_rows(input: &TweenInput, outline: &Outline) -> Result<Vec<Row>> {
+fn ablation_rows(input: &TweenInput, locks: &[LockedFrame], outline: &Outline) -> Result<Vec<Row>> {
     let full = input.weights;
     let shape_only = crate::optimize::Weights {
         qs: 0.0,
@@ -762,7 +817,7 @@ fn ablation_rows(input: &TweenInput, outline: &Outline) -> Result<Vec<Row>> {
     .map(|(label, w)| {
         let mut inp = input.clone();
         inp.weights = w;
-        row_for(&inp, Method::Optimized, label, outline)
+        row_for(&inp, locks, Method::Optimized, label, outline)
     })
     .collect()
 }
@@ -777,7 +832,8 @@ pub fn write_comparison(
 ) -> Result<Vec<String>> {
     let limits = Limits::default();
     // The request's own method does not matter: every method is run.
-    let (_req, input) = load_request(request, Some(Method::Nearest.as_str()), &limits)?;
+    let (req, input) = load_request(request, Some(Method::Nearest.as_str()), &limits)?;
+    let locks = load_locked(request, &req, &input.canvas, &limits)?;
     let relabel = |e: Error| match e {
         Error::Request { field, message, .. } => Error::Request {
             file: request.to_path_buf(),
@@ -786,7 +842,7 @@ pub fn write_comparison(
         },
         other => other,
     };
-    let (mut rows, skipped) = comparison_rows(&input).map_err(relabel)?;
+    let (mut rows, skipped) = comparison_rows_locked(&input, &locks).map_err(relabel)?;
     let mut notes: Vec<String> = skipped
         .iter()
         .map(|m| format!("skipped method `{m}`: not available in this build"))
@@ -797,7 +853,7 @@ pub fn write_comparison(
             None => {
                 let outline =
                     Outline::of_source(&input.source, &input.features).map_err(relabel)?;
-                rows.extend(ablation_rows(&input, &outline).map_err(relabel)?);
+                rows.extend(ablation_rows(&input, &locks, &outline).map_err(relabel)?);
             }
         }
     }
@@ -808,7 +864,13 @@ pub fn write_comparison(
     let name = request
         .file_name()
         .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
-    let title = format!("pixtween compare {name}: frames {first}-{last}, scale {scale}");
+    let mut title = format!("pixtween compare {name}: frames {first}-{last}, scale {scale}");
+    if !locks.is_empty() {
+        let mut frames: Vec<u32> = locks.iter().map(|l| l.frame).collect();
+        frames.sort_unstable();
+        let list: Vec<String> = frames.iter().map(u32::to_string).collect();
+        title.push_str(&format!("  (orange frame = locked: {})", list.join(", ")));
+    }
     let sheet = render_sheet(&title, &rows, scale);
     write_png_atomic(out, &sheet)?;
     Ok(notes)
