@@ -416,3 +416,84 @@ fn bad_layers_are_refused_with_their_field() {
         .is_ok()
     );
 }
+
+// ---------------------------------------------------------------------------
+// compare
+
+#[test]
+fn compare_takes_a_layered_request_and_each_row_shows_the_composite() {
+    use pixtween::cli::compare::{Layout, MARGIN, TEXT_PAD, draw_text, write_comparison};
+    use pixtween::geom::Pixel;
+    let dir = scratch("compare");
+    let (lines, fill) = split(RED);
+    write_png_atomic(&dir.join("lines.png"), &lines).unwrap();
+    write_png_atomic(&dir.join("flats.png"), &fill).unwrap();
+    let req = dir.join("request.json");
+    fs::write(
+        &req,
+        request_text(
+            r#"[{"name": "lines", "source": "lines.png", "role": "lines"},
+                {"name": "flats", "source": "flats.png", "role": "fill"}]"#,
+        ),
+    )
+    .unwrap();
+    let out = dir.join("sheet.png");
+    write_comparison(&req, &out, false, Some(1)).unwrap();
+    let limits = Limits::default();
+    let sheet = pixtween::raster::io::read_png(&out, &limits).unwrap();
+
+    // Every row is the layered tween's composite by that row's method.
+    let parsed = pixtween::protocol::parse_request(&req, &limits).unwrap();
+    let input = pixtween::pipeline::layers::load_layered(&req, &parsed, None, &limits).unwrap();
+    let (methods, _) = pixtween::quality::available_methods();
+    let (fw, fh) = (input.base.canvas.width, input.base.canvas.height);
+    let frames = parsed.frame_count();
+    let layout = Layout {
+        frame_w: fw,
+        frame_h: fh,
+        scale: 1,
+        columns: frames,
+        rows: methods.len() as u32,
+        text_scale: 2,
+    };
+    assert_eq!(sheet.height(), layout.size(0).1);
+    for (r, m) in methods.iter().enumerate() {
+        let mut inp = input.clone();
+        inp.base.method = *m;
+        let t = tween_layers(&inp, &no_progress).unwrap();
+        assert_eq!(t.composite.frames.len() as u32, frames);
+        for (c, f) in t.composite.frames.iter().enumerate() {
+            let (x0, y0) = layout.frame_origin(r as u32, c as u32);
+            assert!(f.image.opaque_count() > 0);
+            for p in f.image.positions().filter(|p| f.image.is_opaque_at(*p)) {
+                let q = Pixel::new(x0 as i32 + p.x, y0 as i32 + p.y);
+                assert_eq!(sheet.get(q), f.image.get(p), "{m} frame {c} at {p:?}");
+            }
+        }
+    }
+    // The title (the legend) says the rows are the composite of the layers.
+    let title = format!(
+        "pixtween compare request.json: frames 0-{}, scale 1 - rows show the composite of layers lines, flats",
+        frames - 1
+    );
+    let mut want = Sprite::new(sheet.width(), sheet.height());
+    for p in want.positions().collect::<Vec<_>>() {
+        want.set(p, [0xff, 0xff, 0xff, 255]);
+    }
+    draw_text(
+        &mut want,
+        MARGIN as i32,
+        (MARGIN + TEXT_PAD) as i32,
+        &title,
+        2,
+        [0x20, 0x20, 0x28, 255],
+    );
+    let band = MARGIN + layout.text_h();
+    for y in 0..band as i32 {
+        for x in 0..sheet.width() as i32 {
+            let q = Pixel::new(x, y);
+            assert_eq!(sheet.get(q), want.get(q), "title at {q:?}");
+        }
+    }
+    let _ = fs::remove_dir_all(&dir);
+}

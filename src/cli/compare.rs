@@ -11,11 +11,18 @@
 //! the worst frame, staircase L corners, jaggies and flicker, and whether
 //! the palette stayed the source's. The text is drawn with a hand-made 5×7
 //! bitmap font ([`FONT`]); no font files or crates are involved.
+//!
+//! A **layered** request (`layers`, issue 8) is compared too: each row is
+//! the layered tween by that method ([`tween_layers`]: one mesh and motion
+//! for every layer) and shows the layers' **composite**, the counts taken
+//! against the composite source with the `lines` layer (if any) as the
+//! feature pixels; the title says so and names the layers.
 
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 use crate::geom::Pixel;
+use crate::pipeline::layers::{Layer, LayeredInput, load_layered, tween_layers};
 use crate::pipeline::{IMPLEMENTED_METHODS, Method, TweenInput, load_request, no_progress, tween};
 use crate::protocol::Limits;
 use crate::quality::{Outline, SequenceCounts, available_methods, count_sequence};
@@ -25,7 +32,7 @@ use crate::raster::{Rgba, Sprite, is_opaque};
 #[derive(Debug, clap::Args)]
 pub struct CompareArgs {
     /// The `pixtween/1` request file (its `method` is ignored: every
-    /// method is run).
+    /// method is run). A layered request's rows show the layers' composite.
     pub request: PathBuf,
     /// Where to write the sheet (PNG, replaced atomically).
     #[arg(long)]
@@ -703,12 +710,29 @@ pub fn render_sheet(title: &str, rows: &[Row], scale: u32) -> Sprite {
     img
 }
 
-/// Runs one method on `input` and counts its artefacts.
-fn row_for(input: &TweenInput, method: Method, label: &str, outline: &Outline) -> Result<Row> {
+/// Runs one method on `input` and counts its artefacts. With `layers`
+/// (a layered request; `input` is then its composite's input) the layered
+/// tween is run and the row holds the layers' composite frames.
+fn row_for(
+    input: &TweenInput,
+    layers: &[Layer],
+    method: Method,
+    label: &str,
+    outline: &Outline,
+) -> Result<Row> {
     let mut inp = input.clone();
     inp.method = method;
-    let t = tween(&inp, &no_progress)?;
-    let frames: Vec<Sprite> = t.frames.into_iter().map(|f| f.image).collect();
+    let frames: Vec<Sprite> = if layers.is_empty() {
+        let t = tween(&inp, &no_progress)?;
+        t.frames.into_iter().map(|f| f.image).collect()
+    } else {
+        let layered = LayeredInput {
+            layers: layers.to_vec(),
+            base: inp.clone(),
+        };
+        let t = tween_layers(&layered, &no_progress)?;
+        t.composite.frames.into_iter().map(|f| f.image).collect()
+    };
     let counts = count_sequence(&inp.source, &frames, outline)?;
     Ok(Row {
         label: label.to_string(),
@@ -721,11 +745,21 @@ fn row_for(input: &TweenInput, method: Method, label: &str, outline: &Outline) -
 /// [`crate::quality::COMPARED_METHODS`] order. Also returns the methods
 /// skipped because this build lacks them.
 pub fn comparison_rows(input: &TweenInput) -> Result<(Vec<Row>, Vec<Method>)> {
+    rows_of(input, &[])
+}
+
+/// [`comparison_rows`] of a layered request: every row is the layered
+/// tween's composite.
+pub fn comparison_rows_layered(input: &LayeredInput) -> Result<(Vec<Row>, Vec<Method>)> {
+    rows_of(&input.base, &input.layers)
+}
+
+fn rows_of(input: &TweenInput, layers: &[Layer]) -> Result<(Vec<Row>, Vec<Method>)> {
     let outline = Outline::of_source(&input.source, &input.features)?;
     let (methods, skipped) = available_methods();
     let rows = methods
         .iter()
-        .map(|m| row_for(input, *m, m.as_str(), &outline))
+        .map(|m| row_for(input, layers, *m, m.as_str(), &outline))
         .collect::<Result<Vec<_>>>()?;
     Ok((rows, skipped))
 }
@@ -744,7 +778,7 @@ pub fn ablation_unavailable() -> Option<&'static str> {
 /// The paper's Figure 16 settings as extra `optimized` rows: shape only
 /// (w_qs = w_qj = w_tc = 0), no temporal term (w_tc = 0), and the full model
 /// (the request's own weights).
-fn ablation_rows(input: &TweenInput, outline: &Outline) -> Result<Vec<Row>> {
+fn ablation_rows(input: &TweenInput, layers: &[Layer], outline: &Outline) -> Result<Vec<Row>> {
     let full = input.weights;
     let shape_only = crate::optimize::Weights {
         qs: 0.0,
@@ -762,7 +796,7 @@ fn ablation_rows(input: &TweenInput, outline: &Outline) -> Result<Vec<Row>> {
     .map(|(label, w)| {
         let mut inp = input.clone();
         inp.weights = w;
-        row_for(&inp, Method::Optimized, label, outline)
+        row_for(&inp, layers, Method::Optimized, label, outline)
     })
     .collect()
 }
@@ -777,7 +811,14 @@ pub fn write_comparison(
 ) -> Result<Vec<String>> {
     let limits = Limits::default();
     // The request's own method does not matter: every method is run.
-    let (_req, input) = load_request(request, Some(Method::Nearest.as_str()), &limits)?;
+    let any = Some(Method::Nearest.as_str());
+    let req = crate::protocol::parse_request(request, &limits)?;
+    let (input, layers) = if req.layers.is_empty() {
+        (load_request(request, any, &limits)?.1, Vec::new())
+    } else {
+        let l = load_layered(request, &req, any, &limits)?;
+        (l.base, l.layers)
+    };
     let relabel = |e: Error| match e {
         Error::Request { field, message, .. } => Error::Request {
             file: request.to_path_buf(),
@@ -786,7 +827,7 @@ pub fn write_comparison(
         },
         other => other,
     };
-    let (mut rows, skipped) = comparison_rows(&input).map_err(relabel)?;
+    let (mut rows, skipped) = rows_of(&input, &layers).map_err(relabel)?;
     let mut notes: Vec<String> = skipped
         .iter()
         .map(|m| format!("skipped method `{m}`: not available in this build"))
@@ -797,7 +838,7 @@ pub fn write_comparison(
             None => {
                 let outline =
                     Outline::of_source(&input.source, &input.features).map_err(relabel)?;
-                rows.extend(ablation_rows(&input, &outline).map_err(relabel)?);
+                rows.extend(ablation_rows(&input, &layers, &outline).map_err(relabel)?);
             }
         }
     }
@@ -808,7 +849,14 @@ pub fn write_comparison(
     let name = request
         .file_name()
         .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
-    let title = format!("pixtween compare {name}: frames {first}-{last}, scale {scale}");
+    let mut title = format!("pixtween compare {name}: frames {first}-{last}, scale {scale}");
+    if !layers.is_empty() {
+        let names: Vec<&str> = layers.iter().map(|l| l.name.as_str()).collect();
+        title.push_str(&format!(
+            " - rows show the composite of layers {}",
+            names.join(", ")
+        ));
+    }
     let sheet = render_sheet(&title, &rows, scale);
     write_png_atomic(out, &sheet)?;
     Ok(notes)
