@@ -14,11 +14,19 @@
 //! drawn with an orange frame around their cell, explained by a legend
 //! line under the title. The text is drawn with a hand-made 5×7
 //! bitmap font ([`FONT`]); no font files or crates are involved.
+//!
+//! A **layered** request (`layers`, issue 8) is compared too: each row is
+//! the layered tween by that method ([`tween_layers`]: one mesh and motion
+//! for every layer, with the request's layer locks) and shows the layers'
+//! **composite**, the counts taken against the composite source with the
+//! `lines` layer (if any) as the feature pixels; the title says so and
+//! names the layers.
 
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 use crate::geom::Pixel;
+use crate::pipeline::layers::{Layer, LayerLock, LayeredInput, load_layered, tween_layers};
 use crate::pipeline::{
     IMPLEMENTED_METHODS, LockedFrame, Method, TweenInput, load_locked, load_request, no_progress,
     tween_locked,
@@ -737,24 +745,51 @@ fn outline_cell(img: &mut Sprite, origin: (u32, u32), size: (u32, u32)) {
     }
 }
 
-/// Runs one method on `input` (with the request's locked frames) and
-/// counts its artefacts.
+/// What the rows of a comparison run besides the base input: one sprite's
+/// locked frames, or a layered request's layers and layer locks (the rows
+/// then show the composite).
+#[derive(Clone, Copy)]
+enum Subject<'a> {
+    Single(&'a [LockedFrame]),
+    Layered {
+        layers: &'a [Layer],
+        locked: &'a [LayerLock],
+    },
+}
+
+/// Runs one method on `input` (with `subject`'s locks or layers) and counts
+/// its artefacts.
 fn row_for(
     input: &TweenInput,
-    locks: &[LockedFrame],
+    subject: Subject<'_>,
     method: Method,
     label: &str,
     outline: &Outline,
 ) -> Result<Row> {
     let mut inp = input.clone();
     inp.method = method;
-    let t = tween_locked(&inp, locks, &no_progress)?;
-    let locked = t
-        .frames
-        .iter()
-        .map(|f| locks.iter().any(|l| l.frame == f.frame))
-        .collect();
-    let frames: Vec<Sprite> = t.frames.into_iter().map(|f| f.image).collect();
+    let (frames, locked): (Vec<Sprite>, Vec<bool>) = match subject {
+        Subject::Single(locks) => {
+            let t = tween_locked(&inp, locks, &no_progress)?;
+            t.frames
+                .into_iter()
+                .map(|f| (f.image, locks.iter().any(|l| l.frame == f.frame)))
+                .unzip()
+        }
+        Subject::Layered { layers, locked } => {
+            let layered = LayeredInput {
+                layers: layers.to_vec(),
+                base: inp.clone(),
+                locked: locked.to_vec(),
+            };
+            let t = tween_layers(&layered, &no_progress)?;
+            t.composite
+                .frames
+                .into_iter()
+                .map(|f| (f.image, locked.iter().any(|l| l.frame == f.frame)))
+                .unzip()
+        }
+    };
     let counts = count_sequence(&inp.source, &frames, outline)?;
     Ok(Row {
         label: label.to_string(),
@@ -776,11 +811,27 @@ pub fn comparison_rows_locked(
     input: &TweenInput,
     locks: &[LockedFrame],
 ) -> Result<(Vec<Row>, Vec<Method>)> {
+    rows_of(input, Subject::Single(locks))
+}
+
+/// [`comparison_rows`] of a layered request: every row is the layered
+/// tween's composite (layer locks outlined).
+pub fn comparison_rows_layered(input: &LayeredInput) -> Result<(Vec<Row>, Vec<Method>)> {
+    rows_of(
+        &input.base,
+        Subject::Layered {
+            layers: &input.layers,
+            locked: &input.locked,
+        },
+    )
+}
+
+fn rows_of(input: &TweenInput, subject: Subject<'_>) -> Result<(Vec<Row>, Vec<Method>)> {
     let outline = Outline::of_source(&input.source, &input.features)?;
     let (methods, skipped) = available_methods();
     let rows = methods
         .iter()
-        .map(|m| row_for(input, locks, *m, m.as_str(), &outline))
+        .map(|m| row_for(input, subject, *m, m.as_str(), &outline))
         .collect::<Result<Vec<_>>>()?;
     Ok((rows, skipped))
 }
@@ -799,7 +850,7 @@ pub fn ablation_unavailable() -> Option<&'static str> {
 /// The paper's Figure 16 settings as extra `optimized` rows: shape only
 /// (w_qs = w_qj = w_tc = 0), no temporal term (w_tc = 0), and the full model
 /// (the request's own weights).
-fn ablation_rows(input: &TweenInput, locks: &[LockedFrame], outline: &Outline) -> Result<Vec<Row>> {
+fn ablation_rows(input: &TweenInput, subject: Subject<'_>, outline: &Outline) -> Result<Vec<Row>> {
     let full = input.weights;
     let shape_only = crate::optimize::Weights {
         qs: 0.0,
@@ -817,7 +868,7 @@ fn ablation_rows(input: &TweenInput, locks: &[LockedFrame], outline: &Outline) -
     .map(|(label, w)| {
         let mut inp = input.clone();
         inp.weights = w;
-        row_for(&inp, locks, Method::Optimized, label, outline)
+        row_for(&inp, subject, Method::Optimized, label, outline)
     })
     .collect()
 }
@@ -832,8 +883,24 @@ pub fn write_comparison(
 ) -> Result<Vec<String>> {
     let limits = Limits::default();
     // The request's own method does not matter: every method is run.
-    let (req, input) = load_request(request, Some(Method::Nearest.as_str()), &limits)?;
-    let locks = load_locked(request, &req, &input.canvas, &limits)?;
+    let any = Some(Method::Nearest.as_str());
+    let req = crate::protocol::parse_request(request, &limits)?;
+    let (input, layers, single_locks, layer_locks) = if req.layers.is_empty() {
+        let (req, input) = load_request(request, any, &limits)?;
+        let locks = load_locked(request, &req, &input.canvas, &limits)?;
+        (input, Vec::new(), locks, Vec::new())
+    } else {
+        let l = load_layered(request, &req, any, &limits)?;
+        (l.base, l.layers, Vec::new(), l.locked)
+    };
+    let subject = if layers.is_empty() {
+        Subject::Single(&single_locks)
+    } else {
+        Subject::Layered {
+            layers: &layers,
+            locked: &layer_locks,
+        }
+    };
     let relabel = |e: Error| match e {
         Error::Request { field, message, .. } => Error::Request {
             file: request.to_path_buf(),
@@ -842,7 +909,7 @@ pub fn write_comparison(
         },
         other => other,
     };
-    let (mut rows, skipped) = comparison_rows_locked(&input, &locks).map_err(relabel)?;
+    let (mut rows, skipped) = rows_of(&input, subject).map_err(relabel)?;
     let mut notes: Vec<String> = skipped
         .iter()
         .map(|m| format!("skipped method `{m}`: not available in this build"))
@@ -853,7 +920,7 @@ pub fn write_comparison(
             None => {
                 let outline =
                     Outline::of_source(&input.source, &input.features).map_err(relabel)?;
-                rows.extend(ablation_rows(&input, &locks, &outline).map_err(relabel)?);
+                rows.extend(ablation_rows(&input, subject, &outline).map_err(relabel)?);
             }
         }
     }
@@ -865,9 +932,22 @@ pub fn write_comparison(
         .file_name()
         .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
     let mut title = format!("pixtween compare {name}: frames {first}-{last}, scale {scale}");
-    if !locks.is_empty() {
-        let mut frames: Vec<u32> = locks.iter().map(|l| l.frame).collect();
+    if !layers.is_empty() {
+        let names: Vec<&str> = layers.iter().map(|l| l.name.as_str()).collect();
+        title.push_str(&format!(
+            " - rows show the composite of layers {}",
+            names.join(", ")
+        ));
+    }
+    let lock_frames: Vec<u32> = single_locks
+        .iter()
+        .map(|l| l.frame)
+        .chain(layer_locks.iter().map(|l| l.frame))
+        .collect();
+    if !lock_frames.is_empty() {
+        let mut frames = lock_frames;
         frames.sort_unstable();
+        frames.dedup();
         let list: Vec<String> = frames.iter().map(u32::to_string).collect();
         title.push_str(&format!("  (orange frame = locked: {})", list.join(", ")));
     }
