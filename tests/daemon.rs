@@ -7,7 +7,7 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread;
@@ -18,226 +18,52 @@ use pixtween::error::{Error, Result};
 use pixtween::pipeline::{Progress, ProgressReport, RunSummary};
 use serde_json::{Value, json};
 
-const BIN: &str = env!("CARGO_BIN_EXE_pixtween");
-const TIMEOUT: Duration = Duration::from_secs(30);
+#[path = "support/harness.rs"]
+mod harness;
+use harness::{
+    BIN, Proc, Root, TIMEOUT, all_names, drop_job, job_files, png_bytes, sprite, wait_until,
+};
 
 // ---------------------------------------------------------------- helpers
 
-struct Root(PathBuf);
-
-impl Root {
-    fn new(tag: &str) -> Root {
-        let nanos = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .unwrap()
-            .as_nanos();
-        let p = std::env::temp_dir().join(format!(
-            "pixtween-daemon-{tag}-{}-{nanos}",
-            std::process::id()
-        ));
-        fs::create_dir_all(&p).unwrap();
-        Root(fs::canonicalize(&p).unwrap())
-    }
-    fn p(&self, rel: &str) -> PathBuf {
-        self.0.join(rel)
-    }
-}
-
-impl Drop for Root {
-    fn drop(&mut self) {
-        let _ = fs::remove_dir_all(&self.0);
-    }
-}
-
-fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
-    let t0 = Instant::now();
-    while t0.elapsed() < timeout {
-        if f() {
-            return true;
-        }
-        thread::sleep(Duration::from_millis(5));
-    }
-    f()
-}
-
-/// A 16×16 sprite with a one-pixel dark outline (a rounded body).
-fn sprite() -> image::RgbaImage {
-    let mut img = image::RgbaImage::new(16, 16);
-    for y in 2..14u32 {
-        for x in 2..14u32 {
-            let edge = x == 2 || x == 13 || y == 2 || y == 13;
-            let corner = (x == 2 || x == 13) && (y == 2 || y == 13);
-            if corner {
-                continue;
-            }
-            let c = if edge {
-                [0x14, 0x0c, 0x1c, 255]
-            } else {
-                [0x3c, 0xa0, 0x40, 255]
-            };
-            img.put_pixel(x, y, image::Rgba(c));
-        }
-    }
-    img
-}
-
-fn png_bytes(img: &image::RgbaImage) -> Vec<u8> {
-    let mut out = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut out, image::ImageFormat::Png).unwrap();
-    out.into_inner()
-}
-
-/// A valid `pixtween/1` request naming `sprite.png`.
+/// A valid `pixtween/1` request naming `sprite.png`, 5 frames; `None`
+/// leaves the method to the default.
 fn request(method: Option<&str>) -> Value {
-    let mut r = json!({"format": "pixtween/1", "source": "sprite.png",
-        "anchors": {"l": {"x": 4, "y": 8}, "r": {"x": 11, "y": 8}},
-        "keyframes": [{"frame": 0}, {"frame": 4, "anchors": {"r": {"x": 11, "y": 6}}}]});
-    if let Some(m) = method {
-        r["method"] = json!(m);
+    let mut r = harness::request(method.unwrap_or("nearest"), 4);
+    if method.is_none() {
+        if let Some(o) = r.as_object_mut() {
+            o.remove("method");
+        }
     }
     r
 }
 
 fn valid_files(method: Option<&str>) -> Vec<(String, Vec<u8>)> {
-    vec![
-        ("job.json".into(), request(method).to_string().into_bytes()),
-        ("sprite.png".into(), png_bytes(&sprite())),
-    ]
+    job_files(&request(method))
 }
 
-/// Writes `ROOT/tmp/<id>/` completely, then renames it into `new/`.
-fn drop_job(root: &Root, id: &str, files: &[(String, Vec<u8>)]) {
-    let tmp = root.p("tmp").join(id);
-    fs::create_dir_all(&tmp).unwrap();
-    fs::create_dir_all(root.p("new")).unwrap();
-    for (name, bytes) in files {
-        let p = tmp.join(name);
-        fs::create_dir_all(p.parent().unwrap()).unwrap();
-        fs::write(p, bytes).unwrap();
-    }
-    fs::rename(&tmp, root.p("new").join(id)).unwrap();
-}
-
+/// Names in a folder without hidden ones, sorted.
 fn names(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = fs::read_dir(dir)
-        .map(|rd| {
-            rd.filter_map(|e| e.ok())
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .collect()
-        })
-        .unwrap_or_default();
+    let mut v = all_names(dir);
     v.retain(|n| !n.starts_with('.'));
-    v.sort();
     v
 }
 
-fn all_names(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = fs::read_dir(dir)
-        .map(|rd| {
-            rd.filter_map(|e| e.ok())
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .collect()
-        })
-        .unwrap_or_default();
-    v.sort();
-    v
-}
-
-/// Waits for `done/<id>` or `failed/<id>`; returns which and the folder.
 fn wait_terminal(root: &Root, id: &str) -> (&'static str, PathBuf) {
-    let (d, f) = (root.p("done").join(id), root.p("failed").join(id));
-    assert!(
-        wait_until(TIMEOUT, || d.is_dir() || f.is_dir()),
-        "job {id} never ended"
-    );
-    if d.is_dir() {
-        ("done", d)
-    } else {
-        ("failed", f)
-    }
+    harness::wait_terminal(root, id, TIMEOUT).unwrap_or_else(|| panic!("job {id} never ended"))
 }
 
+/// `error.json` of a failed job, checked for what every error file has.
 fn error_of(dir: &Path) -> Value {
-    let v: Value =
-        serde_json::from_str(&fs::read_to_string(dir.join("error.json")).unwrap()).unwrap();
+    let v = harness::error_of(dir);
     assert_eq!(v["format"], "pixtween/1-error");
-    assert!(v["message"].as_str().is_some_and(|m| !m.is_empty()));
-    let msg = v["message"].as_str().unwrap();
+    let msg = v["message"].as_str().unwrap_or_default();
+    assert!(!msg.is_empty(), "error.json without a message: {v}");
     assert!(
         !msg.contains("/cur/"),
         "message names the job's old place: {msg}"
     );
     v
-}
-
-struct Proc {
-    child: Child,
-    log: PathBuf,
-}
-
-impl Proc {
-    fn start(root: &Root, args: &[&str]) -> Proc {
-        let n = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .unwrap()
-            .as_nanos();
-        let log = std::env::temp_dir().join(format!(
-            "pixtween-daemon-log-{}-{n}.txt",
-            std::process::id()
-        ));
-        let child = Command::new(BIN)
-            .arg("watch")
-            .arg(&root.0)
-            .args(["--rescan", "0.5"])
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(fs::File::create(&log).unwrap())
-            .spawn()
-            .unwrap();
-        let p = Proc { child, log };
-        let pid = p.child.id();
-        let dj = root.p("daemon.json");
-        assert!(
-            wait_until(TIMEOUT, || fs::read_to_string(&dj)
-                .ok()
-                .and_then(|t| serde_json::from_str::<Value>(&t).ok())
-                .is_some_and(|v| v["pid"] == json!(pid))),
-            "daemon did not start: {}",
-            p.log_text()
-        );
-        p
-    }
-    fn log_text(&self) -> String {
-        fs::read_to_string(&self.log).unwrap_or_default()
-    }
-    fn signal(&self, sig: &str) {
-        let ok = Command::new("kill")
-            .args([sig, &self.child.id().to_string()])
-            .status()
-            .unwrap()
-            .success();
-        assert!(ok);
-    }
-    /// Waits for exit; `None` on timeout.
-    fn wait_exit(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
-        let t0 = Instant::now();
-        while t0.elapsed() < timeout {
-            if let Some(s) = self.child.try_wait().unwrap() {
-                return Some(s);
-            }
-            thread::sleep(Duration::from_millis(10));
-        }
-        None
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-        let _ = fs::remove_file(&self.log);
-    }
 }
 
 // ------------------------------------------------- through the real binary
