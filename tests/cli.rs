@@ -2,6 +2,8 @@
 //! outputs; every bad input is a clear message naming the file and field, a
 //! non-zero exit, and nothing left behind.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::PathBuf;
 use std::process::{Command, Output};
 

@@ -30,10 +30,8 @@ use harness::{
 /// leaves the method to the default.
 fn request(method: Option<&str>) -> Value {
     let mut r = harness::request(method.unwrap_or("nearest"), 4);
-    if method.is_none() {
-        if let Some(o) = r.as_object_mut() {
-            o.remove("method");
-        }
+    if let (None, Some(o)) = (method, r.as_object_mut()) {
+        o.remove("method");
     }
     r
 }

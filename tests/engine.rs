@@ -2,6 +2,8 @@
 //! translation and quarter/half turns are reproduced exactly; palettes never
 //! grow; the demo tween matches its golden images.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::{Path, PathBuf};
 
 use pixtween::arap::{Deformer, Easing};

@@ -81,6 +81,7 @@ pub fn inverse_map(mesh: &Mesh, deformed: &[Point], canvas: &Canvas) -> Vec<Opti
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used)]
 mod tests {
     use super::*;
 
