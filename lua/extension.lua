@@ -50,7 +50,12 @@ end
 ---------------------------------------------------------------------------
 -- The dialog (editor only)
 
-local function show_tween_dialog(ctx, o, info, note)
+-- The dialog's check boxes of hand-edited frames: id "keep_<source>_<frame>".
+local function keep_id(source, frame)
+  return "keep_" .. source .. "_" .. frame
+end
+
+local function show_tween_dialog(ctx, o, info, note, edits)
   local dlg
   local timer
   local function on_close()
@@ -66,7 +71,27 @@ local function show_tween_dialog(ctx, o, info, note)
   dlg:combobox { id = "method", label = "Method:", option = o.method, options = P.job.METHODS }
   dlg:combobox { id = "easing", label = "Easing:", option = o.easing, options = P.job.EASINGS }
   dlg:entry { id = "threshold", label = "Outline threshold:", text = tostring(o.threshold) }
-  dlg:entry { id = "target", label = "New layer:", text = o.target }
+  if ctx.layered then
+    local names = {}
+    for i, l in ipairs(ctx.sources) do
+      names[i] = l.name
+    end
+    local options, default = P.layers.options(names)
+    dlg:label { id = "layers", label = "Layers:", text = table.concat(names, ", ") }
+    dlg:combobox { id = "lines", label = "Line art:", option = default, options = options }
+  else
+    dlg:entry { id = "target", label = "New layer:", text = o.target }
+  end
+  -- Frames edited by hand since the last tween: kept unless unticked.
+  for k, line in ipairs(G.edits_note(ctx, edits)) do
+    dlg:label { id = "edits_" .. k, label = (k == 1) and "Kept:" or "", text = line }
+  end
+  for _, e in ipairs(edits) do
+    for _, f in ipairs(e.frames) do
+      local what = "Keep frame " .. f .. (ctx.layered and (" of " .. e.name) or "")
+      dlg:check { id = keep_id(e.source, f), text = what, selected = true }
+    end
+  end
   dlg:label { id = "status", label = "Status:", text = note or ("Job folder: " .. ctx.root) }
   dlg:button {
     id = "ok",
@@ -75,7 +100,21 @@ local function show_tween_dialog(ctx, o, info, note)
     onclick = function()
       local d = dlg.data
       o.source_frame, o.from, o.to = d.source, d.from, d.to
-      o.method, o.easing, o.threshold, o.target = d.method, d.easing, d.threshold, d.target
+      o.method, o.easing, o.threshold = d.method, d.easing, d.threshold
+      if ctx.layered then
+        o.lines = d.lines
+      else
+        o.target = d.target
+      end
+      o.unticked = {}
+      for _, e in ipairs(edits) do
+        o.unticked[e.source] = {}
+        for _, f in ipairs(e.frames) do
+          if d[keep_id(e.source, f)] == false then
+            o.unticked[e.source][f] = true
+          end
+        end
+      end
       local ok, err = G.submit(ctx, o)
       if not ok then
         dlg:modify { id = "status", text = err }
@@ -124,7 +163,10 @@ end
 ---------------------------------------------------------------------------
 -- Commands
 
--- "Tween with pixtween…". Aseprite calls onclick with no parameters, also
+-- "Tween with pixtween…" on the layers selected in the timeline (one or
+-- several: a layered job, the line art picked in the dialog), re-running over
+-- pixtween's own layers keeps the cels edited by hand (import.locks).
+-- Aseprite calls onclick with no parameters, also
 -- from a batch script (`app.command.PixtweenTween()`): without a UI it takes
 -- batch.lua's path, with its options from app.params (pixtween/params.lua).
 local function tween_command()
@@ -137,10 +179,13 @@ local function tween_command()
     G.report(ok, res)
     return ok
   end
-  local sprite, layer, frame = app.sprite, app.layer, app.frame
+  local sprite, frame = app.sprite, app.frame
   if not sprite then
     return tell("pixtween", "Open a sprite first.")
   end
+  -- the layers selected in the timeline, else the active one
+  local sources = G.selected_layers()
+  local layer = sources[1]
   if not layer or layer.isGroup or not layer.isImage then
     return tell("pixtween", "Select the image layer to animate.")
   end
@@ -148,7 +193,7 @@ local function tween_command()
   if not r then
     return tell("pixtween", "Set the job folder in pixtween: Settings.")
   end
-  local ctx, info = G.prepare(sprite, layer, r)
+  local ctx, info = G.prepare(sprite, sources, r)
   if not ctx then
     return tell("pixtween", info)
   end
@@ -158,7 +203,7 @@ local function tween_command()
   })
   o.to = o.to or src
   G.active[ctx.id] = { ctx = ctx }
-  return show_tween_dialog(ctx, o, info, no_range)
+  return show_tween_dialog(ctx, o, info, no_range, G.find_edits(ctx, o))
 end
 
 local function add_anchor_command()

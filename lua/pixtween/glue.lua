@@ -124,7 +124,7 @@ end
 
 -- Aseprite's own sheet export of one layer: the sheet JSON is the only place
 -- where per-frame slice keys (the anchors' poses) can be read.
-local function export_layer(layer, dir)
+local function export_layer(layer, dir, json_name, png_name)
   app.command.ExportSpriteSheet {
     ui = false,
     askOverwrite = false,
@@ -132,8 +132,8 @@ local function export_layer(layer, dir)
     type = SpriteSheetType.HORIZONTAL,
     dataFormat = SpriteSheetDataFormat.JSON_ARRAY,
     layer = layer.name,
-    textureFilename = join(dir, P.job.SHEET_PNG),
-    dataFilename = join(dir, P.job.SHEET_JSON),
+    textureFilename = join(dir, png_name or P.job.SHEET_PNG),
+    dataFilename = join(dir, json_name or P.job.SHEET_JSON),
     listSlices = true,
     listTags = true,
     listLayers = true,
@@ -145,22 +145,52 @@ local function export_layer(layer, dir)
   }
 end
 
---- Checks the daemon, exports `layer` into ROOT/tmp/<id>/ and reads its anchors.
---- Returns ctx, info (anchors.from_sheet) — or nil and the lines to show.
-function M.prepare(sprite, layer, r)
+local function names_of(layers)
+  local names = {}
+  for i, l in ipairs(layers) do
+    names[i] = l.name
+  end
+  return names
+end
+
+--- Checks the daemon, exports the layer (or each of a list of layers: one
+--- sheet per layer, job.layers) into ROOT/tmp/<id>/ and reads the anchors
+--- (from the first sheet: slices are sprite-wide). Returns ctx, info
+--- (anchors.from_sheet) — or nil and the lines to show.
+function M.prepare(sprite, layer_or_list, r)
+  local sources = layer_or_list
+  if type(sources) ~= "table" or sources.name ~= nil or #sources == 0 then
+    sources = { layer_or_list }
+  end
+  local layered = #sources > 1
+  if layered then
+    local ok, err = P.layers.check(names_of(sources))
+    if not ok then
+      return nil, { err }
+    end
+  end
   if not M.daemon_alive(r) then
     return nil, M.no_daemon_lines(r)
   end
-  local id = P.job.new_id(layer.name, os.time(), math.random(0, 999999))
-  local ctx = { sprite = sprite, layer = layer, id = id, root = r, paths = P.paths.job_paths(r, id, sep()) }
+  local id = P.job.new_id(sources[1].name, os.time(), math.random(0, 999999))
+  local ctx = { sprite = sprite, layer = sources[1], sources = sources, layered = layered, id = id, root = r,
+    paths = P.paths.job_paths(r, id, sep()) }
   app.fs.makeAllDirectories(ctx.paths.tmp)
-  export_layer(layer, ctx.paths.tmp)
-  local sheet = read_json(join(ctx.paths.tmp, P.job.SHEET_JSON))
-  if not sheet then
-    remove_tree(ctx.paths.tmp)
-    return nil, { "Aseprite did not write the sprite sheet into " .. ctx.paths.tmp }
+  local first
+  for i, l in ipairs(sources) do
+    local json_name, png_name
+    if layered then
+      json_name, png_name = P.layers.sheet_files(i)
+    end
+    export_layer(l, ctx.paths.tmp, json_name, png_name)
+    local sheet = read_json(join(ctx.paths.tmp, json_name or P.job.SHEET_JSON))
+    if not sheet then
+      remove_tree(ctx.paths.tmp)
+      return nil, { "Aseprite did not write the sprite sheet of layer \"" .. l.name .. "\" into " .. ctx.paths.tmp }
+    end
+    first = first or sheet
   end
-  local info = P.anchors.from_sheet(sheet)
+  local info = P.anchors.from_sheet(first)
   if #info.names == 0 then
     remove_tree(ctx.paths.tmp)
     return nil, M.NO_ANCHORS
@@ -197,9 +227,159 @@ function M.discard(ctx)
   end
 end
 
+---------------------------------------------------------------------------
+-- Markers and hand edits (import.locks)
+
+local function is_ours(layer)
+  local ok, v = pcall(function()
+    return layer.properties(P.import.PROPERTY_KEY).tween_of
+  end)
+  return ok and v ~= nil
+end
+
+local function color_kind(mode)
+  if mode == ColorMode.INDEXED then
+    return "indexed"
+  elseif mode == ColorMode.GRAYSCALE then
+    return "gray"
+  end
+  return "rgb"
+end
+
+--- The hash of `image` placed at `pos` on the sprite's canvas (locks.hash).
+local function canvas_hash(sprite, image, pos)
+  local norm = P.locks.normalizer(color_kind(image.colorMode), sprite.transparentColor)
+  local get = P.locks.canvas_getter(function(x, y)
+    return image:getPixel(x, y)
+  end, image.width, image.height, pos.x, pos.y, norm)
+  return P.locks.hash(sprite.width, sprite.height, get)
+end
+M.canvas_hash = canvas_hash
+
+local function stored_hash(cel)
+  local ok, v = pcall(function()
+    return cel.properties(P.import.PROPERTY_KEY).hash
+  end)
+  return ok and v or nil
+end
+
+local function mark(sprite, cel, image, pos, id)
+  local props = cel.properties(P.import.PROPERTY_KEY)
+  props.hash = canvas_hash(sprite, image, pos)
+  props.job = id
+end
+
+local function edited_cels(sprite, layer)
+  local list, by_frame = {}, {}
+  for _, cel in ipairs(layer.cels) do
+    local f = cel.frameNumber
+    list[#list + 1] = { frame = f, stored = stored_hash(cel), current = canvas_hash(sprite, cel.image, cel.position) }
+    by_frame[f] = cel
+  end
+  return P.locks.edited(list), by_frame
+end
+
+-- The layer each source's frames go to: the choice of import.choose_layer.
+local function choices(sprite, targets)
+  local layers = {}
+  for i, l in ipairs(sprite.layers) do
+    layers[i] = { name = l.name, ours = is_ours(l), layer = l }
+  end
+  local out = {}
+  for i, t in ipairs(targets) do
+    local c = P.import.choose_layer(layers, t)
+    if c.action == "replace" then
+      c.layer = layers[c.index].layer
+    end
+    out[i] = c
+  end
+  return out, layers
+end
+
+-- The wanted tween layer name of each source.
+local function targets_of(ctx, o)
+  local t = {}
+  for i, l in ipairs(ctx.sources) do
+    if ctx.layered then
+      t[i] = (o.targets and o.targets[i]) or P.import.default_layer_name(l.name)
+    else
+      t[i] = o.target or P.import.default_layer_name(l.name)
+    end
+  end
+  return t
+end
+M.targets_of = targets_of
+
+--- The frames edited by hand in the layers pixtween made last time for these
+--- sources: {{source = i, layer = tween layer, name, frames = {1-based}}},
+--- only sources that have some.
+function M.find_edits(ctx, o)
+  local out = {}
+  local cs = choices(ctx.sprite, targets_of(ctx, o))
+  for i, c in ipairs(cs) do
+    if c.action == "replace" then
+      local frames = edited_cels(ctx.sprite, c.layer)
+      if #frames > 0 then
+        out[#out + 1] = { source = i, layer = c.layer, name = c.name, frames = frames }
+      end
+    end
+  end
+  return out
+end
+
+--- The dialog's note on `edits` (one line per layer).
+function M.edits_note(ctx, edits)
+  local lines = {}
+  for _, e in ipairs(edits) do
+    lines[#lines + 1] = P.locks.note(e.frames, ctx.layered and e.name or nil)
+  end
+  return lines
+end
+
+-- Writes the kept edited cels as full-canvas PNGs into tmp/<id>/ and returns
+-- the job's `locked` entries (1-based frames) and, per source, the set of locked frames.
+local function write_locks(ctx, o)
+  local entries, sets = {}, {}
+  local from, to = P.job.int(o.from), P.job.int(o.to)
+  if not from or not to then
+    return entries, sets
+  end
+  local sprite = ctx.sprite
+  for _, e in ipairs(M.find_edits(ctx, o)) do
+    local unticked = o.unticked and o.unticked[e.source] or nil
+    local kept = P.locks.in_range(P.locks.kept(e.frames, unticked), from, to)
+    local layer_name = ctx.layered and P.layers.safe_name(e.source) or nil
+    sets[e.source] = {}
+    for _, f in ipairs(kept) do
+      local cel = e.layer:cel(f)
+      local file = P.locks.file_name(f, layer_name)
+      local canvas = Image(sprite.spec)
+      canvas:drawImage(cel.image, cel.position)
+      if sprite.colorMode == ColorMode.INDEXED then
+        canvas:saveAs { filename = join(ctx.paths.tmp, file), palette = sprite.palettes[1] }
+      else
+        canvas:saveAs(join(ctx.paths.tmp, file))
+      end
+      entries[#entries + 1] = { frame = f, file = file, layer = layer_name }
+      sets[e.source][f] = true
+    end
+  end
+  return entries, sets
+end
+
 --- Writes job.json into tmp/<id>/ and renames the folder into new/<id>/.
---- `o` are the dialog's values (see job.build). Returns true or nil, message.
+--- `o` are the dialog's values (see job.build; for a layered ctx also
+--- `lines` = the line-art layer's name or "none"; `unticked[source][frame]`
+--- = edited frames to redo). Returns true or nil, message.
 function M.submit(ctx, o)
+  if ctx.layered then
+    local idx, lerr = P.layers.lines_index(names_of(ctx.sources), o.lines)
+    if idx == false then
+      return nil, lerr
+    end
+    o.layers = P.layers.entries(#ctx.sources, idx)
+  end
+  o.locked, ctx.locked = write_locks(ctx, o)
   local job, err = P.job.build(o)
   if not job then
     return nil, err
@@ -238,84 +418,157 @@ end
 ---------------------------------------------------------------------------
 -- Import
 
-local function is_ours(layer)
-  local ok, v = pcall(function()
-    return layer.properties(P.import.PROPERTY_KEY).tween_of
-  end)
-  return ok and v ~= nil
+local function read_image(sprite, path)
+  local img = Image { fromFile = path }
+  if not img then
+    return nil
+  end
+  if img.colorMode ~= sprite.colorMode then
+    -- back to the sprite's colour mode (indexed or grayscale)
+    local conv = Image(img.width, img.height, sprite.colorMode)
+    conv:drawImage(img)
+    img = conv
+  end
+  return img
 end
 
---- Imports done/<id>/ in one transaction. Returns the number of cels made,
---- or nil and the lines to show (the sprite is then untouched).
+-- Puts one source's frames on its tween layer: a new layer above the source,
+-- or, replacing pixtween's layer, in place: its locked cels stay as they are,
+-- the other produced frames are replaced, and its cels on frames the result
+-- does not cover go unless they were edited by hand.
+local function place(ctx, source, choice, cels, images, locked)
+  local sprite = ctx.sprite
+  local layer = choice.layer
+  if choice.action == "replace" then
+    local produced = {}
+    for _, c in ipairs(cels) do
+      produced[c.frame] = true
+    end
+    local edited = edited_cels(sprite, layer)
+    local keep = {}
+    for _, f in ipairs(edited) do
+      keep[f] = true
+    end
+    for _, cel in ipairs(layer.cels) do
+      local f = cel.frameNumber
+      if not produced[f] and not keep[f] then
+        sprite:deleteCel(cel)
+      end
+    end
+  else
+    layer = sprite:newLayer()
+    layer.name = choice.name
+    if source.parent ~= sprite then
+      layer.parent = source.parent
+    end
+    layer.stackIndex = source.stackIndex + 1
+  end
+  local props = layer.properties(P.import.PROPERTY_KEY)
+  props.tween_of = source.name
+  props.job = ctx.id
+  for i, c in ipairs(cels) do
+    local old = layer:cel(c.frame)
+    if not (choice.action == "replace" and locked and locked[c.frame] and old) then
+      if old then
+        sprite:deleteCel(old)
+      end
+      local pos = Point(c.x, c.y)
+      local cel = sprite:newCel(layer, c.frame, images[i], pos)
+      mark(sprite, cel, images[i], pos, ctx.id)
+    end
+  end
+  return layer
+end
+
+--- Imports done/<id>/ in one transaction. Returns the number of cels made
+--- per layer, or nil and the lines to show (the sprite is then untouched).
 function M.import_result(ctx)
-  local sprite, source = ctx.sprite, ctx.layer
+  local sprite = ctx.sprite
   local frames = sprite.frames
-  local plan, err = P.import.plan(read_json(join(ctx.paths.done, "result.json")), {
-    frame_count = #frames,
-    last_duration = frames[#frames].duration,
-  })
+  local result = read_json(join(ctx.paths.done, "result.json"))
+  local o = { frame_count = #frames, last_duration = frames[#frames].duration }
+  local plan, err
+  local per_source = {}
+  if ctx.layered then
+    local safe = {}
+    for i = 1, #ctx.sources do
+      safe[i] = P.layers.safe_name(i)
+    end
+    plan, err = P.import.plan_layers(result, o, safe)
+    if plan then
+      for i = 1, #ctx.sources do
+        per_source[i] = plan.layers[safe[i]]
+      end
+    end
+  else
+    plan, err = P.import.plan(result, o)
+    if plan then
+      per_source[1] = plan.cels
+    end
+  end
   if not plan then
     return nil, { err }
   end
   -- Read every frame first, so a bad file leaves the sprite untouched.
   local images = {}
-  for i, c in ipairs(plan.cels) do
-    local img = Image { fromFile = join(ctx.paths.done, c.file) }
-    if not img then
-      return nil, { "could not read " .. join(ctx.paths.done, c.file) }
+  for i, cels in ipairs(per_source) do
+    images[i] = {}
+    for k, c in ipairs(cels) do
+      local img = read_image(sprite, join(ctx.paths.done, c.file))
+      if not img then
+        return nil, { "could not read " .. join(ctx.paths.done, c.file) }
+      end
+      images[i][k] = img
     end
-    if img.colorMode ~= sprite.colorMode then
-      -- back to the sprite's colour mode (indexed or grayscale)
-      local conv = Image(img.width, img.height, sprite.colorMode)
-      conv:drawImage(img)
-      img = conv
+  end
+  local targets = targets_of(ctx, ctx.o)
+  local cs, layers = choices(sprite, targets)
+  local replacing = {}
+  for _, c in ipairs(cs) do
+    if c.action == "replace" then
+      replacing[#replacing + 1] = '"' .. c.name .. '"'
     end
-    images[i] = img
   end
-  local layers, names = {}, {}
-  for i, l in ipairs(sprite.layers) do
-    layers[i] = { name = l.name, ours = is_ours(l), layer = l }
-    names[i] = l.name
-  end
-  local choice = P.import.choose_layer(layers, ctx.o.target or P.import.default_layer_name(source.name))
-  if choice.action == "replace" and app.isUIAvailable then
+  if #replacing > 0 and app.isUIAvailable then
+    local what = #replacing == 1 and ("the layer " .. replacing[1]) or ("the layers " .. P.locks.and_list(replacing))
     local answer = app.alert {
       title = "pixtween",
-      text = { 'Replace the layer "' .. choice.name .. '" that pixtween made last time?' },
+      text = { "Replace " .. what .. " that pixtween made last time?" },
       buttons = { "Replace", "Keep both" },
     }
     if answer ~= 1 then
-      choice = { action = "create", name = P.import.unique_name(names, choice.name) }
+      local names = {}
+      for i, l in ipairs(layers) do
+        names[i] = l.name
+      end
+      for i, c in ipairs(cs) do
+        if c.action == "replace" then
+          cs[i] = { action = "create", name = P.import.unique_name(names, c.name) }
+          names[#names + 1] = cs[i].name
+        end
+      end
     end
   end
   if app.sprite ~= sprite then
     pcall(function() app.sprite = sprite end)
   end
-  app.transaction("pixtween: tween " .. source.name, function()
-    if choice.action == "replace" then
-      sprite:deleteLayer(layers[choice.index].layer)
-    end
-    local layer = sprite:newLayer()
-    layer.name = choice.name
-    local props = layer.properties(P.import.PROPERTY_KEY)
-    props.tween_of = source.name
-    props.job = ctx.id
-    if source.parent ~= sprite then
-      layer.parent = source.parent
-    end
-    layer.stackIndex = source.stackIndex + 1
+  local label = ctx.layered and ("pixtween: tween " .. #ctx.sources .. " layers") or ("pixtween: tween " .. ctx.layer.name)
+  local made = {}
+  app.transaction(label, function()
     for _ = 1, plan.add_frames do
       local f = sprite:newEmptyFrame(#sprite.frames + 1)
       f.duration = plan.new_duration
     end
-    for i, c in ipairs(plan.cels) do
-      sprite:newCel(layer, c.frame, images[i], Point(c.x, c.y))
+    for i, source in ipairs(ctx.sources) do
+      local l = place(ctx, source, cs[i], per_source[i], images[i], ctx.locked and ctx.locked[i])
+      made[i] = l.name
     end
   end)
-  ctx.layer_name = choice.name
+  ctx.layer_name = made[1]
+  ctx.layer_names = made
   -- keep the artist on the layer they tweened, so running again replaces the tween
-  pcall(function() app.layer = source end)
-  return #plan.cels
+  pcall(function() app.layer = ctx.layer end)
+  return #per_source[1]
 end
 
 ---------------------------------------------------------------------------
@@ -453,6 +706,54 @@ local function frame_of(f)
   return f and f.frameNumber or nil
 end
 
+--- The image layers selected in the timeline (app.range.layers; with no
+--- range, the active layer), in the range's order.
+function M.selected_layers()
+  local out = {}
+  local ok, range = pcall(function() return app.range end)
+  if ok and range and not range.isEmpty then
+    for _, l in ipairs(range.layers or {}) do
+      if l.isImage and not l.isGroup then
+        out[#out + 1] = l
+      end
+    end
+  end
+  if #out == 0 and app.layer then
+    out[1] = app.layer
+  end
+  return out
+end
+
+-- The layers to tween: `layers` (names, comma-separated), else `layer` or
+-- the selection / only layer (batch_layer); a list of one or more.
+local function batch_sources(sprite, o, opts)
+  if o.layers then
+    local out = {}
+    for _, name in ipairs(P.layers.split(o.layers)) do
+      local l, err = batch_layer(sprite, name, {})
+      if not l then
+        return nil, "parameter layers: " .. err
+      end
+      out[#out + 1] = l
+    end
+    if #out == 0 then
+      return nil, "parameter layers: give layer names separated by commas"
+    end
+    return out
+  end
+  if not o.layer and opts.layer_from_ui then
+    local sel = M.selected_layers()
+    if #sel > 0 then
+      return sel
+    end
+  end
+  local layer, lerr = batch_layer(sprite, o.layer, opts)
+  if not layer then
+    return nil, lerr
+  end
+  return { layer }
+end
+
 --- A whole tween without a dialog: options from `params` (see params.lua),
 --- `opts` = { strict, required = {names}, layer_from_ui = bool,
 --- defaults = { root, method, easing, threshold } }.
@@ -473,12 +774,31 @@ function M.batch(params, opts)
   if not sprite then
     return nil, { "no sprite is open: give the .aseprite file before --script (aseprite -b IN.aseprite ... --script batch.lua)" }
   end
-  local layer, lerr = batch_layer(sprite, o.layer, opts)
-  if not layer then
+  local sources, lerr = batch_sources(sprite, o, opts)
+  if not sources then
     return nil, { lerr or "select the image layer to animate (or give --script-param layer=NAME)" }
   end
-  if layer.isGroup or not layer.isImage then
-    return nil, { "layer \"" .. layer.name .. "\" is not an image layer" }
+  for _, layer in ipairs(sources) do
+    if not layer or layer.isGroup or not layer.isImage then
+      return nil, { layer and ("layer \"" .. layer.name .. "\" is not an image layer")
+        or "select the image layer to animate (or give --script-param layer=NAME)" }
+    end
+  end
+  local layer = sources[1]
+  local unlock, uerr = P.locks.parse_frames(o.unlock)
+  if not unlock then
+    return nil, { uerr }
+  end
+  local names = names_of(sources)
+  if #sources > 1 then
+    local ok, cerr = P.layers.check(names)
+    if not ok then
+      return nil, { cerr }
+    end
+    local idx, ierr = P.layers.lines_index(names, o.lines)
+    if idx == false then
+      return nil, { "parameter lines: " .. ierr }
+    end
   end
   if o.out then
     local dir = app.fs.filePath(o.out)
@@ -494,7 +814,7 @@ function M.batch(params, opts)
   if not r then
     return nil, { "no job folder: give --script-param root=FOLDER (the folder of pixtween watch)" }
   end
-  local ctx, info = M.prepare(sprite, layer, r)
+  local ctx, info = M.prepare(sprite, sources, r)
   if not ctx then
     return nil, info
   end
@@ -506,6 +826,14 @@ function M.batch(params, opts)
     M.discard(ctx)
     return nil, { no_range .. " (or give --script-param to=FRAME)" }
   end
+  if ctx.layered then
+    local _, default = P.layers.options(names)
+    job_o.lines = o.lines or default
+  end
+  job_o.unticked = {}
+  for i = 1, #sources do
+    job_o.unticked[i] = unlock
+  end
   local ok, serr = M.submit(ctx, job_o)
   if not ok then
     M.discard(ctx)
@@ -516,7 +844,12 @@ function M.batch(params, opts)
     return nil, lines
   end
   if not o.out then
-    return true, "done " .. n .. " frames -> layer \"" .. ctx.layer_name .. "\" (not saved: no out parameter)"
+    local made = {}
+    for i, name in ipairs(ctx.layer_names or { ctx.layer_name }) do
+      made[i] = '"' .. name .. '"'
+    end
+    return true, "done " .. n .. " frames -> " .. (#made > 1 and "layers " or "layer ") .. table.concat(made, ", ")
+      .. " (not saved: no out parameter)"
   end
   local saved, err = pcall(function() sprite:saveAs(o.out) end)
   if not saved or not app.fs.isFile(o.out) then

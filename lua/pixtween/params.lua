@@ -27,6 +27,10 @@ M.OPTIONS = {
   { name = "timeout", what = "seconds to wait for the daemon (default 300)", seconds = true },
   -- Where batch.lua lives, for an Aseprite whose Lua cannot say it.
   { name = "extension", what = "the folder of the pixtween extension" },
+  -- Layered tweens (job.layers) and hand edits (import.locks).
+  { name = "layers", what = "the layers to tween together, names separated by commas" },
+  { name = "lines", what = "which of those layers is the line art, or none" },
+  { name = "unlock", what = "frames (from 1, e.g. 3,7) edited by hand that pixtween may redo" },
 }
 
 local KNOWN = {}
@@ -67,7 +71,8 @@ end
 --- Reads the options. `opts` = { strict = bool (unknown names are errors),
 --- required = {names}, methods = {...}, easings = {...} }.
 --- Returns a table { root, layer, out, source, from, to, method, easing,
---- threshold, target, timeout } (absent options are nil; frames and timeout
+--- threshold, target, timeout, extension, layers, lines, unlock } (absent
+--- options are nil; frames and timeout
 --- are numbers), or nil and a message naming the parameter.
 function M.read(params, opts)
   opts = opts or {}

@@ -252,6 +252,33 @@ ImageMT = class("Image", {
     end
     return true
   end,
+  -- Image:saveAs(filename) / saveAs{ filename, palette }: writes a PNG (RGBA
+  -- here; an indexed image is drawn with the given palette, else the active sprite's).
+  saveAs = function(self, t)
+    local s = rawget(self, "_")
+    local path = type(t) == "table" and t.filename or t
+    local pal = type(t) == "table" and t.palette and t.palette._fake_palette or nil
+    local bytes = {}
+    for i = 1, s.width * s.height do
+      local v = to_rgba(s.px[i], s.mode, pal, s.transparent)
+      bytes[i] = string.char(pc.rgbaR(v), pc.rgbaG(v), pc.rgbaB(v), pc.rgbaA(v))
+    end
+    N.png_write(path, s.width, s.height, table.concat(bytes))
+    log("Image:saveAs", path)
+    return true
+  end,
+  isEqual = function(self, other)
+    local a, b = rawget(self, "_"), rawget(other, "_")
+    if a.width ~= b.width or a.height ~= b.height or a.mode ~= b.mode then
+      return false
+    end
+    for i = 1, #a.px do
+      if a.px[i] ~= b.px[i] then
+        return false
+      end
+    end
+    return true
+  end,
   drawImage = function(self, src, pos)
     local d, s = rawget(self, "_"), rawget(src, "_")
     local ox, oy = pos and pos.x or 0, pos and pos.y or 0
@@ -321,7 +348,7 @@ local function snapshot(ss)
   end
   for i, c in ipairs(ss.cels) do
     local st = rawget(c, "_")
-    snap.cels[i] = { c, st.layer, st.frame, st.image, st.x, st.y }
+    snap.cels[i] = { c, st.layer, st.frame, st.image, st.x, st.y, deep(st.props), st.data }
   end
   for i, s in ipairs(ss.slices) do
     local st = rawget(s, "_")
@@ -346,7 +373,7 @@ local function restore(ss, snap)
   end
   for i, e in ipairs(snap.cels) do
     local st = rawget(e[1], "_")
-    st.layer, st.frame, st.image, st.x, st.y = e[2], e[3], e[4], e[5], e[6]
+    st.layer, st.frame, st.image, st.x, st.y, st.props, st.data = e[2], e[3], e[4], e[5], e[6], deep(e[7]), e[8]
     ss.cels[i] = e[1]
   end
   for i, e in ipairs(snap.slices) do
@@ -498,7 +525,10 @@ CelMT = class("Cel", {
   bounds = function(s) return Rectangle(s.x, s.y, s.image.width, s.image.height) end,
   sprite = function(s) return s.sprite end,
   opacity = function() return 255 end,
+  data = function(s) return s.data or "" end,
+  properties = function(s) return props_accessor(s) end,
 }, {
+  data = function(s, v) change(rawget(s.sprite, "_"), "cel data", function() s.data = v end) end,
   image = function(s, v) change(rawget(s.sprite, "_"), "cel image", function() s.image = v end) end,
   position = function(s, v) change(rawget(s.sprite, "_"), "cel position", function() s.x, s.y = v.x, v.y end) end,
 }, {})
@@ -585,6 +615,7 @@ SpriteMT = class("Sprite", {
   properties = function(s) return props_accessor(s) end,
   data = function(s) return s.data or "" end,
   isModified = function(s) return #s.undo > 0 end,
+  palettes = function(s) return { { _fake_palette = s.palette } } end,
 }, {
   filename = function(s, v) s.filename = v end,
   data = function(s, v) s.data = v end,
@@ -675,6 +706,20 @@ SpriteMT = class("Sprite", {
       local c = new_cel(self, layer, fr, image, pos and pos.x or 0, pos and pos.y or 0)
       ss.cels[#ss.cels + 1] = c
       return c
+    end)
+  end,
+  deleteCel = function(self, a, b)
+    local ss = rawget(self, "_")
+    local cel = a
+    if b ~= nil then
+      cel = a:cel(b)
+    end
+    local i = cel and index_of(ss.cels, cel)
+    if not i then
+      error("fake: deleteCel: no such cel", 2)
+    end
+    change(ss, "delete cel", function()
+      table.remove(ss.cels, i)
     end)
   end,
   newSlice = function(self, rect)
@@ -1228,6 +1273,34 @@ function fake.running_timers()
   return n
 end
 
+-- app.range: the timeline selection (set by tests with fake.select_layers) ------------
+-- As documented: when nothing is selected, isEmpty is true and `layers` holds
+-- just the active layer (and `frames` the active frame).
+fake.selected_layers = nil
+function fake.select_layers(layers)
+  fake.selected_layers = layers
+end
+function fake.range()
+  local sel = fake.selected_layers
+  local empty = sel == nil or #sel == 0
+  local layers = {}
+  if empty then
+    layers = { fake.active_layer }
+  else
+    for i, l in ipairs(sel) do
+      layers[i] = l
+    end
+  end
+  return {
+    isEmpty = empty,
+    type = empty and 0 or 1, -- RangeType.EMPTY / RangeType.LAYERS
+    sprite = fake.active_sprite,
+    layers = layers,
+    frames = { fake.active_frame },
+  }
+end
+RangeType = { EMPTY = 0, LAYERS = 1, FRAMES = 2, CELS = 4 }
+
 -- app ----------------------------------------------------------------------------
 local command = setmetatable({}, {
   __index = function(_, name)
@@ -1287,6 +1360,8 @@ app = setmetatable({
       return t
     elseif k == "editor" then
       return fake.editor
+    elseif k == "range" then
+      return fake.range()
     end
     return nil
   end,
