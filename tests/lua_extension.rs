@@ -539,6 +539,172 @@ fn import_module_plans_cels_frames_and_which_layer_to_replace() {
     );
 }
 
+#[test]
+fn layers_module_picks_the_line_art_layer_and_names_the_job_layers() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local L = (require "pixtween.job").layers
+        assert(L.default_lines({ "flats", "Line Art", "ink" }) == 2, "the first match, any case")
+        assert(L.default_lines({ "flats", "OUTLINE" }) == 2)
+        assert(L.default_lines({ "flats", "Inking pass" }) == 2)
+        assert(L.default_lines({ "flats", "shade", "arm" }) == nil)
+        assert(L.default_lines({}) == nil)
+        local opts, d = L.options({ "flats", "my lines" })
+        assert(table.concat(opts, "|") == "flats|my lines|none" and d == "my lines")
+        opts, d = L.options({ "flats", "shade" })
+        assert(d == "none")
+        assert(L.lines_index({ "a", "b" }, "b") == 2)
+        assert(L.lines_index({ "a", "b" }, "none") == nil and L.lines_index({ "a", "b" }, nil) == nil)
+        local bad, err = L.lines_index({ "a", "b" }, "c")
+        assert(bad == false and err:find('"c" is not one of the selected layers'), err)
+        assert(L.check({ "a", "b" }) == true)
+        local ok, e2 = L.check({ "a b", "x", "a b" })
+        assert(ok == nil and e2:find('two selected layers are named "a b"'), e2)
+        assert(select(2, L.check({})):find("select"))
+        local es = L.entries(3, 2)
+        assert(#es == 3 and es[1].name == "layer_1" and es[1].sheet == "layer_1.json" and es[1].role == "fill")
+        assert(es[2].role == "lines" and es[3].role == "fill" and es[3].name == "layer_3")
+        for _, e in ipairs(L.entries(2, nil)) do assert(e.role == "fill") end
+        local j, p = L.sheet_files(2); assert(j == "layer_2.json" and p == "layer_2.png")
+        assert(table.concat(L.split(" lines , flats,,shade "), "|") == "lines|flats|shade")
+        "#,
+    );
+}
+
+#[test]
+fn job_module_builds_layered_and_locked_jobs() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local job = require "pixtween.job"
+        local base = { source_frame = 1, from = 1, to = 5, frame_count = 5, threshold = "auto",
+          layers = job.layers.entries(3, 3) }
+        local j = assert(job.build(base))
+        assert(j.sheet == nil and j.layer == nil and j.features == nil, "a lines layer gives the features")
+        assert(#j.layers == 3 and j.layers[3].role == "lines" and j.layers[1].sheet == "layer_1.json")
+        assert(j.locked == nil)
+        base.layers = job.layers.entries(2, nil)
+        j = assert(job.build(base))
+        assert(j.features.threshold == "auto", "no lines layer: the threshold goes along")
+        base.locked = { { frame = 2, file = "locked_layer_1_0001.png", layer = "layer_1" },
+                        { frame = 5.0, file = "locked_layer_2_0004.png", layer = "layer_2" } }
+        j = assert(job.build(base))
+        assert(#j.locked == 2 and j.locked[1].frame == 1 and math.type(j.locked[2].frame) == "integer")
+        assert(j.locked[2].frame == 4 and j.locked[2].layer == "layer_2" and j.locked[1].file == "locked_layer_1_0001.png")
+        local function fails(o, pat)
+          local r, err = job.build(o)
+          assert(r == nil and err:find(pat), "expected " .. pat .. ", got " .. tostring(err))
+        end
+        fails({ source_frame = 1, from = 1, to = 5, frame_count = 5, layers = { { name = "a", sheet = "a.json", role = "ink" } } }, "role")
+        fails({ source_frame = 1, from = 1, to = 5, frame_count = 5,
+          layers = { { name = "a", sheet = "a.json", role = "lines" }, { name = "b", sheet = "b.json", role = "lines" } } }, "only one")
+        fails({ source_frame = 1, from = 2, to = 5, frame_count = 5, layers = job.layers.entries(2, 1),
+          locked = { { frame = 1, file = "x.png", layer = "layer_1" } } }, "outside")
+        fails({ source_frame = 1, from = 1, to = 5, frame_count = 5, layers = job.layers.entries(2, 1),
+          locked = { { frame = 2, file = "x.png" } } }, "names its layer")
+        -- single layer: locked entries without a layer
+        j = assert(job.build({ layer = "body", source_frame = 1, from = 1, to = 5, frame_count = 5,
+          locked = { { frame = 4, file = "locked_0003.png" } } }))
+        assert(j.sheet == "sheet.json" and j.layer == "body" and j.locked[1].frame == 3 and j.locked[1].layer == nil)
+        fails({ layer = "body", source_frame = 1, from = 1, to = 5, frame_count = 5,
+          locked = { { frame = 4, file = "x.png", layer = "layer_1" } } }, "names its layer")
+        "#,
+    );
+}
+
+#[test]
+fn import_module_plans_each_layers_cels() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local import = require "pixtween.import"
+        local result = { format = "pixtween/1-result", frames = {
+          { frame = 0.0, file = "frame_0000.png" }, { frame = 2.0, file = "frame_0002.png" }, { frame = 1.0, file = "frame_0001.png" } },
+          layers = { { name = "layer_2", role = "lines", files = { "layer_2/frame_0000.png", "layer_2/frame_0002.png", "layer_2/frame_0001.png" } } } }
+        local plan = assert(import.plan_layers(result, { frame_count = 2, last_duration = 0.1 }, { "layer_1", "layer_2" }))
+        assert(plan.add_frames == 1 and #plan.cels == 3)
+        local l1, l2 = plan.layers.layer_1, plan.layers.layer_2
+        assert(#l1 == 3 and l1[1].frame == 1 and l1[1].file == "layer_1/frame_0000.png", "unlisted: <name>/<file>")
+        assert(l1[3].frame == 3 and l1[3].file == "layer_1/frame_0002.png")
+        assert(l2[2].frame == 2 and l2[2].file == "layer_2/frame_0001.png", "listed files pair with frames[i]")
+        local function bad(r, pat)
+          local p, err = import.plan_layers(r, { frame_count = 2 }, { "layer_1" })
+          assert(p == nil and err:find(pat), tostring(err))
+        end
+        bad({ format = "pixtween/1-result", frames = { { frame = 0, file = "frame_0000.png" } },
+          layers = { { name = "layer_1", files = { "a.png", "b.png" } } } }, "lists 2 files for 1 frames")
+        bad({ format = "pixtween/1-result", frames = { { frame = 0, file = "frame_0000.png" } },
+          layers = { { name = "layer_1", files = { "../x/frame_0000.png" } } } }, "not a file in the job folder")
+        bad({ format = "pixtween/1-result", frames = { { frame = 0, file = "frame_0000.png" } },
+          layers = { { name = "layer_1", files = { "frame_0000.png" } } } }, "not a file in the job folder")
+        "#,
+    );
+}
+
+#[test]
+fn locks_module_hashes_canvases_finds_edits_and_words_the_note() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local K = (require "pixtween.import").locks
+        -- the published FNV-1a 32 test vectors
+        assert(K.fnv1a("") == 0x811c9dc5 and K.fnv1a("a") == 0xe40c292c and K.fnv1a("foobar") == 0xbf9cf968)
+        -- the hash is FNV-1a over the documented byte string
+        local function le(v) return string.char(v & 255, (v >> 8) & 255, (v >> 16) & 255, (v >> 24) & 255) end
+        local px = { [0] = { [0] = 0x11223344 } } -- 2x1 canvas: (0,0) opaque, (1,0) transparent
+        local bytes = le(2) .. le(1) .. "\1" .. le(0x11223344) .. "\0"
+        local h = K.hash(2, 1, function(x, y) return px[y][x] end)
+        assert(h == string.format("fnv1a32:%08x", K.fnv1a(bytes)), h)
+        -- a 4x3 canvas with a 2x2 image at (1, 1)
+        local rgb = K.normalizer("rgb")
+        local img = { [0] = { [0] = 0xff0000ff, 0x00ffffff }, { [0] = 0xff00ff00, 0xff000000 } } -- (1,0) transparent
+        local function get(x, y) return img[y][x] end
+        local a = K.hash(4, 3, K.canvas_getter(get, 2, 2, 1, 1, rgb))
+        assert(a:match("^fnv1a32:%x%x%x%x%x%x%x%x$"), a)
+        -- the same pixels on a full-canvas image: same hash (the cel bounds do not matter)
+        local full = function(x, y)
+          if x >= 1 and x <= 2 and y >= 1 and y <= 2 then return get(x - 1, y - 1) end
+          return 0x00abcdef -- transparent, whatever its colour bytes
+        end
+        assert(K.hash(4, 3, K.canvas_getter(full, 4, 3, 0, 0, rgb)) == a)
+        -- one pixel changed, or the image moved: another hash
+        img[1][1] = 0xff000001
+        assert(K.hash(4, 3, K.canvas_getter(get, 2, 2, 1, 1, rgb)) ~= a)
+        img[1][1] = 0xff000000
+        assert(K.hash(4, 3, K.canvas_getter(get, 2, 2, 2, 1, rgb)) ~= a)
+        assert(K.hash(4, 3, K.canvas_getter(get, 2, 2, 1, 1, rgb)) == a, "deterministic")
+        -- transparency per colour mode
+        local ix = K.normalizer("indexed", 5)
+        assert(ix(5) == nil and ix(0) == 0 and ix(7) == 7)
+        local gr = K.normalizer("gray")
+        assert(gr(0x00ff) == nil and gr(0xff10) == 0xff10)
+        assert(rgb(0x00ffffff) == nil and rgb(0x01000000) == 0x01000000)
+        -- edits: a changed hash or no marker at all
+        local ed = K.edited({ { frame = 4, stored = "x", current = "y" }, { frame = 1, stored = "z", current = "z" },
+          { frame = 2, stored = nil, current = "w" } })
+        assert(table.concat(ed, ",") == "2,4")
+        assert(K.note({}) == nil)
+        assert(K.note({ 3 }) == "Frame 3 was edited by hand and stays as it is")
+        assert(K.note({ 3, 7 }) == "Frames 3 and 7 were edited by hand and stay as they are")
+        assert(K.note({ 2, 3, 7 }, "body tween") == "Frames 2, 3 and 7 in body tween were edited by hand and stay as they are")
+        assert(table.concat(K.kept({ 2, 3, 7 }, { [3] = true }), ",") == "2,7")
+        local inside, outside = K.in_range({ 2, 3, 7 }, 3, 6)
+        assert(table.concat(inside, ",") == "3" and table.concat(outside, ",") == "2,7")
+        assert(K.file_name(4) == "locked_0003.png" and K.file_name(1, "layer_2") == "locked_layer_2_0000.png")
+        local set = assert(K.parse_frames(" 3, 7"))
+        assert(set[3] and set[7] and not set[1])
+        assert(next(K.parse_frames("")) == nil)
+        local none, perr = K.parse_frames("3,x")
+        assert(none == nil and perr:find("parameter unlock"))
+        "#,
+    );
+}
+
 // ---------------------------------------------------------------------------
 // End to end: the extension in the fake editor, a fake daemon thread that
 // follows the job-folder protocol of issue 4 (new -> cur -> done/failed,
@@ -551,13 +717,32 @@ fn import_module_plans_cels_frames_and_which_layer_to_replace() {
 #[allow(dead_code)]
 struct AseJob {
     format: String,
-    sheet: String,
-    layer: String,
+    /// Exactly one of `sheet` (with `layer`) and `layers` (protocol additions A).
+    sheet: Option<String>,
+    layer: Option<String>,
+    layers: Option<Vec<AseLayer>>,
     source_frame: u32,
     frames: AseFrames,
     method: String,
     easing: String,
-    features: serde_json::Value,
+    features: Option<serde_json::Value>,
+    locked: Option<Vec<AseLocked>>,
+}
+
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AseLayer {
+    name: String,
+    sheet: String,
+    role: String,
+}
+
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AseLocked {
+    frame: u32,
+    file: String,
+    layer: Option<String>,
 }
 
 #[derive(Debug, serde::Deserialize)]
@@ -648,7 +833,9 @@ impl FakeDaemon {
 }
 
 /// One job: frames from..=to, each the sheet's source frame moved right by
-/// (frame - from) pixels, so the test can tell the frames apart.
+/// (frame - from) pixels, so the test can tell the frames apart. A layered
+/// job gets that per layer in `<name>/` (and the first layer as the
+/// composite); a locked frame is written back exactly as given.
 fn serve_job(root: &Path, id: &str, cur: &Path, hold: Duration) -> String {
     let fail = |kind: &str, message: &str| {
         let err =
@@ -662,30 +849,64 @@ fn serve_job(root: &Path, id: &str, cur: &Path, hold: Duration) -> String {
         Ok(j) => j,
         Err(e) => return fail("bad_request", &format!("job.json: {e}")),
     };
-    if job.format != "pixtween/1-aseprite" || job.sheet != "sheet.json" {
+    if job.format != "pixtween/1-aseprite" {
         return fail("bad_request", "wrong format");
     }
+    // (output folder name, role, sheet file) per layer; "" is the single layer
+    let layers: Vec<(String, String, String)> = match (&job.sheet, &job.layer, &job.layers) {
+        (Some(sheet), Some(_), None) if sheet == "sheet.json" => {
+            vec![(String::new(), "fill".into(), sheet.clone())]
+        }
+        (None, None, Some(ls)) if !ls.is_empty() => {
+            if ls.iter().any(|l| l.role != "lines" && l.role != "fill")
+                || ls.iter().filter(|l| l.role == "lines").count() > 1
+                || (ls.iter().any(|l| l.role == "lines") && job.features.is_some())
+            {
+                return fail("bad_request", "bad layers");
+            }
+            ls.iter()
+                .map(|l| (l.name.clone(), l.role.clone(), l.sheet.clone()))
+                .collect()
+        }
+        _ => return fail("bad_request", "give sheet+layer or layers"),
+    };
     if job.method == "nearest" {
         return fail(
             "bad_request",
             "anchor a9 is outside the sprite (fake daemon)",
         );
     }
-    let sheet: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(cur.join("sheet.json")).unwrap()).unwrap();
-    let png = image::open(cur.join(sheet["meta"]["image"].as_str().unwrap()))
-        .unwrap()
-        .to_rgba8();
-    let fr = &sheet["frames"][job.source_frame as usize]["frame"];
-    let (fx, fw, fh) = (
-        fr["x"].as_u64().unwrap() as u32,
-        fr["w"].as_u64().unwrap() as u32,
-        fr["h"].as_u64().unwrap() as u32,
-    );
+    let locked = job.locked.unwrap_or_default();
+    for l in &locked {
+        let layered = job.layers.is_some();
+        if l.frame < job.frames.from
+            || l.frame > job.frames.to
+            || l.layer.is_some() != layered
+            || !cur.join(&l.file).is_file()
+        {
+            return fail("bad_request", "bad locked entry");
+        }
+    }
+    let mut sources = Vec::new();
+    for (_, _, sheet_file) in &layers {
+        let sheet: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(cur.join(sheet_file)).unwrap()).unwrap();
+        let png = image::open(cur.join(sheet["meta"]["image"].as_str().unwrap()))
+            .unwrap()
+            .to_rgba8();
+        let fr = &sheet["frames"][job.source_frame as usize]["frame"];
+        let (fx, fw, fh) = (
+            fr["x"].as_u64().unwrap() as u32,
+            fr["w"].as_u64().unwrap() as u32,
+            fr["h"].as_u64().unwrap() as u32,
+        );
+        sources.push((png, fx, fw, fh));
+    }
     let total = job.frames.to - job.frames.from + 1;
     let out = root.join("tmp").join(format!("daemon-{id}"));
     std::fs::create_dir_all(&out).unwrap();
     let mut frames = Vec::new();
+    let mut files: Vec<Vec<String>> = vec![Vec::new(); layers.len()];
     for (i, f) in (job.frames.from..=job.frames.to).enumerate() {
         if root.join("cancel").join(id).exists() {
             let _ = std::fs::remove_dir_all(&out);
@@ -697,20 +918,45 @@ fn serve_job(root: &Path, id: &str, cur: &Path, hold: Duration) -> String {
         std::fs::rename(cur.join("progress.json.tmp"), cur.join("progress.json")).unwrap();
         std::thread::sleep(hold);
         let shift = f - job.frames.from;
-        let img = image::RgbaImage::from_fn(fw, fh, |x, y| {
-            if x >= shift {
-                *png.get_pixel(fx + x - shift, y)
-            } else {
-                image::Rgba([0, 0, 0, 0])
-            }
-        });
         let name = format!("frame_{i:04}.png");
-        img.save(out.join(&name)).unwrap();
+        for (k, (dir, _, _)) in layers.iter().enumerate() {
+            let (png, fx, fw, fh) = &sources[k];
+            let lock = locked.iter().find(|l| {
+                l.frame == f && l.layer.as_deref().unwrap_or("") == dir.as_str()
+            });
+            let img = match lock {
+                Some(l) => image::open(cur.join(&l.file)).unwrap().to_rgba8(),
+                None => image::RgbaImage::from_fn(*fw, *fh, |x, y| {
+                    if x >= shift {
+                        *png.get_pixel(fx + x - shift, y)
+                    } else {
+                        image::Rgba([0, 0, 0, 0])
+                    }
+                }),
+            };
+            if dir.is_empty() {
+                img.save(out.join(&name)).unwrap();
+            } else {
+                std::fs::create_dir_all(out.join(dir)).unwrap();
+                img.save(out.join(dir).join(&name)).unwrap();
+                files[k].push(format!("{dir}/{name}"));
+                if k == 0 {
+                    img.save(out.join(&name)).unwrap();
+                }
+            }
+        }
         frames
             .push(serde_json::json!({"frame": f, "file": name, "keyframe": f == job.frames.from}));
     }
-    let result =
+    let mut result =
         serde_json::json!({"format": "pixtween/1-result", "method": job.method, "frames": frames});
+    if job.layers.is_some() {
+        result["layers"] = layers
+            .iter()
+            .zip(&files)
+            .map(|((name, role, _), files)| serde_json::json!({"name": name, "role": role, "files": files}))
+            .collect();
+    }
     std::fs::write(out.join("result.json"), result.to_string()).unwrap();
     for e in std::fs::read_dir(cur).unwrap().filter_map(|e| e.ok()) {
         std::fs::copy(e.path(), out.join(e.file_name())).unwrap();
@@ -718,8 +964,16 @@ fn serve_job(root: &Path, id: &str, cur: &Path, hold: Duration) -> String {
     std::fs::rename(&out, root.join("done").join(id)).unwrap();
     std::fs::remove_dir_all(cur).unwrap();
     format!(
-        "{id} done {} frames {}..{} {}",
-        total, job.frames.from, job.frames.to, job.method
+        "{id} done {} frames {}..{} {}{}",
+        total,
+        job.frames.from,
+        job.frames.to,
+        job.method,
+        if locked.is_empty() {
+            String::new()
+        } else {
+            format!(" locked {}", locked.len())
+        }
     )
 }
 
