@@ -1353,6 +1353,234 @@ fn dialog_submits_polls_with_a_timer_and_cancels() {
     let _ = std::fs::remove_dir_all(&root);
 }
 
+/// A layered sprite drawn in code, 8x6, 3 frames (the last 0.25 s), anchors
+/// `a` and `b` posed on frame 3, layers bottom to top: "flats" (a bar at
+/// y = 3), "shade" (one pixel at 2,4), "Line art" (a dark bar at y = 2).
+/// Each layer's only cel is on frame 1; `src[name]` keeps its image.
+const LAYERED_SPRITE: &str = r#"
+    local spr = Sprite(8, 6, ColorMode.RGB)
+    local flats = spr.layers[1]
+    flats.name = "flats"
+    local shade = spr:newLayer(); shade.name = "shade"
+    local ink = spr:newLayer(); ink.name = "Line art"
+    src = {}
+    local function paint(layer, pixels, color)
+      local img = Image(spr.spec)
+      for _, p in ipairs(pixels) do img:drawPixel(p[1], p[2], color) end
+      spr:newCel(layer, 1, img, Point(0, 0))
+      src[layer.name] = img
+    end
+    paint(flats, { {1, 3}, {2, 3}, {3, 3} }, app.pixelColor.rgba(200, 80, 40, 255))
+    paint(shade, { {2, 4} }, app.pixelColor.rgba(120, 40, 20, 255))
+    paint(ink, { {1, 2}, {2, 2}, {3, 2} }, app.pixelColor.rgba(20, 12, 28, 255))
+    spr:newEmptyFrame(2)
+    spr:newEmptyFrame(3)
+    spr.frames[3].duration = 0.25
+    local a = spr:newSlice(Rectangle(1, 2, 1, 1)); a.name = "a"
+    local b = spr:newSlice(Rectangle(3, 2, 1, 1)); b.name = "b"
+    fake.set_slice_key(b, 2, Rectangle(3, 4, 1, 1))
+    app.layer = flats
+    sprite = spr
+"#;
+
+fn setup_layered(root: &Path, ui: bool) -> Lua {
+    let lua = fake_lua();
+    run(&lua, LAYERED_SPRITE);
+    run(
+        &lua,
+        &format!(
+            "app.params.pixtween_root = {:?}; app.isUIAvailable = {ui}; fake.load_extension({:?})",
+            root.to_string_lossy(),
+            lua_dir().to_string_lossy()
+        ),
+    );
+    lua
+}
+
+fn layer_names(lua: &Lua) -> String {
+    eval(
+        lua,
+        "local t = {} for i, l in ipairs(sprite.layers) do t[i] = l.name end return table.concat(t, '|')",
+    )
+}
+
+/// Where frame `k` (1-based) of layer `name` is opaque: "x,y x,y ...".
+fn opaque_pixels(lua: &Lua, name: &str, k: i64) -> String {
+    eval(
+        lua,
+        &format!(
+            r#"
+        for _, l in ipairs(sprite.layers) do
+          if l.name == {name:?} then
+            local c = l:cel({k})
+            if not c then return "no cel" end
+            local t = {{}}
+            for y = 0, c.image.height - 1 do for x = 0, c.image.width - 1 do
+              if app.pixelColor.rgbaA(c.image:getPixel(x, y)) > 0 then t[#t + 1] = (x + c.position.x) .. "," .. (y + c.position.y) end
+            end end
+            return table.concat(t, " ")
+          end
+        end
+        return "no layer""#
+        ),
+    )
+}
+
+/// The three layers of LAYERED_SPRITE are untouched: one cel each, the same image, the same pixels.
+fn assert_layered_sources_untouched(lua: &Lua) {
+    for (name, px) in [
+        ("flats", "1,3 2,3 3,3"),
+        ("shade", "2,4"),
+        ("Line art", "1,2 2,2 3,2"),
+    ] {
+        assert!(
+            eval::<bool>(
+                lua,
+                &format!(
+                    "for _, l in ipairs(sprite.layers) do if l.name == {name:?} then \
+                     return #l.cels == 1 and l:cel(1).image == src[l.name] end end return false"
+                )
+            ),
+            "{name} untouched"
+        );
+        assert_eq!(opaque_pixels(lua, name, 1), px, "{name} pixels");
+    }
+}
+
+#[test]
+fn three_selected_layers_become_three_new_layers_in_one_transaction() {
+    let root = temp_dir("e2e-layers");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_layered(&root, false);
+    run(
+        &lua,
+        "local l = sprite.layers; fake.select_layers({ l[1], l[2], l[3] }); app.command.PixtweenTween()",
+    );
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 1, "{seen:?} {:?}", out_lines(&lua));
+    assert!(seen[0].ends_with("done 3 frames 0..2 optimized"), "{seen:?}");
+    assert_eq!(
+        out_lines(&lua).last().unwrap(),
+        "pixtween: done 3 frames -> layers \"flats tween\", \"shade tween\", \"Line art tween\" (not saved: no out parameter)"
+    );
+    // each result right above its source; sources untouched
+    assert_eq!(
+        layer_names(&lua),
+        "flats|flats tween|shade|shade tween|Line art|Line art tween"
+    );
+    assert_layered_sources_untouched(&lua);
+    assert_eq!(eval::<i64>(&lua, "return #sprite.frames"), 3);
+    for (name, row) in [("flats tween", vec![(1, 3), (2, 3), (3, 3)]), ("shade tween", vec![(2, 4)]), ("Line art tween", vec![(1, 2), (2, 2), (3, 2)])] {
+        assert_eq!(
+            eval::<i64>(&lua, &format!("for _, l in ipairs(sprite.layers) do if l.name == {name:?} then return #l.cels end end")),
+            3,
+            "{name}"
+        );
+        for k in 1..=3i64 {
+            let want: Vec<String> = row.iter().map(|(x, y)| format!("{},{y}", x + k - 1)).collect();
+            assert_eq!(opaque_pixels(&lua, name, k), want.join(" "), "{name} frame {k}");
+        }
+        assert_eq!(
+            eval::<String>(&lua, &format!("for _, l in ipairs(sprite.layers) do if l.name == {name:?} then return l.properties('pixtween/pixtween').tween_of end end")),
+            name.trim_end_matches(" tween")
+        );
+    }
+    // one transaction, one undo step that removes all three
+    assert_eq!(eval::<i64>(&lua, "return fake.transactions"), 1);
+    assert_eq!(
+        eval::<String>(&lua, "local l = fake.undo_labels(sprite); return l[#l]"),
+        "pixtween: tween 3 layers"
+    );
+    run(&lua, "app.undo()");
+    assert_eq!(layer_names(&lua), "flats|shade|Line art");
+    // the job: one sheet per layer, safe names, "Line art" is the line art, no features
+    let done = dir_entries(&root.join("done"));
+    let job_dir = root.join("done").join(&done[0]);
+    let job: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(job_dir.join("job.json")).unwrap()).unwrap();
+    assert_eq!(
+        job,
+        serde_json::json!({"format": "pixtween/1-aseprite", "source_frame": 0, "frames": {"from": 0, "to": 2},
+            "method": "optimized", "easing": "ease-in-out",
+            "layers": [{"name": "layer_1", "sheet": "layer_1.json", "role": "fill"},
+                       {"name": "layer_2", "sheet": "layer_2.json", "role": "fill"},
+                       {"name": "layer_3", "sheet": "layer_3.json", "role": "lines"}]})
+    );
+    for (i, name) in ["flats", "shade", "Line art"].iter().enumerate() {
+        let sheet: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(job_dir.join(format!("layer_{}.json", i + 1))).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(sheet["meta"]["layers"][0]["name"], *name, "one layer per sheet");
+        assert_eq!(sheet["meta"]["image"], format!("layer_{}.png", i + 1));
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn dialog_offers_the_line_art_layer_and_none_and_one_layer_stays_single() {
+    let root = temp_dir("e2e-layers-ui");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_layered(&root, true);
+    // two layers selected, none named like line art: "none" by default; pick "shade"
+    run(
+        &lua,
+        "local l = sprite.layers; fake.select_layers({ l[1], l[2] }); app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]",
+    );
+    assert_eq!(eval::<String>(&lua, "return dlg:text('layers')"), "flats, shade");
+    assert_eq!(eval::<String>(&lua, "return dlg.data.lines"), "none");
+    assert_eq!(
+        eval::<String>(&lua, "return table.concat(rawget(dlg, '_widgets').lines.t.options, '|')"),
+        "flats|shade|none"
+    );
+    assert!(eval::<bool>(&lua, "return dlg.data.target == nil"), "one name per layer: no target entry");
+    run(&lua, "dlg:set('lines', 'shade'); dlg:press('ok')");
+    for _ in 0..400 {
+        run(&lua, "fake.tick()");
+        if eval::<i64>(&lua, "return fake.running_timers()") == 0 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert_eq!(layer_names(&lua), "flats|flats tween|shade|shade tween|Line art");
+    // the active layer alone (no range): the single-layer job, as before
+    run(
+        &lua,
+        "fake.select_layers(nil); app.layer = sprite.layers[5]; app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]",
+    );
+    assert!(eval::<bool>(&lua, "return dlg.data.lines == nil and dlg.data.target == 'Line art tween'"));
+    run(&lua, "dlg:press('ok')");
+    for _ in 0..400 {
+        run(&lua, "fake.tick()");
+        if eval::<i64>(&lua, "return fake.running_timers()") == 0 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert_eq!(
+        layer_names(&lua),
+        "flats|flats tween|shade|shade tween|Line art|Line art tween"
+    );
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 2, "{seen:?}");
+    let mut jobs: Vec<serde_json::Value> = dir_entries(&root.join("done"))
+        .iter()
+        .map(|d| {
+            serde_json::from_str(
+                &std::fs::read_to_string(root.join("done").join(d).join("job.json")).unwrap(),
+            )
+            .unwrap()
+        })
+        .collect();
+    jobs.sort_by_key(|j| j.get("layers").is_none());
+    assert_eq!(jobs[0]["layers"][1]["role"], "lines");
+    assert_eq!(jobs[0]["layers"][0]["role"], "fill");
+    assert!(jobs[0].get("features").is_none());
+    assert_eq!(jobs[1]["layer"], "Line art");
+    assert_eq!(jobs[1]["sheet"], "sheet.json");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
 /// Against the real `pixtween watch` once the daemon lands (issue 4).
 #[test]
 fn batch_tween_with_the_real_daemon() {
