@@ -1581,6 +1581,163 @@ fn dialog_offers_the_line_art_layer_and_none_and_one_layer_stays_single() {
     let _ = std::fs::remove_dir_all(&root);
 }
 
+/// Ticks the fake editor's timers until no job is followed any more.
+fn tick_until_done(lua: &Lua) {
+    for _ in 0..2000 {
+        run(lua, "fake.tick()");
+        if eval::<i64>(lua, "return fake.running_timers()") == 0 {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    panic!("the job did not finish: {:?}", out_lines(lua));
+}
+
+/// The artist's touch-ups on pixtween's layer (layer 2): a red pixel at
+/// (0, 0) of frame 2 and a green one at (7, 5) of frame `second`, each as one
+/// undoable image change; `before[k]` keeps the cels as they were.
+fn hand_edit(lua: &Lua, second: i64) {
+    run(
+        lua,
+        &format!(
+            r#"
+        before = {{}}
+        for k, c in ipairs(sprite.layers[2].cels) do before[c.frameNumber] = c end
+        local function touch(f, x, y, color)
+          local c = sprite.layers[2]:cel(f)
+          local img = c.image:clone()
+          img:drawPixel(x, y, color)
+          c.image = img
+        end
+        touch(2, 0, 0, app.pixelColor.rgba(255, 0, 0, 255))
+        touch({second}, 7, 5, app.pixelColor.rgba(0, 255, 0, 255))
+        "#
+        ),
+    );
+}
+
+fn px(lua: &Lua, frame: i64, x: i64, y: i64) -> String {
+    eval(
+        lua,
+        &format!(
+            "local v = sprite.layers[2]:cel({frame}).image:getPixel({x}, {y}); local pc = app.pixelColor \
+             return pc.rgbaR(v) .. ',' .. pc.rgbaG(v) .. ',' .. pc.rgbaB(v) .. ',' .. pc.rgbaA(v)"
+        ),
+    )
+}
+
+/// The job.json of the last job that reached done/ (by the daemon's order).
+fn job_of(root: &Path, id_line: &str) -> serde_json::Value {
+    let id = id_line.split(' ').next().unwrap();
+    serde_json::from_str(
+        &std::fs::read_to_string(root.join("done").join(id).join("job.json")).unwrap(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn rerun_keeps_the_cels_edited_by_hand_and_regenerates_the_others() {
+    let root = temp_dir("e2e-locks");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_extension(&root, "RGB", false);
+    run(&lua, "app.params.pixtween_to = '5'; app.command.PixtweenTween()");
+    assert_imported(&lua, 5, "body tween");
+    // every imported cel carries the hash of what was written
+    let dir = lua_dir().to_string_lossy().to_string();
+    assert!(eval::<bool>(
+        &lua,
+        &format!(
+            "local G = dofile({dir:?} .. '/pixtween/load.lua')({dir:?}).glue \
+             for _, c in ipairs(sprite.layers[2].cels) do \
+               local h = c.properties('pixtween/pixtween').hash \
+               if not h or h ~= G.canvas_hash(sprite, c.image, c.position) then return false end \
+             end return #sprite.layers[2].cels == 5"
+        )
+    ));
+    hand_edit(&lua, 4);
+    let tx = eval::<i64>(&lua, "return fake.transactions");
+    run(&lua, "app.command.PixtweenTween()");
+    assert_eq!(eval::<i64>(&lua, "return fake.transactions"), tx + 1, "{:?}", out_lines(&lua));
+    // the same layer, replaced in place; edited cels are the very same cels
+    assert_eq!(eval::<i64>(&lua, "return #sprite.layers"), 2);
+    assert_eq!(eval::<String>(&lua, "return sprite.layers[2].name"), "body tween");
+    assert_eq!(eval::<i64>(&lua, "return #sprite.layers[2].cels"), 5);
+    assert!(eval::<bool>(&lua, "return sprite.layers[2]:cel(2) == before[2] and sprite.layers[2]:cel(4) == before[4]"));
+    assert_eq!(px(&lua, 2, 0, 0), "255,0,0,255");
+    assert_eq!(px(&lua, 4, 7, 5), "0,255,0,255");
+    assert_eq!(px(&lua, 2, 2, 2), "20,12,28,255", "the rest of the edited cel too");
+    // the others are new cels with the daemon's frames
+    for k in [1, 3, 5] {
+        assert!(eval::<bool>(&lua, &format!("return sprite.layers[2]:cel({k}) ~= before[{k}]")));
+        assert_eq!(px(&lua, k, k, 2), "20,12,28,255", "frame {k}");
+        assert_eq!(px(&lua, k, 0, 0), "0,0,0,0");
+        assert_eq!(px(&lua, k, 7, 5), "0,0,0,0");
+    }
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 2, "{seen:?}");
+    assert!(seen[1].ends_with("locked 2"), "{seen:?}");
+    let job = job_of(&root, &seen[1]);
+    assert_eq!(
+        job["locked"],
+        serde_json::json!([{"frame": 1, "file": "locked_0001.png"}, {"frame": 3, "file": "locked_0003.png"}])
+    );
+    // the locked PNG is the edited cel on the whole canvas
+    let id = seen[1].split(' ').next().unwrap();
+    let png = image::open(root.join("done").join(id).join("locked_0001.png")).unwrap().to_rgba8();
+    assert_eq!(png.dimensions(), (8, 6));
+    assert_eq!(png.get_pixel(0, 0).0, [255, 0, 0, 255]);
+    assert_eq!(png.get_pixel(2, 2).0, [20, 12, 28, 255]);
+    assert_eq!(png.get_pixel(1, 2).0[3], 0, "frame 2 has the bar moved by one");
+    // one undo brings back the edited layer as it was
+    run(&lua, "app.undo()");
+    assert!(eval::<bool>(&lua, "return sprite.layers[2]:cel(1) == before[1] and sprite.layers[2]:cel(2) == before[2]"));
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn unlock_parameter_and_unticked_frames_are_regenerated() {
+    let root = temp_dir("e2e-unlock");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    // batch: --script-param unlock=4 redoes frame 4, frame 2 stays
+    let lua = setup_extension(&root, "RGB", false);
+    run(&lua, "app.params.pixtween_to = '5'; app.command.PixtweenTween()");
+    hand_edit(&lua, 4);
+    run(&lua, "app.params.pixtween_unlock = '4'; app.command.PixtweenTween()");
+    assert_eq!(px(&lua, 2, 0, 0), "255,0,0,255");
+    assert_eq!(px(&lua, 4, 7, 5), "0,0,0,0", "frame 4 regenerated");
+    assert_eq!(px(&lua, 4, 4, 2), "20,12,28,255");
+    // the dialog: both edits listed and ticked; untick frame 3
+    let ui = setup_extension(&root, "RGB", true);
+    run(&ui, "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]; dlg:press('ok')");
+    tick_until_done(&ui);
+    hand_edit(&ui, 3);
+    run(&ui, "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]");
+    assert_eq!(
+        eval::<String>(&ui, "return dlg:text('edits_1')"),
+        "Frames 2 and 3 were edited by hand and stay as they are"
+    );
+    assert!(eval::<bool>(&ui, "return dlg.data.keep_1_2 == true and dlg.data.keep_1_3 == true"));
+    assert_eq!(
+        eval::<String>(&ui, "return rawget(dlg, '_widgets').keep_1_3.t.text"),
+        "Keep frame 3"
+    );
+    run(&ui, "dlg:set('keep_1_3', false); dlg:press('ok')");
+    tick_until_done(&ui);
+    assert!(
+        ui.load("return fake.alerts[#fake.alerts]").eval::<String>().unwrap().contains("Replace the layer \"body tween\"")
+    );
+    assert!(eval::<bool>(&ui, "return sprite.layers[2]:cel(2) == before[2]"));
+    assert_eq!(px(&ui, 2, 0, 0), "255,0,0,255");
+    assert!(eval::<bool>(&ui, "return sprite.layers[2]:cel(3) ~= before[3]"));
+    assert_eq!(px(&ui, 3, 7, 5), "0,0,0,0", "unticked: regenerated");
+    assert_eq!(px(&ui, 3, 3, 2), "20,12,28,255");
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 4, "{seen:?}");
+    assert_eq!(job_of(&root, &seen[1])["locked"], serde_json::json!([{"frame": 1, "file": "locked_0001.png"}]));
+    assert_eq!(job_of(&root, &seen[3])["locked"], serde_json::json!([{"frame": 1, "file": "locked_0001.png"}]));
+    let _ = std::fs::remove_dir_all(&root);
+}
+
 /// Against the real `pixtween watch` once the daemon lands (issue 4).
 #[test]
 fn batch_tween_with_the_real_daemon() {
