@@ -921,9 +921,9 @@ fn serve_job(root: &Path, id: &str, cur: &Path, hold: Duration) -> String {
         let name = format!("frame_{i:04}.png");
         for (k, (dir, _, _)) in layers.iter().enumerate() {
             let (png, fx, fw, fh) = &sources[k];
-            let lock = locked.iter().find(|l| {
-                l.frame == f && l.layer.as_deref().unwrap_or("") == dir.as_str()
-            });
+            let lock = locked
+                .iter()
+                .find(|l| l.frame == f && l.layer.as_deref().unwrap_or("") == dir.as_str());
             let img = match lock {
                 Some(l) => image::open(cur.join(&l.file)).unwrap().to_rgba8(),
                 None => image::RgbaImage::from_fn(*fw, *fh, |x, y| {
@@ -1454,14 +1454,17 @@ fn three_selected_layers_become_three_new_layers_in_one_transaction() {
     let lua = setup_layered(&root, false);
     run(
         &lua,
-        "local l = sprite.layers; fake.select_layers({ l[1], l[2], l[3] }); app.command.PixtweenTween()",
+        "local l = sprite.layers; fake.select_layers({ l[3], l[1], l[2] }); app.command.PixtweenTween()",
     );
     let seen = daemon.stop();
     assert_eq!(seen.len(), 1, "{seen:?} {:?}", out_lines(&lua));
-    assert!(seen[0].ends_with("done 3 frames 0..2 optimized"), "{seen:?}");
+    assert!(
+        seen[0].ends_with("done 3 frames 0..2 optimized"),
+        "{seen:?}"
+    );
     assert_eq!(
         out_lines(&lua).last().unwrap(),
-        "pixtween: done 3 frames -> layers \"flats tween\", \"shade tween\", \"Line art tween\" (not saved: no out parameter)"
+        "pixtween: done 3 frames -> layers \"Line art tween\", \"shade tween\", \"flats tween\" (not saved: no out parameter)"
     );
     // each result right above its source; sources untouched
     assert_eq!(
@@ -1470,18 +1473,39 @@ fn three_selected_layers_become_three_new_layers_in_one_transaction() {
     );
     assert_layered_sources_untouched(&lua);
     assert_eq!(eval::<i64>(&lua, "return #sprite.frames"), 3);
-    for (name, row) in [("flats tween", vec![(1, 3), (2, 3), (3, 3)]), ("shade tween", vec![(2, 4)]), ("Line art tween", vec![(1, 2), (2, 2), (3, 2)])] {
+    for (name, row) in [
+        ("flats tween", vec![(1, 3), (2, 3), (3, 3)]),
+        ("shade tween", vec![(2, 4)]),
+        ("Line art tween", vec![(1, 2), (2, 2), (3, 2)]),
+    ] {
         assert_eq!(
-            eval::<i64>(&lua, &format!("for _, l in ipairs(sprite.layers) do if l.name == {name:?} then return #l.cels end end")),
+            eval::<i64>(
+                &lua,
+                &format!(
+                    "for _, l in ipairs(sprite.layers) do if l.name == {name:?} then return #l.cels end end"
+                )
+            ),
             3,
             "{name}"
         );
         for k in 1..=3i64 {
-            let want: Vec<String> = row.iter().map(|(x, y)| format!("{},{y}", x + k - 1)).collect();
-            assert_eq!(opaque_pixels(&lua, name, k), want.join(" "), "{name} frame {k}");
+            let want: Vec<String> = row
+                .iter()
+                .map(|(x, y)| format!("{},{y}", x + k - 1))
+                .collect();
+            assert_eq!(
+                opaque_pixels(&lua, name, k),
+                want.join(" "),
+                "{name} frame {k}"
+            );
         }
         assert_eq!(
-            eval::<String>(&lua, &format!("for _, l in ipairs(sprite.layers) do if l.name == {name:?} then return l.properties('pixtween/pixtween').tween_of end end")),
+            eval::<String>(
+                &lua,
+                &format!(
+                    "for _, l in ipairs(sprite.layers) do if l.name == {name:?} then return l.properties('pixtween/pixtween').tween_of end end"
+                )
+            ),
             name.trim_end_matches(" tween")
         );
     }
@@ -1493,7 +1517,7 @@ fn three_selected_layers_become_three_new_layers_in_one_transaction() {
     );
     run(&lua, "app.undo()");
     assert_eq!(layer_names(&lua), "flats|shade|Line art");
-    // the job: one sheet per layer, safe names, "Line art" is the line art, no features
+    // the job: one sheet per layer, top first, safe names, "Line art" is the line art, no features
     let done = dir_entries(&root.join("done"));
     let job_dir = root.join("done").join(&done[0]);
     let job: serde_json::Value =
@@ -1502,16 +1526,19 @@ fn three_selected_layers_become_three_new_layers_in_one_transaction() {
         job,
         serde_json::json!({"format": "pixtween/1-aseprite", "source_frame": 0, "frames": {"from": 0, "to": 2},
             "method": "optimized", "easing": "ease-in-out",
-            "layers": [{"name": "layer_1", "sheet": "layer_1.json", "role": "fill"},
+            "layers": [{"name": "layer_1", "sheet": "layer_1.json", "role": "lines"},
                        {"name": "layer_2", "sheet": "layer_2.json", "role": "fill"},
-                       {"name": "layer_3", "sheet": "layer_3.json", "role": "lines"}]})
+                       {"name": "layer_3", "sheet": "layer_3.json", "role": "fill"}]})
     );
-    for (i, name) in ["flats", "shade", "Line art"].iter().enumerate() {
+    for (i, name) in ["Line art", "shade", "flats"].iter().enumerate() {
         let sheet: serde_json::Value = serde_json::from_str(
             &std::fs::read_to_string(job_dir.join(format!("layer_{}.json", i + 1))).unwrap(),
         )
         .unwrap();
-        assert_eq!(sheet["meta"]["layers"][0]["name"], *name, "one layer per sheet");
+        assert_eq!(
+            sheet["meta"]["layers"][0]["name"], *name,
+            "one layer per sheet"
+        );
         assert_eq!(sheet["meta"]["image"], format!("layer_{}.png", i + 1));
     }
     let _ = std::fs::remove_dir_all(&root);
@@ -1522,18 +1549,27 @@ fn dialog_offers_the_line_art_layer_and_none_and_one_layer_stays_single() {
     let root = temp_dir("e2e-layers-ui");
     let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
     let lua = setup_layered(&root, true);
-    // two layers selected, none named like line art: "none" by default; pick "shade"
+    // two layers selected (listed top first), none named like line art: "none" by default; pick "shade"
     run(
         &lua,
         "local l = sprite.layers; fake.select_layers({ l[1], l[2] }); app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]",
     );
-    assert_eq!(eval::<String>(&lua, "return dlg:text('layers')"), "flats, shade");
+    assert_eq!(
+        eval::<String>(&lua, "return dlg:text('layers')"),
+        "shade, flats"
+    );
     assert_eq!(eval::<String>(&lua, "return dlg.data.lines"), "none");
     assert_eq!(
-        eval::<String>(&lua, "return table.concat(rawget(dlg, '_widgets').lines.t.options, '|')"),
-        "flats|shade|none"
+        eval::<String>(
+            &lua,
+            "return table.concat(rawget(dlg, '_widgets').lines.t.options, '|')"
+        ),
+        "shade|flats|none"
     );
-    assert!(eval::<bool>(&lua, "return dlg.data.target == nil"), "one name per layer: no target entry");
+    assert!(
+        eval::<bool>(&lua, "return dlg.data.target == nil"),
+        "one name per layer: no target entry"
+    );
     run(&lua, "dlg:set('lines', 'shade'); dlg:press('ok')");
     for _ in 0..400 {
         run(&lua, "fake.tick()");
@@ -1542,13 +1578,19 @@ fn dialog_offers_the_line_art_layer_and_none_and_one_layer_stays_single() {
         }
         std::thread::sleep(Duration::from_millis(5));
     }
-    assert_eq!(layer_names(&lua), "flats|flats tween|shade|shade tween|Line art");
+    assert_eq!(
+        layer_names(&lua),
+        "flats|flats tween|shade|shade tween|Line art"
+    );
     // the active layer alone (no range): the single-layer job, as before
     run(
         &lua,
         "fake.select_layers(nil); app.layer = sprite.layers[5]; app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]",
     );
-    assert!(eval::<bool>(&lua, "return dlg.data.lines == nil and dlg.data.target == 'Line art tween'"));
+    assert!(eval::<bool>(
+        &lua,
+        "return dlg.data.lines == nil and dlg.data.target == 'Line art tween'"
+    ));
     run(&lua, "dlg:press('ok')");
     for _ in 0..400 {
         run(&lua, "fake.tick()");
@@ -1573,8 +1615,8 @@ fn dialog_offers_the_line_art_layer_and_none_and_one_layer_stays_single() {
         })
         .collect();
     jobs.sort_by_key(|j| j.get("layers").is_none());
-    assert_eq!(jobs[0]["layers"][1]["role"], "lines");
-    assert_eq!(jobs[0]["layers"][0]["role"], "fill");
+    assert_eq!(jobs[0]["layers"][0]["role"], "lines");
+    assert_eq!(jobs[0]["layers"][1]["role"], "fill");
     assert!(jobs[0].get("features").is_none());
     assert_eq!(jobs[1]["layer"], "Line art");
     assert_eq!(jobs[1]["sheet"], "sheet.json");
@@ -1640,7 +1682,10 @@ fn rerun_keeps_the_cels_edited_by_hand_and_regenerates_the_others() {
     let root = temp_dir("e2e-locks");
     let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
     let lua = setup_extension(&root, "RGB", false);
-    run(&lua, "app.params.pixtween_to = '5'; app.command.PixtweenTween()");
+    run(
+        &lua,
+        "app.params.pixtween_to = '5'; app.command.PixtweenTween()",
+    );
     assert_imported(&lua, 5, "body tween");
     // every imported cel carries the hash of what was written
     let dir = lua_dir().to_string_lossy().to_string();
@@ -1657,18 +1702,36 @@ fn rerun_keeps_the_cels_edited_by_hand_and_regenerates_the_others() {
     hand_edit(&lua, 4);
     let tx = eval::<i64>(&lua, "return fake.transactions");
     run(&lua, "app.command.PixtweenTween()");
-    assert_eq!(eval::<i64>(&lua, "return fake.transactions"), tx + 1, "{:?}", out_lines(&lua));
+    assert_eq!(
+        eval::<i64>(&lua, "return fake.transactions"),
+        tx + 1,
+        "{:?}",
+        out_lines(&lua)
+    );
     // the same layer, replaced in place; edited cels are the very same cels
     assert_eq!(eval::<i64>(&lua, "return #sprite.layers"), 2);
-    assert_eq!(eval::<String>(&lua, "return sprite.layers[2].name"), "body tween");
+    assert_eq!(
+        eval::<String>(&lua, "return sprite.layers[2].name"),
+        "body tween"
+    );
     assert_eq!(eval::<i64>(&lua, "return #sprite.layers[2].cels"), 5);
-    assert!(eval::<bool>(&lua, "return sprite.layers[2]:cel(2) == before[2] and sprite.layers[2]:cel(4) == before[4]"));
+    assert!(eval::<bool>(
+        &lua,
+        "return sprite.layers[2]:cel(2) == before[2] and sprite.layers[2]:cel(4) == before[4]"
+    ));
     assert_eq!(px(&lua, 2, 0, 0), "255,0,0,255");
     assert_eq!(px(&lua, 4, 7, 5), "0,255,0,255");
-    assert_eq!(px(&lua, 2, 2, 2), "20,12,28,255", "the rest of the edited cel too");
+    assert_eq!(
+        px(&lua, 2, 2, 2),
+        "20,12,28,255",
+        "the rest of the edited cel too"
+    );
     // the others are new cels with the daemon's frames
     for k in [1, 3, 5] {
-        assert!(eval::<bool>(&lua, &format!("return sprite.layers[2]:cel({k}) ~= before[{k}]")));
+        assert!(eval::<bool>(
+            &lua,
+            &format!("return sprite.layers[2]:cel({k}) ~= before[{k}]")
+        ));
         assert_eq!(px(&lua, k, k, 2), "20,12,28,255", "frame {k}");
         assert_eq!(px(&lua, k, 0, 0), "0,0,0,0");
         assert_eq!(px(&lua, k, 7, 5), "0,0,0,0");
@@ -1683,14 +1746,23 @@ fn rerun_keeps_the_cels_edited_by_hand_and_regenerates_the_others() {
     );
     // the locked PNG is the edited cel on the whole canvas
     let id = seen[1].split(' ').next().unwrap();
-    let png = image::open(root.join("done").join(id).join("locked_0001.png")).unwrap().to_rgba8();
+    let png = image::open(root.join("done").join(id).join("locked_0001.png"))
+        .unwrap()
+        .to_rgba8();
     assert_eq!(png.dimensions(), (8, 6));
     assert_eq!(png.get_pixel(0, 0).0, [255, 0, 0, 255]);
     assert_eq!(png.get_pixel(2, 2).0, [20, 12, 28, 255]);
-    assert_eq!(png.get_pixel(1, 2).0[3], 0, "frame 2 has the bar moved by one");
+    assert_eq!(
+        png.get_pixel(1, 2).0[3],
+        0,
+        "frame 2 has the bar moved by one"
+    );
     // one undo brings back the edited layer as it was
     run(&lua, "app.undo()");
-    assert!(eval::<bool>(&lua, "return sprite.layers[2]:cel(1) == before[1] and sprite.layers[2]:cel(2) == before[2]"));
+    assert!(eval::<bool>(
+        &lua,
+        "return sprite.layers[2]:cel(1) == before[1] and sprite.layers[2]:cel(2) == before[2]"
+    ));
     let _ = std::fs::remove_dir_all(&root);
 }
 
@@ -1700,23 +1772,38 @@ fn unlock_parameter_and_unticked_frames_are_regenerated() {
     let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
     // batch: --script-param unlock=4 redoes frame 4, frame 2 stays
     let lua = setup_extension(&root, "RGB", false);
-    run(&lua, "app.params.pixtween_to = '5'; app.command.PixtweenTween()");
+    run(
+        &lua,
+        "app.params.pixtween_to = '5'; app.command.PixtweenTween()",
+    );
     hand_edit(&lua, 4);
-    run(&lua, "app.params.pixtween_unlock = '4'; app.command.PixtweenTween()");
+    run(
+        &lua,
+        "app.params.pixtween_unlock = '4'; app.command.PixtweenTween()",
+    );
     assert_eq!(px(&lua, 2, 0, 0), "255,0,0,255");
     assert_eq!(px(&lua, 4, 7, 5), "0,0,0,0", "frame 4 regenerated");
     assert_eq!(px(&lua, 4, 4, 2), "20,12,28,255");
     // the dialog: both edits listed and ticked; untick frame 3
     let ui = setup_extension(&root, "RGB", true);
-    run(&ui, "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]; dlg:press('ok')");
+    run(
+        &ui,
+        "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]; dlg:press('ok')",
+    );
     tick_until_done(&ui);
     hand_edit(&ui, 3);
-    run(&ui, "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]");
+    run(
+        &ui,
+        "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]",
+    );
     assert_eq!(
         eval::<String>(&ui, "return dlg:text('edits_1')"),
         "Frames 2 and 3 were edited by hand and stay as they are"
     );
-    assert!(eval::<bool>(&ui, "return dlg.data.keep_1_2 == true and dlg.data.keep_1_3 == true"));
+    assert!(eval::<bool>(
+        &ui,
+        "return dlg.data.keep_1_2 == true and dlg.data.keep_1_3 == true"
+    ));
     assert_eq!(
         eval::<String>(&ui, "return rawget(dlg, '_widgets').keep_1_3.t.text"),
         "Keep frame 3"
@@ -1724,17 +1811,32 @@ fn unlock_parameter_and_unticked_frames_are_regenerated() {
     run(&ui, "dlg:set('keep_1_3', false); dlg:press('ok')");
     tick_until_done(&ui);
     assert!(
-        ui.load("return fake.alerts[#fake.alerts]").eval::<String>().unwrap().contains("Replace the layer \"body tween\"")
+        ui.load("return fake.alerts[#fake.alerts]")
+            .eval::<String>()
+            .unwrap()
+            .contains("Replace the layer \"body tween\"")
     );
-    assert!(eval::<bool>(&ui, "return sprite.layers[2]:cel(2) == before[2]"));
+    assert!(eval::<bool>(
+        &ui,
+        "return sprite.layers[2]:cel(2) == before[2]"
+    ));
     assert_eq!(px(&ui, 2, 0, 0), "255,0,0,255");
-    assert!(eval::<bool>(&ui, "return sprite.layers[2]:cel(3) ~= before[3]"));
+    assert!(eval::<bool>(
+        &ui,
+        "return sprite.layers[2]:cel(3) ~= before[3]"
+    ));
     assert_eq!(px(&ui, 3, 7, 5), "0,0,0,0", "unticked: regenerated");
     assert_eq!(px(&ui, 3, 3, 2), "20,12,28,255");
     let seen = daemon.stop();
     assert_eq!(seen.len(), 4, "{seen:?}");
-    assert_eq!(job_of(&root, &seen[1])["locked"], serde_json::json!([{"frame": 1, "file": "locked_0001.png"}]));
-    assert_eq!(job_of(&root, &seen[3])["locked"], serde_json::json!([{"frame": 1, "file": "locked_0001.png"}]));
+    assert_eq!(
+        job_of(&root, &seen[1])["locked"],
+        serde_json::json!([{"frame": 1, "file": "locked_0001.png"}])
+    );
+    assert_eq!(
+        job_of(&root, &seen[3])["locked"],
+        serde_json::json!([{"frame": 1, "file": "locked_0001.png"}])
+    );
     let _ = std::fs::remove_dir_all(&root);
 }
 
@@ -1764,6 +1866,186 @@ fn batch_tween_with_the_real_daemon() {
     assert_eq!(eval::<i64>(&lua, "return #sprite.layers[2].cels"), 3);
     assert_eq!(eval::<i64>(&lua, "return #sprite.layers[1].cels"), 1);
     assert_eq!(eval::<i64>(&lua, "return fake.transactions"), 1);
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// `pixtween watch ROOT` for one test (killed when dropped).
+struct RealDaemon(std::process::Child);
+
+impl RealDaemon {
+    fn start(root: &Path) -> RealDaemon {
+        let child = std::process::Command::new(env!("CARGO_BIN_EXE_pixtween"))
+            .arg("watch")
+            .arg(root)
+            .spawn()
+            .unwrap();
+        let beat = root.join("daemon.json");
+        for _ in 0..300 {
+            if beat.is_file() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        std::thread::sleep(Duration::from_millis(200));
+        RealDaemon(child)
+    }
+}
+
+impl Drop for RealDaemon {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// True when cel `k` of the layer at stack index `li` holds exactly the
+/// pixels of `png` (canvas-sized, at the origin).
+fn cel_equals_png(lua: &Lua, li: usize, k: i64, png: &Path) -> bool {
+    let img = image::open(png).unwrap().to_rgba8();
+    let (w, h) = img.dimensions();
+    let got: String = eval(
+        lua,
+        &format!(
+            "local c = sprite.layers[{li}]:cel({k}); if not c then return '' end local t = {{}} local pc = app.pixelColor \
+             for y = 0, {h} - 1 do for x = 0, {w} - 1 do \
+               local v = c.image:getPixel(x - c.position.x, y - c.position.y) \
+               if x < c.position.x or y < c.position.y or x - c.position.x >= c.image.width or y - c.position.y >= c.image.height then v = 0 end \
+               t[#t + 1] = pc.rgbaA(v) == 0 and '0' or (pc.rgbaR(v) .. '.' .. pc.rgbaG(v) .. '.' .. pc.rgbaB(v) .. '.' .. pc.rgbaA(v)) \
+             end end return table.concat(t, ' ')"
+        ),
+    );
+    let want: Vec<String> = img
+        .pixels()
+        .map(|p| {
+            if p[3] == 0 {
+                "0".to_string()
+            } else {
+                format!("{}.{}.{}.{}", p[0], p[1], p[2], p[3])
+            }
+        })
+        .collect();
+    got == want.join(" ")
+}
+
+/// Issue 8: three selected layers against the real daemon.
+#[test]
+#[ignore = "needs layers2"]
+fn layered_tween_with_the_real_daemon() {
+    let root = temp_dir("e2e-real-layers");
+    let daemon = RealDaemon::start(&root);
+    let lua = setup_layered(&root, false);
+    run(
+        &lua,
+        "app.params.pixtween_timeout = '60'; local l = sprite.layers; fake.select_layers({ l[1], l[2], l[3] }); app.command.PixtweenTween()",
+    );
+    drop(daemon);
+    assert_eq!(
+        layer_names(&lua),
+        "flats|flats tween|shade|shade tween|Line art|Line art tween",
+        "{:?}",
+        out_lines(&lua)
+    );
+    assert_layered_sources_untouched(&lua);
+    assert_eq!(eval::<i64>(&lua, "return fake.transactions"), 1);
+    assert_eq!(eval::<i64>(&lua, "return #sprite.frames"), 3);
+    let done = dir_entries(&root.join("done"));
+    assert_eq!(done.len(), 1);
+    let dir = root.join("done").join(&done[0]);
+    // layer_1 is the top layer (Line art), layer_3 the bottom one (flats)
+    for (li, safe) in [(6, "layer_1"), (4, "layer_2"), (2, "layer_3")] {
+        assert_eq!(
+            eval::<i64>(&lua, &format!("return #sprite.layers[{li}].cels")),
+            3
+        );
+        for k in 1..=3i64 {
+            let png = dir.join(safe).join(format!("frame_{:04}.png", k - 1));
+            assert!(
+                cel_equals_png(&lua, li, k, &png),
+                "layer {li} frame {k} is {}",
+                png.display()
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// Issue 7: hand edits survive a re-run against the real daemon; an unticked one is redone.
+#[test]
+#[ignore = "needs locked"]
+fn hand_edits_survive_a_rerun_with_the_real_daemon() {
+    let root = temp_dir("e2e-real-locks");
+    let _daemon = RealDaemon::start(&root);
+    let lua = setup_extension(&root, "RGB", true);
+    let go = |lua: &Lua, untick: &str| {
+        let before = dir_entries(&root.join("done"));
+        run(
+            lua,
+            &format!(
+                "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]; dlg:set('to', 5); {untick} dlg:press('ok')"
+            ),
+        );
+        tick_until_done(lua);
+        let new: Vec<String> = dir_entries(&root.join("done"))
+            .into_iter()
+            .filter(|d| !before.contains(d))
+            .collect();
+        let alerts: Vec<String> = lua.load("return fake.alerts").eval().unwrap();
+        assert_eq!(new.len(), 1, "alerts: {alerts:?}");
+        root.join("done").join(&new[0])
+    };
+    go(&lua, "");
+    assert_eq!(
+        eval::<i64>(&lua, "return #sprite.layers[2].cels"),
+        5,
+        "{:?}",
+        out_lines(&lua)
+    );
+    hand_edit(&lua, 4);
+    let second = go(&lua, "");
+    let job: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(second.join("job.json")).unwrap()).unwrap();
+    assert_eq!(
+        job["locked"],
+        serde_json::json!([{"frame": 1, "file": "locked_0001.png"}, {"frame": 3, "file": "locked_0003.png"}])
+    );
+    // edits survive (the very cels), the others are the daemon's new frames
+    assert!(eval::<bool>(
+        &lua,
+        "return sprite.layers[2]:cel(2) == before[2] and sprite.layers[2]:cel(4) == before[4]"
+    ));
+    assert_eq!(px(&lua, 2, 0, 0), "255,0,0,255");
+    assert_eq!(px(&lua, 4, 7, 5), "0,255,0,255");
+    for k in [1i64, 3, 5] {
+        assert!(eval::<bool>(
+            &lua,
+            &format!("return sprite.layers[2]:cel({k}) ~= before[{k}]")
+        ));
+        assert!(
+            cel_equals_png(&lua, 2, k, &second.join(format!("frame_{:04}.png", k - 1))),
+            "frame {k}"
+        );
+    }
+    // the daemon gave the locked frames back exactly
+    for k in [2i64, 4] {
+        assert!(
+            cel_equals_png(&lua, 2, k, &second.join(format!("frame_{:04}.png", k - 1))),
+            "locked frame {k}"
+        );
+    }
+    // untick frame 4: it is regenerated, frame 2 stays
+    let third = go(&lua, "dlg:set('keep_1_4', false);");
+    let job: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(third.join("job.json")).unwrap()).unwrap();
+    assert_eq!(
+        job["locked"],
+        serde_json::json!([{"frame": 1, "file": "locked_0001.png"}])
+    );
+    assert!(eval::<bool>(
+        &lua,
+        "return sprite.layers[2]:cel(2) == before[2] and sprite.layers[2]:cel(4) ~= before[4]"
+    ));
+    assert_eq!(px(&lua, 4, 7, 5), "0,0,0,0");
+    assert!(cel_equals_png(&lua, 2, 4, &third.join("frame_0003.png")));
     let _ = std::fs::remove_dir_all(&root);
 }
 

@@ -153,15 +153,43 @@ local function names_of(layers)
   return names
 end
 
---- Checks the daemon, exports the layer (or each of a list of layers: one
---- sheet per layer, job.layers) into ROOT/tmp/<id>/ and reads the anchors
---- (from the first sheet: slices are sprite-wide). Returns ctx, info
+-- Every layer's place in the stack, bottom = 1 (a group's layers below the group).
+local function stack_positions(layers, pos, n)
+  for _, l in ipairs(layers) do
+    if l.isGroup then
+      n = stack_positions(l.layers, pos, n)
+    end
+    n = n + 1
+    pos[l] = n
+  end
+  return n
+end
+
+--- `layers` sorted top first, the order of a layered job (protocol: the
+--- composite is drawn from its last layer up).
+function M.top_first(sprite, layers)
+  local pos = {}
+  stack_positions(sprite.layers, pos, 0)
+  local out = {}
+  for i, l in ipairs(layers) do
+    out[i] = l
+  end
+  table.sort(out, function(a, b)
+    return (pos[a] or 0) > (pos[b] or 0)
+  end)
+  return out
+end
+
+--- Checks the daemon, exports the layer (or each of a list of layers, top
+--- first: one sheet per layer, job.layers) into ROOT/tmp/<id>/ and reads the
+--- anchors (from the first sheet: slices are sprite-wide). Returns ctx, info
 --- (anchors.from_sheet) — or nil and the lines to show.
 function M.prepare(sprite, layer_or_list, r)
   local sources = layer_or_list
   if type(sources) ~= "table" or sources.name ~= nil or #sources == 0 then
     sources = { layer_or_list }
   end
+  sources = M.top_first(sprite, sources)
   local layered = #sources > 1
   if layered then
     local ok, err = P.layers.check(names_of(sources))
@@ -784,6 +812,7 @@ function M.batch(params, opts)
         or "select the image layer to animate (or give --script-param layer=NAME)" }
     end
   end
+  sources = M.top_first(sprite, sources)
   local layer = sources[1]
   local unlock, uerr = P.locks.parse_frames(o.unlock)
   if not unlock then
