@@ -14,7 +14,10 @@
 -- layer, made in one transaction, saved to `out` (never over IN unless out
 -- is IN). It prints `pixtween: done <n> frames -> OUT`, or
 -- `pixtween: error: <message>` and exits with status 1 without writing `out`.
--- The parameters are described in pixtween/params.lua.
+-- `--script-param layers=lines,flats` tweens several layers together (one
+-- new layer above each, `lines=NAME|none` picks the line art); a re-run keeps
+-- the cels edited by hand on pixtween's layer unless `unlock=3,7` lets it redo
+-- them. The parameters are described in pixtween/params.lua.
 
 -- This file's folder: where Aseprite found it (Lua's debug info), else the
 -- `extension` parameter.

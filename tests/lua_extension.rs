@@ -1545,6 +1545,61 @@ fn three_selected_layers_become_three_new_layers_in_one_transaction() {
 }
 
 #[test]
+fn batch_parameters_layers_and_lines_choose_the_layers_and_the_line_art() {
+    let root = temp_dir("e2e-layers-params");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    // refused before anything is exported
+    for (params, want) in [
+        (
+            "pixtween_layers = 'flats, Line art'; app.params.pixtween_lines = 'shade'",
+            "parameter lines: the line-art layer \"shade\" is not one of the selected layers",
+        ),
+        (
+            "pixtween_layers = 'flats,ghost'",
+            "parameter layers: the sprite has no layer \"ghost\"",
+        ),
+        (
+            "pixtween_layers = 'flats,flats'",
+            "two selected layers are named \"flats\"",
+        ),
+        (
+            "pixtween_layers = 'flats,shade'; app.params.pixtween_unlock = 'two'",
+            "parameter unlock must list frame numbers",
+        ),
+    ] {
+        let lua = setup_layered(&root, false);
+        run(
+            &lua,
+            &format!("app.params.{params}; app.command.PixtweenTween()"),
+        );
+        let out = out_lines(&lua).join("\n");
+        assert!(out.contains(want), "{params}: {out}");
+        assert_eq!(layer_names(&lua), "flats|shade|Line art");
+    }
+    assert!(dir_entries(&root.join("tmp")).is_empty());
+    // two layers by name, no line art: both fill, the threshold goes along
+    let lua = setup_layered(&root, false);
+    run(
+        &lua,
+        "app.params.pixtween_layers = 'flats, Line art'; app.params.pixtween_lines = 'none'; app.command.PixtweenTween()",
+    );
+    assert_eq!(
+        layer_names(&lua),
+        "flats|flats tween|shade|Line art|Line art tween"
+    );
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 1, "{seen:?}");
+    let job = job_of(&root, &seen[0]);
+    assert_eq!(
+        job["layers"],
+        serde_json::json!([{"name": "layer_1", "sheet": "layer_1.json", "role": "fill"},
+                           {"name": "layer_2", "sheet": "layer_2.json", "role": "fill"}])
+    );
+    assert_eq!(job["features"], serde_json::json!({"threshold": "auto"}));
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
 fn dialog_offers_the_line_art_layer_and_none_and_one_layer_stays_single() {
     let root = temp_dir("e2e-layers-ui");
     let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
