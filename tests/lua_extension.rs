@@ -20,7 +20,6 @@ use std::time::Duration;
 
 use pixtween::cli::package;
 
-#[allow(dead_code)]
 #[path = "lua_fake/native.rs"]
 mod native;
 use native::fake_lua;
@@ -1637,6 +1636,17 @@ fn dialog_offers_the_line_art_layer_and_none_and_one_layer_stays_single() {
         layer_names(&lua),
         "flats|flats tween|shade|shade tween|Line art"
     );
+    // a range of frames spans every layer: the active layer only
+    run(
+        &lua,
+        "local l = sprite.layers; fake.select_layers({ l[1], l[3] }); fake.range_type = RangeType.FRAMES; \
+         app.layer = sprite.layers[5]; app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]",
+    );
+    assert!(eval::<bool>(
+        &lua,
+        "return dlg.data.lines == nil and dlg.data.target == 'Line art tween'"
+    ));
+    run(&lua, "dlg:press('cancel'); fake.range_type = nil");
     // the active layer alone (no range): the single-layer job, as before
     run(
         &lua,

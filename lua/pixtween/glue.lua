@@ -734,12 +734,14 @@ local function frame_of(f)
   return f and f.frameNumber or nil
 end
 
---- The image layers selected in the timeline (app.range.layers; with no
---- range, the active layer), in the range's order.
+--- The image layers selected in the timeline (app.range.layers of a layer
+--- or cel range); with no range, or a range of frames (which spans every
+--- layer), the active layer.
 function M.selected_layers()
   local out = {}
   local ok, range = pcall(function() return app.range end)
-  if ok and range and not range.isEmpty then
+  local frames_only = ok and range and RangeType and range.type == RangeType.FRAMES
+  if ok and range and not range.isEmpty and not frames_only then
     for _, l in ipairs(range.layers or {}) do
       if l.isImage and not l.isGroup then
         out[#out + 1] = l

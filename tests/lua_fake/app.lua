@@ -1275,7 +1275,8 @@ end
 
 -- app.range: the timeline selection (set by tests with fake.select_layers) ------------
 -- As documented: when nothing is selected, isEmpty is true and `layers` holds
--- just the active layer (and `frames` the active frame).
+-- just the active layer (and `frames` the active frame). fake.range_type sets
+-- the kind of a non-empty range (RangeType.LAYERS by default).
 fake.selected_layers = nil
 function fake.select_layers(layers)
   fake.selected_layers = layers
@@ -1293,7 +1294,7 @@ function fake.range()
   end
   return {
     isEmpty = empty,
-    type = empty and 0 or 1, -- RangeType.EMPTY / RangeType.LAYERS
+    type = empty and 0 or (fake.range_type or 1), -- RangeType.EMPTY / LAYERS (or what a test sets)
     sprite = fake.active_sprite,
     layers = layers,
     frames = { fake.active_frame },
