@@ -1994,7 +1994,6 @@ fn cel_equals_png(lua: &Lua, li: usize, k: i64, png: &Path) -> bool {
 
 /// Issue 8: three selected layers against the real daemon.
 #[test]
-#[ignore = "needs layers2"]
 fn layered_tween_with_the_real_daemon() {
     let root = temp_dir("e2e-real-layers");
     let daemon = RealDaemon::start(&root);
