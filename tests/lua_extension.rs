@@ -1905,6 +1905,111 @@ fn unlock_parameter_and_unticked_frames_are_regenerated() {
     let _ = std::fs::remove_dir_all(&root);
 }
 
+/// Hand edits on two of three tween layers: each locked frame names its job
+/// layer (`layer_1` is the top one), the edited cels survive, the rest is redone.
+fn layered_rerun_keeps_edits(root: &Path, lua: &Lua) -> serde_json::Value {
+    run(
+        lua,
+        "app.params.pixtween_timeout = '60'; local l = sprite.layers; fake.select_layers({ l[1], l[2], l[3] }); app.command.PixtweenTween()",
+    );
+    assert_eq!(
+        layer_names(lua),
+        "flats|flats tween|shade|shade tween|Line art|Line art tween",
+        "{:?}",
+        out_lines(lua)
+    );
+    // touch up frame 2 of "Line art tween" (layer 6) and frame 3 of "flats tween" (layer 2)
+    run(
+        lua,
+        r#"
+        kept = {}
+        for _, e in ipairs({ { 6, 2 }, { 2, 3 } }) do
+          local c = sprite.layers[e[1]]:cel(e[2])
+          local img = c.image:clone()
+          img:drawPixel(0, 5, app.pixelColor.rgba(255, 0, 255, 255))
+          c.image = img
+          kept[#kept + 1] = c
+        end
+        old = {}
+        for _, li in ipairs({ 2, 4, 6 }) do
+          for _, c in ipairs(sprite.layers[li].cels) do old[li * 10 + c.frameNumber] = c end
+        end
+        "#,
+    );
+    let before = dir_entries(&root.join("done"));
+    run(lua, "app.command.PixtweenTween()");
+    assert_eq!(
+        layer_names(lua),
+        "flats|flats tween|shade|shade tween|Line art|Line art tween",
+        "{:?}",
+        out_lines(lua)
+    );
+    assert_layered_sources_untouched(lua);
+    assert!(eval::<bool>(
+        lua,
+        "return sprite.layers[6]:cel(2) == kept[1] and sprite.layers[2]:cel(3) == kept[2]"
+    ));
+    for (li, k) in [(6, 2), (2, 3)] {
+        assert_eq!(
+            eval::<String>(
+                lua,
+                &format!(
+                    "local v = sprite.layers[{li}]:cel({k}).image:getPixel(0, 5) return app.pixelColor.rgbaR(v) .. ',' .. app.pixelColor.rgbaA(v)"
+                )
+            ),
+            "255,255"
+        );
+    }
+    for (li, k) in [(6, 1), (6, 3), (4, 2), (2, 1), (2, 2)] {
+        assert!(
+            eval::<bool>(
+                lua,
+                &format!(
+                    "return sprite.layers[{li}]:cel({k}) ~= old[{}]",
+                    li * 10 + k
+                )
+            ),
+            "layer {li} frame {k} regenerated"
+        );
+    }
+    let new: Vec<String> = dir_entries(&root.join("done"))
+        .into_iter()
+        .filter(|d| !before.contains(d))
+        .collect();
+    assert_eq!(new.len(), 1);
+    serde_json::from_str(
+        &std::fs::read_to_string(root.join("done").join(&new[0]).join("job.json")).unwrap(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn layered_rerun_keeps_the_hand_edits_of_each_tween_layer() {
+    let root = temp_dir("e2e-layers-locks");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_layered(&root, false);
+    let job = layered_rerun_keeps_edits(&root, &lua);
+    assert_eq!(
+        job["locked"],
+        serde_json::json!([{"frame": 1, "file": "locked_layer_1_0001.png", "layer": "layer_1"},
+                           {"frame": 2, "file": "locked_layer_3_0002.png", "layer": "layer_3"}])
+    );
+    let seen = daemon.stop();
+    assert!(seen[1].ends_with("locked 2"), "{seen:?}");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+#[ignore = "needs locked"]
+fn layered_rerun_keeps_the_hand_edits_with_the_real_daemon() {
+    let root = temp_dir("e2e-real-layers-locks");
+    let _daemon = RealDaemon::start(&root);
+    let lua = setup_layered(&root, false);
+    let job = layered_rerun_keeps_edits(&root, &lua);
+    assert_eq!(job["locked"].as_array().unwrap().len(), 2);
+    let _ = std::fs::remove_dir_all(&root);
+}
+
 /// Against the real `pixtween watch` once the daemon lands (issue 4).
 #[test]
 fn batch_tween_with_the_real_daemon() {
