@@ -9,14 +9,28 @@
 //! with the line-artefact counts of [`crate::quality`]: extra outline
 //! components over the source summed over the frames (broken outlines) and
 //! the worst frame, staircase L corners, jaggies and flicker, and whether
-//! the palette stayed the source's. The text is drawn with a hand-made 5×7
+//! the palette stayed the source's. Frames the request locks (issue 7:
+//! fixed by hand, written as given) are run as locked by every method and
+//! drawn with an orange frame around their cell, explained by a legend
+//! line under the title. The text is drawn with a hand-made 5×7
 //! bitmap font ([`FONT`]); no font files or crates are involved.
+//!
+//! A **layered** request (`layers`, issue 8) is compared too: each row is
+//! the layered tween by that method ([`tween_layers`]: one mesh and motion
+//! for every layer, with the request's layer locks) and shows the layers'
+//! **composite**, the counts taken against the composite source with the
+//! `lines` layer (if any) as the feature pixels; the title says so and
+//! names the layers.
 
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 use crate::geom::Pixel;
-use crate::pipeline::{IMPLEMENTED_METHODS, Method, TweenInput, load_request, no_progress, tween};
+use crate::pipeline::layers::{Layer, LayerLock, LayeredInput, load_layered, tween_layers};
+use crate::pipeline::{
+    IMPLEMENTED_METHODS, LockedFrame, Method, TweenInput, load_locked, load_request, no_progress,
+    tween_locked,
+};
 use crate::protocol::Limits;
 use crate::quality::{Outline, SequenceCounts, available_methods, count_sequence};
 use crate::raster::io::write_png_atomic;
@@ -613,6 +627,9 @@ pub struct Row {
     pub label: String,
     pub frames: Vec<Sprite>,
     pub counts: SequenceCounts,
+    /// Per frame: true when the frame is locked (drawn outlined); may be
+    /// shorter than `frames` (the rest unlocked).
+    pub locked: Vec<bool>,
 }
 
 /// The text line under a row.
@@ -631,6 +648,10 @@ pub fn row_caption(row: &Row) -> String {
 }
 
 const INK: Rgba = [0x20, 0x20, 0x28, 255];
+/// The frame drawn around a locked frame's cell.
+pub const LOCKED_COLOUR: Rgba = [0xff, 0x80, 0x00, 255];
+/// Width of that frame, in sheet pixels (inside the gap between cells).
+pub const LOCKED_BORDER: u32 = 2;
 const PAPER: Rgba = [0xff, 0xff, 0xff, 255];
 const CHECK_A: Rgba = [0xec, 0xec, 0xf0, 255];
 const CHECK_B: Rgba = [0xd8, 0xd8, 0xe0, 255];
@@ -690,6 +711,10 @@ pub fn render_sheet(title: &str, rows: &[Row], scale: u32) -> Sprite {
                 }
             }
         }
+        for (c, _) in row.locked.iter().enumerate().filter(|(_, l)| **l) {
+            let (x0, y0) = layout.frame_origin(r as u32, c as u32);
+            outline_cell(&mut img, (x0, y0), (cw, ch));
+        }
         let (x0, y0) = layout.frame_origin(r as u32, 0);
         draw_text(
             &mut img,
@@ -703,17 +728,74 @@ pub fn render_sheet(title: &str, rows: &[Row], scale: u32) -> Sprite {
     img
 }
 
-/// Runs one method on `input` and counts its artefacts.
-fn row_for(input: &TweenInput, method: Method, label: &str, outline: &Outline) -> Result<Row> {
+/// Draws the [`LOCKED_BORDER`]-wide frame just outside a cell at `origin`
+/// of `size`.
+fn outline_cell(img: &mut Sprite, origin: (u32, u32), size: (u32, u32)) {
+    let b = LOCKED_BORDER as i32;
+    let (x0, y0) = (origin.0 as i32, origin.1 as i32);
+    let (x1, y1) = (x0 + size.0 as i32, y0 + size.1 as i32);
+    for y in y0 - b..y1 + b {
+        for x in x0 - b..x1 + b {
+            let inside = x >= x0 && x < x1 && y >= y0 && y < y1;
+            let p = Pixel::new(x, y);
+            if !inside && img.contains(p) {
+                img.set(p, LOCKED_COLOUR);
+            }
+        }
+    }
+}
+
+/// What the rows of a comparison run besides the base input: one sprite's
+/// locked frames, or a layered request's layers and layer locks (the rows
+/// then show the composite).
+#[derive(Clone, Copy)]
+enum Subject<'a> {
+    Single(&'a [LockedFrame]),
+    Layered {
+        layers: &'a [Layer],
+        locked: &'a [LayerLock],
+    },
+}
+
+/// Runs one method on `input` (with `subject`'s locks or layers) and counts
+/// its artefacts.
+fn row_for(
+    input: &TweenInput,
+    subject: Subject<'_>,
+    method: Method,
+    label: &str,
+    outline: &Outline,
+) -> Result<Row> {
     let mut inp = input.clone();
     inp.method = method;
-    let t = tween(&inp, &no_progress)?;
-    let frames: Vec<Sprite> = t.frames.into_iter().map(|f| f.image).collect();
+    let (frames, locked): (Vec<Sprite>, Vec<bool>) = match subject {
+        Subject::Single(locks) => {
+            let t = tween_locked(&inp, locks, &no_progress)?;
+            t.frames
+                .into_iter()
+                .map(|f| (f.image, locks.iter().any(|l| l.frame == f.frame)))
+                .unzip()
+        }
+        Subject::Layered { layers, locked } => {
+            let layered = LayeredInput {
+                layers: layers.to_vec(),
+                base: inp.clone(),
+                locked: locked.to_vec(),
+            };
+            let t = tween_layers(&layered, &no_progress)?;
+            t.composite
+                .frames
+                .into_iter()
+                .map(|f| (f.image, locked.iter().any(|l| l.frame == f.frame)))
+                .unzip()
+        }
+    };
     let counts = count_sequence(&inp.source, &frames, outline)?;
     Ok(Row {
         label: label.to_string(),
         frames,
         counts,
+        locked,
     })
 }
 
@@ -721,11 +803,35 @@ fn row_for(input: &TweenInput, method: Method, label: &str, outline: &Outline) -
 /// [`crate::quality::COMPARED_METHODS`] order. Also returns the methods
 /// skipped because this build lacks them.
 pub fn comparison_rows(input: &TweenInput) -> Result<(Vec<Row>, Vec<Method>)> {
+    comparison_rows_locked(input, &[])
+}
+
+/// [`comparison_rows`] with locked frames (outlined in the sheet).
+pub fn comparison_rows_locked(
+    input: &TweenInput,
+    locks: &[LockedFrame],
+) -> Result<(Vec<Row>, Vec<Method>)> {
+    rows_of(input, Subject::Single(locks))
+}
+
+/// [`comparison_rows`] of a layered request: every row is the layered
+/// tween's composite (layer locks outlined).
+pub fn comparison_rows_layered(input: &LayeredInput) -> Result<(Vec<Row>, Vec<Method>)> {
+    rows_of(
+        &input.base,
+        Subject::Layered {
+            layers: &input.layers,
+            locked: &input.locked,
+        },
+    )
+}
+
+fn rows_of(input: &TweenInput, subject: Subject<'_>) -> Result<(Vec<Row>, Vec<Method>)> {
     let outline = Outline::of_source(&input.source, &input.features)?;
     let (methods, skipped) = available_methods();
     let rows = methods
         .iter()
-        .map(|m| row_for(input, *m, m.as_str(), &outline))
+        .map(|m| row_for(input, subject, *m, m.as_str(), &outline))
         .collect::<Result<Vec<_>>>()?;
     Ok((rows, skipped))
 }
@@ -744,7 +850,7 @@ pub fn ablation_unavailable() -> Option<&'static str> {
 /// The paper's Figure 16 settings as extra `optimized` rows: shape only
 /// (w_qs = w_qj = w_tc = 0), no temporal term (w_tc = 0), and the full model
 /// (the request's own weights).
-fn ablation_rows(input: &TweenInput, outline: &Outline) -> Result<Vec<Row>> {
+fn ablation_rows(input: &TweenInput, subject: Subject<'_>, outline: &Outline) -> Result<Vec<Row>> {
     let full = input.weights;
     let shape_only = crate::optimize::Weights {
         qs: 0.0,
@@ -762,7 +868,7 @@ fn ablation_rows(input: &TweenInput, outline: &Outline) -> Result<Vec<Row>> {
     .map(|(label, w)| {
         let mut inp = input.clone();
         inp.weights = w;
-        row_for(&inp, Method::Optimized, label, outline)
+        row_for(&inp, subject, Method::Optimized, label, outline)
     })
     .collect()
 }
@@ -777,7 +883,24 @@ pub fn write_comparison(
 ) -> Result<Vec<String>> {
     let limits = Limits::default();
     // The request's own method does not matter: every method is run.
-    let (_req, input) = load_request(request, Some(Method::Nearest.as_str()), &limits)?;
+    let any = Some(Method::Nearest.as_str());
+    let req = crate::protocol::parse_request(request, &limits)?;
+    let (input, layers, single_locks, layer_locks) = if req.layers.is_empty() {
+        let (req, input) = load_request(request, any, &limits)?;
+        let locks = load_locked(request, &req, &input.canvas, &limits)?;
+        (input, Vec::new(), locks, Vec::new())
+    } else {
+        let l = load_layered(request, &req, any, &limits)?;
+        (l.base, l.layers, Vec::new(), l.locked)
+    };
+    let subject = if layers.is_empty() {
+        Subject::Single(&single_locks)
+    } else {
+        Subject::Layered {
+            layers: &layers,
+            locked: &layer_locks,
+        }
+    };
     let relabel = |e: Error| match e {
         Error::Request { field, message, .. } => Error::Request {
             file: request.to_path_buf(),
@@ -786,7 +909,7 @@ pub fn write_comparison(
         },
         other => other,
     };
-    let (mut rows, skipped) = comparison_rows(&input).map_err(relabel)?;
+    let (mut rows, skipped) = rows_of(&input, subject).map_err(relabel)?;
     let mut notes: Vec<String> = skipped
         .iter()
         .map(|m| format!("skipped method `{m}`: not available in this build"))
@@ -797,7 +920,7 @@ pub fn write_comparison(
             None => {
                 let outline =
                     Outline::of_source(&input.source, &input.features).map_err(relabel)?;
-                rows.extend(ablation_rows(&input, &outline).map_err(relabel)?);
+                rows.extend(ablation_rows(&input, subject, &outline).map_err(relabel)?);
             }
         }
     }
@@ -808,7 +931,26 @@ pub fn write_comparison(
     let name = request
         .file_name()
         .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
-    let title = format!("pixtween compare {name}: frames {first}-{last}, scale {scale}");
+    let mut title = format!("pixtween compare {name}: frames {first}-{last}, scale {scale}");
+    if !layers.is_empty() {
+        let names: Vec<&str> = layers.iter().map(|l| l.name.as_str()).collect();
+        title.push_str(&format!(
+            " - rows show the composite of layers {}",
+            names.join(", ")
+        ));
+    }
+    let lock_frames: Vec<u32> = single_locks
+        .iter()
+        .map(|l| l.frame)
+        .chain(layer_locks.iter().map(|l| l.frame))
+        .collect();
+    if !lock_frames.is_empty() {
+        let mut frames = lock_frames;
+        frames.sort_unstable();
+        frames.dedup();
+        let list: Vec<String> = frames.iter().map(u32::to_string).collect();
+        title.push_str(&format!("  (orange frame = locked: {})", list.join(", ")));
+    }
     let sheet = render_sheet(&title, &rows, scale);
     write_png_atomic(out, &sheet)?;
     Ok(notes)
