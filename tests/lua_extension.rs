@@ -2000,7 +2000,7 @@ fn layered_rerun_keeps_the_hand_edits_of_each_tween_layer() {
 }
 
 #[test]
-#[ignore = "needs locked"]
+#[ignore = "needs locked+layers2 joined: src/protocol/aseprite.rs calls locked_entries(.., &[]) so layered jobs refuse locked[].layer"]
 fn layered_rerun_keeps_the_hand_edits_with_the_real_daemon() {
     let root = temp_dir("e2e-real-layers-locks");
     let _daemon = RealDaemon::start(&root);
@@ -2140,7 +2140,6 @@ fn layered_tween_with_the_real_daemon() {
 
 /// Issue 7: hand edits survive a re-run against the real daemon; an unticked one is redone.
 #[test]
-#[ignore = "needs locked"]
 fn hand_edits_survive_a_rerun_with_the_real_daemon() {
     let root = temp_dir("e2e-real-locks");
     let _daemon = RealDaemon::start(&root);
