@@ -20,7 +20,6 @@ use std::time::Duration;
 
 use pixtween::cli::package;
 
-#[allow(dead_code)]
 #[path = "lua_fake/native.rs"]
 mod native;
 use native::fake_lua;
@@ -539,6 +538,172 @@ fn import_module_plans_cels_frames_and_which_layer_to_replace() {
     );
 }
 
+#[test]
+fn layers_module_picks_the_line_art_layer_and_names_the_job_layers() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local L = (require "pixtween.job").layers
+        assert(L.default_lines({ "flats", "Line Art", "ink" }) == 2, "the first match, any case")
+        assert(L.default_lines({ "flats", "OUTLINE" }) == 2)
+        assert(L.default_lines({ "flats", "Inking pass" }) == 2)
+        assert(L.default_lines({ "flats", "shade", "arm" }) == nil)
+        assert(L.default_lines({}) == nil)
+        local opts, d = L.options({ "flats", "my lines" })
+        assert(table.concat(opts, "|") == "flats|my lines|none" and d == "my lines")
+        opts, d = L.options({ "flats", "shade" })
+        assert(d == "none")
+        assert(L.lines_index({ "a", "b" }, "b") == 2)
+        assert(L.lines_index({ "a", "b" }, "none") == nil and L.lines_index({ "a", "b" }, nil) == nil)
+        local bad, err = L.lines_index({ "a", "b" }, "c")
+        assert(bad == false and err:find('"c" is not one of the selected layers'), err)
+        assert(L.check({ "a", "b" }) == true)
+        local ok, e2 = L.check({ "a b", "x", "a b" })
+        assert(ok == nil and e2:find('two selected layers are named "a b"'), e2)
+        assert(select(2, L.check({})):find("select"))
+        local es = L.entries(3, 2)
+        assert(#es == 3 and es[1].name == "layer_1" and es[1].sheet == "layer_1.json" and es[1].role == "fill")
+        assert(es[2].role == "lines" and es[3].role == "fill" and es[3].name == "layer_3")
+        for _, e in ipairs(L.entries(2, nil)) do assert(e.role == "fill") end
+        local j, p = L.sheet_files(2); assert(j == "layer_2.json" and p == "layer_2.png")
+        assert(table.concat(L.split(" lines , flats,,shade "), "|") == "lines|flats|shade")
+        "#,
+    );
+}
+
+#[test]
+fn job_module_builds_layered_and_locked_jobs() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local job = require "pixtween.job"
+        local base = { source_frame = 1, from = 1, to = 5, frame_count = 5, threshold = "auto",
+          layers = job.layers.entries(3, 3) }
+        local j = assert(job.build(base))
+        assert(j.sheet == nil and j.layer == nil and j.features == nil, "a lines layer gives the features")
+        assert(#j.layers == 3 and j.layers[3].role == "lines" and j.layers[1].sheet == "layer_1.json")
+        assert(j.locked == nil)
+        base.layers = job.layers.entries(2, nil)
+        j = assert(job.build(base))
+        assert(j.features.threshold == "auto", "no lines layer: the threshold goes along")
+        base.locked = { { frame = 2, file = "locked_layer_1_0001.png", layer = "layer_1" },
+                        { frame = 5.0, file = "locked_layer_2_0004.png", layer = "layer_2" } }
+        j = assert(job.build(base))
+        assert(#j.locked == 2 and j.locked[1].frame == 1 and math.type(j.locked[2].frame) == "integer")
+        assert(j.locked[2].frame == 4 and j.locked[2].layer == "layer_2" and j.locked[1].file == "locked_layer_1_0001.png")
+        local function fails(o, pat)
+          local r, err = job.build(o)
+          assert(r == nil and err:find(pat), "expected " .. pat .. ", got " .. tostring(err))
+        end
+        fails({ source_frame = 1, from = 1, to = 5, frame_count = 5, layers = { { name = "a", sheet = "a.json", role = "ink" } } }, "role")
+        fails({ source_frame = 1, from = 1, to = 5, frame_count = 5,
+          layers = { { name = "a", sheet = "a.json", role = "lines" }, { name = "b", sheet = "b.json", role = "lines" } } }, "only one")
+        fails({ source_frame = 1, from = 2, to = 5, frame_count = 5, layers = job.layers.entries(2, 1),
+          locked = { { frame = 1, file = "x.png", layer = "layer_1" } } }, "outside")
+        fails({ source_frame = 1, from = 1, to = 5, frame_count = 5, layers = job.layers.entries(2, 1),
+          locked = { { frame = 2, file = "x.png" } } }, "names its layer")
+        -- single layer: locked entries without a layer
+        j = assert(job.build({ layer = "body", source_frame = 1, from = 1, to = 5, frame_count = 5,
+          locked = { { frame = 4, file = "locked_0003.png" } } }))
+        assert(j.sheet == "sheet.json" and j.layer == "body" and j.locked[1].frame == 3 and j.locked[1].layer == nil)
+        fails({ layer = "body", source_frame = 1, from = 1, to = 5, frame_count = 5,
+          locked = { { frame = 4, file = "x.png", layer = "layer_1" } } }, "names its layer")
+        "#,
+    );
+}
+
+#[test]
+fn import_module_plans_each_layers_cels() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local import = require "pixtween.import"
+        local result = { format = "pixtween/1-result", frames = {
+          { frame = 0.0, file = "frame_0000.png" }, { frame = 2.0, file = "frame_0002.png" }, { frame = 1.0, file = "frame_0001.png" } },
+          layers = { { name = "layer_2", role = "lines", files = { "layer_2/frame_0000.png", "layer_2/frame_0002.png", "layer_2/frame_0001.png" } } } }
+        local plan = assert(import.plan_layers(result, { frame_count = 2, last_duration = 0.1 }, { "layer_1", "layer_2" }))
+        assert(plan.add_frames == 1 and #plan.cels == 3)
+        local l1, l2 = plan.layers.layer_1, plan.layers.layer_2
+        assert(#l1 == 3 and l1[1].frame == 1 and l1[1].file == "layer_1/frame_0000.png", "unlisted: <name>/<file>")
+        assert(l1[3].frame == 3 and l1[3].file == "layer_1/frame_0002.png")
+        assert(l2[2].frame == 2 and l2[2].file == "layer_2/frame_0001.png", "listed files pair with frames[i]")
+        local function bad(r, pat)
+          local p, err = import.plan_layers(r, { frame_count = 2 }, { "layer_1" })
+          assert(p == nil and err:find(pat), tostring(err))
+        end
+        bad({ format = "pixtween/1-result", frames = { { frame = 0, file = "frame_0000.png" } },
+          layers = { { name = "layer_1", files = { "a.png", "b.png" } } } }, "lists 2 files for 1 frames")
+        bad({ format = "pixtween/1-result", frames = { { frame = 0, file = "frame_0000.png" } },
+          layers = { { name = "layer_1", files = { "../x/frame_0000.png" } } } }, "not a file in the job folder")
+        bad({ format = "pixtween/1-result", frames = { { frame = 0, file = "frame_0000.png" } },
+          layers = { { name = "layer_1", files = { "frame_0000.png" } } } }, "not a file in the job folder")
+        "#,
+    );
+}
+
+#[test]
+fn locks_module_hashes_canvases_finds_edits_and_words_the_note() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local K = (require "pixtween.import").locks
+        -- the published FNV-1a 32 test vectors
+        assert(K.fnv1a("") == 0x811c9dc5 and K.fnv1a("a") == 0xe40c292c and K.fnv1a("foobar") == 0xbf9cf968)
+        -- the hash is FNV-1a over the documented byte string
+        local function le(v) return string.char(v & 255, (v >> 8) & 255, (v >> 16) & 255, (v >> 24) & 255) end
+        local px = { [0] = { [0] = 0x11223344 } } -- 2x1 canvas: (0,0) opaque, (1,0) transparent
+        local bytes = le(2) .. le(1) .. "\1" .. le(0x11223344) .. "\0"
+        local h = K.hash(2, 1, function(x, y) return px[y][x] end)
+        assert(h == string.format("fnv1a32:%08x", K.fnv1a(bytes)), h)
+        -- a 4x3 canvas with a 2x2 image at (1, 1)
+        local rgb = K.normalizer("rgb")
+        local img = { [0] = { [0] = 0xff0000ff, 0x00ffffff }, { [0] = 0xff00ff00, 0xff000000 } } -- (1,0) transparent
+        local function get(x, y) return img[y][x] end
+        local a = K.hash(4, 3, K.canvas_getter(get, 2, 2, 1, 1, rgb))
+        assert(a:match("^fnv1a32:%x%x%x%x%x%x%x%x$"), a)
+        -- the same pixels on a full-canvas image: same hash (the cel bounds do not matter)
+        local full = function(x, y)
+          if x >= 1 and x <= 2 and y >= 1 and y <= 2 then return get(x - 1, y - 1) end
+          return 0x00abcdef -- transparent, whatever its colour bytes
+        end
+        assert(K.hash(4, 3, K.canvas_getter(full, 4, 3, 0, 0, rgb)) == a)
+        -- one pixel changed, or the image moved: another hash
+        img[1][1] = 0xff000001
+        assert(K.hash(4, 3, K.canvas_getter(get, 2, 2, 1, 1, rgb)) ~= a)
+        img[1][1] = 0xff000000
+        assert(K.hash(4, 3, K.canvas_getter(get, 2, 2, 2, 1, rgb)) ~= a)
+        assert(K.hash(4, 3, K.canvas_getter(get, 2, 2, 1, 1, rgb)) == a, "deterministic")
+        -- transparency per colour mode
+        local ix = K.normalizer("indexed", 5)
+        assert(ix(5) == nil and ix(0) == 0 and ix(7) == 7)
+        local gr = K.normalizer("gray")
+        assert(gr(0x00ff) == nil and gr(0xff10) == 0xff10)
+        assert(rgb(0x00ffffff) == nil and rgb(0x01000000) == 0x01000000)
+        -- edits: a changed hash or no marker at all
+        local ed = K.edited({ { frame = 4, stored = "x", current = "y" }, { frame = 1, stored = "z", current = "z" },
+          { frame = 2, stored = nil, current = "w" } })
+        assert(table.concat(ed, ",") == "2,4")
+        assert(K.note({}) == nil)
+        assert(K.note({ 3 }) == "Frame 3 was edited by hand and stays as it is")
+        assert(K.note({ 3, 7 }) == "Frames 3 and 7 were edited by hand and stay as they are")
+        assert(K.note({ 2, 3, 7 }, "body tween") == "Frames 2, 3 and 7 in body tween were edited by hand and stay as they are")
+        assert(table.concat(K.kept({ 2, 3, 7 }, { [3] = true }), ",") == "2,7")
+        local inside, outside = K.in_range({ 2, 3, 7 }, 3, 6)
+        assert(table.concat(inside, ",") == "3" and table.concat(outside, ",") == "2,7")
+        assert(K.file_name(4) == "locked_0003.png" and K.file_name(1, "layer_2") == "locked_layer_2_0000.png")
+        local set = assert(K.parse_frames(" 3, 7"))
+        assert(set[3] and set[7] and not set[1])
+        assert(next(K.parse_frames("")) == nil)
+        local none, perr = K.parse_frames("3,x")
+        assert(none == nil and perr:find("parameter unlock"))
+        "#,
+    );
+}
+
 // ---------------------------------------------------------------------------
 // End to end: the extension in the fake editor, a fake daemon thread that
 // follows the job-folder protocol of issue 4 (new -> cur -> done/failed,
@@ -551,13 +716,32 @@ fn import_module_plans_cels_frames_and_which_layer_to_replace() {
 #[allow(dead_code)]
 struct AseJob {
     format: String,
-    sheet: String,
-    layer: String,
+    /// Exactly one of `sheet` (with `layer`) and `layers` (protocol additions A).
+    sheet: Option<String>,
+    layer: Option<String>,
+    layers: Option<Vec<AseLayer>>,
     source_frame: u32,
     frames: AseFrames,
     method: String,
     easing: String,
-    features: serde_json::Value,
+    features: Option<serde_json::Value>,
+    locked: Option<Vec<AseLocked>>,
+}
+
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AseLayer {
+    name: String,
+    sheet: String,
+    role: String,
+}
+
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AseLocked {
+    frame: u32,
+    file: String,
+    layer: Option<String>,
 }
 
 #[derive(Debug, serde::Deserialize)]
@@ -648,7 +832,9 @@ impl FakeDaemon {
 }
 
 /// One job: frames from..=to, each the sheet's source frame moved right by
-/// (frame - from) pixels, so the test can tell the frames apart.
+/// (frame - from) pixels, so the test can tell the frames apart. A layered
+/// job gets that per layer in `<name>/` (and the first layer as the
+/// composite); a locked frame is written back exactly as given.
 fn serve_job(root: &Path, id: &str, cur: &Path, hold: Duration) -> String {
     let fail = |kind: &str, message: &str| {
         let err =
@@ -662,30 +848,64 @@ fn serve_job(root: &Path, id: &str, cur: &Path, hold: Duration) -> String {
         Ok(j) => j,
         Err(e) => return fail("bad_request", &format!("job.json: {e}")),
     };
-    if job.format != "pixtween/1-aseprite" || job.sheet != "sheet.json" {
+    if job.format != "pixtween/1-aseprite" {
         return fail("bad_request", "wrong format");
     }
+    // (output folder name, role, sheet file) per layer; "" is the single layer
+    let layers: Vec<(String, String, String)> = match (&job.sheet, &job.layer, &job.layers) {
+        (Some(sheet), Some(_), None) if sheet == "sheet.json" => {
+            vec![(String::new(), "fill".into(), sheet.clone())]
+        }
+        (None, None, Some(ls)) if !ls.is_empty() => {
+            if ls.iter().any(|l| l.role != "lines" && l.role != "fill")
+                || ls.iter().filter(|l| l.role == "lines").count() > 1
+                || (ls.iter().any(|l| l.role == "lines") && job.features.is_some())
+            {
+                return fail("bad_request", "bad layers");
+            }
+            ls.iter()
+                .map(|l| (l.name.clone(), l.role.clone(), l.sheet.clone()))
+                .collect()
+        }
+        _ => return fail("bad_request", "give sheet+layer or layers"),
+    };
     if job.method == "nearest" {
         return fail(
             "bad_request",
             "anchor a9 is outside the sprite (fake daemon)",
         );
     }
-    let sheet: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(cur.join("sheet.json")).unwrap()).unwrap();
-    let png = image::open(cur.join(sheet["meta"]["image"].as_str().unwrap()))
-        .unwrap()
-        .to_rgba8();
-    let fr = &sheet["frames"][job.source_frame as usize]["frame"];
-    let (fx, fw, fh) = (
-        fr["x"].as_u64().unwrap() as u32,
-        fr["w"].as_u64().unwrap() as u32,
-        fr["h"].as_u64().unwrap() as u32,
-    );
+    let locked = job.locked.unwrap_or_default();
+    for l in &locked {
+        let layered = job.layers.is_some();
+        if l.frame < job.frames.from
+            || l.frame > job.frames.to
+            || l.layer.is_some() != layered
+            || !cur.join(&l.file).is_file()
+        {
+            return fail("bad_request", "bad locked entry");
+        }
+    }
+    let mut sources = Vec::new();
+    for (_, _, sheet_file) in &layers {
+        let sheet: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(cur.join(sheet_file)).unwrap()).unwrap();
+        let png = image::open(cur.join(sheet["meta"]["image"].as_str().unwrap()))
+            .unwrap()
+            .to_rgba8();
+        let fr = &sheet["frames"][job.source_frame as usize]["frame"];
+        let (fx, fw, fh) = (
+            fr["x"].as_u64().unwrap() as u32,
+            fr["w"].as_u64().unwrap() as u32,
+            fr["h"].as_u64().unwrap() as u32,
+        );
+        sources.push((png, fx, fw, fh));
+    }
     let total = job.frames.to - job.frames.from + 1;
     let out = root.join("tmp").join(format!("daemon-{id}"));
     std::fs::create_dir_all(&out).unwrap();
     let mut frames = Vec::new();
+    let mut files: Vec<Vec<String>> = vec![Vec::new(); layers.len()];
     for (i, f) in (job.frames.from..=job.frames.to).enumerate() {
         if root.join("cancel").join(id).exists() {
             let _ = std::fs::remove_dir_all(&out);
@@ -697,20 +917,45 @@ fn serve_job(root: &Path, id: &str, cur: &Path, hold: Duration) -> String {
         std::fs::rename(cur.join("progress.json.tmp"), cur.join("progress.json")).unwrap();
         std::thread::sleep(hold);
         let shift = f - job.frames.from;
-        let img = image::RgbaImage::from_fn(fw, fh, |x, y| {
-            if x >= shift {
-                *png.get_pixel(fx + x - shift, y)
-            } else {
-                image::Rgba([0, 0, 0, 0])
-            }
-        });
         let name = format!("frame_{i:04}.png");
-        img.save(out.join(&name)).unwrap();
+        for (k, (dir, _, _)) in layers.iter().enumerate() {
+            let (png, fx, fw, fh) = &sources[k];
+            let lock = locked
+                .iter()
+                .find(|l| l.frame == f && l.layer.as_deref().unwrap_or("") == dir.as_str());
+            let img = match lock {
+                Some(l) => image::open(cur.join(&l.file)).unwrap().to_rgba8(),
+                None => image::RgbaImage::from_fn(*fw, *fh, |x, y| {
+                    if x >= shift {
+                        *png.get_pixel(fx + x - shift, y)
+                    } else {
+                        image::Rgba([0, 0, 0, 0])
+                    }
+                }),
+            };
+            if dir.is_empty() {
+                img.save(out.join(&name)).unwrap();
+            } else {
+                std::fs::create_dir_all(out.join(dir)).unwrap();
+                img.save(out.join(dir).join(&name)).unwrap();
+                files[k].push(format!("{dir}/{name}"));
+                if k == 0 {
+                    img.save(out.join(&name)).unwrap();
+                }
+            }
+        }
         frames
             .push(serde_json::json!({"frame": f, "file": name, "keyframe": f == job.frames.from}));
     }
-    let result =
+    let mut result =
         serde_json::json!({"format": "pixtween/1-result", "method": job.method, "frames": frames});
+    if job.layers.is_some() {
+        result["layers"] = layers
+            .iter()
+            .zip(&files)
+            .map(|((name, role, _), files)| serde_json::json!({"name": name, "role": role, "files": files}))
+            .collect();
+    }
     std::fs::write(out.join("result.json"), result.to_string()).unwrap();
     for e in std::fs::read_dir(cur).unwrap().filter_map(|e| e.ok()) {
         std::fs::copy(e.path(), out.join(e.file_name())).unwrap();
@@ -718,8 +963,16 @@ fn serve_job(root: &Path, id: &str, cur: &Path, hold: Duration) -> String {
     std::fs::rename(&out, root.join("done").join(id)).unwrap();
     std::fs::remove_dir_all(cur).unwrap();
     format!(
-        "{id} done {} frames {}..{} {}",
-        total, job.frames.from, job.frames.to, job.method
+        "{id} done {} frames {}..{} {}{}",
+        total,
+        job.frames.from,
+        job.frames.to,
+        job.method,
+        if locked.is_empty() {
+            String::new()
+        } else {
+            format!(" locked {}", locked.len())
+        }
     )
 }
 
@@ -1099,6 +1352,664 @@ fn dialog_submits_polls_with_a_timer_and_cancels() {
     let _ = std::fs::remove_dir_all(&root);
 }
 
+/// A layered sprite drawn in code, 8x6, 3 frames (the last 0.25 s), anchors
+/// `a` and `b` posed on frame 3, layers bottom to top: "flats" (a bar at
+/// y = 3), "shade" (one pixel at 2,4), "Line art" (a dark bar at y = 2).
+/// Each layer's only cel is on frame 1; `src[name]` keeps its image.
+const LAYERED_SPRITE: &str = r#"
+    local spr = Sprite(8, 6, ColorMode.RGB)
+    local flats = spr.layers[1]
+    flats.name = "flats"
+    local shade = spr:newLayer(); shade.name = "shade"
+    local ink = spr:newLayer(); ink.name = "Line art"
+    src = {}
+    local function paint(layer, pixels, color)
+      local img = Image(spr.spec)
+      for _, p in ipairs(pixels) do img:drawPixel(p[1], p[2], color) end
+      spr:newCel(layer, 1, img, Point(0, 0))
+      src[layer.name] = img
+    end
+    paint(flats, { {1, 3}, {2, 3}, {3, 3} }, app.pixelColor.rgba(200, 80, 40, 255))
+    paint(shade, { {2, 4} }, app.pixelColor.rgba(120, 40, 20, 255))
+    paint(ink, { {1, 2}, {2, 2}, {3, 2} }, app.pixelColor.rgba(20, 12, 28, 255))
+    spr:newEmptyFrame(2)
+    spr:newEmptyFrame(3)
+    spr.frames[3].duration = 0.25
+    local a = spr:newSlice(Rectangle(1, 2, 1, 1)); a.name = "a"
+    local b = spr:newSlice(Rectangle(3, 2, 1, 1)); b.name = "b"
+    fake.set_slice_key(b, 2, Rectangle(3, 4, 1, 1))
+    app.layer = flats
+    sprite = spr
+"#;
+
+fn setup_layered(root: &Path, ui: bool) -> Lua {
+    let lua = fake_lua();
+    run(&lua, LAYERED_SPRITE);
+    run(
+        &lua,
+        &format!(
+            "app.params.pixtween_root = {:?}; app.isUIAvailable = {ui}; fake.load_extension({:?})",
+            root.to_string_lossy(),
+            lua_dir().to_string_lossy()
+        ),
+    );
+    lua
+}
+
+fn layer_names(lua: &Lua) -> String {
+    eval(
+        lua,
+        "local t = {} for i, l in ipairs(sprite.layers) do t[i] = l.name end return table.concat(t, '|')",
+    )
+}
+
+/// Where frame `k` (1-based) of layer `name` is opaque: "x,y x,y ...".
+fn opaque_pixels(lua: &Lua, name: &str, k: i64) -> String {
+    eval(
+        lua,
+        &format!(
+            r#"
+        for _, l in ipairs(sprite.layers) do
+          if l.name == {name:?} then
+            local c = l:cel({k})
+            if not c then return "no cel" end
+            local t = {{}}
+            for y = 0, c.image.height - 1 do for x = 0, c.image.width - 1 do
+              if app.pixelColor.rgbaA(c.image:getPixel(x, y)) > 0 then t[#t + 1] = (x + c.position.x) .. "," .. (y + c.position.y) end
+            end end
+            return table.concat(t, " ")
+          end
+        end
+        return "no layer""#
+        ),
+    )
+}
+
+/// The three layers of LAYERED_SPRITE are untouched: one cel each, the same image, the same pixels.
+fn assert_layered_sources_untouched(lua: &Lua) {
+    for (name, px) in [
+        ("flats", "1,3 2,3 3,3"),
+        ("shade", "2,4"),
+        ("Line art", "1,2 2,2 3,2"),
+    ] {
+        assert!(
+            eval::<bool>(
+                lua,
+                &format!(
+                    "for _, l in ipairs(sprite.layers) do if l.name == {name:?} then \
+                     return #l.cels == 1 and l:cel(1).image == src[l.name] end end return false"
+                )
+            ),
+            "{name} untouched"
+        );
+        assert_eq!(opaque_pixels(lua, name, 1), px, "{name} pixels");
+    }
+}
+
+#[test]
+fn three_selected_layers_become_three_new_layers_in_one_transaction() {
+    let root = temp_dir("e2e-layers");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_layered(&root, false);
+    run(
+        &lua,
+        "local l = sprite.layers; fake.select_layers({ l[3], l[1], l[2] }); app.command.PixtweenTween()",
+    );
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 1, "{seen:?} {:?}", out_lines(&lua));
+    assert!(
+        seen[0].ends_with("done 3 frames 0..2 optimized"),
+        "{seen:?}"
+    );
+    assert_eq!(
+        out_lines(&lua).last().unwrap(),
+        "pixtween: done 3 frames -> layers \"Line art tween\", \"shade tween\", \"flats tween\" (not saved: no out parameter)"
+    );
+    // each result right above its source; sources untouched
+    assert_eq!(
+        layer_names(&lua),
+        "flats|flats tween|shade|shade tween|Line art|Line art tween"
+    );
+    assert_layered_sources_untouched(&lua);
+    assert_eq!(eval::<i64>(&lua, "return #sprite.frames"), 3);
+    for (name, row) in [
+        ("flats tween", vec![(1, 3), (2, 3), (3, 3)]),
+        ("shade tween", vec![(2, 4)]),
+        ("Line art tween", vec![(1, 2), (2, 2), (3, 2)]),
+    ] {
+        assert_eq!(
+            eval::<i64>(
+                &lua,
+                &format!(
+                    "for _, l in ipairs(sprite.layers) do if l.name == {name:?} then return #l.cels end end"
+                )
+            ),
+            3,
+            "{name}"
+        );
+        for k in 1..=3i64 {
+            let want: Vec<String> = row
+                .iter()
+                .map(|(x, y)| format!("{},{y}", x + k - 1))
+                .collect();
+            assert_eq!(
+                opaque_pixels(&lua, name, k),
+                want.join(" "),
+                "{name} frame {k}"
+            );
+        }
+        assert_eq!(
+            eval::<String>(
+                &lua,
+                &format!(
+                    "for _, l in ipairs(sprite.layers) do if l.name == {name:?} then return l.properties('pixtween/pixtween').tween_of end end"
+                )
+            ),
+            name.trim_end_matches(" tween")
+        );
+    }
+    // one transaction, one undo step that removes all three
+    assert_eq!(eval::<i64>(&lua, "return fake.transactions"), 1);
+    assert_eq!(
+        eval::<String>(&lua, "local l = fake.undo_labels(sprite); return l[#l]"),
+        "pixtween: tween 3 layers"
+    );
+    run(&lua, "app.undo()");
+    assert_eq!(layer_names(&lua), "flats|shade|Line art");
+    // the job: one sheet per layer, top first, safe names, "Line art" is the line art, no features
+    let done = dir_entries(&root.join("done"));
+    let job_dir = root.join("done").join(&done[0]);
+    let job: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(job_dir.join("job.json")).unwrap()).unwrap();
+    assert_eq!(
+        job,
+        serde_json::json!({"format": "pixtween/1-aseprite", "source_frame": 0, "frames": {"from": 0, "to": 2},
+            "method": "optimized", "easing": "ease-in-out",
+            "layers": [{"name": "layer_1", "sheet": "layer_1.json", "role": "lines"},
+                       {"name": "layer_2", "sheet": "layer_2.json", "role": "fill"},
+                       {"name": "layer_3", "sheet": "layer_3.json", "role": "fill"}]})
+    );
+    for (i, name) in ["Line art", "shade", "flats"].iter().enumerate() {
+        let sheet: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(job_dir.join(format!("layer_{}.json", i + 1))).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(
+            sheet["meta"]["layers"][0]["name"], *name,
+            "one layer per sheet"
+        );
+        assert_eq!(sheet["meta"]["image"], format!("layer_{}.png", i + 1));
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn batch_parameters_layers_and_lines_choose_the_layers_and_the_line_art() {
+    let root = temp_dir("e2e-layers-params");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    // refused before anything is exported
+    for (params, want) in [
+        (
+            "pixtween_layers = 'flats, Line art'; app.params.pixtween_lines = 'shade'",
+            "parameter lines: the line-art layer \"shade\" is not one of the selected layers",
+        ),
+        (
+            "pixtween_layers = 'flats,ghost'",
+            "parameter layers: the sprite has no layer \"ghost\"",
+        ),
+        (
+            "pixtween_layers = 'flats,flats'",
+            "two selected layers are named \"flats\"",
+        ),
+        (
+            "pixtween_layers = 'flats,shade'; app.params.pixtween_unlock = 'two'",
+            "parameter unlock must list frame numbers",
+        ),
+    ] {
+        let lua = setup_layered(&root, false);
+        run(
+            &lua,
+            &format!("app.params.{params}; app.command.PixtweenTween()"),
+        );
+        let out = out_lines(&lua).join("\n");
+        assert!(out.contains(want), "{params}: {out}");
+        assert_eq!(layer_names(&lua), "flats|shade|Line art");
+    }
+    assert!(dir_entries(&root.join("tmp")).is_empty());
+    // two layers by name, no line art: both fill, the threshold goes along
+    let lua = setup_layered(&root, false);
+    run(
+        &lua,
+        "app.params.pixtween_layers = 'flats, Line art'; app.params.pixtween_lines = 'none'; app.command.PixtweenTween()",
+    );
+    assert_eq!(
+        layer_names(&lua),
+        "flats|flats tween|shade|Line art|Line art tween"
+    );
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 1, "{seen:?}");
+    let job = job_of(&root, &seen[0]);
+    assert_eq!(
+        job["layers"],
+        serde_json::json!([{"name": "layer_1", "sheet": "layer_1.json", "role": "fill"},
+                           {"name": "layer_2", "sheet": "layer_2.json", "role": "fill"}])
+    );
+    assert_eq!(job["features"], serde_json::json!({"threshold": "auto"}));
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn dialog_offers_the_line_art_layer_and_none_and_one_layer_stays_single() {
+    let root = temp_dir("e2e-layers-ui");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_layered(&root, true);
+    // two layers selected (listed top first), none named like line art: "none" by default; pick "shade"
+    run(
+        &lua,
+        "local l = sprite.layers; fake.select_layers({ l[1], l[2] }); app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]",
+    );
+    assert_eq!(
+        eval::<String>(&lua, "return dlg:text('layers')"),
+        "shade, flats"
+    );
+    assert_eq!(eval::<String>(&lua, "return dlg.data.lines"), "none");
+    assert_eq!(
+        eval::<String>(
+            &lua,
+            "return table.concat(rawget(dlg, '_widgets').lines.t.options, '|')"
+        ),
+        "shade|flats|none"
+    );
+    assert!(
+        eval::<bool>(&lua, "return dlg.data.target == nil"),
+        "one name per layer: no target entry"
+    );
+    run(&lua, "dlg:set('lines', 'shade'); dlg:press('ok')");
+    for _ in 0..400 {
+        run(&lua, "fake.tick()");
+        if eval::<i64>(&lua, "return fake.running_timers()") == 0 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert_eq!(
+        layer_names(&lua),
+        "flats|flats tween|shade|shade tween|Line art"
+    );
+    // a range of frames spans every layer: the active layer only
+    run(
+        &lua,
+        "local l = sprite.layers; fake.select_layers({ l[1], l[3] }); fake.range_type = RangeType.FRAMES; \
+         app.layer = sprite.layers[5]; app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]",
+    );
+    assert!(eval::<bool>(
+        &lua,
+        "return dlg.data.lines == nil and dlg.data.target == 'Line art tween'"
+    ));
+    run(&lua, "dlg:press('cancel'); fake.range_type = nil");
+    // the active layer alone (no range): the single-layer job, as before
+    run(
+        &lua,
+        "fake.select_layers(nil); app.layer = sprite.layers[5]; app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]",
+    );
+    assert!(eval::<bool>(
+        &lua,
+        "return dlg.data.lines == nil and dlg.data.target == 'Line art tween'"
+    ));
+    run(&lua, "dlg:press('ok')");
+    for _ in 0..400 {
+        run(&lua, "fake.tick()");
+        if eval::<i64>(&lua, "return fake.running_timers()") == 0 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert_eq!(
+        layer_names(&lua),
+        "flats|flats tween|shade|shade tween|Line art|Line art tween"
+    );
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 2, "{seen:?}");
+    let mut jobs: Vec<serde_json::Value> = dir_entries(&root.join("done"))
+        .iter()
+        .map(|d| {
+            serde_json::from_str(
+                &std::fs::read_to_string(root.join("done").join(d).join("job.json")).unwrap(),
+            )
+            .unwrap()
+        })
+        .collect();
+    jobs.sort_by_key(|j| j.get("layers").is_none());
+    assert_eq!(jobs[0]["layers"][0]["role"], "lines");
+    assert_eq!(jobs[0]["layers"][1]["role"], "fill");
+    assert!(jobs[0].get("features").is_none());
+    assert_eq!(jobs[1]["layer"], "Line art");
+    assert_eq!(jobs[1]["sheet"], "sheet.json");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// Ticks the fake editor's timers until no job is followed any more.
+fn tick_until_done(lua: &Lua) {
+    for _ in 0..2000 {
+        run(lua, "fake.tick()");
+        if eval::<i64>(lua, "return fake.running_timers()") == 0 {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    panic!("the job did not finish: {:?}", out_lines(lua));
+}
+
+/// The artist's touch-ups on pixtween's layer (layer 2): a red pixel at
+/// (0, 0) of frame 2 and a green one at (7, 5) of frame `second`, each as one
+/// undoable image change; `before[k]` keeps the cels as they were.
+fn hand_edit(lua: &Lua, second: i64) {
+    run(
+        lua,
+        &format!(
+            r#"
+        before = {{}}
+        for k, c in ipairs(sprite.layers[2].cels) do before[c.frameNumber] = c end
+        local function touch(f, x, y, color)
+          local c = sprite.layers[2]:cel(f)
+          local img = c.image:clone()
+          img:drawPixel(x, y, color)
+          c.image = img
+        end
+        touch(2, 0, 0, app.pixelColor.rgba(255, 0, 0, 255))
+        touch({second}, 7, 5, app.pixelColor.rgba(0, 255, 0, 255))
+        "#
+        ),
+    );
+}
+
+fn px(lua: &Lua, frame: i64, x: i64, y: i64) -> String {
+    eval(
+        lua,
+        &format!(
+            "local v = sprite.layers[2]:cel({frame}).image:getPixel({x}, {y}); local pc = app.pixelColor \
+             return pc.rgbaR(v) .. ',' .. pc.rgbaG(v) .. ',' .. pc.rgbaB(v) .. ',' .. pc.rgbaA(v)"
+        ),
+    )
+}
+
+/// The job.json of the last job that reached done/ (by the daemon's order).
+fn job_of(root: &Path, id_line: &str) -> serde_json::Value {
+    let id = id_line.split(' ').next().unwrap();
+    serde_json::from_str(
+        &std::fs::read_to_string(root.join("done").join(id).join("job.json")).unwrap(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn rerun_keeps_the_cels_edited_by_hand_and_regenerates_the_others() {
+    let root = temp_dir("e2e-locks");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_extension(&root, "RGB", false);
+    run(
+        &lua,
+        "app.params.pixtween_to = '5'; app.command.PixtweenTween()",
+    );
+    assert_imported(&lua, 5, "body tween");
+    // every imported cel carries the hash of what was written
+    let dir = lua_dir().to_string_lossy().to_string();
+    assert!(eval::<bool>(
+        &lua,
+        &format!(
+            "local G = dofile({dir:?} .. '/pixtween/load.lua')({dir:?}).glue \
+             for _, c in ipairs(sprite.layers[2].cels) do \
+               local h = c.properties('pixtween/pixtween').hash \
+               if not h or h ~= G.canvas_hash(sprite, c.image, c.position) then return false end \
+             end return #sprite.layers[2].cels == 5"
+        )
+    ));
+    hand_edit(&lua, 4);
+    let tx = eval::<i64>(&lua, "return fake.transactions");
+    run(&lua, "app.command.PixtweenTween()");
+    assert_eq!(
+        eval::<i64>(&lua, "return fake.transactions"),
+        tx + 1,
+        "{:?}",
+        out_lines(&lua)
+    );
+    // the same layer, replaced in place; edited cels are the very same cels
+    assert_eq!(eval::<i64>(&lua, "return #sprite.layers"), 2);
+    assert_eq!(
+        eval::<String>(&lua, "return sprite.layers[2].name"),
+        "body tween"
+    );
+    assert_eq!(eval::<i64>(&lua, "return #sprite.layers[2].cels"), 5);
+    assert!(eval::<bool>(
+        &lua,
+        "return sprite.layers[2]:cel(2) == before[2] and sprite.layers[2]:cel(4) == before[4]"
+    ));
+    assert_eq!(px(&lua, 2, 0, 0), "255,0,0,255");
+    assert_eq!(px(&lua, 4, 7, 5), "0,255,0,255");
+    assert_eq!(
+        px(&lua, 2, 2, 2),
+        "20,12,28,255",
+        "the rest of the edited cel too"
+    );
+    // the others are new cels with the daemon's frames
+    for k in [1, 3, 5] {
+        assert!(eval::<bool>(
+            &lua,
+            &format!("return sprite.layers[2]:cel({k}) ~= before[{k}]")
+        ));
+        assert_eq!(px(&lua, k, k, 2), "20,12,28,255", "frame {k}");
+        assert_eq!(px(&lua, k, 0, 0), "0,0,0,0");
+        assert_eq!(px(&lua, k, 7, 5), "0,0,0,0");
+    }
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 2, "{seen:?}");
+    assert!(seen[1].ends_with("locked 2"), "{seen:?}");
+    let job = job_of(&root, &seen[1]);
+    assert_eq!(
+        job["locked"],
+        serde_json::json!([{"frame": 1, "file": "locked_0001.png"}, {"frame": 3, "file": "locked_0003.png"}])
+    );
+    // the locked PNG is the edited cel on the whole canvas
+    let id = seen[1].split(' ').next().unwrap();
+    let png = image::open(root.join("done").join(id).join("locked_0001.png"))
+        .unwrap()
+        .to_rgba8();
+    assert_eq!(png.dimensions(), (8, 6));
+    assert_eq!(png.get_pixel(0, 0).0, [255, 0, 0, 255]);
+    assert_eq!(png.get_pixel(2, 2).0, [20, 12, 28, 255]);
+    assert_eq!(
+        png.get_pixel(1, 2).0[3],
+        0,
+        "frame 2 has the bar moved by one"
+    );
+    // one undo brings back the edited layer as it was
+    run(&lua, "app.undo()");
+    assert!(eval::<bool>(
+        &lua,
+        "return sprite.layers[2]:cel(1) == before[1] and sprite.layers[2]:cel(2) == before[2]"
+    ));
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn unlock_parameter_and_unticked_frames_are_regenerated() {
+    let root = temp_dir("e2e-unlock");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    // batch: --script-param unlock=4 redoes frame 4, frame 2 stays
+    let lua = setup_extension(&root, "RGB", false);
+    run(
+        &lua,
+        "app.params.pixtween_to = '5'; app.command.PixtweenTween()",
+    );
+    hand_edit(&lua, 4);
+    run(
+        &lua,
+        "app.params.pixtween_unlock = '4'; app.command.PixtweenTween()",
+    );
+    assert_eq!(px(&lua, 2, 0, 0), "255,0,0,255");
+    assert_eq!(px(&lua, 4, 7, 5), "0,0,0,0", "frame 4 regenerated");
+    assert_eq!(px(&lua, 4, 4, 2), "20,12,28,255");
+    // the dialog: both edits listed and ticked; untick frame 3
+    let ui = setup_extension(&root, "RGB", true);
+    run(
+        &ui,
+        "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]; dlg:press('ok')",
+    );
+    tick_until_done(&ui);
+    hand_edit(&ui, 3);
+    run(
+        &ui,
+        "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]",
+    );
+    assert_eq!(
+        eval::<String>(&ui, "return dlg:text('edits_1')"),
+        "Frames 2 and 3 were edited by hand and stay as they are"
+    );
+    assert!(eval::<bool>(
+        &ui,
+        "return dlg.data.keep_1_2 == true and dlg.data.keep_1_3 == true"
+    ));
+    assert_eq!(
+        eval::<String>(&ui, "return rawget(dlg, '_widgets').keep_1_3.t.text"),
+        "Keep frame 3"
+    );
+    run(&ui, "dlg:set('keep_1_3', false); dlg:press('ok')");
+    tick_until_done(&ui);
+    assert!(
+        ui.load("return fake.alerts[#fake.alerts]")
+            .eval::<String>()
+            .unwrap()
+            .contains("Replace the layer \"body tween\"")
+    );
+    assert!(eval::<bool>(
+        &ui,
+        "return sprite.layers[2]:cel(2) == before[2]"
+    ));
+    assert_eq!(px(&ui, 2, 0, 0), "255,0,0,255");
+    assert!(eval::<bool>(
+        &ui,
+        "return sprite.layers[2]:cel(3) ~= before[3]"
+    ));
+    assert_eq!(px(&ui, 3, 7, 5), "0,0,0,0", "unticked: regenerated");
+    assert_eq!(px(&ui, 3, 3, 2), "20,12,28,255");
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 4, "{seen:?}");
+    assert_eq!(
+        job_of(&root, &seen[1])["locked"],
+        serde_json::json!([{"frame": 1, "file": "locked_0001.png"}])
+    );
+    assert_eq!(
+        job_of(&root, &seen[3])["locked"],
+        serde_json::json!([{"frame": 1, "file": "locked_0001.png"}])
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// Hand edits on two of three tween layers: each locked frame names its job
+/// layer (`layer_1` is the top one), the edited cels survive, the rest is redone.
+fn layered_rerun_keeps_edits(root: &Path, lua: &Lua) -> serde_json::Value {
+    run(
+        lua,
+        "app.params.pixtween_timeout = '60'; local l = sprite.layers; fake.select_layers({ l[1], l[2], l[3] }); app.command.PixtweenTween()",
+    );
+    assert_eq!(
+        layer_names(lua),
+        "flats|flats tween|shade|shade tween|Line art|Line art tween",
+        "{:?}",
+        out_lines(lua)
+    );
+    // touch up frame 2 of "Line art tween" (layer 6) and frame 3 of "flats tween" (layer 2)
+    run(
+        lua,
+        r#"
+        kept = {}
+        for _, e in ipairs({ { 6, 2 }, { 2, 3 } }) do
+          local c = sprite.layers[e[1]]:cel(e[2])
+          local img = c.image:clone()
+          img:drawPixel(0, 5, app.pixelColor.rgba(255, 0, 255, 255))
+          c.image = img
+          kept[#kept + 1] = c
+        end
+        old = {}
+        for _, li in ipairs({ 2, 4, 6 }) do
+          for _, c in ipairs(sprite.layers[li].cels) do old[li * 10 + c.frameNumber] = c end
+        end
+        "#,
+    );
+    let before = dir_entries(&root.join("done"));
+    run(lua, "app.command.PixtweenTween()");
+    assert_eq!(
+        layer_names(lua),
+        "flats|flats tween|shade|shade tween|Line art|Line art tween",
+        "{:?}",
+        out_lines(lua)
+    );
+    assert_layered_sources_untouched(lua);
+    assert!(eval::<bool>(
+        lua,
+        "return sprite.layers[6]:cel(2) == kept[1] and sprite.layers[2]:cel(3) == kept[2]"
+    ));
+    for (li, k) in [(6, 2), (2, 3)] {
+        assert_eq!(
+            eval::<String>(
+                lua,
+                &format!(
+                    "local v = sprite.layers[{li}]:cel({k}).image:getPixel(0, 5) return app.pixelColor.rgbaR(v) .. ',' .. app.pixelColor.rgbaA(v)"
+                )
+            ),
+            "255,255"
+        );
+    }
+    for (li, k) in [(6, 1), (6, 3), (4, 2), (2, 1), (2, 2)] {
+        assert!(
+            eval::<bool>(
+                lua,
+                &format!(
+                    "return sprite.layers[{li}]:cel({k}) ~= old[{}]",
+                    li * 10 + k
+                )
+            ),
+            "layer {li} frame {k} regenerated"
+        );
+    }
+    let new: Vec<String> = dir_entries(&root.join("done"))
+        .into_iter()
+        .filter(|d| !before.contains(d))
+        .collect();
+    assert_eq!(new.len(), 1);
+    serde_json::from_str(
+        &std::fs::read_to_string(root.join("done").join(&new[0]).join("job.json")).unwrap(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn layered_rerun_keeps_the_hand_edits_of_each_tween_layer() {
+    let root = temp_dir("e2e-layers-locks");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_layered(&root, false);
+    let job = layered_rerun_keeps_edits(&root, &lua);
+    assert_eq!(
+        job["locked"],
+        serde_json::json!([{"frame": 1, "file": "locked_layer_1_0001.png", "layer": "layer_1"},
+                           {"frame": 2, "file": "locked_layer_3_0002.png", "layer": "layer_3"}])
+    );
+    let seen = daemon.stop();
+    assert!(seen[1].ends_with("locked 2"), "{seen:?}");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+#[ignore = "needs locked+layers2 joined: src/protocol/aseprite.rs calls locked_entries(.., &[]) so layered jobs refuse locked[].layer"]
+fn layered_rerun_keeps_the_hand_edits_with_the_real_daemon() {
+    let root = temp_dir("e2e-real-layers-locks");
+    let _daemon = RealDaemon::start(&root);
+    let lua = setup_layered(&root, false);
+    let job = layered_rerun_keeps_edits(&root, &lua);
+    assert_eq!(job["locked"].as_array().unwrap().len(), 2);
+    let _ = std::fs::remove_dir_all(&root);
+}
+
 /// Against the real `pixtween watch` once the daemon lands (issue 4).
 #[test]
 fn batch_tween_with_the_real_daemon() {
@@ -1125,6 +2036,184 @@ fn batch_tween_with_the_real_daemon() {
     assert_eq!(eval::<i64>(&lua, "return #sprite.layers[2].cels"), 3);
     assert_eq!(eval::<i64>(&lua, "return #sprite.layers[1].cels"), 1);
     assert_eq!(eval::<i64>(&lua, "return fake.transactions"), 1);
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// `pixtween watch ROOT` for one test (killed when dropped).
+struct RealDaemon(std::process::Child);
+
+impl RealDaemon {
+    fn start(root: &Path) -> RealDaemon {
+        let child = std::process::Command::new(env!("CARGO_BIN_EXE_pixtween"))
+            .arg("watch")
+            .arg(root)
+            .spawn()
+            .unwrap();
+        let beat = root.join("daemon.json");
+        for _ in 0..300 {
+            if beat.is_file() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        std::thread::sleep(Duration::from_millis(200));
+        RealDaemon(child)
+    }
+}
+
+impl Drop for RealDaemon {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// True when cel `k` of the layer at stack index `li` holds exactly the
+/// pixels of `png` (canvas-sized, at the origin).
+fn cel_equals_png(lua: &Lua, li: usize, k: i64, png: &Path) -> bool {
+    let img = image::open(png).unwrap().to_rgba8();
+    let (w, h) = img.dimensions();
+    let got: String = eval(
+        lua,
+        &format!(
+            "local c = sprite.layers[{li}]:cel({k}); if not c then return '' end local t = {{}} local pc = app.pixelColor \
+             for y = 0, {h} - 1 do for x = 0, {w} - 1 do \
+               local v = c.image:getPixel(x - c.position.x, y - c.position.y) \
+               if x < c.position.x or y < c.position.y or x - c.position.x >= c.image.width or y - c.position.y >= c.image.height then v = 0 end \
+               t[#t + 1] = pc.rgbaA(v) == 0 and '0' or (pc.rgbaR(v) .. '.' .. pc.rgbaG(v) .. '.' .. pc.rgbaB(v) .. '.' .. pc.rgbaA(v)) \
+             end end return table.concat(t, ' ')"
+        ),
+    );
+    let want: Vec<String> = img
+        .pixels()
+        .map(|p| {
+            if p[3] == 0 {
+                "0".to_string()
+            } else {
+                format!("{}.{}.{}.{}", p[0], p[1], p[2], p[3])
+            }
+        })
+        .collect();
+    got == want.join(" ")
+}
+
+/// Issue 8: three selected layers against the real daemon.
+#[test]
+fn layered_tween_with_the_real_daemon() {
+    let root = temp_dir("e2e-real-layers");
+    let daemon = RealDaemon::start(&root);
+    let lua = setup_layered(&root, false);
+    run(
+        &lua,
+        "app.params.pixtween_timeout = '60'; local l = sprite.layers; fake.select_layers({ l[1], l[2], l[3] }); app.command.PixtweenTween()",
+    );
+    drop(daemon);
+    assert_eq!(
+        layer_names(&lua),
+        "flats|flats tween|shade|shade tween|Line art|Line art tween",
+        "{:?}",
+        out_lines(&lua)
+    );
+    assert_layered_sources_untouched(&lua);
+    assert_eq!(eval::<i64>(&lua, "return fake.transactions"), 1);
+    assert_eq!(eval::<i64>(&lua, "return #sprite.frames"), 3);
+    let done = dir_entries(&root.join("done"));
+    assert_eq!(done.len(), 1);
+    let dir = root.join("done").join(&done[0]);
+    // layer_1 is the top layer (Line art), layer_3 the bottom one (flats)
+    for (li, safe) in [(6, "layer_1"), (4, "layer_2"), (2, "layer_3")] {
+        assert_eq!(
+            eval::<i64>(&lua, &format!("return #sprite.layers[{li}].cels")),
+            3
+        );
+        for k in 1..=3i64 {
+            let png = dir.join(safe).join(format!("frame_{:04}.png", k - 1));
+            assert!(
+                cel_equals_png(&lua, li, k, &png),
+                "layer {li} frame {k} is {}",
+                png.display()
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// Issue 7: hand edits survive a re-run against the real daemon; an unticked one is redone.
+#[test]
+fn hand_edits_survive_a_rerun_with_the_real_daemon() {
+    let root = temp_dir("e2e-real-locks");
+    let _daemon = RealDaemon::start(&root);
+    let lua = setup_extension(&root, "RGB", true);
+    let go = |lua: &Lua, untick: &str| {
+        let before = dir_entries(&root.join("done"));
+        run(
+            lua,
+            &format!(
+                "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]; dlg:set('to', 5); {untick} dlg:press('ok')"
+            ),
+        );
+        tick_until_done(lua);
+        let new: Vec<String> = dir_entries(&root.join("done"))
+            .into_iter()
+            .filter(|d| !before.contains(d))
+            .collect();
+        let alerts: Vec<String> = lua.load("return fake.alerts").eval().unwrap();
+        assert_eq!(new.len(), 1, "alerts: {alerts:?}");
+        root.join("done").join(&new[0])
+    };
+    go(&lua, "");
+    assert_eq!(
+        eval::<i64>(&lua, "return #sprite.layers[2].cels"),
+        5,
+        "{:?}",
+        out_lines(&lua)
+    );
+    hand_edit(&lua, 4);
+    let second = go(&lua, "");
+    let job: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(second.join("job.json")).unwrap()).unwrap();
+    assert_eq!(
+        job["locked"],
+        serde_json::json!([{"frame": 1, "file": "locked_0001.png"}, {"frame": 3, "file": "locked_0003.png"}])
+    );
+    // edits survive (the very cels), the others are the daemon's new frames
+    assert!(eval::<bool>(
+        &lua,
+        "return sprite.layers[2]:cel(2) == before[2] and sprite.layers[2]:cel(4) == before[4]"
+    ));
+    assert_eq!(px(&lua, 2, 0, 0), "255,0,0,255");
+    assert_eq!(px(&lua, 4, 7, 5), "0,255,0,255");
+    for k in [1i64, 3, 5] {
+        assert!(eval::<bool>(
+            &lua,
+            &format!("return sprite.layers[2]:cel({k}) ~= before[{k}]")
+        ));
+        assert!(
+            cel_equals_png(&lua, 2, k, &second.join(format!("frame_{:04}.png", k - 1))),
+            "frame {k}"
+        );
+    }
+    // the daemon gave the locked frames back exactly
+    for k in [2i64, 4] {
+        assert!(
+            cel_equals_png(&lua, 2, k, &second.join(format!("frame_{:04}.png", k - 1))),
+            "locked frame {k}"
+        );
+    }
+    // untick frame 4: it is regenerated, frame 2 stays
+    let third = go(&lua, "dlg:set('keep_1_4', false);");
+    let job: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(third.join("job.json")).unwrap()).unwrap();
+    assert_eq!(
+        job["locked"],
+        serde_json::json!([{"frame": 1, "file": "locked_0001.png"}])
+    );
+    assert!(eval::<bool>(
+        &lua,
+        "return sprite.layers[2]:cel(2) == before[2] and sprite.layers[2]:cel(4) ~= before[4]"
+    ));
+    assert_eq!(px(&lua, 4, 7, 5), "0,0,0,0");
+    assert!(cel_equals_png(&lua, 2, 4, &third.join("frame_0003.png")));
     let _ = std::fs::remove_dir_all(&root);
 }
 
