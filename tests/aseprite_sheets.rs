@@ -565,3 +565,49 @@ fn bad_layered_jobs_are_refused_naming_the_field() {
         assert_eq!((e.kind().as_str(), e.field()), (kind, field), "{tag}: {e}");
     }
 }
+
+/// Regression: an Aseprite job whose range starts after sheet frame 0
+/// (the artist tweens frames 2-4, posed from frame 1) used to build a
+/// request the engine refused ("the first keyframe must be frame 0").
+/// Now the request's keyframes keep the sheet's frame numbers and the run
+/// writes exactly `frame_0001.png ..= frame_0003.png`.
+#[test]
+fn regression_a_job_starting_after_frame_0_runs_and_keeps_the_sheet_numbers() {
+    let t = authored_job("late", "keyed.json");
+    fs::write(
+        t.0.join("job.json"),
+        json!({"format": "pixtween/1-aseprite", "sheet": "sheet.json", "source_frame": 0,
+               "frames": {"from": 1, "to": 3}, "method": "bresenham"})
+        .to_string(),
+    )
+    .unwrap();
+    let work = t.0.join(".work");
+    let prep = job::prepare(&t.0, &work).unwrap_or_else(|e| panic!("prepare: {e}"));
+    let req: Value = serde_json::from_str(&fs::read_to_string(&prep.request).unwrap()).unwrap();
+    let frames: Vec<u64> = req["keyframes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|k| k["frame"].as_u64().unwrap())
+        .collect();
+    assert_eq!(frames, vec![1, 3], "{req}");
+    let out = t.0.join("out");
+    let summary = pixtween::pipeline::run_request_file(
+        &prep.request,
+        &out,
+        None,
+        &pixtween::pipeline::no_progress,
+    )
+    .unwrap_or_else(|e| panic!("run: {e}"));
+    let mut files: Vec<String> = fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("frame_"))
+        .collect();
+    files.sort();
+    assert_eq!(
+        files,
+        vec!["frame_0001.png", "frame_0002.png", "frame_0003.png"],
+        "{summary:?}"
+    );
+}

@@ -422,3 +422,31 @@ fn regression_lilwiz_outline_stays_attached_to_its_dark_blocks() {
         );
     }
 }
+
+/// A tween whose first keyframe is frame 3 is the same motion as one
+/// starting at frame 0, numbered from 3: same images, frames 3..=7.
+#[test]
+fn a_tween_may_start_at_a_later_frame() {
+    let base = demo(Method::Optimized);
+    let moved: Vec<Point> = base
+        .anchors
+        .iter()
+        .map(|p| *p + Vector::new(0.0, -2.0))
+        .collect();
+    let from0 = with_keys(&base, &[(0, base.anchors.clone()), (4, moved.clone())]);
+    let from3 = with_keys(&base, &[(3, base.anchors.clone()), (7, moved)]);
+    let a = tween(&from0, &no_progress).expect("tween from 0");
+    let b = tween(&from3, &no_progress).expect("tween from 3");
+    let numbers: Vec<u32> = b.frames.iter().map(|f| f.frame).collect();
+    assert_eq!(numbers, vec![3, 4, 5, 6, 7]);
+    assert_eq!(a.frames.len(), b.frames.len());
+    for (fa, fb) in a.frames.iter().zip(&b.frames) {
+        assert_eq!(
+            first_difference(&fa.image, &fb.image),
+            None,
+            "frame {} vs {}",
+            fa.frame,
+            fb.frame
+        );
+    }
+}

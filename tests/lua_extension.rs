@@ -2000,7 +2000,6 @@ fn layered_rerun_keeps_the_hand_edits_of_each_tween_layer() {
 }
 
 #[test]
-#[ignore = "needs locked+layers2 joined: src/protocol/aseprite.rs calls locked_entries(.., &[]) so layered jobs refuse locked[].layer"]
 fn layered_rerun_keeps_the_hand_edits_with_the_real_daemon() {
     let root = temp_dir("e2e-real-layers-locks");
     let _daemon = RealDaemon::start(&root);

@@ -492,12 +492,6 @@ fn keyframes_out_of_order_or_duplicated() {
         "after 6, found 6",
     );
     expect_err(
-        parse(&with_keyframes(r#"[{"frame": 2}]"#)),
-        BR,
-        Some("keyframes[0].frame"),
-        "the first keyframe must be frame 0",
-    );
-    expect_err(
         parse(&with_keyframes("[]")),
         BR,
         Some("keyframes"),

@@ -1174,6 +1174,8 @@ fn convert_layered_job(
                 let mut one = job.clone();
                 one.layers = None;
                 one.sheet = layer.sheet.clone();
+                // Layer locks are checked below, against the layer names.
+                one.locked = Vec::new();
                 let c = convert_limited(
                     &one,
                     job_file,
@@ -1237,7 +1239,31 @@ fn convert_layered_job(
         conv.source = stacked;
     }
     conv.layers = images;
+    if !job.locked.is_empty() {
+        let range = sidecar_range(&conv.sidecar)?;
+        let names: Vec<&str> = layers.iter().map(|l| l.name.as_str()).collect();
+        let locked = locked_entries(job, job_file, range, &names)?;
+        if let Some(req) = conv.request.as_object_mut() {
+            req.insert("locked".into(), Value::Array(locked));
+        }
+        resolve_locked(job, job_file, resolve, &mut conv)?;
+    }
     Ok(conv)
+}
+
+/// The frame range a conversion produced, as its sidecar records it.
+fn sidecar_range(sidecar: &Value) -> Result<FrameRange> {
+    let get = |k: &str| {
+        sidecar
+            .get(k)
+            .and_then(Value::as_u64)
+            .and_then(|v| u32::try_from(v).ok())
+            .ok_or_else(|| Error::Internal(format!("aseprite sidecar without `{k}`")))
+    };
+    Ok(FrameRange {
+        from: get("from")?,
+        to: get("to")?,
+    })
 }
 
 #[cfg(test)]

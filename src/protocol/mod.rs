@@ -48,7 +48,7 @@ pub struct Limits {
     pub max_side: u32,
     /// Largest `width × height` of a sprite, a mask or the output canvas.
     pub max_pixels: u64,
-    /// Largest number of output frames (last keyframe's frame + 1).
+    /// Frame numbers stay below this, so it also bounds the output frames.
     pub max_frames: u32,
     /// Largest `frames × canvas width × canvas height` of one run: every
     /// frame is held in memory (with its inverse map) until it is written.

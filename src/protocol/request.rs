@@ -165,7 +165,7 @@ pub const MAX_LAYER_NAME_CHARS: usize = 64;
 /// against its feature lines.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct LockSpec {
-    /// Output frame number, `0 ..= last keyframe's frame`.
+    /// Output frame number, `first ..= last keyframe's frame`.
     pub frame: u32,
     /// The frame's PNG (the output canvas size), resolved against the
     /// request file's folder.
@@ -186,7 +186,8 @@ pub struct Request {
     pub layers: Vec<LayerSpec>,
     /// Anchor names and rest positions, sorted by name (byte order).
     pub anchors: Vec<(String, Point)>,
-    /// At least one; frames strictly increase and the first is frame 0.
+    /// At least one; frames strictly increase. The first keyframe's frame is
+    /// the first output frame (usually 0).
     pub keyframes: Vec<Keyframe>,
     pub method: Method,
     pub features: FeatureSpec,
@@ -198,9 +199,12 @@ pub struct Request {
 }
 
 impl Request {
-    /// Number of output frames: the last keyframe's frame + 1.
+    /// Number of output frames: first to last keyframe, both included.
     pub fn frame_count(&self) -> u32 {
-        self.keyframes.last().map_or(0, |k| k.frame + 1)
+        match (self.keyframes.first(), self.keyframes.last()) {
+            (Some(first), Some(last)) => last.frame - first.frame + 1,
+            _ => 0,
+        }
     }
 
     /// The index of the anchor called `name`.
@@ -720,6 +724,7 @@ impl Parser<'_> {
         let Json::Arr(items) = value else {
             return Err(self.type_err("locked", "an array of locked frames", value));
         };
+        let first = keyframes.first().map_or(0, |k| k.frame);
         let last = keyframes.last().map_or(0, |k| k.frame);
         if items.len() > self.limits.max_frames as usize {
             return Err(self.too_large(
@@ -742,11 +747,11 @@ impl Parser<'_> {
             let frame_path = obj.child("frame");
             let frame_v = self.required(&obj, "frame", "an output frame number")?;
             let frame = self.integer(&frame_path, frame_v, 0, i128::from(u32::MAX), false)?;
-            if frame > i128::from(last) {
+            if frame < i128::from(first) || frame > i128::from(last) {
                 return Err(self.err(
                     &frame_path,
                     format!(
-                        "frame {frame} is outside the animation: expected an output frame in 0..={last} (up to the last keyframe)"
+                        "frame {frame} is outside the animation: expected an output frame in {first}..={last} (first to last keyframe)"
                     ),
                 ));
             }
@@ -949,12 +954,6 @@ impl Parser<'_> {
             let frame_v = self.required(&obj, "frame", "an integer frame number")?;
             let frame = self.integer(&frame_path, frame_v, 0, max_frame, true)? as u32;
             match out.last() {
-                None if frame != 0 => {
-                    return Err(self.err(
-                        &frame_path,
-                        format!("the first keyframe must be frame 0, found {frame}"),
-                    ));
-                }
                 Some(prev) if frame <= prev.frame => {
                     return Err(self.err(
                         &frame_path,
