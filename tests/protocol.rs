@@ -1163,3 +1163,134 @@ fn staged_dir_drop_removes_everything() {
     assert_eq!(listing(&dir.join("nested")), ["run2"]);
     assert!(listing(&out).is_empty());
 }
+
+// ---------------------------------------------------------------------------
+// locked frames (issue 7)
+
+#[test]
+fn locked_frames_snapshot_and_round_trip() {
+    let r = parse(&minimal(
+        r#", "keyframes": [{"frame": 0}, {"frame": 6}], "locked": [{"frame": 3, "file": "edits/frame3.png"}, {"frame": 0, "file": "f0.png"}]"#,
+    ))
+    .unwrap();
+    assert_eq!(r.locked.len(), 2);
+    assert_eq!(r.locked[0].frame, 3);
+    assert_eq!(r.locked[0].file, Path::new("jobs/walk/edits/frame3.png"));
+    assert_eq!(r.locked[0].layer, None);
+    check_golden("locked.canonical.json", &r.to_canonical_json());
+    let here = Path::new("request.json");
+    let again = parse_request_str(&r.to_canonical_json(), here, &Limits::default()).unwrap();
+    assert_eq!(again.locked, r.locked);
+
+    let mut result = ResultFile::new(
+        Method::Optimized,
+        ResultFile::frames_for(2, &[0, 1]),
+        FeatureStats {
+            threshold: Some(20),
+            lines: 6,
+            junctions: 0,
+        },
+        Timings::default(),
+    );
+    result.locked = vec![
+        pixtween::protocol::ResultLocked {
+            frame: 1,
+            layer: None,
+            unmatched_lines: vec![2, 5],
+        },
+        pixtween::protocol::ResultLocked {
+            frame: 0,
+            layer: Some("lines".into()),
+            unmatched_lines: vec![],
+        },
+    ];
+    let text = result.to_json_string();
+    check_golden("result-locked.json", &text);
+    let back: ResultFile = serde_json::from_str(&text).unwrap();
+    assert_eq!(back, result);
+}
+
+#[test]
+fn bad_locked_frames() {
+    let keys = r#", "keyframes": [{"frame": 0}, {"frame": 6}]"#;
+    let with = |locked: &str| parse(&minimal(&format!(r#"{keys}, "locked": {locked}"#)));
+    expect_err(
+        with(r#"[{"frame": 7, "file": "a.png"}]"#),
+        BR,
+        Some("locked[0].frame"),
+        "frame 7 is outside the animation: expected an output frame in 0..=6",
+    );
+    expect_err(
+        with(r#"[{"frame": 2, "file": "a.png"}, {"frame": 2, "file": "b.png"}]"#),
+        BR,
+        Some("locked[1].frame"),
+        "frame 2 is already locked by locked[0]",
+    );
+    expect_err(
+        with(r#"[{"frame": 1.5, "file": "a.png"}]"#),
+        BR,
+        Some("locked[0].frame"),
+        "expected an integer",
+    );
+    expect_err(
+        with(r#"[{"frame": 1}]"#),
+        BR,
+        Some("locked[0].file"),
+        "missing required field",
+    );
+    expect_err(
+        with(r#"[{"frame": 1, "file": ""}]"#),
+        BR,
+        Some("locked[0].file"),
+        "non-empty file path",
+    );
+    expect_err(
+        with(r#"[{"frame": 1, "file": "a.png", "layer": "lines"}]"#),
+        BR,
+        Some("locked[0].layer"),
+        "only for a request with `layers`",
+    );
+    expect_err(
+        with(r#"[{"frame": 1, "file": "a.png", "fram": 2}]"#),
+        BR,
+        Some("locked[0].fram"),
+        "unknown field",
+    );
+    expect_err(with(r#"{"frame": 1}"#), BR, Some("locked"), "an array");
+    // With layers, `layer` is required and names a layer.
+    let layered = |locked: &str| {
+        parse(&format!(
+            r#"{{"format": "pixtween/1", "layers": [{{"name": "ink", "source": "i.png", "role": "lines"}}, {{"name": "flat", "source": "f.png"}}],
+                "anchors": {{"a": {{"x": 1, "y": 2}}}}{keys}, "locked": {locked}}}"#
+        ))
+    };
+    expect_err(
+        layered(r#"[{"frame": 1, "file": "a.png"}]"#),
+        BR,
+        Some("locked[0].layer"),
+        "missing required field",
+    );
+    expect_err(
+        layered(r#"[{"frame": 1, "file": "a.png", "layer": "ink2"}]"#),
+        BR,
+        Some("locked[0].layer"),
+        "one of the layer names \"ink\", \"flat\"",
+    );
+    expect_err(
+        layered(
+            r#"[{"frame": 1, "file": "a.png", "layer": "ink"}, {"frame": 1, "file": "b.png", "layer": "ink"}]"#,
+        ),
+        BR,
+        Some("locked[1].frame"),
+        "frame 1 of layer \"ink\" is already locked",
+    );
+    let ok = layered(r#"[{"frame": 1, "file": "a.png", "layer": "ink"}, {"frame": 1, "file": "b.png", "layer": "flat"}]"#).unwrap();
+    assert_eq!(ok.locked[1].layer.as_deref(), Some("flat"));
+    let again = parse_request_str(
+        &ok.to_canonical_json(),
+        Path::new("r.json"),
+        &Limits::default(),
+    )
+    .unwrap();
+    assert_eq!(again.locked.len(), 2);
+}
