@@ -858,36 +858,9 @@ pub fn convert_job_limited(
     if let Some(layers) = &job.layers {
         return convert_layered_job(&job, layers, job_file, resolve, limits);
     }
-    let sheet_file = resolve(&job.sheet, job_file, "sheet")?;
-    let len = std::fs::metadata(&sheet_file)
-        .map_err(|e| Error::io(&sheet_file, e))?
-        .len();
-    if len > limits.max_json_bytes {
-        return Err(Error::too_large(
-            &sheet_file,
-            None,
-            format!("larger than {} bytes", limits.max_json_bytes),
-        ));
-    }
-    let text = read_text_limited(&sheet_file, limits.max_json_bytes)?;
-    let sheet = parse_sheet(&text, &sheet_file)?;
-    let image_name = sheet_image_name(&sheet, &job.sheet);
-    let sheet_dir = Path::new(&job.sheet).parent().unwrap_or(Path::new(""));
-    let image_rel = sheet_dir.join(&image_name);
-    let image_rel = image_rel.to_string_lossy();
-    let image_file = resolve(&image_rel, &sheet_file, "meta.image")?;
-    let image = load_png_limited(&image_file, limits)?;
-    let mask = match job.features.as_ref().and_then(|f| f.get("mask")) {
-        Some(Value::String(m)) => Some(resolve(m, job_file, "features.mask")?),
-        Some(_) => {
-            return Err(Error::request(
-                job_file,
-                Some("features.mask".to_string()),
-                "must be a file name",
-            ));
-        }
-        None => None,
-    };
+    let (sheet, sheet_file) = load_sheet(&job.sheet, job_file, "sheet", resolve, limits)?;
+    let image = load_sheet_image(&sheet, &job.sheet, &sheet_file, resolve, limits)?;
+    let mask = resolve_mask(&job, job_file, resolve)?;
     let mut conv = convert_limited(&job, job_file, &sheet, &sheet_file, &image, mask, limits)?;
     resolve_locked(&job, job_file, resolve, &mut conv)?;
     Ok(conv)
@@ -1058,6 +1031,23 @@ fn check_sheet_or_layers(raw: &Value, job_file: &Path, limits: &Limits) -> Resul
     Ok(())
 }
 
+/// The job's `features.mask` file resolved inside the job folder, if any.
+fn resolve_mask(
+    job: &AsepriteJob,
+    job_file: &Path,
+    resolve: Resolve<'_>,
+) -> Result<Option<PathBuf>> {
+    match job.features.as_ref().and_then(|f| f.get("mask")) {
+        Some(Value::String(m)) => Ok(Some(resolve(m, job_file, "features.mask")?)),
+        Some(_) => Err(Error::request(
+            job_file,
+            Some("features.mask".to_string()),
+            "must be a file name",
+        )),
+        None => Ok(None),
+    }
+}
+
 /// Reads sheet JSON `rel` (named by `file` at `field`) within the limits.
 fn load_sheet(
     rel: &str,
@@ -1139,17 +1129,7 @@ fn convert_layered_job(
     resolve: Resolve<'_>,
     limits: &Limits,
 ) -> Result<Conversion> {
-    let mask = match job.features.as_ref().and_then(|f| f.get("mask")) {
-        Some(Value::String(m)) => Some(resolve(m, job_file, "features.mask")?),
-        Some(_) => {
-            return Err(Error::request(
-                job_file,
-                Some("features.mask".to_string()),
-                "must be a file name",
-            ));
-        }
-        None => None,
-    };
+    let mask = resolve_mask(job, job_file, resolve)?;
     let mut conv: Option<Conversion> = None;
     let mut first: Option<Sheet> = None;
     let mut images: Vec<(String, image::RgbaImage)> = Vec::with_capacity(layers.len());
