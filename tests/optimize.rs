@@ -669,6 +669,57 @@ fn fast_shape_metric_is_bit_identical() {
     }
 }
 
+// ------------------------------------------------------------------ fill
+
+/// The knight's visor (docs/compare-knight-nod.png, frames 2-4): a dark
+/// area one pixel inside an outline that the optimizer moves outwards by
+/// one pixel. The gap pixel between them was on no line before or after, so
+/// it keeps its own (interior) sample, the vacated pixel takes the interior
+/// colour from its own side, and the dark area neither grows nor merges
+/// with the outline.
+#[test]
+fn a_moved_outline_does_not_eat_the_dark_area_beside_it() {
+    use pixtween::optimize::fill::settle_vacated;
+    use pixtween::raster::Sprite;
+    use pixtween::raster::bresenham::RasterLine;
+    const K: [u8; 4] = [2, 2, 2, 255];
+    const G: [u8; 4] = [127, 162, 173, 255];
+    let palette = [('K', K), ('g', G), ('v', K)];
+    // The frame as settle_vacated gets it: the fill with the optimized
+    // lines drawn. Column 2 is the initial left outline, column 1 the
+    // optimized one; the visor `v` (a dark area, not a line) is columns
+    // 4-6. The fill under the initial outline sampled the visor (an
+    // ambiguous sample on the deformed outline itself).
+    let rows = [
+        "..KKKKKK.",
+        ".KvgvvvgK",
+        ".KvgvvvgK",
+        ".KvgvvvgK",
+        ".KvgvvvgK",
+        "..KKKKKK.",
+    ];
+    let mut image = Sprite::from_ascii(&rows, &palette);
+    let line = |xs: &[(i32, i32)]| RasterLine {
+        pixels: xs.iter().map(|&(x, y)| Pixel::new(x, y)).collect(),
+        colours: vec![K; xs.len()],
+    };
+    let top: Vec<(i32, i32)> = (2..8).map(|x| (x, 0)).collect();
+    let bottom: Vec<(i32, i32)> = (2..8).map(|x| (x, 5)).collect();
+    let right: Vec<(i32, i32)> = (1..5).map(|y| (8, y)).collect();
+    let left_before: Vec<(i32, i32)> = (1..5).map(|y| (2, y)).collect();
+    let left_after: Vec<(i32, i32)> = (1..5).map(|y| (1, y)).collect();
+    let initial = [line(&top), line(&bottom), line(&right), line(&left_before)];
+    let optimized = [line(&top), line(&bottom), line(&right), line(&left_after)];
+    settle_vacated(&mut image, &initial, &optimized);
+    for y in 1..5 {
+        let p = |x| image.get(Pixel::new(x, y));
+        assert_eq!(p(3), G, "row {y}: the gap pixel keeps its interior sample");
+        assert_eq!(p(2), G, "row {y}: the vacated pixel takes the gap's colour");
+        assert_eq!(p(4), K, "row {y}: the visor stays");
+        assert_eq!(p(0), [0; 4], "row {y}: outside stays transparent");
+    }
+}
+
 #[test]
 #[ignore = "scratch: prints statistics"]
 fn scratch_stats() {
@@ -789,6 +840,43 @@ fn quality_table() {
                 extra.iter().max().unwrap(),
                 flicker(&imgs, dark)
             );
+        }
+    }
+}
+
+#[test]
+#[ignore = "scratch: prints a sprite's nod frames as text"]
+fn scratch_ascii_nod() {
+    let path = std::env::var("SPRITE").unwrap_or("/work/shared/sprites/na_knight.png".into());
+    let s =
+        pixtween::raster::io::read_png(std::path::Path::new(&path), &Default::default()).unwrap();
+    for m in [Method::Bresenham, Method::Optimized] {
+        let input = pixtween::quality::nod_input(&s, 30f64.to_radians(), 7, m);
+        let t = tween(&input, &no_progress).unwrap();
+        let lines = t.lines.as_ref().unwrap();
+        for (n, f) in t.frames.iter().enumerate() {
+            println!("{m} frame {n}");
+            let on: std::collections::BTreeSet<Pixel> = lines.frames[n]
+                .lines
+                .iter()
+                .flat_map(|l| l.pixels.iter().copied())
+                .collect();
+            for y in 0..f.image.height() as i32 {
+                let row: String = (0..f.image.width() as i32)
+                    .map(|x| {
+                        let p = Pixel::new(x, y);
+                        let c = f.image.get(p);
+                        let dark = c[3] > 0 && c[0] < 80 && c[1] < 80 && c[2] < 80;
+                        match (on.contains(&p), dark, c[3] > 0) {
+                            (true, _, _) => '#',
+                            (false, true, _) => 'd',
+                            (false, false, true) => '.',
+                            _ => ' ',
+                        }
+                    })
+                    .collect();
+                println!("{row}");
+            }
         }
     }
 }

@@ -12,17 +12,31 @@
 //! inside.
 //!
 //! A line moved by two pixels also puts a pixel that was never on a line on
-//! the other side of it. So [`settle_vacated`] recolours the *unsettled*
-//! pixels: the vacated ones and every non-line pixel within one pixel
-//! (Chebyshev) of a changed pixel (vacated, or newly on a line). Each takes
-//! the colour of the nearest *settled* pixel (every other non-line pixel)
-//! that it reaches by 4-connected steps through non-line pixels of the
-//! optimized frame: the optimized lines are 8-connected, so such steps
-//! never cross a line, and the colour comes from the pixel's own side. One
-//! breadth-first search runs from all settled pixels at once (sources in
-//! row-major order, neighbours east, south, west, north), so ties are
-//! broken the same way on every run. An unsettled pixel that reaches no
-//! settled pixel keeps its sample. Away from moved lines nothing changes.
+//! the other side of it. So [`settle_vacated`] looks again at the
+//! *unsettled* pixels: the vacated ones and every non-line pixel within one
+//! pixel (Chebyshev) of a changed pixel (vacated, or newly on a line); all
+//! other non-line pixels are *settled*. It works in two steps:
+//!
+//! 1. **Keep.** An unsettled pixel on neither line (not vacated) that
+//!    reaches a settled pixel by 4-connected steps through pixels on
+//!    neither the initial nor the optimized lines is on the same side of
+//!    both (8-connected lines stop 4-connected steps), so its sample is
+//!    right and is kept; it becomes settled. Without this step a pixel next
+//!    to a moved line would take the colour of whatever settled pixel is
+//!    nearest, and a dark area (a visor, an eye) one pixel from a line that
+//!    moved would grow into the gap between them and merge with the line.
+//! 2. **Recolour.** Every pixel still unsettled (vacated, or enclosed
+//!    between the initial and the optimized line: it changed sides) takes
+//!    the colour of the nearest settled pixel that it reaches by
+//!    4-connected steps through non-line pixels of the optimized frame:
+//!    the optimized lines are 8-connected, so such steps never cross a
+//!    line, and the colour comes from the pixel's own side.
+//!
+//! Both steps are breadth-first searches from all settled pixels at once
+//! (sources in row-major order, neighbours east, south, west, north), so
+//! ties are broken the same way on every run. An unsettled pixel that
+//! reaches no settled pixel keeps its sample. Away from moved lines nothing
+//! changes.
 
 use std::collections::VecDeque;
 
@@ -67,36 +81,41 @@ pub fn settle_vacated(image: &mut Sprite, initial: &[RasterLine], optimized: &[R
             }
         }
     }
-    let mut queue: VecDeque<usize> = VecDeque::new();
-    for (i, s) in state.iter().enumerate() {
-        if *s == 0 {
-            queue.push_back(i);
-        }
-    }
     if !any_vacated {
         return;
     }
+    let neighbours = |i: usize| {
+        let (x, y) = (i % w, i / w);
+        [
+            (x + 1 < w).then(|| i + 1),
+            (y + 1 < h).then(|| i + w),
+            (x > 0).then(|| i - 1),
+            (y > 0).then(|| i - w),
+        ]
+        .into_iter()
+        .flatten()
+    };
+    // Step 1: unsettled pixels on neither line that reach a settled pixel
+    // without crossing either line keep their sample.
+    let mut queue: VecDeque<usize> = (0..w * h).filter(|&i| state[i] == 0).collect();
+    while let Some(i) = queue.pop_front() {
+        for j in neighbours(i) {
+            if state[j] == 1 && !on_initial[j] {
+                state[j] = 0;
+                queue.push_back(j);
+            }
+        }
+    }
+    // Step 2: the rest take the colour of the nearest settled pixel.
+    let mut queue: VecDeque<usize> = (0..w * h).filter(|&i| state[i] == 0).collect();
     let pixels = image.pixels_mut();
     while let Some(i) = queue.pop_front() {
-        let (x, y) = (i % w, i / w);
-        let mut visit = |j: usize| {
+        for j in neighbours(i) {
             if state[j] == 1 {
                 state[j] = 0;
                 pixels[j] = pixels[i];
                 queue.push_back(j);
             }
-        };
-        if x + 1 < w {
-            visit(i + 1);
-        }
-        if y + 1 < h {
-            visit(i + w);
-        }
-        if x > 0 {
-            visit(i - 1);
-        }
-        if y > 0 {
-            visit(i - w);
         }
     }
 }
