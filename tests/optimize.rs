@@ -880,3 +880,88 @@ fn scratch_ascii_nod() {
         }
     }
 }
+
+#[test]
+#[ignore = "scratch: where the nod flickers"]
+fn scratch_flicker_nod() {
+    use pixtween::quality::{Outline, flicker, nod_input};
+    let dir = std::env::var("SPRITES").unwrap_or("/work/shared/sprites".into());
+    let verbose = std::env::var("VERBOSE").is_ok();
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "png"))
+        .collect();
+    files.sort();
+    let only = std::env::var("ONLY").ok();
+    let (mut tot_line, mut tot_fill) = (0, 0);
+    for f in files {
+        let name = f.file_name().unwrap().to_string_lossy().into_owned();
+        if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
+            continue;
+        }
+        let s = pixtween::raster::io::read_png(&f, &Default::default()).unwrap();
+        let outline = Outline::of_source(&s, &pixtween::lines::FeatureSource::Auto).unwrap();
+        let dark = |c: [u8; 4]| outline.is_dark(c);
+        let mut row = format!("{name:28}");
+        for m in [Method::Rotsprite, Method::Bresenham, Method::Optimized] {
+            let t = tween(&nod_input(&s, 30f64.to_radians(), 7, m), &no_progress).unwrap();
+            let imgs: Vec<_> = t.frames.iter().map(|f| f.image.clone()).collect();
+            row += &format!(" {m} {:4}", flicker(&imgs, dark));
+            if m != Method::Optimized {
+                continue;
+            }
+            let lines = t.lines.as_ref().unwrap();
+            let (mut on_line, mut off_line) = (0, 0);
+            for n in 1..imgs.len() - 1 {
+                let on: std::collections::BTreeSet<Pixel> = lines.frames[n]
+                    .lines
+                    .iter()
+                    .flat_map(|l| l.pixels.iter().copied())
+                    .collect();
+                let near = |k: usize, p: Pixel| {
+                    lines.frames[k].lines.iter().any(|l| l.pixels.contains(&p))
+                };
+                let mut text = Vec::new();
+                for y in 0..imgs[n].height() as i32 {
+                    let mut r = String::new();
+                    for x in 0..imgs[n].width() as i32 {
+                        let p = Pixel::new(x, y);
+                        let d = |k: usize| dark(imgs[k].get(p));
+                        let fl = d(n - 1) == d(n + 1) && d(n) != d(n - 1);
+                        let line_any = on.contains(&p) || near(n - 1, p) || near(n + 1, p);
+                        if fl {
+                            if line_any {
+                                on_line += 1
+                            } else {
+                                off_line += 1
+                            }
+                        }
+                        r.push(match (fl, d(n), on.contains(&p)) {
+                            (true, true, _) => '+',
+                            (true, false, _) => '-',
+                            (false, _, true) => '#',
+                            (false, true, false) => 'd',
+                            _ if imgs[n].get(p)[3] > 0 => '.',
+                            _ => ' ',
+                        });
+                    }
+                    if !r.trim().is_empty() {
+                        text.push(r);
+                    }
+                }
+                if verbose {
+                    println!("{name} frame {n}");
+                    for r in text {
+                        println!("  {r}");
+                    }
+                }
+            }
+            tot_line += on_line;
+            tot_fill += off_line;
+            row += &format!(" (line {on_line} / fill {off_line})");
+        }
+        println!("{row}");
+    }
+    println!("total: line {tot_line} / fill {tot_fill}");
+}

@@ -10,7 +10,7 @@ use super::metrics::temporal::TemporalState;
 use super::metrics::{LineEnergy, LineReference, TemporalRef, Weights, jaggy, line_energy};
 use super::operators::{Ctx, Grid, Op, candidates};
 use super::topology::{LineState, Topology};
-use crate::geom::Pixel;
+use crate::geom::{Pixel, Point};
 use crate::pipeline::FrameLines;
 
 /// A decrease smaller than this is no decrease (floating-point noise).
@@ -236,6 +236,9 @@ pub struct FrameTrace {
     /// Candidate line energies computed in the line pass and in the
     /// junction pass (a measure of the work done).
     pub line_evaluations: usize,
+    /// Transplants applied (stretches of a line taken from a neighbouring
+    /// frame).
+    pub transplants: usize,
     pub junction_evaluations: usize,
 }
 
@@ -365,6 +368,20 @@ pub fn refine_frame(
         grid.apply(&s.pixels, false);
         states[m] = s;
     }
+
+    // Transplants: stretches of a line taken from the same line in a
+    // neighbouring frame, then the line pass again on that line.
+    let donors: Vec<&FrameLines> = previous.into_iter().chain(next).collect();
+    transplant_pass(
+        frame,
+        &donors,
+        &mut states,
+        &mut grid,
+        &mut energies,
+        &mut total,
+        &mut trace,
+        &problem,
+    );
 
     // Junction optimization.
     let lines_at: Vec<Vec<usize>> = (0..junctions.len()).map(|j| topology.lines_at(j)).collect();
@@ -713,4 +730,219 @@ fn reroute_side(to: Pixel, chain: &[(Pixel, bool)]) -> Option<Vec<(Pixel, bool)>
     let mut out = vec![(bridge, false)];
     out.extend_from_slice(chain);
     Some(out)
+}
+
+/// The transplant step of [`refine_frame`] (module doc of [`super`]): for
+/// each non-frozen line, in line order, the best legal candidate of
+/// [`transplants`] from the same line in each donor frame (as it is, and
+/// shifted by [`reference_shift`]) is applied while it lowers the line's
+/// energy; a line that changed then runs the greedy line pass again.
+#[allow(clippy::too_many_arguments)]
+fn transplant_pass<'a>(
+    frame: &FrameLines,
+    sources: &[&FrameLines],
+    states: &mut [LineState],
+    grid: &mut Grid,
+    energies: &mut [f64],
+    total: &mut f64,
+    trace: &mut FrameTrace,
+    problem: &impl Fn(usize) -> LineProblem<'a>,
+) {
+    for m in 0..states.len() {
+        if states[m].frozen {
+            continue;
+        }
+        let mut donors: Vec<Vec<Pixel>> = Vec::new();
+        for f in sources {
+            let Some(l) = f.lines.get(m) else { continue };
+            for d in [
+                (0, 0),
+                reference_shift(&f.references[m], &frame.references[m]),
+            ] {
+                let q: Vec<Pixel> = l.pixels.iter().map(|p| p.offset(d.0, d.1)).collect();
+                if !donors.contains(&q) {
+                    donors.push(q);
+                }
+            }
+        }
+        let mut changed = false;
+        for _ in 0..16 {
+            let base = sorted(&states[m].pixels);
+            let ctx = Ctx {
+                grid,
+                baseline: &base,
+                junctions: &states[m].junction_pixels,
+                closed: states[m].closed,
+                shared: None,
+            };
+            let mut best: Option<(f64, Vec<Pixel>, Vec<bool>)> = None;
+            let mut cands = Vec::new();
+            for q in &donors {
+                transplants(&states[m].pixels, &states[m].fixed, q, &mut cands);
+            }
+            for (new, fixed, from, to) in cands {
+                if !(from..to).all(|k| ctx.new_pixel_ok(&new, k, new[k])) {
+                    continue;
+                }
+                trace.line_evaluations += 1;
+                let e = problem(m).energy(&new);
+                if e < energies[m] - MIN_DECREASE && best.as_ref().is_none_or(|b| e < b.0) {
+                    best = Some((e, new, fixed));
+                }
+            }
+            let Some((e, new, fixed)) = best else { break };
+            grid.apply(&states[m].pixels, true);
+            grid.apply(&new, false);
+            states[m].pixels = new;
+            states[m].fixed = fixed;
+            *total += e - energies[m];
+            energies[m] = e;
+            trace.energy.push(*total);
+            trace.transplants += 1;
+            changed = true;
+        }
+        if changed {
+            let base = sorted(&states[m].pixels);
+            let mut s = states[m].clone();
+            let steps = greedy_line(
+                &mut s,
+                &problem(m),
+                grid,
+                &base,
+                energies[m],
+                None,
+                &mut trace.line_evaluations,
+            );
+            for e in &steps {
+                *total += e - energies[m];
+                energies[m] = *e;
+                trace.energy.push(*total);
+            }
+            trace.line_steps += steps.len();
+            grid.apply(&states[m].pixels, true);
+            grid.apply(&s.pixels, false);
+            states[m] = s;
+        }
+    }
+}
+
+/// The whole-pixel shift that best carries a line's reference in another
+/// frame onto its reference in this one: the rounded mean displacement of
+/// the polyline points.
+fn reference_shift(from: &[Point], to: &[Point]) -> (i32, i32) {
+    let n = from.len().min(to.len());
+    if n == 0 {
+        return (0, 0);
+    }
+    let (mut dx, mut dy) = (0.0, 0.0);
+    for (a, b) in from.iter().zip(to) {
+        dx += b.x - a.x;
+        dy += b.y - a.y;
+    }
+    let k = n as f64;
+    let r = |v: f64| {
+        let v = (v / k).round();
+        if v.is_finite() {
+            v.clamp(-64.0, 64.0) as i32
+        } else {
+            0
+        }
+    };
+    (r(dx), r(dy))
+}
+
+/// Transplant candidates of `path` from a donor path `donor` (the same
+/// line in a neighbouring frame, possibly shifted): wherever the path
+/// leaves the donor at a shared pixel and meets it again at a later donor
+/// pixel, the stretch in between (free pixels only) replaced by the
+/// donor's; and once from the first shared pixel to the last. Each is
+/// `(new path, new fixed flags, new pixels' range in the new path)`.
+fn transplants(
+    path: &[Pixel],
+    fixed: &[bool],
+    donor: &[Pixel],
+    out: &mut Vec<(Vec<Pixel>, Vec<bool>, usize, usize)>,
+) {
+    let mut index: Vec<(Pixel, usize)> = donor.iter().enumerate().map(|(i, p)| (*p, i)).collect();
+    index.sort();
+    index.dedup_by_key(|e| e.0);
+    let hits: Vec<(usize, usize)> = path
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| {
+            index
+                .binary_search_by_key(p, |e| e.0)
+                .ok()
+                .map(|k| (i, index[k].1))
+        })
+        .collect();
+    let mut push = |(i0, a): (usize, usize), (j0, b): (usize, usize)| {
+        if b <= a || (j0 == i0 + 1 && b == a + 1) || b - a > 2 * (j0 - i0) + 4 {
+            return;
+        }
+        if fixed[i0 + 1..j0].iter().any(|f| *f) {
+            return;
+        }
+        if path[i0 + 1..j0] == donor[a + 1..b] {
+            return;
+        }
+        let mut new = path[..=i0].to_vec();
+        new.extend_from_slice(&donor[a + 1..b]);
+        let to = new.len();
+        new.extend_from_slice(&path[j0..]);
+        let mut f = fixed[..=i0].to_vec();
+        f.extend(std::iter::repeat_n(false, b - a - 1));
+        f.extend_from_slice(&fixed[j0..]);
+        out.push((new, f, i0 + 1, to));
+    };
+    for w in hits.windows(2) {
+        push(w[0], w[1]);
+    }
+    if hits.len() > 2 {
+        push(hits[0], hits[hits.len() - 1]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn px(v: &[(i32, i32)]) -> Vec<Pixel> {
+        v.iter().map(|&(x, y)| Pixel::new(x, y)).collect()
+    }
+
+    #[test]
+    fn a_detour_is_replaced_by_the_donor_stretch() {
+        // The path steps down one pixel early; the donor steps later.
+        let path = px(&[(0, 0), (1, 0), (2, 1), (3, 1), (4, 1), (5, 1)]);
+        let donor = px(&[(0, 0), (1, 0), (2, 0), (3, 0), (4, 1), (5, 1)]);
+        let fixed = [true, false, false, false, false, true];
+        let mut out = Vec::new();
+        transplants(&path, &fixed, &donor, &mut out);
+        // Once between consecutive shared pixels, once first to last.
+        assert_eq!(
+            out,
+            vec![
+                (donor.clone(), fixed.to_vec(), 2, 4),
+                (donor.clone(), fixed.to_vec(), 1, 5)
+            ]
+        );
+        // A fixed pixel inside the stretch stops it.
+        let mut pinned = fixed;
+        pinned[2] = true;
+        out.clear();
+        transplants(&path, &pinned, &donor, &mut out);
+        assert!(out.is_empty());
+        // The same path is no candidate.
+        transplants(&donor, &fixed, &donor, &mut out);
+        assert!(out.is_empty());
+    }
+
+    #[test]
+    fn the_reference_shift_is_the_rounded_mean_displacement() {
+        let a = [Point::new(0.0, 0.0), Point::new(4.0, 0.0)];
+        let b = [Point::new(1.4, -0.6), Point::new(5.8, -1.0)];
+        assert_eq!(reference_shift(&a, &b), (2, -1));
+        assert_eq!(reference_shift(&a, &a), (0, 0));
+    }
 }

@@ -34,6 +34,23 @@
 //! and references; recorded in [`Trace::refinement`]). Neither term can go
 //! up, so the sequence objective does not either.
 //!
+//! **Transplants.** The pixel operators move one or two pixels at a time,
+//! and `E_tc` charges little for a span shifted by one pixel, so a frame
+//! can settle in a layout that both neighbours reject (a staircase step
+//! that moves one pixel for one frame and back: one-frame flicker), with
+//! the neighbours' layout one multi-pixel move away. So after the line
+//! pass of every frame (forward pass and refinement), each non-frozen line
+//! also tries *transplants* ([`frame::refine_frame`]): wherever it leaves
+//! the same line of a neighbouring frame (as it is, and moved by the
+//! rounded mean displacement of the reference between the two frames) at
+//! a shared pixel and meets it again later, the free stretch in between is
+//! replaced by the neighbour's (and once from the first shared pixel to
+//! the last). A candidate is taken only if its new pixels pass the
+//! legality rules and it lowers the line's share of the same objective;
+//! the best is applied until none is left, then the greedy line pass runs
+//! again on that line ([`FrameTrace::transplants`]). Each is a descent
+//! step, so `E` still never increases.
+//!
 //! **Which pixels may move.** Junction pixels move only in the junction
 //! pass. Free line ends (a line tip without a junction) never move: the
 //! rounded deformed end point is where the line ends. A line whose initial
