@@ -32,7 +32,13 @@
 //!    the optimized lines are 8-connected, so such steps never cross a
 //!    line, and the colour comes from the pixel's own side.
 //!
-//! Both steps are breadth-first searches from all settled pixels at once
+//! 3. **Closed regions.** A region closed off by lines in which every pixel
+//!    is unsettled (a narrow part, such as an ear, whose outline moved) has
+//!    no settled pixel to learn from: there its opaque samples on neither
+//!    line colour its vacated and transparent pixels the same way, so an
+//!    outline moved outwards leaves no transparent hole inside it.
+//!
+//! All steps are breadth-first searches from all settled pixels at once
 //! (sources in row-major order, neighbours east, south, west, north), so
 //! ties are broken the same way on every run. An unsettled pixel that
 //! reaches no settled pixel keeps its sample. Away from moved lines nothing
@@ -109,6 +115,24 @@ pub fn settle_vacated(image: &mut Sprite, initial: &[RasterLine], optimized: &[R
     // Step 2: the rest take the colour of the nearest settled pixel.
     let mut queue: VecDeque<usize> = (0..w * h).filter(|&i| state[i] == 0).collect();
     let pixels = image.pixels_mut();
+    while let Some(i) = queue.pop_front() {
+        for j in neighbours(i) {
+            if state[j] == 1 {
+                state[j] = 0;
+                pixels[j] = pixels[i];
+                queue.push_back(j);
+            }
+        }
+    }
+    // Step 3: a region closed off by lines that holds no settled pixel (a
+    // narrow part, such as an ear, whose outline moved): its opaque samples
+    // on neither line colour its vacated and transparent pixels.
+    let mut queue: VecDeque<usize> = (0..w * h)
+        .filter(|&i| state[i] == 1 && !on_initial[i] && crate::raster::is_opaque(pixels[i]))
+        .collect();
+    for &i in &queue {
+        state[i] = 0;
+    }
     while let Some(i) = queue.pop_front() {
         for j in neighbours(i) {
             if state[j] == 1 {

@@ -60,6 +60,8 @@ impl LineProblem<'_> {
 pub struct LineEval<'a> {
     problem: LineProblem<'a>,
     temporal: Option<TemporalState>,
+    /// The same for the next frame (refinement sweep).
+    temporal_next: Option<TemporalState>,
     steps: Vec<TurningStep>,
     extrema: Vec<Extremum>,
     cuts: Vec<(usize, usize)>,
@@ -69,6 +71,7 @@ impl<'a> LineEval<'a> {
     pub fn new(problem: LineProblem<'a>, current: &[Pixel]) -> Self {
         LineEval {
             temporal: problem.previous.map(|p| TemporalState::new(p, current)),
+            temporal_next: problem.next.map(|p| TemporalState::new(p, current)),
             problem,
             steps: Vec::new(),
             extrema: Vec::new(),
@@ -79,6 +82,9 @@ impl<'a> LineEval<'a> {
     /// The current line changed.
     pub fn reset(&mut self, current: &[Pixel]) {
         if let Some(t) = &mut self.temporal {
+            t.reset(current);
+        }
+        if let Some(t) = &mut self.temporal_next {
             t.reset(current);
         }
     }
@@ -116,7 +122,11 @@ impl<'a> LineEval<'a> {
             qj,
             tc: self.temporal.as_mut().map(|t| t.evaluate(pixels)),
         };
-        Some(terms.total(w) + self.problem.next_term(pixels))
+        let next = self
+            .temporal_next
+            .as_mut()
+            .map_or(0.0, |t| w.tc * t.evaluate(pixels));
+        Some(terms.total(w) + next)
     }
 }
 
@@ -246,11 +256,23 @@ pub struct FrameTrace {
 /// (none for the first frame: no temporal term).
 pub fn optimize_frame(
     frame: &FrameLines,
+    refs: &[LineReference],
     topology: &Topology,
     previous: Option<&FrameLines>,
     weights: &Weights,
 ) -> (Vec<LineState>, Vec<Pixel>, FrameTrace) {
-    refine_frame(frame, frame, topology, previous, None, weights)
+    refine_frame(frame, refs, frame, topology, previous, None, weights)
+}
+
+/// The references of every line of `frame` (built once per frame and
+/// shared by the forward pass and the refinement sweep).
+pub fn references(frame: &FrameLines) -> Vec<LineReference> {
+    frame
+        .references
+        .iter()
+        .zip(&frame.lines)
+        .map(|(r, l)| LineReference::new(r, &l.pixels))
+        .collect()
 }
 
 /// Optimizes one frame starting from the lines and junctions of `start`
@@ -260,6 +282,7 @@ pub fn optimize_frame(
 /// counts of `E_qj` and the junctions' home pixels stay those of `frame`.
 pub fn refine_frame(
     frame: &FrameLines,
+    refs: &[LineReference],
     start: &FrameLines,
     topology: &Topology,
     previous: Option<&FrameLines>,
@@ -270,14 +293,12 @@ pub fn refine_frame(
         .lines
         .len()
         .min(start.lines.len())
+        .min(refs.len())
         .min(topology.lines.len());
     let mut states: Vec<LineState> = (0..m_count)
         .map(|m| LineState::new(&topology.lines[m], &start.lines[m].pixels, &start.junctions))
         .collect();
     let mut junctions = start.junctions.clone();
-    let refs: Vec<LineReference> = (0..m_count)
-        .map(|m| LineReference::new(&frame.references[m], &frame.lines[m].pixels))
-        .collect();
     let temporal: Vec<Option<TemporalRef>> = (0..m_count)
         .map(|m| {
             previous

@@ -106,6 +106,8 @@ pub mod metrics;
 pub mod operators;
 pub mod topology;
 
+use rayon::prelude::*;
+
 use crate::error::{Error, Result};
 use crate::geom::Pixel;
 use crate::lines::FeatureSet;
@@ -166,6 +168,8 @@ fn run(
         frames: Vec::with_capacity(sequence.frames.len()),
     };
     let mut trace = Trace::default();
+    let refs: Vec<Vec<metrics::LineReference>> =
+        sequence.frames.par_iter().map(frame::references).collect();
     for (n, frame) in sequence.frames.iter().enumerate() {
         if !progress(n) {
             return Err(Error::Cancelled);
@@ -180,7 +184,7 @@ fn run(
             )));
         }
         let (states, junctions, t) =
-            frame::optimize_frame(frame, &topology, out.frames.last(), weights);
+            frame::optimize_frame(frame, &refs[n], &topology, out.frames.last(), weights);
         let lines = states
             .into_iter()
             .zip(&frame.lines)
@@ -198,6 +202,7 @@ fn run(
         let frame = &sequence.frames[n];
         let (states, junctions, t) = frame::refine_frame(
             frame,
+            &refs[n],
             &out.frames[n],
             &topology,
             out.frames.get(n - 1),

@@ -264,10 +264,24 @@ fn tile_sums(
             }
         }
     }
+    // Columns of each row that hold stroke sub-pixels (`lo > hi`: none).
+    // Only those cells change below, so the passes skip the rest.
+    let mut extent = vec![(usize::MAX, 0usize); n];
+    for (v, e) in extent.iter_mut().enumerate() {
+        let row = &grid[v * n..(v + 1) * n];
+        if let Some(lo) = row.iter().position(|&w| w != 0) {
+            let hi = row.iter().rposition(|&w| w != 0).unwrap_or(lo);
+            *e = (lo, hi);
+        }
+    }
     // City-block distance to the nearest outside sub-pixel; outside the
     // window counts as outside.
     for v in 0..n {
-        for u in 0..n {
+        let (lo, hi) = extent[v];
+        if lo > hi {
+            continue;
+        }
+        for u in lo..=hi {
             let i = v * n + u;
             if grid[i] != 0 {
                 let up = if v > 0 { grid[i - n] } else { 0 };
@@ -279,7 +293,11 @@ fn tile_sums(
         }
     }
     for v in (0..n).rev() {
-        for u in (0..n).rev() {
+        let (lo, hi) = extent[v];
+        if lo > hi {
+            continue;
+        }
+        for u in (lo..=hi).rev() {
             let i = v * n + u;
             if grid[i] != 0 {
                 let down = if v + 1 < n { grid[i + n] } else { 0 };
@@ -296,10 +314,26 @@ fn tile_sums(
     let mut sums = vec![0u32; t * t].into_boxed_slice();
     let mut any = false;
     for py in 0..t {
-        for px in 0..t {
+        let rows = m + py * s..m + (py + 1) * s;
+        // The columns this pixel row's sub-rows use.
+        let (lo, hi) = extent[rows.clone()]
+            .iter()
+            .fold((usize::MAX, 0), |(a, b), &(lo, hi)| {
+                if lo > hi {
+                    (a, b)
+                } else {
+                    (a.min(lo), b.max(hi))
+                }
+            });
+        if lo > hi {
+            continue;
+        }
+        let first = lo.saturating_sub(m) / s;
+        let last = ((hi.saturating_sub(m)) / s).min(t - 1);
+        for px in first..=last {
             let mut acc = 0u32;
             for j in 0..s {
-                let row = (m + py * s + j) * n + m + px * s;
+                let row = (rows.start + j) * n + m + px * s;
                 acc += grid[row..row + s]
                     .iter()
                     .map(|&w| u32::from(w))
