@@ -198,11 +198,11 @@ fn run(
         trace.frames.push(t);
     }
     // Refinement sweep: each later frame again, against both neighbours.
-    for n in 1..out.frames.len() {
+    for (n, refs) in refs.iter().enumerate().take(out.frames.len()).skip(1) {
         let frame = &sequence.frames[n];
         let (states, junctions, t) = frame::refine_frame(
             frame,
-            &refs[n],
+            refs,
             &out.frames[n],
             &topology,
             out.frames.get(n - 1),

@@ -276,8 +276,7 @@ fn tile_sums(
     }
     // City-block distance to the nearest outside sub-pixel; outside the
     // window counts as outside.
-    for v in 0..n {
-        let (lo, hi) = extent[v];
+    for (v, &(lo, hi)) in extent.iter().enumerate() {
         if lo > hi {
             continue;
         }
