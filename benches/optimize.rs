@@ -8,6 +8,8 @@
 //! one-thread pool; the throughput is in frames, so criterion reports the
 //! time per frame. Run with `cargo bench --bench optimize`.
 
+#![allow(clippy::expect_used)]
+
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use pixtween::geom::Point;
 use pixtween::optimize::{Options, optimize_sequence};
@@ -44,9 +46,7 @@ fn bench_optimize(c: &mut Criterion) {
     group.sample_size(20);
     group.throughput(Throughput::Elements(sequence.frames.len() as u64));
     group.bench_function("demo_64x64_12_frames_one_thread", |b| {
-        b.iter(|| {
-            optimize_sequence(&sequence, &t.features, &options, &|_| true).expect("optimize")
-        })
+        b.iter(|| optimize_sequence(&sequence, &t.features, &options, &|_| true).expect("optimize"))
     });
     group.finish();
 }
