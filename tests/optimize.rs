@@ -669,126 +669,53 @@ fn fast_shape_metric_is_bit_identical() {
     }
 }
 
-#[test]
-#[ignore = "scratch: prints statistics"]
-fn scratch_stats() {
-    for (name, input) in [("demo", demo()), ("turn30", turn_30(Method::Optimized))] {
-        let t0 = std::time::Instant::now();
-        let t = tween(&input, &no_progress).expect("tween");
-        println!(
-            "{name}: {} frames, {:.1} ms total, optimize {:.1} ms",
-            t.frames.len(),
-            t0.elapsed().as_secs_f64() * 1e3,
-            t.timings.optimize
-        );
-        let tr = t.optimize_trace.as_ref().unwrap();
-        for (n, f) in tr.frames.iter().enumerate() {
-            println!(
-                "  frame {n}: E {:.4} -> {:.4}, steps {}, reruns {}, junction moves {}, frozen {}, evals {} + {}",
-                f.energy[0],
-                f.energy.last().unwrap(),
-                f.line_steps,
-                f.reruns,
-                f.junction_moves,
-                f.frozen_lines,
-                f.line_evaluations,
-                f.junction_evaluations
-            );
-        }
-        let topo = Topology::new(&t.features);
-        for (n, f) in t.lines.as_ref().unwrap().frames.iter().enumerate() {
-            if let Err(e) = check_invariants(f, &topo) {
-                println!("  frame {n}: INVARIANT {e}");
-            }
-        }
-        let _ = Pixel::new(0, 0);
-    }
-}
+// ------------------------------------------------------------------ fill
 
-/// Rows of frames (one row per tween), scaled, as one image.
-fn sheet(rows: &[Vec<pixtween::raster::Sprite>], scale: u32) -> pixtween::raster::Sprite {
-    let w = rows[0][0].width();
-    let h = rows[0][0].height();
-    let cols = rows.iter().map(|r| r.len()).max().unwrap() as u32;
-    let mut out = pixtween::raster::Sprite::new(cols * (w + 2), rows.len() as u32 * (h + 2));
-    for (r, row) in rows.iter().enumerate() {
-        for (c, img) in row.iter().enumerate() {
-            for p in img.positions() {
-                out.set(
-                    p.offset(c as i32 * (w as i32 + 2), r as i32 * (h as i32 + 2)),
-                    img.get(p),
-                );
-            }
-        }
-    }
-    out.scaled(scale)
-}
-
+/// The knight's visor (docs/compare-knight-nod.png, frames 2-4): a dark
+/// area one pixel inside an outline that the optimizer moves outwards by
+/// one pixel. The gap pixel between them was on no line before or after, so
+/// it keeps its own (interior) sample, the vacated pixel takes the interior
+/// colour from its own side, and the dark area neither grows nor merges
+/// with the outline.
 #[test]
-#[ignore = "scratch: writes comparison sheets to /tmp"]
-fn scratch_sheets() {
-    for (name, mk) in [
-        (
-            "demo",
-            &(|m| pixtween::demo::input(m)) as &dyn Fn(Method) -> TweenInput,
-        ),
-        ("turn30", &turn_30),
-    ] {
-        let rows: Vec<Vec<pixtween::raster::Sprite>> =
-            [Method::Nearest, Method::Bresenham, Method::Optimized]
-                .iter()
-                .map(|&m| {
-                    tween(&mk(m), &no_progress)
-                        .unwrap()
-                        .frames
-                        .into_iter()
-                        .map(|f| f.image)
-                        .collect()
-                })
-                .collect();
-        pixtween::raster::io::write_png_atomic(
-            std::path::Path::new(&format!("/tmp/opt_{name}.png")),
-            &sheet(&rows, 4),
-        )
-        .unwrap();
-    }
-}
-
-#[test]
-#[ignore = "report: prints the quality table"]
-fn quality_table() {
-    use pixtween::quality::{dark_components, flicker, l_corners};
-    let dark = |c: [u8; 4]| c == pixtween::demo::OUTLINE;
-    let src = dark_components(&demo().source, dark);
-    println!(
-        "source: {src} dark components, {} L corners",
-        l_corners(&demo().source, dark)
-    );
-    println!(
-        "| case | method | extra dark components (sum / worst frame) | L corners (sum) | flicker |"
-    );
-    println!("|---|---|---|---|---|");
-    for (name, mk) in [
-        (
-            "demo tween (13 f)",
-            &(|m| pixtween::demo::input(m)) as &dyn Fn(Method) -> TweenInput,
-        ),
-        ("30° turn (7 f)", &turn_30),
-    ] {
-        for m in [Method::Nearest, Method::Bresenham, Method::Optimized] {
-            let t = tween(&mk(m), &no_progress).unwrap();
-            let imgs: Vec<_> = t.frames.iter().map(|f| f.image.clone()).collect();
-            let extra: Vec<usize> = imgs
-                .iter()
-                .map(|i| dark_components(i, dark).saturating_sub(src))
-                .collect();
-            let l: usize = imgs.iter().map(|i| l_corners(i, dark)).sum();
-            println!(
-                "| {name} | {m} | {} / {} | {l} | {} |",
-                extra.iter().sum::<usize>(),
-                extra.iter().max().unwrap(),
-                flicker(&imgs, dark)
-            );
-        }
+fn a_moved_outline_does_not_eat_the_dark_area_beside_it() {
+    use pixtween::optimize::fill::settle_vacated;
+    use pixtween::raster::Sprite;
+    use pixtween::raster::bresenham::RasterLine;
+    const K: [u8; 4] = [2, 2, 2, 255];
+    const G: [u8; 4] = [127, 162, 173, 255];
+    let palette = [('K', K), ('g', G), ('v', K)];
+    // The frame as settle_vacated gets it: the fill with the optimized
+    // lines drawn. Column 2 is the initial left outline, column 1 the
+    // optimized one; the visor `v` (a dark area, not a line) is columns
+    // 4-6. The fill under the initial outline sampled the visor (an
+    // ambiguous sample on the deformed outline itself).
+    let rows = [
+        "..KKKKKK.",
+        ".KvgvvvgK",
+        ".KvgvvvgK",
+        ".KvgvvvgK",
+        ".KvgvvvgK",
+        "..KKKKKK.",
+    ];
+    let mut image = Sprite::from_ascii(&rows, &palette);
+    let line = |xs: &[(i32, i32)]| RasterLine {
+        pixels: xs.iter().map(|&(x, y)| Pixel::new(x, y)).collect(),
+        colours: vec![K; xs.len()],
+    };
+    let top: Vec<(i32, i32)> = (2..8).map(|x| (x, 0)).collect();
+    let bottom: Vec<(i32, i32)> = (2..8).map(|x| (x, 5)).collect();
+    let right: Vec<(i32, i32)> = (1..5).map(|y| (8, y)).collect();
+    let left_before: Vec<(i32, i32)> = (1..5).map(|y| (2, y)).collect();
+    let left_after: Vec<(i32, i32)> = (1..5).map(|y| (1, y)).collect();
+    let initial = [line(&top), line(&bottom), line(&right), line(&left_before)];
+    let optimized = [line(&top), line(&bottom), line(&right), line(&left_after)];
+    settle_vacated(&mut image, &initial, &optimized);
+    for y in 1..5 {
+        let p = |x| image.get(Pixel::new(x, y));
+        assert_eq!(p(3), G, "row {y}: the gap pixel keeps its interior sample");
+        assert_eq!(p(2), G, "row {y}: the vacated pixel takes the gap's colour");
+        assert_eq!(p(4), K, "row {y}: the visor stays");
+        assert_eq!(p(0), [0; 4], "row {y}: outside stays transparent");
     }
 }

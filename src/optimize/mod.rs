@@ -44,6 +44,23 @@
 //! there; `E_tc` against an empty line is 1 whatever the new line is, so
 //! that line simply has no temporal pull towards the locked frame.
 //!
+//! **Transplants.** The pixel operators move one or two pixels at a time,
+//! and `E_tc` charges little for a span shifted by one pixel, so a frame
+//! can settle in a layout that both neighbours reject (a staircase step
+//! that moves one pixel for one frame and back: one-frame flicker), with
+//! the neighbours' layout one multi-pixel move away. So after the line
+//! pass of every frame (forward pass and refinement), each non-frozen line
+//! also tries *transplants* ([`frame::refine_frame`]): wherever it leaves
+//! the same line of a neighbouring frame (as it is, and moved by the
+//! rounded mean displacement of the reference between the two frames) at
+//! a shared pixel and meets it again later, the free stretch in between is
+//! replaced by the neighbour's (and once from the first shared pixel to
+//! the last). A candidate is taken only if its new pixels pass the
+//! legality rules and it lowers the line's share of the same objective;
+//! the best is applied until none is left, then the greedy line pass runs
+//! again on that line ([`FrameTrace::transplants`]). Each is a descent
+//! step, so `E` still never increases.
+//!
 //! **Which pixels may move.** Junction pixels move only in the junction
 //! pass. Free line ends (a line tip without a junction) never move: the
 //! rounded deformed end point is where the line ends. A line whose initial
@@ -98,6 +115,8 @@ pub mod frame;
 pub mod metrics;
 pub mod operators;
 pub mod topology;
+
+use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::geom::Pixel;
@@ -175,6 +194,8 @@ fn run(
         frames: Vec::with_capacity(sequence.frames.len()),
     };
     let mut trace = Trace::default();
+    let refs: Vec<Vec<metrics::LineReference>> =
+        sequence.frames.par_iter().map(frame::references).collect();
     for (n, frame) in sequence.frames.iter().enumerate() {
         if !progress(n) {
             return Err(Error::Cancelled);
@@ -194,7 +215,7 @@ fn run(
             continue;
         }
         let (states, junctions, t) =
-            frame::optimize_frame(frame, &topology, out.frames.last(), weights);
+            frame::optimize_frame(frame, &refs[n], &topology, out.frames.last(), weights);
         let lines = states
             .into_iter()
             .zip(&frame.lines)
@@ -208,7 +229,7 @@ fn run(
         trace.frames.push(t);
     }
     // Refinement sweep: each later frame again, against both neighbours.
-    for n in 1..out.frames.len() {
+    for (n, refs) in refs.iter().enumerate().take(out.frames.len()).skip(1) {
         if fixed(n).is_some() {
             trace.refinement.push(FrameTrace::default());
             continue;
@@ -216,6 +237,7 @@ fn run(
         let frame = &sequence.frames[n];
         let (states, junctions, t) = frame::refine_frame(
             frame,
+            refs,
             &out.frames[n],
             &topology,
             out.frames.get(n - 1),
