@@ -165,7 +165,7 @@ end
 
 -- "Tween with pixtween…" on the layers selected in the timeline (one or
 -- several: a layered job, the line art picked in the dialog), re-running over
--- pixtween's own layers keeps the cels edited by hand (import.locks).
+-- pixtween's own layers keeps the cels edited by hand (locks.lua).
 -- Aseprite calls onclick with no parameters, also
 -- from a batch script (`app.command.PixtweenTween()`): without a UI it takes
 -- batch.lua's path, with its options from app.params (pixtween/params.lua).

@@ -544,7 +544,7 @@ fn layers_module_picks_the_line_art_layer_and_names_the_job_layers() {
     run(
         &lua,
         r#"
-        local L = (require "pixtween.job").layers
+        local L = require "pixtween.layers"
         assert(L.default_lines({ "flats", "Line Art", "ink" }) == 2, "the first match, any case")
         assert(L.default_lines({ "flats", "OUTLINE" }) == 2)
         assert(L.default_lines({ "flats", "Inking pass" }) == 2)
@@ -580,12 +580,12 @@ fn job_module_builds_layered_and_locked_jobs() {
         r#"
         local job = require "pixtween.job"
         local base = { source_frame = 1, from = 1, to = 5, frame_count = 5, threshold = "auto",
-          layers = job.layers.entries(3, 3) }
+          layers = (require "pixtween.layers").entries(3, 3) }
         local j = assert(job.build(base))
         assert(j.sheet == nil and j.layer == nil and j.features == nil, "a lines layer gives the features")
         assert(#j.layers == 3 and j.layers[3].role == "lines" and j.layers[1].sheet == "layer_1.json")
         assert(j.locked == nil)
-        base.layers = job.layers.entries(2, nil)
+        base.layers = (require "pixtween.layers").entries(2, nil)
         j = assert(job.build(base))
         assert(j.features.threshold == "auto", "no lines layer: the threshold goes along")
         base.locked = { { frame = 2, file = "locked_layer_1_0001.png", layer = "layer_1" },
@@ -600,9 +600,9 @@ fn job_module_builds_layered_and_locked_jobs() {
         fails({ source_frame = 1, from = 1, to = 5, frame_count = 5, layers = { { name = "a", sheet = "a.json", role = "ink" } } }, "role")
         fails({ source_frame = 1, from = 1, to = 5, frame_count = 5,
           layers = { { name = "a", sheet = "a.json", role = "lines" }, { name = "b", sheet = "b.json", role = "lines" } } }, "only one")
-        fails({ source_frame = 1, from = 2, to = 5, frame_count = 5, layers = job.layers.entries(2, 1),
+        fails({ source_frame = 1, from = 2, to = 5, frame_count = 5, layers = (require "pixtween.layers").entries(2, 1),
           locked = { { frame = 1, file = "x.png", layer = "layer_1" } } }, "outside")
-        fails({ source_frame = 1, from = 1, to = 5, frame_count = 5, layers = job.layers.entries(2, 1),
+        fails({ source_frame = 1, from = 1, to = 5, frame_count = 5, layers = (require "pixtween.layers").entries(2, 1),
           locked = { { frame = 2, file = "x.png" } } }, "names its layer")
         -- single layer: locked entries without a layer
         j = assert(job.build({ layer = "body", source_frame = 1, from = 1, to = 5, frame_count = 5,
@@ -650,7 +650,7 @@ fn locks_module_hashes_canvases_finds_edits_and_words_the_note() {
     run(
         &lua,
         r#"
-        local K = (require "pixtween.import").locks
+        local K = require "pixtween.locks"
         -- the published FNV-1a 32 test vectors
         assert(K.fnv1a("") == 0x811c9dc5 and K.fnv1a("a") == 0xe40c292c and K.fnv1a("foobar") == 0xbf9cf968)
         -- the hash is FNV-1a over the documented byte string

@@ -181,7 +181,7 @@ function M.top_first(sprite, layers)
 end
 
 --- Checks the daemon, exports the layer (or each of a list of layers, top
---- first: one sheet per layer, job.layers) into ROOT/tmp/<id>/ and reads the
+--- first: one sheet per layer, layers.lua) into ROOT/tmp/<id>/ and reads the
 --- anchors (from the first sheet: slices are sprite-wide). Returns ctx, info
 --- (anchors.from_sheet) — or nil and the lines to show.
 function M.prepare(sprite, layer_or_list, r)
@@ -256,7 +256,7 @@ function M.discard(ctx)
 end
 
 ---------------------------------------------------------------------------
--- Markers and hand edits (import.locks)
+-- Markers and hand edits (locks.lua)
 
 local function is_ours(layer)
   local ok, v = pcall(function()

@@ -4,7 +4,8 @@
 -- script) as plain files, so neither can rely on `require` finding
 -- pixtween/*.lua. Both call this loader with the extension's folder and get
 -- the same modules: the pure ones (paths, job, anchors, import, progress,
--- params: the decisions; job.lua holds `layers`, import.lua `locks`) and glue.lua (the Aseprite calls of one tween).
+-- params, layers, locks: the decisions) and glue.lua (the Aseprite calls of
+-- one tween).
 -- Usage: local P = dofile(DIR .. "/pixtween/load.lua")(DIR)
 return function(dir)
   local sep = (app and app.fs and app.fs.pathSeparator) or "/"
@@ -12,11 +13,9 @@ return function(dir)
     return dir .. sep .. "pixtween" .. sep .. name .. ".lua"
   end
   local P = {}
-  for _, name in ipairs({ "paths", "job", "anchors", "import", "progress", "params" }) do
+  for _, name in ipairs({ "paths", "job", "anchors", "import", "progress", "params", "layers", "locks" }) do
     P[name] = dofile(path(name))
   end
-  P.layers = P.job.layers -- which layers, which is the line art (issue 8)
-  P.locks = P.import.locks -- markers and hand edits (issue 7)
   P.glue = assert(loadfile(path("glue")))(P)
   return P
 end

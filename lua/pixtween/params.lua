@@ -27,7 +27,7 @@ M.OPTIONS = {
   { name = "timeout", what = "seconds to wait for the daemon (default 300)", seconds = true },
   -- Where batch.lua lives, for an Aseprite whose Lua cannot say it.
   { name = "extension", what = "the folder of the pixtween extension" },
-  -- Layered tweens (job.layers) and hand edits (import.locks).
+  -- Layered tweens (layers.lua) and hand edits (locks.lua).
   { name = "layers", what = "the layers to tween together, names separated by commas" },
   { name = "lines", what = "which of those layers is the line art, or none" },
   { name = "unlock", what = "frames (from 1, e.g. 3,7) edited by hand that pixtween may redo" },

@@ -39,8 +39,16 @@ pub const FILES: &[(&str, &[u8])] = &[
         include_bytes!("../../lua/pixtween/job.lua"),
     ),
     (
+        "pixtween/layers.lua",
+        include_bytes!("../../lua/pixtween/layers.lua"),
+    ),
+    (
         "pixtween/load.lua",
         include_bytes!("../../lua/pixtween/load.lua"),
+    ),
+    (
+        "pixtween/locks.lua",
+        include_bytes!("../../lua/pixtween/locks.lua"),
     ),
     (
         "pixtween/params.lua",
