@@ -114,6 +114,26 @@ pub fn merge_cost(a1: &SpanGeom, a2: &SpanGeom, new: &SpanGeom) -> Option<u64> {
     cheapest_cut(new, a1.end, a2.start).map(|c| outer + c)
 }
 
+/// `best.min(base + merge_cost(a1, a2, new))`, without searching the cut
+/// when `base` plus the end displacements alone already reach `best` (the
+/// cut costs at least 0): the same value, the dynamic programs' hot step.
+fn min_with_merge(best: u64, base: u64, a1: &SpanGeom, a2: &SpanGeom, new: &SpanGeom) -> u64 {
+    let outer = base + manhattan(a1.start, new.start) + manhattan(a2.end, new.end);
+    if outer >= best {
+        return best;
+    }
+    cheapest_cut(new, a1.end, a2.start).map_or(best, |c| best.min(outer + c))
+}
+
+/// `best.min(base + split_cost(old, b1, b2))`, pruned as [`min_with_merge`].
+fn min_with_split(best: u64, base: u64, old: &SpanGeom, b1: &SpanGeom, b2: &SpanGeom) -> u64 {
+    let outer = base + manhattan(old.start, b1.start) + manhattan(old.end, b2.end);
+    if outer >= best {
+        return best;
+    }
+    cheapest_cut(old, b1.end, b2.start).map_or(best, |c| best.min(outer + c))
+}
+
 /// Cost of splitting the old span `old` into the consecutive new spans
 /// `b1`, `b2`: the cheapest cut of `old` into two pieces substituted by `b1`
 /// and `b2`. `None` when `old` is a single pixel.
@@ -143,17 +163,13 @@ pub fn min_cost(old: &[SpanGeom], new: &[SpanGeom]) -> u64 {
             if i > 0 && j > 0 {
                 best = best.min(d[(i - 1) * w + j - 1] + substitute_cost(&old[i - 1], &new[j - 1]));
             }
-            if i > 1
-                && j > 0
-                && let Some(c) = merge_cost(&old[i - 2], &old[i - 1], &new[j - 1])
-            {
-                best = best.min(d[(i - 2) * w + j - 1] + c);
+            if i > 1 && j > 0 {
+                let base = d[(i - 2) * w + j - 1];
+                best = min_with_merge(best, base, &old[i - 2], &old[i - 1], &new[j - 1]);
             }
-            if i > 0
-                && j > 1
-                && let Some(c) = split_cost(&old[i - 1], &new[j - 2], &new[j - 1])
-            {
-                best = best.min(d[(i - 1) * w + j - 2] + c);
+            if i > 0 && j > 1 {
+                let base = d[(i - 1) * w + j - 2];
+                best = min_with_split(best, base, &old[i - 1], &new[j - 2], &new[j - 1]);
             }
             d[i * w + j] = best;
         }
@@ -273,17 +289,13 @@ impl TemporalState {
                 if i < n && j < m {
                     best = best.min(b[at(i + 1, j + 1)] + substitute_cost(&old[i], &cur[j]));
                 }
-                if i + 1 < n
-                    && j < m
-                    && let Some(c) = merge_cost(&old[i], &old[i + 1], &cur[j])
-                {
-                    best = best.min(b[at(i + 2, j + 1)] + c);
+                if i + 1 < n && j < m {
+                    let base = b[at(i + 2, j + 1)];
+                    best = min_with_merge(best, base, &old[i], &old[i + 1], &cur[j]);
                 }
-                if i < n
-                    && j + 1 < m
-                    && let Some(c) = split_cost(&old[i], &cur[j], &cur[j + 1])
-                {
-                    best = best.min(b[at(i + 1, j + 2)] + c);
+                if i < n && j + 1 < m {
+                    let base = b[at(i + 1, j + 2)];
+                    best = min_with_split(best, base, &old[i], &cur[j], &cur[j + 1]);
                 }
                 b[at(i, j)] = best;
             }
@@ -350,9 +362,14 @@ impl TemporalState {
         }
         if c >= 1 && c < mc {
             for i in 1..=n {
-                if let Some(cost) = split_cost(&self.old[i - 1], &self.cand[c - 1], &self.cand[c]) {
-                    best = best.min(f(i - 1, c - 1) + cost + s(i, c_cur + 1));
-                }
+                let base = f(i - 1, c - 1) + s(i, c_cur + 1);
+                best = min_with_split(
+                    best,
+                    base,
+                    &self.old[i - 1],
+                    &self.cand[c - 1],
+                    &self.cand[c],
+                );
             }
         }
         best as f64 / norm as f64
@@ -380,16 +397,13 @@ fn forward_column(old: &[SpanGeom], new: &[SpanGeom], j: usize, t: &mut [u64], b
             if i > 0 {
                 best = best.min(t[prev + i - 1] + substitute_cost(&old[i - 1], &new[j - 1]));
             }
-            if i > 1
-                && let Some(c) = merge_cost(&old[i - 2], &old[i - 1], &new[j - 1])
-            {
-                best = best.min(t[prev + i - 2] + c);
+            if i > 1 {
+                let base = t[prev + i - 2];
+                best = min_with_merge(best, base, &old[i - 2], &old[i - 1], &new[j - 1]);
             }
-            if i > 0
-                && j > 1
-                && let Some(c) = split_cost(&old[i - 1], &new[j - 2], &new[j - 1])
-            {
-                best = best.min(t[prev - h + i - 1] + c);
+            if i > 0 && j > 1 {
+                let base = t[prev - h + i - 1];
+                best = min_with_split(best, base, &old[i - 1], &new[j - 2], &new[j - 1]);
             }
         }
         t[base + i] = best;
