@@ -100,8 +100,10 @@
 //! for the eight pixel steps, `E_qs` and `E_qj` share one extrema pass, and
 //! `E_tc` reuses the forward and backward dynamic-programming tables of the
 //! current line so only the spans the operator touched are recomputed
-//! ([`metrics::temporal::TemporalState`]); all give the same bits as the
-//! plain metrics. The temporal term is computed last and skipped when the
+//! ([`metrics::temporal::TemporalState`]), and in every cell of those
+//! tables a merge or split skips its cut search when its end-pixel
+//! displacements alone already reach the cell's best; all give the same
+//! bits as the plain metrics. The temporal term is computed last and skipped when the
 //! other (non-negative) terms already exceed the best candidate so far.
 //! Legality is one pass over the path plus grid lookups.
 //!
