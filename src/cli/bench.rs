@@ -3,6 +3,9 @@
 //! Times preprocessing (extract + vectorize + mesh) and whole tweens of the
 //! demo creature drawn at 64×64 with every method (on all cores), then the
 //! `optimized` tween on one thread, and prints the median of several runs.
+//! `--sprite PNG` (repeatable) adds real sprites: the `optimized` tween of
+//! the quality report's 30° turn (12 frames, automatic anchors) of each, on
+//! one thread.
 
 use std::time::Instant;
 
@@ -16,6 +19,9 @@ pub struct BenchArgs {
     /// Runs per measurement (the median is reported).
     #[arg(long, default_value_t = 21)]
     pub runs: usize,
+    /// Also time the one-thread `optimized` 30° turn of these sprites.
+    #[arg(long = "sprite", value_name = "PNG")]
+    pub sprites: Vec<std::path::PathBuf>,
 }
 
 fn median_ms(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
@@ -86,21 +92,51 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         .num_threads(1)
         .build()
         .map_err(|e| crate::error::Error::Internal(format!("thread pool: {e}")))?;
-    let mut frames = 0;
-    let mut optimize = Vec::new();
-    let t = median_ms(args.runs, || {
-        let tw = pool.install(|| tween(&input, &no_progress))?;
-        frames = tw.frames.len();
-        optimize.push(tw.timings.optimize);
-        Ok(())
-    })?;
-    optimize.sort_by(f64::total_cmp);
-    let opt = optimize.get(optimize.len() / 2).copied().unwrap_or(0.0);
+    let (t, opt, frames) = one_thread(args.runs, &pool, &input)?;
     let per = |x: f64| x / frames.max(1) as f64;
     println!(
         "tween optimized on 1 thread, {frames} frames 64x64, total: {t:.2} ms ({:.2} ms/frame); optimization alone {opt:.2} ms ({:.2} ms/frame)",
         per(t),
         per(opt)
     );
+    for path in &args.sprites {
+        let sprite = crate::raster::io::read_png(path, &crate::protocol::Limits::default())?;
+        let features = crate::lines::extract(&sprite, &FeatureSource::Auto)?;
+        let input = crate::quality::turn_input(&sprite, 30f64.to_radians(), 12, Method::Optimized);
+        let (t, opt, frames) = one_thread(args.runs, &pool, &input)?;
+        let per = |x: f64| x / frames.max(1) as f64;
+        println!(
+            "{}: {}x{}, {} lines, {} feature px; optimized 30° turn on 1 thread, {frames} frames: total {t:.2} ms ({:.2} ms/frame); optimization alone {opt:.2} ms ({:.2} ms/frame)",
+            path.display(),
+            sprite.width(),
+            sprite.height(),
+            features.lines.len(),
+            features.lines.iter().map(|l| l.pixels.len()).sum::<usize>(),
+            per(t),
+            per(opt)
+        );
+    }
     Ok(0)
+}
+
+/// Median total and optimization time of `input` on `pool`, and its frames.
+fn one_thread(
+    runs: usize,
+    pool: &rayon::ThreadPool,
+    input: &crate::pipeline::TweenInput,
+) -> Result<(f64, f64, usize)> {
+    let mut frames = 0;
+    let mut optimize = Vec::new();
+    let t = median_ms(runs, || {
+        let tw = pool.install(|| tween(input, &no_progress))?;
+        frames = tw.frames.len();
+        optimize.push(tw.timings.optimize);
+        Ok(())
+    })?;
+    optimize.sort_by(f64::total_cmp);
+    Ok((
+        t,
+        optimize.get(optimize.len() / 2).copied().unwrap_or(0.0),
+        frames,
+    ))
 }
