@@ -11,31 +11,11 @@
 #![allow(clippy::expect_used)]
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use pixtween::geom::Point;
 use pixtween::optimize::{Options, optimize_sequence};
-use pixtween::pipeline::{KeyPose, Method, TweenInput, no_progress, tween};
-
-fn demo_64() -> TweenInput {
-    let mut input = pixtween::demo::input(Method::Bresenham);
-    let k = 64.0 / f64::from(pixtween::demo::SIZE);
-    let scale = |p: Point| Point::new((p.x * k).round(), (p.y * k).round());
-    input.source = pixtween::demo::creature(64);
-    input.canvas = pixtween::raster::warp::Canvas::of_source(64, 64);
-    input.anchors = input.anchors.iter().map(|p| scale(*p)).collect();
-    for key in &mut input.keyframes {
-        key.pose = key.pose.iter().map(|p| scale(*p)).collect();
-    }
-    if let (Some(first), Some(mid)) = (
-        input.keyframes.first().cloned(),
-        input.keyframes.get(1).cloned(),
-    ) {
-        input.keyframes = vec![first, KeyPose { frame: 11, ..mid }];
-    }
-    input
-}
+use pixtween::pipeline::{Method, no_progress, tween};
 
 fn bench_optimize(c: &mut Criterion) {
-    let input = demo_64();
+    let input = pixtween::demo::bench_input(Method::Bresenham);
     let t = tween(&input, &no_progress).expect("bresenham tween");
     let sequence = t.lines.expect("line sequence");
     let options = Options {

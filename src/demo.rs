@@ -277,3 +277,26 @@ pub fn input(method: crate::pipeline::Method) -> crate::pipeline::TweenInput {
         weights: crate::optimize::Weights::default(),
     }
 }
+
+/// The benchmark tween (`pixtween bench`, `cargo bench --bench optimize`):
+/// the creature drawn at 64×64 and the demo's anchors scaled to it, 12
+/// frames from the rest pose (frame 0) to the demo's first pose (frame 11),
+/// with `method`.
+pub fn bench_input(method: crate::pipeline::Method) -> crate::pipeline::TweenInput {
+    let mut input = self::input(method);
+    let k = 64.0 / f64::from(SIZE);
+    let scale = |p: Point| Point::new((p.x * k).round(), (p.y * k).round());
+    input.source = creature(64);
+    input.canvas = crate::raster::warp::Canvas::of_source(64, 64);
+    input.anchors = input.anchors.iter().map(|p| scale(*p)).collect();
+    for key in &mut input.keyframes {
+        key.pose = key.pose.iter().map(|p| scale(*p)).collect();
+    }
+    if let (Some(first), Some(mid)) = (
+        input.keyframes.first().cloned(),
+        input.keyframes.get(1).cloned(),
+    ) {
+        input.keyframes = vec![first, crate::pipeline::KeyPose { frame: 11, ..mid }];
+    }
+    input
+}

@@ -302,3 +302,27 @@ fn paths_in_requests_are_relative_to_the_request_file() {
         .expect("run");
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+/// Regression: `pixtween bench | head -1` panicked ("failed printing to
+/// stdout: Broken pipe") once `head` had gone. A closed stdout now ends
+/// the command quietly with exit code 0.
+#[test]
+fn regression_a_closed_stdout_pipe_is_a_quiet_exit_not_a_panic() {
+    use std::io::{BufRead, BufReader};
+    let mut child = bin()
+        .args(["bench", "--runs", "1"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().expect("stdout"))
+        .read_line(&mut first)
+        .expect("first line");
+    // The reader is dropped here: the pipe is closed while bench still runs.
+    assert!(first.starts_with("sprite:"), "{first}");
+    let out = child.wait_with_output().expect("wait");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+}

@@ -38,7 +38,7 @@ fn median_ms(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
 pub fn run(args: &BenchArgs) -> Result<i32> {
     let sprite = crate::demo::creature(64);
     let features = crate::lines::extract(&sprite, &FeatureSource::Auto)?;
-    println!(
+    outln!(
         "sprite: demo creature 64x64, {} opaque px, {} lines, {} junctions",
         sprite.opaque_count(),
         features.lines.len(),
@@ -52,27 +52,12 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         }
         Ok(())
     })?;
-    println!(
+    outln!(
         "preprocess (extract + vectorize + mesh + embed): {pre:.2} ms (median of {})",
         args.runs
     );
-    let mut input = crate::demo::input(Method::Bresenham);
-    let k = 64.0 / f64::from(crate::demo::SIZE);
-    let scale =
-        |p: crate::geom::Point| crate::geom::Point::new((p.x * k).round(), (p.y * k).round());
-    input.source = sprite;
-    input.canvas = crate::raster::warp::Canvas::of_source(64, 64);
-    input.anchors = input.anchors.iter().map(|p| scale(*p)).collect();
-    for key in &mut input.keyframes {
-        key.pose = key.pose.iter().map(|p| scale(*p)).collect();
-    }
     // 12 frames: rest at 0, pose at 11.
-    if let (Some(first), Some(mid)) = (
-        input.keyframes.first().cloned(),
-        input.keyframes.get(1).cloned(),
-    ) {
-        input.keyframes = vec![first, crate::pipeline::KeyPose { frame: 11, ..mid }];
-    }
+    let mut input = crate::demo::bench_input(Method::Bresenham);
     for method in crate::pipeline::IMPLEMENTED_METHODS {
         input.method = method;
         let mut frames = 0;
@@ -80,7 +65,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
             frames = tween(&input, &no_progress)?.frames.len();
             Ok(())
         })?;
-        println!(
+        outln!(
             "tween {method}, {frames} frames 64x64, total: {t:.2} ms ({:.2} ms/frame)",
             t / frames.max(1) as f64
         );
@@ -94,7 +79,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         .map_err(|e| crate::error::Error::Internal(format!("thread pool: {e}")))?;
     let (t, opt, frames) = one_thread(args.runs, &pool, &input)?;
     let per = |x: f64| x / frames.max(1) as f64;
-    println!(
+    outln!(
         "tween optimized on 1 thread, {frames} frames 64x64, total: {t:.2} ms ({:.2} ms/frame); optimization alone {opt:.2} ms ({:.2} ms/frame)",
         per(t),
         per(opt)
@@ -105,7 +90,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         let input = crate::quality::turn_input(&sprite, 30f64.to_radians(), 12, Method::Optimized);
         let (t, opt, frames) = one_thread(args.runs, &pool, &input)?;
         let per = |x: f64| x / frames.max(1) as f64;
-        println!(
+        outln!(
             "{}: {}x{}, {} lines, {} feature px; optimized 30° turn on 1 thread, {frames} frames: total {t:.2} ms ({:.2} ms/frame); optimization alone {opt:.2} ms ({:.2} ms/frame)",
             path.display(),
             sprite.width(),

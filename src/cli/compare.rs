@@ -959,8 +959,8 @@ pub fn write_comparison(
 pub fn run(args: &CompareArgs) -> Result<i32> {
     let notes = write_comparison(&args.request, &args.out, args.ablation, args.scale)?;
     for n in notes {
-        println!("pixtween compare: {n}");
+        outln!("pixtween compare: {n}");
     }
-    println!("pixtween compare: sheet -> {}", args.out.display());
+    outln!("pixtween compare: sheet -> {}", args.out.display());
     Ok(0)
 }

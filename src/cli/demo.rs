@@ -68,7 +68,7 @@ pub fn run(args: &DemoArgs) -> Result<i32> {
         let _ = std::fs::remove_dir_all(aside);
     }
     let f = &result.features;
-    println!(
+    outln!(
         "pixtween demo: {} frames ({}), {} feature lines, {} junctions, threshold {} -> {}",
         result.frames.len(),
         method,
@@ -77,7 +77,7 @@ pub fn run(args: &DemoArgs) -> Result<i32> {
         f.threshold.map_or("mask".to_string(), |t| t.to_string()),
         args.out.display()
     );
-    println!("open {}/preview.gif to watch it", args.out.display());
+    outln!("open {}/preview.gif to watch it", args.out.display());
     Ok(0)
 }
 

@@ -72,7 +72,7 @@ pub fn run(args: &InspectArgs) -> Result<i32> {
     let built = crate::mesh::build(&sprite, &[], &MeshParams::default())?;
     let img = crate::raster::overlay::overlay(&sprite, &features, &built.mesh);
     write_png_atomic(&args.out, &img)?;
-    print!("{}", summary(&features, &built.mesh));
-    println!("overlay: {}", args.out.display());
+    out!("{}", summary(&features, &built.mesh));
+    outln!("overlay: {}", args.out.display());
     Ok(0)
 }

@@ -4,6 +4,18 @@
 //! A thin layer, like ripgrep's: parse arguments with clap, call the
 //! library, print a clear error and return a non-zero exit code on failure.
 
+/// `print!` for the commands' stdout. A closed pipe (`pixtween bench |
+/// head`) ends the process quietly with exit code 0 instead of a panic, as
+/// ripgrep does; other write errors are ignored, as a terminal would.
+macro_rules! out {
+    ($($t:tt)*) => { $crate::cli::write_out(format_args!($($t)*)) };
+}
+
+/// `println!` through [`out!`].
+macro_rules! outln {
+    ($($t:tt)*) => { $crate::cli::write_out(format_args!("{}\n", format_args!($($t)*))) };
+}
+
 pub mod aseprite;
 mod bench;
 pub mod compare;
@@ -77,5 +89,16 @@ pub fn main() -> i32 {
             eprintln!("pixtween: error: {e}");
             1
         }
+    }
+}
+
+/// Writes to stdout for [`out!`] / [`outln!`].
+pub(crate) fn write_out(args: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    if let Err(e) = stdout.write_fmt(args).and_then(|()| stdout.flush())
+        && e.kind() == std::io::ErrorKind::BrokenPipe
+    {
+        std::process::exit(0);
     }
 }

@@ -75,7 +75,7 @@ pub struct PackageArgs {
 /// Runs `pixtween package-extension`: prints the written file, exit code 0.
 pub fn run(args: PackageArgs) -> Result<i32> {
     let path = package_extension(&args.out)?;
-    println!("{}", path.display());
+    outln!("{}", path.display());
     Ok(0)
 }
 

@@ -241,7 +241,7 @@ pub fn run(args: &QualityArgs) -> Result<i32> {
         ));
     }
     let text = report(&args.dir, args.frames, args.angle)?;
-    print!("{text}");
+    out!("{text}");
     if let Some(out) = &args.out {
         write_bytes_atomic(out, text.as_bytes())?;
     }

@@ -37,7 +37,7 @@ pub fn run(args: SubmitArgs) -> Result<i32> {
     };
     let id = client::submit(&args.input, &root, args.id.as_deref())?;
     if !args.wait {
-        println!("{id}");
+        outln!("{id}");
         return Ok(0);
     }
     let timeout = args.timeout.map(|t| Duration::from_secs_f64(t.max(0.0)));
@@ -51,7 +51,7 @@ pub fn run(args: SubmitArgs) -> Result<i32> {
     });
     match outcome {
         client::Outcome::Done(dir) => {
-            println!("{}", dir.display());
+            outln!("{}", dir.display());
             Ok(0)
         }
         client::Outcome::Failed(dir, err) => {

@@ -115,7 +115,7 @@ pub fn run(args: &TweenArgs) -> Result<i32> {
         &limits,
         &no_progress,
     )?;
-    println!(
+    outln!(
         "pixtween: {} frames ({}) -> {}",
         summary.frames,
         summary.method,
