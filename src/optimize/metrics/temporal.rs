@@ -244,6 +244,8 @@ pub struct TemporalState {
     bwd: Vec<u64>,
     cand: Vec<SpanGeom>,
     cols: Vec<u64>,
+    /// The previous backward table while [`Self::reset`] builds the next.
+    bwd_scratch: Vec<u64>,
 }
 
 impl TemporalState {
@@ -259,21 +261,61 @@ impl TemporalState {
         s
     }
 
-    /// The current line changed (an operator was applied).
+    /// The current line changed (an operator was applied). Only the
+    /// columns that depend on changed spans are recomputed: forward column
+    /// `j` depends on `cur[..j]` alone and backward column `j` on `cur[j..]`
+    /// alone, so the columns up to the common prefix of the old and new
+    /// spans (forward) and from the common suffix on (backward) are kept.
     pub fn reset(&mut self, current: &[Pixel]) {
-        self.cur = span_geoms(current);
-        self.cur_len = total_len(&self.cur);
         let (n, m) = (self.old.len(), self.cur.len());
         let h = n + 1;
-        self.fwd.clear();
-        self.fwd.resize(h * (m + 1), 0);
-        for j in 0..=m {
+        let valid = self.fwd.len() == h * (m + 1) && self.bwd.len() == h * (m + 1);
+        self.cand.clear();
+        self.cand.extend(SpanIter::new(current).map(|s| SpanGeom {
+            start: current[s.start],
+            end: current[s.end()],
+            len: s.len,
+        }));
+        std::mem::swap(&mut self.cur, &mut self.cand);
+        let prev = &self.cand;
+        let mn = self.cur.len();
+        let limit = m.min(mn);
+        let (keep_f, keep_b) = if valid {
+            let a = prev
+                .iter()
+                .zip(&self.cur)
+                .take(limit)
+                .take_while(|(x, y)| x == y)
+                .count();
+            let b = prev
+                .iter()
+                .rev()
+                .zip(self.cur.iter().rev())
+                .take(limit)
+                .take_while(|(x, y)| x == y)
+                .count();
+            (a + 1, b + 1)
+        } else {
+            (0, 0)
+        };
+        self.cur_len = total_len(&self.cur);
+        self.fwd.truncate(keep_f * h);
+        self.fwd.resize(h * (mn + 1), 0);
+        for j in keep_f..=mn {
             forward_column(&self.old, &self.cur, j, &mut self.fwd, j * h);
         }
-        self.bwd.clear();
-        self.bwd.resize(h * (m + 1), 0);
+        // The kept backward columns move from `m + 1 − keep_b ..` to
+        // `mn + 1 − keep_b ..`.
+        self.bwd_scratch.clear();
+        self.bwd_scratch.resize(h * (mn + 1), 0);
+        if keep_b > 0 {
+            self.bwd_scratch[(mn + 1 - keep_b) * h..]
+                .copy_from_slice(&self.bwd[(m + 1 - keep_b) * h..]);
+        }
+        std::mem::swap(&mut self.bwd, &mut self.bwd_scratch);
         let (old, cur, b) = (&self.old, &self.cur, &mut self.bwd);
-        for j in (0..=m).rev() {
+        let m = mn;
+        for j in (0..m + 1 - keep_b).rev() {
             for i in (0..=n).rev() {
                 if i == n && j == m {
                     continue;
