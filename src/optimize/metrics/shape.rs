@@ -230,6 +230,7 @@ where
 
 /// [`area_between`] over two slices (the same arithmetic, in the same
 /// order).
+#[cfg(test)]
 fn area_between_slices(a: &[TurningStep], b: &[TurningStep]) -> f64 {
     if a.is_empty() || b.is_empty() {
         return 0.0;
@@ -272,6 +273,48 @@ fn area_between_slices(a: &[TurningStep], b: &[TurningStep]) -> f64 {
     area
 }
 
+/// Clamps step ends as [`area_between_slices`] reads them: each end to at
+/// most 1, the last to exactly 1.
+fn clamp_ends(steps: &mut [TurningStep]) {
+    for t in steps.iter_mut() {
+        t.end = t.end.min(1.0);
+    }
+    if let Some(last) = steps.last_mut() {
+        last.end = 1.0;
+    }
+}
+
+/// [`area_between_slices`] of steps already passed through [`clamp_ends`]:
+/// the same breakpoints, terms and order of additions, so the same bits,
+/// without the per-step clamping and end-of-slice tests (a step at its
+/// slice's last index ends at 1, where the other slice's ends stop too).
+fn area_between_clamped(a: &[TurningStep], b: &[TurningStep]) -> f64 {
+    if a.is_empty() || b.is_empty() {
+        return 0.0;
+    }
+    let (la, lb) = (a.len() - 1, b.len() - 1);
+    let (mut ia, mut ib) = (0, 0);
+    let mut s = 0.0;
+    let mut area = 0.0;
+    loop {
+        let (x, y) = (a[ia], b[ib]);
+        let e = x.end.min(y.end);
+        if e > s {
+            area += (e - s) * (x.angle - y.angle).abs();
+            s = e;
+        }
+        if ia == la && ib == lb {
+            return area;
+        }
+        if x.end <= y.end && ia < la {
+            ia += 1;
+        }
+        if y.end <= x.end && ib < lb {
+            ib += 1;
+        }
+    }
+}
+
 /// Area between two turning functions given as steps (as returned by
 /// [`turning_function`]), without any angle shift.
 pub fn turning_area(a: &[TurningStep], b: &[TurningStep]) -> f64 {
@@ -301,13 +344,17 @@ pub fn shape_energy(pixels: &[Pixel], reference: &[Point]) -> f64 {
 #[derive(Clone, Debug, Default)]
 pub struct ShapeRef {
     steps: Vec<TurningStep>,
+    /// `steps` with every end clamped to 1 and the last end set to 1, as
+    /// [`area_between_slices`] reads them ([`area_between_clamped`]).
+    clamped: Vec<TurningStep>,
 }
 
 impl ShapeRef {
     pub fn new(reference: &[Point]) -> Self {
-        ShapeRef {
-            steps: turning_function(reference),
-        }
+        let steps = turning_function(reference);
+        let mut clamped = steps.clone();
+        clamp_ends(&mut clamped);
+        ShapeRef { steps, clamped }
     }
 
     /// The cached turning function (empty for a degenerate reference).
@@ -367,11 +414,14 @@ impl ShapeRef {
             last = Some(k);
             acc += length[k];
             scratch.push(TurningStep {
-                end: acc / total,
+                end: (acc / total).min(1.0),
                 angle: theta + shift,
             });
         }
-        area_between_slices(&self.steps, scratch)
+        if let Some(last) = scratch.last_mut() {
+            last.end = 1.0;
+        }
+        area_between_clamped(&self.clamped, scratch)
     }
 
     /// The same for any point sequence (e.g. a polyline).
@@ -390,5 +440,50 @@ impl ShapeRef {
             self.steps.iter().copied().peekable(),
             Steps::new(points, total, shift).peekable(),
         )
+    }
+}
+
+#[cfg(test)]
+mod clamped_tests {
+    use super::*;
+
+    #[test]
+    fn the_clamped_merge_gives_the_same_bits_as_the_slice_merge() {
+        let mut seed = 7u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) as f64 / f64::from(1u32 << 31)
+        };
+        let mut steps = |n: usize, next: &mut dyn FnMut() -> f64| {
+            let mut ends: Vec<f64> = (0..n).map(|_| next() * 1.2).collect();
+            ends.sort_by(f64::total_cmp);
+            // Shared breakpoints and ends past 1, as rounding gives them.
+            if n > 2 {
+                ends[1] = 0.5;
+            }
+            ends.iter()
+                .map(|&end| TurningStep {
+                    end,
+                    angle: next() * 6.0 - 3.0,
+                })
+                .collect::<Vec<_>>()
+        };
+        for k in 0..300 {
+            let a = steps(1 + k % 9, &mut next);
+            let mut b = steps(1 + k % 5, &mut next);
+            if k % 3 == 0 && b.len() > 1 {
+                b[0].end = 0.5;
+            }
+            let (mut ca, mut cb) = (a.clone(), b.clone());
+            clamp_ends(&mut ca);
+            clamp_ends(&mut cb);
+            assert_eq!(
+                area_between_clamped(&ca, &cb).to_bits(),
+                area_between_slices(&a, &b).to_bits(),
+                "{a:?} {b:?}"
+            );
+        }
     }
 }

@@ -451,3 +451,51 @@ fn forward_column(old: &[SpanGeom], new: &[SpanGeom], j: usize, t: &mut [u64], b
         t[base + i] = best;
     }
 }
+
+#[cfg(test)]
+mod reset_tests {
+    use super::*;
+
+    #[test]
+    fn reset_after_local_changes_equals_a_fresh_state() {
+        let mut seed = 3u64;
+        let mut next = move |k: u64| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) % k
+        };
+        let mut walk = |n: usize, next: &mut dyn FnMut(u64) -> u64| {
+            let mut p = vec![Pixel::new(0, 0)];
+            for _ in 1..n {
+                let l = p[p.len() - 1];
+                let d = [(1, 0), (1, 1), (0, 1), (1, -1)][next(4) as usize];
+                p.push(l.offset(d.0, d.1));
+            }
+            p
+        };
+        for _ in 0..80 {
+            let n = 3 + next(14) as usize;
+            let old = walk(n, &mut next);
+            let prev = TemporalRef::new(&old);
+            let mut cur = walk(3 + next(14) as usize, &mut next);
+            let mut state = TemporalState::new(&prev, &cur);
+            for _ in 0..12 {
+                // A local change: one pixel moved, removed or inserted.
+                let i = next(cur.len() as u64) as usize;
+                match next(3) {
+                    0 => cur[i] = cur[i].offset(0, 1),
+                    1 if cur.len() > 2 => {
+                        cur.remove(i);
+                    }
+                    _ => cur.insert(i, cur[i].offset(1, 0)),
+                }
+                state.reset(&cur);
+                let fresh = TemporalState::new(&prev, &cur);
+                assert_eq!(state.fwd, fresh.fwd);
+                assert_eq!(state.bwd, fresh.bwd);
+                assert_eq!(state.current(), temporal_energy(&old, &cur));
+            }
+        }
+    }
+}
