@@ -388,15 +388,17 @@ impl TemporalState {
         let c = mc - b;
         let c_cur = m - b;
         // Forward columns a+1 ..= c of the candidate: the first a + 1
-        // columns are the current line's (column-major, so a copy of a
-        // prefix of the table), the rest are computed.
+        // columns are the current line's, the rest are computed.
+        // Only columns `lo ..= c` are held (`lo = a − 1`: the new columns
+        // read the two before them, the join reads `c − 1 ≥ a − 1`).
+        let lo = a.saturating_sub(1);
         self.cols.clear();
-        self.cols.extend_from_slice(&self.fwd[..(a + 1) * h]);
-        self.cols.resize((c + 1) * h, 0);
+        self.cols.extend_from_slice(&self.fwd[lo * h..(a + 1) * h]);
+        self.cols.resize((c + 1 - lo) * h, 0);
         for j in a + 1..=c {
-            forward_column(&self.old, &self.cand, j, &mut self.cols, j * h);
+            forward_column(&self.old, &self.cand, j, &mut self.cols, (j - lo) * h);
         }
-        let f = |i: usize, j: usize| self.cols[j * h + i];
+        let f = |i: usize, j: usize| self.cols[(j - lo) * h + i];
         let s = |i: usize, j: usize| self.bwd[j * h + i];
         let mut best = u64::MAX;
         for i in 0..=n {
