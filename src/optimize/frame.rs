@@ -122,11 +122,18 @@ impl<'a> LineEval<'a> {
             qj,
             tc: self.temporal.as_mut().map(|t| t.evaluate(pixels)),
         };
-        let next = self
-            .temporal_next
-            .as_mut()
-            .map_or(0.0, |t| w.tc * t.evaluate(pixels));
-        Some(terms.total(w) + next)
+        let total = terms.total(w);
+        // With non-negative weights `total + next ≥ total` (a rounded sum of
+        // non-negative terms never drops), so the second temporal term of
+        // the refinement sweep is skipped when `total` already reaches the
+        // bound (such a candidate is never taken).
+        let Some(t) = self.temporal_next.as_mut() else {
+            return Some(total);
+        };
+        if w.tc >= 0.0 && total >= bound {
+            return None;
+        }
+        Some(total + w.tc * t.evaluate(pixels))
     }
 }
 
