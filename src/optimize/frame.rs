@@ -159,6 +159,12 @@ pub fn greedy_line(
     let mut ops = Vec::new();
     let mut buf = Vec::new();
     let mut eval = LineEval::new(*problem, &state.pixels);
+    // The other lines' occupancy, `grid` less one count per distinct
+    // `baseline` pixel: the counts [`Ctx::others`] derives from `grid` and
+    // `baseline`, so the legality checks below run against it with an
+    // empty baseline (no search of `baseline` per lookup).
+    let mut others = grid.clone();
+    others.apply(baseline, true);
     let max_steps = 8 * state.pixels.len() + 64;
     while steps.len() < max_steps {
         candidates(&state.pixels, &state.fixed, state.closed, &mut ops);
@@ -173,8 +179,8 @@ pub fn greedy_line(
             ops.retain(|op| near.iter().any(|&c| op.index().abs_diff(c) <= radius));
         }
         let ctx = Ctx {
-            grid,
-            baseline,
+            grid: &others,
+            baseline: &[],
             junctions: &state.junction_pixels,
             closed: state.closed,
             shared: None,
