@@ -100,12 +100,17 @@
 //! for the eight pixel steps, `E_qs` and `E_qj` share one extrema pass, and
 //! `E_tc` reuses the forward and backward dynamic-programming tables of the
 //! current line so only the spans the operator touched are recomputed
-//! ([`metrics::temporal::TemporalState`]), and in every cell of those
+//! ([`metrics::temporal::TemporalState`]; after an applied operator only
+//! the table columns past the shared span prefix / before the shared
+//! suffix are rebuilt), and in every cell of those
 //! tables a merge or split skips its cut search when its end-pixel
-//! displacements alone already reach the cell's best; all give the same
-//! bits as the plain metrics. The temporal term is computed last and skipped when the
-//! other (non-negative) terms already exceed the best candidate so far.
-//! Legality is one pass over the path plus grid lookups.
+//! displacements alone already reach the cell's best; the reference's
+//! turning steps are clamped once per frame for the `E_so` merge; all give
+//! the same bits as the plain metrics. The temporal term is computed last
+//! and skipped when the other (non-negative) terms already exceed the best
+//! candidate so far (in the refinement sweep, the next-frame term likewise).
+//! Legality is one pass over the path plus lookups in a grid of the other
+//! lines' pixels, built once per greedy run.
 //!
 //! **Colours.** Each optimized line pixel takes the colour of the nearest
 //! pixel (Euclidean, ties to the first in path order) of the same line's

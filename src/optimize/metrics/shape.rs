@@ -456,7 +456,7 @@ mod clamped_tests {
                 .wrapping_add(1442695040888963407);
             (seed >> 33) as f64 / f64::from(1u32 << 31)
         };
-        let mut steps = |n: usize, next: &mut dyn FnMut() -> f64| {
+        let steps = |n: usize, next: &mut dyn FnMut() -> f64| {
             let mut ends: Vec<f64> = (0..n).map(|_| next() * 1.2).collect();
             ends.sort_by(f64::total_cmp);
             // Shared breakpoints and ends past 1, as rounding gives them.

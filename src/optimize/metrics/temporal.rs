@@ -467,7 +467,7 @@ mod reset_tests {
                 .wrapping_add(1442695040888963407);
             (seed >> 33) % k
         };
-        let mut walk = |n: usize, next: &mut dyn FnMut(u64) -> u64| {
+        let walk = |n: usize, next: &mut dyn FnMut(u64) -> u64| {
             let mut p = vec![Pixel::new(0, 0)];
             for _ in 1..n {
                 let l = p[p.len() - 1];
