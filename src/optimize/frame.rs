@@ -122,11 +122,18 @@ impl<'a> LineEval<'a> {
             qj,
             tc: self.temporal.as_mut().map(|t| t.evaluate(pixels)),
         };
-        let next = self
-            .temporal_next
-            .as_mut()
-            .map_or(0.0, |t| w.tc * t.evaluate(pixels));
-        Some(terms.total(w) + next)
+        let total = terms.total(w);
+        // With non-negative weights `total + next ≥ total` (a rounded sum of
+        // non-negative terms never drops), so the second temporal term of
+        // the refinement sweep is skipped when `total` already reaches the
+        // bound (such a candidate is never taken).
+        let Some(t) = self.temporal_next.as_mut() else {
+            return Some(total);
+        };
+        if w.tc >= 0.0 && total >= bound {
+            return None;
+        }
+        Some(total + w.tc * t.evaluate(pixels))
     }
 }
 
@@ -152,6 +159,12 @@ pub fn greedy_line(
     let mut ops = Vec::new();
     let mut buf = Vec::new();
     let mut eval = LineEval::new(*problem, &state.pixels);
+    // The other lines' occupancy, `grid` less one count per distinct
+    // `baseline` pixel: the counts [`Ctx::others`] derives from `grid` and
+    // `baseline`, so the legality checks below run against it with an
+    // empty baseline (no search of `baseline` per lookup).
+    let mut others = grid.clone();
+    others.apply(baseline, true);
     let max_steps = 8 * state.pixels.len() + 64;
     while steps.len() < max_steps {
         candidates(&state.pixels, &state.fixed, state.closed, &mut ops);
@@ -166,8 +179,8 @@ pub fn greedy_line(
             ops.retain(|op| near.iter().any(|&c| op.index().abs_diff(c) <= radius));
         }
         let ctx = Ctx {
-            grid,
-            baseline,
+            grid: &others,
+            baseline: &[],
             junctions: &state.junction_pixels,
             closed: state.closed,
             shared: None,

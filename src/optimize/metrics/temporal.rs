@@ -244,6 +244,8 @@ pub struct TemporalState {
     bwd: Vec<u64>,
     cand: Vec<SpanGeom>,
     cols: Vec<u64>,
+    /// The previous backward table while [`Self::reset`] builds the next.
+    bwd_scratch: Vec<u64>,
 }
 
 impl TemporalState {
@@ -259,21 +261,61 @@ impl TemporalState {
         s
     }
 
-    /// The current line changed (an operator was applied).
+    /// The current line changed (an operator was applied). Only the
+    /// columns that depend on changed spans are recomputed: forward column
+    /// `j` depends on `cur[..j]` alone and backward column `j` on `cur[j..]`
+    /// alone, so the columns up to the common prefix of the old and new
+    /// spans (forward) and from the common suffix on (backward) are kept.
     pub fn reset(&mut self, current: &[Pixel]) {
-        self.cur = span_geoms(current);
-        self.cur_len = total_len(&self.cur);
         let (n, m) = (self.old.len(), self.cur.len());
         let h = n + 1;
-        self.fwd.clear();
-        self.fwd.resize(h * (m + 1), 0);
-        for j in 0..=m {
+        let valid = self.fwd.len() == h * (m + 1) && self.bwd.len() == h * (m + 1);
+        self.cand.clear();
+        self.cand.extend(SpanIter::new(current).map(|s| SpanGeom {
+            start: current[s.start],
+            end: current[s.end()],
+            len: s.len,
+        }));
+        std::mem::swap(&mut self.cur, &mut self.cand);
+        let prev = &self.cand;
+        let mn = self.cur.len();
+        let limit = m.min(mn);
+        let (keep_f, keep_b) = if valid {
+            let a = prev
+                .iter()
+                .zip(&self.cur)
+                .take(limit)
+                .take_while(|(x, y)| x == y)
+                .count();
+            let b = prev
+                .iter()
+                .rev()
+                .zip(self.cur.iter().rev())
+                .take(limit)
+                .take_while(|(x, y)| x == y)
+                .count();
+            (a + 1, b + 1)
+        } else {
+            (0, 0)
+        };
+        self.cur_len = total_len(&self.cur);
+        self.fwd.truncate(keep_f * h);
+        self.fwd.resize(h * (mn + 1), 0);
+        for j in keep_f..=mn {
             forward_column(&self.old, &self.cur, j, &mut self.fwd, j * h);
         }
-        self.bwd.clear();
-        self.bwd.resize(h * (m + 1), 0);
+        // The kept backward columns move from `m + 1 − keep_b ..` to
+        // `mn + 1 − keep_b ..`.
+        self.bwd_scratch.clear();
+        self.bwd_scratch.resize(h * (mn + 1), 0);
+        if keep_b > 0 {
+            self.bwd_scratch[(mn + 1 - keep_b) * h..]
+                .copy_from_slice(&self.bwd[(m + 1 - keep_b) * h..]);
+        }
+        std::mem::swap(&mut self.bwd, &mut self.bwd_scratch);
         let (old, cur, b) = (&self.old, &self.cur, &mut self.bwd);
-        for j in (0..=m).rev() {
+        let m = mn;
+        for j in (0..m + 1 - keep_b).rev() {
             for i in (0..=n).rev() {
                 if i == n && j == m {
                     continue;
@@ -346,15 +388,17 @@ impl TemporalState {
         let c = mc - b;
         let c_cur = m - b;
         // Forward columns a+1 ..= c of the candidate: the first a + 1
-        // columns are the current line's (column-major, so a copy of a
-        // prefix of the table), the rest are computed.
+        // columns are the current line's, the rest are computed.
+        // Only columns `lo ..= c` are held (`lo = a − 1`: the new columns
+        // read the two before them, the join reads `c − 1 ≥ a − 1`).
+        let lo = a.saturating_sub(1);
         self.cols.clear();
-        self.cols.extend_from_slice(&self.fwd[..(a + 1) * h]);
-        self.cols.resize((c + 1) * h, 0);
+        self.cols.extend_from_slice(&self.fwd[lo * h..(a + 1) * h]);
+        self.cols.resize((c + 1 - lo) * h, 0);
         for j in a + 1..=c {
-            forward_column(&self.old, &self.cand, j, &mut self.cols, j * h);
+            forward_column(&self.old, &self.cand, j, &mut self.cols, (j - lo) * h);
         }
-        let f = |i: usize, j: usize| self.cols[j * h + i];
+        let f = |i: usize, j: usize| self.cols[(j - lo) * h + i];
         let s = |i: usize, j: usize| self.bwd[j * h + i];
         let mut best = u64::MAX;
         for i in 0..=n {
@@ -407,5 +451,53 @@ fn forward_column(old: &[SpanGeom], new: &[SpanGeom], j: usize, t: &mut [u64], b
             }
         }
         t[base + i] = best;
+    }
+}
+
+#[cfg(test)]
+mod reset_tests {
+    use super::*;
+
+    #[test]
+    fn reset_after_local_changes_equals_a_fresh_state() {
+        let mut seed = 3u64;
+        let mut next = move |k: u64| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) % k
+        };
+        let walk = |n: usize, next: &mut dyn FnMut(u64) -> u64| {
+            let mut p = vec![Pixel::new(0, 0)];
+            for _ in 1..n {
+                let l = p[p.len() - 1];
+                let d = [(1, 0), (1, 1), (0, 1), (1, -1)][next(4) as usize];
+                p.push(l.offset(d.0, d.1));
+            }
+            p
+        };
+        for _ in 0..80 {
+            let n = 3 + next(14) as usize;
+            let old = walk(n, &mut next);
+            let prev = TemporalRef::new(&old);
+            let mut cur = walk(3 + next(14) as usize, &mut next);
+            let mut state = TemporalState::new(&prev, &cur);
+            for _ in 0..12 {
+                // A local change: one pixel moved, removed or inserted.
+                let i = next(cur.len() as u64) as usize;
+                match next(3) {
+                    0 => cur[i] = cur[i].offset(0, 1),
+                    1 if cur.len() > 2 => {
+                        cur.remove(i);
+                    }
+                    _ => cur.insert(i, cur[i].offset(1, 0)),
+                }
+                state.reset(&cur);
+                let fresh = TemporalState::new(&prev, &cur);
+                assert_eq!(state.fwd, fresh.fwd);
+                assert_eq!(state.bwd, fresh.bwd);
+                assert_eq!(state.current(), temporal_energy(&old, &cur));
+            }
+        }
     }
 }
