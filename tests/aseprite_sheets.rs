@@ -8,6 +8,9 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
+#[path = "support/harness.rs"]
+mod harness;
+use harness::{aseprite_sheet, aseprite_sprite};
 use pixtween::daemon::job;
 use serde_json::{Value, json};
 
@@ -69,32 +72,6 @@ impl Drop for Temp {
     }
 }
 
-/// The sprite of `fixtures/aseprite/sprite.txt`.
-fn fixture_sprite() -> image::RgbaImage {
-    let text = fs::read_to_string(fixtures().join("sprite.txt")).unwrap();
-    let rows: Vec<&str> = text.lines().collect();
-    let mut img = image::RgbaImage::new(12, 10);
-    for (y, row) in rows.iter().enumerate() {
-        for (x, ch) in row.chars().enumerate() {
-            let c = match ch {
-                'k' => [0x14, 0x0c, 0x1c, 255],
-                'g' => [0x3c, 0xa0, 0x40, 255],
-                'y' => [0xf0, 0xd0, 0x40, 255],
-                _ => [0, 0, 0, 0],
-            };
-            img.put_pixel(x as u32, y as u32, image::Rgba(c));
-        }
-    }
-    img
-}
-
-/// The 4-frame sheet PNG: the sprite on frame 0, frames 1–3 empty.
-fn fixture_sheet_png() -> image::RgbaImage {
-    let mut sheet = image::RgbaImage::new(48, 10);
-    image::imageops::replace(&mut sheet, &fixture_sprite(), 0, 0);
-    sheet
-}
-
 /// Converts the Aseprite job in `dir` through the daemon's preparation
 /// (path checks included); returns the request and the source pixels.
 fn convert(dir: &Path) -> (Value, image::RgbaImage, Value) {
@@ -114,7 +91,9 @@ fn authored_job(tag: &str, sheet_json: &str) -> Temp {
     let t = Temp::new(tag);
     fs::copy(fixtures().join(sheet_json), t.0.join("sheet.json")).unwrap();
     fs::copy(fixtures().join("job.json"), t.0.join("job.json")).unwrap();
-    fixture_sheet_png().save(t.0.join("sheet.png")).unwrap();
+    aseprite_sheet(&aseprite_sprite("kgy"))
+        .save(t.0.join("sheet.png"))
+        .unwrap();
     t
 }
 
@@ -131,7 +110,11 @@ fn authored_keyed_and_named_sheets_equal_their_twin() {
             "{sheet}"
         );
         assert_eq!(req["source"], "source.png");
-        assert_same_pixels(&src, &fixture_sprite(), &format!("{sheet}: source pixels"));
+        assert_same_pixels(
+            &src,
+            &aseprite_sprite("kgy"),
+            &format!("{sheet}: source pixels"),
+        );
         let durations: Vec<u64> = sidecar["frames"]
             .as_array()
             .unwrap()
@@ -305,25 +288,11 @@ fn real_probe_sheet_parses_with_negative_bounds_pivot_and_pingpong_reverse() {
 
 /// The layers of `fixtures/aseprite/layers/`: the sprite's pixels of one
 /// letter each (`k` lines, `g` flats, `y` shade).
-const LAYERS: [(&str, char, &str); 3] = [
-    ("lines", 'k', "lines"),
-    ("flats", 'g', "fill"),
-    ("shade", 'y', "fill"),
+const LAYERS: [(&str, &str, &str); 3] = [
+    ("lines", "k", "lines"),
+    ("flats", "g", "fill"),
+    ("shade", "y", "fill"),
 ];
-
-fn fixture_layer(letter: char) -> image::RgbaImage {
-    let text = fs::read_to_string(fixtures().join("sprite.txt")).unwrap();
-    let all = fixture_sprite();
-    let mut img = image::RgbaImage::new(12, 10);
-    for (y, row) in text.lines().enumerate() {
-        for (x, ch) in row.chars().enumerate() {
-            if ch == letter {
-                img.put_pixel(x as u32, y as u32, *all.get_pixel(x as u32, y as u32));
-            }
-        }
-    }
-    img
-}
 
 /// A job folder holding the layered fixture job, its three sheets and
 /// their PNGs (the layer on frame 0, frames 1–3 empty).
@@ -334,8 +303,7 @@ fn layered_job(tag: &str) -> Temp {
         fs::copy(fx.join(f), t.0.join(f)).unwrap();
     }
     for (name, letter, _) in LAYERS {
-        let mut sheet = image::RgbaImage::new(48, 10);
-        image::imageops::replace(&mut sheet, &fixture_layer(letter), 0, 0);
+        let sheet = aseprite_sheet(&aseprite_sprite(letter));
         sheet.save(t.0.join(format!("{name}.png"))).unwrap();
     }
     t
@@ -372,7 +340,7 @@ fn layered_job_converts_to_the_layered_twin_request() {
         let img = image::open(work.join(format!("layers/{name}.png")))
             .unwrap()
             .to_rgba8();
-        assert_same_pixels(&img, &fixture_layer(letter), name);
+        assert_same_pixels(&img, &aseprite_sprite(letter), name);
     }
     // The request is a valid layered pixtween/1 request.
     let parsed = pixtween::protocol::parse_request(&prep.request, &Default::default()).unwrap();
@@ -406,7 +374,7 @@ fn layered_job_trimmed_sheets_and_method_reach_the_request() {
         j["features"] = json!({"threshold": 40});
     });
     // flats: only the `g` pixels' bounding box, at its offset.
-    let flats = fixture_layer('g');
+    let flats = aseprite_sprite("g");
     let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
     for (x, y, p) in flats.enumerate_pixels() {
         if p.0[3] != 0 {

@@ -21,7 +21,8 @@ use serde_json::{Value, json};
 #[path = "support/harness.rs"]
 mod harness;
 use harness::{
-    BIN, Proc, Root, TIMEOUT, all_names, drop_job, job_files, png_bytes, sprite, wait_until,
+    BIN, Proc, Root, TIMEOUT, all_names, aseprite_sheet, aseprite_sprite, drop_job, job_files,
+    png_bytes, sprite, wait_until,
 };
 
 // ---------------------------------------------------------------- helpers
@@ -626,13 +627,7 @@ fn fake_engine_results_and_job_files_are_published_together() {
     drop_job(&root, "ok1", &valid_files(None));
     // An Aseprite job from the authored fixture: its request and sidecar.
     let fx = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite");
-    let mut sheet_png = image::RgbaImage::new(48, 10);
-    image::imageops::replace(
-        &mut sheet_png,
-        &image::imageops::crop_imm(&sprite(), 0, 0, 12, 10).to_image(),
-        0,
-        0,
-    );
+    let sheet_png = aseprite_sheet(&image::imageops::crop_imm(&sprite(), 0, 0, 12, 10).to_image());
     drop_job(
         &root,
         "ase1",
@@ -800,21 +795,8 @@ fn engine_aseprite_fixture_job_gives_the_frames_of_its_twin_request() {
     let root = Root::new("engine-ase");
     let _d = Proc::start(&root, &["--jobs", "2"]);
     let fx = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite");
-    let text = fs::read_to_string(fx.join("sprite.txt")).unwrap();
-    let mut sprite = image::RgbaImage::new(12, 10);
-    for (y, row) in text.lines().enumerate() {
-        for (x, ch) in row.chars().enumerate() {
-            let c = match ch {
-                'k' => [0x14, 0x0c, 0x1c, 255],
-                'g' => [0x3c, 0xa0, 0x40, 255],
-                'y' => [0xf0, 0xd0, 0x40, 255],
-                _ => [0, 0, 0, 0],
-            };
-            sprite.put_pixel(x as u32, y as u32, image::Rgba(c));
-        }
-    }
-    let mut sheet = image::RgbaImage::new(48, 10);
-    image::imageops::replace(&mut sheet, &sprite, 0, 0);
+    let sprite = aseprite_sprite("kgy");
+    let sheet = aseprite_sheet(&sprite);
     for (id, sheet_json) in [("keyed", "keyed.json"), ("named", "named.json")] {
         drop_job(
             &root,
@@ -941,28 +923,6 @@ fn engine_layered_job_ends_in_done_with_each_layers_frames() {
     assert_eq!(error_of(&dir)["field"], "layers[1].source");
 }
 
-/// The fixture sprite of `fixtures/aseprite/sprite.txt`, only the pixels
-/// whose letter is in `letters`.
-fn aseprite_fixture_pixels(letters: &str) -> image::RgbaImage {
-    let fx = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite");
-    let text = fs::read_to_string(fx.join("sprite.txt")).unwrap();
-    let mut img = image::RgbaImage::new(12, 10);
-    for (y, row) in text.lines().enumerate() {
-        for (x, ch) in row.chars().enumerate() {
-            let c = match ch {
-                'k' => [0x14, 0x0c, 0x1c, 255],
-                'g' => [0x3c, 0xa0, 0x40, 255],
-                'y' => [0xf0, 0xd0, 0x40, 255],
-                _ => continue,
-            };
-            if letters.contains(ch) {
-                img.put_pixel(x as u32, y as u32, image::Rgba(c));
-            }
-        }
-    }
-    img
-}
-
 /// The layered fixture job (`fixtures/aseprite/layers/`) with its sheet PNGs.
 fn layered_aseprite_files() -> Vec<(String, Vec<u8>)> {
     let fx = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite/layers");
@@ -971,8 +931,7 @@ fn layered_aseprite_files() -> Vec<(String, Vec<u8>)> {
         .map(|f| (f.to_string(), fs::read(fx.join(f)).unwrap()))
         .collect();
     for (name, letter) in [("lines", "k"), ("flats", "g"), ("shade", "y")] {
-        let mut sheet = image::RgbaImage::new(48, 10);
-        image::imageops::replace(&mut sheet, &aseprite_fixture_pixels(letter), 0, 0);
+        let sheet = aseprite_sheet(&aseprite_sprite(letter));
         files.push((format!("{name}.png"), png_bytes(&sheet)));
     }
     files
@@ -996,9 +955,9 @@ fn engine_layered_aseprite_job_writes_each_layers_frames_and_aseprite_json() {
         "ltwin",
         &[
             ("job.json".into(), twin.to_string().into_bytes()),
-            ("l.png".into(), png_bytes(&aseprite_fixture_pixels("k"))),
-            ("f.png".into(), png_bytes(&aseprite_fixture_pixels("g"))),
-            ("s.png".into(), png_bytes(&aseprite_fixture_pixels("y"))),
+            ("l.png".into(), png_bytes(&aseprite_sprite("k"))),
+            ("f.png".into(), png_bytes(&aseprite_sprite("g"))),
+            ("s.png".into(), png_bytes(&aseprite_sprite("y"))),
         ],
     );
     // A sheet of another sprite (one frame fewer) is refused, naming it.

@@ -13,7 +13,10 @@ use std::fs;
 use std::process::Command;
 use std::time::Duration;
 
-use harness::{BIN, Proc, Root, TIMEOUT, error_of, png_bytes, request, sprite, wait_terminal};
+use harness::{
+    BIN, Proc, Root, TIMEOUT, aseprite_sheet, aseprite_sprite, error_of, png_bytes, request,
+    sprite, wait_terminal,
+};
 use pixtween::error::{Error, ErrorKind};
 use pixtween::pipeline::run_request_file_limited;
 use pixtween::protocol::Limits;
@@ -184,20 +187,12 @@ fn the_daemon_counts_the_layers_of_a_layered_aseprite_job_in_the_output_limit() 
     // The fixture job of fixtures/aseprite/layers: 3 layers of 12×10,
     // frames 0..=3: 4 × 120 × (3 + 1) = 1920 output pixels.
     let fx = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite");
-    let text = fs::read_to_string(fx.join("sprite.txt")).unwrap();
     let mut files: Vec<(String, Vec<u8>)> = ["job.json", "lines.json", "flats.json", "shade.json"]
         .iter()
         .map(|f| (f.to_string(), fs::read(fx.join("layers").join(f)).unwrap()))
         .collect();
-    for (name, letter) in [("lines", 'k'), ("flats", 'g'), ("shade", 'y')] {
-        let mut sheet = image::RgbaImage::new(48, 10);
-        for (y, row) in text.lines().enumerate() {
-            for (x, ch) in row.chars().enumerate() {
-                if ch == letter {
-                    sheet.put_pixel(x as u32, y as u32, image::Rgba([0x14, 0x60, 0x1c, 255]));
-                }
-            }
-        }
+    for (name, letter) in [("lines", "k"), ("flats", "g"), ("shade", "y")] {
+        let sheet = aseprite_sheet(&aseprite_sprite(letter));
         files.push((format!("{name}.png"), png_bytes(&sheet)));
     }
     for (limit, want) in [("1919", "failed"), ("1920", "done")] {

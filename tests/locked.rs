@@ -19,7 +19,9 @@ use pixtween::pipeline::{
 use pixtween::raster::{Rgba, Sprite, is_opaque};
 use serde_json::{Value, json};
 
-use harness::{BIN, Proc, Root, TIMEOUT, drop_job, png_bytes, wait_terminal};
+use harness::{
+    BIN, Proc, Root, TIMEOUT, aseprite_sheet, aseprite_sprite, drop_job, png_bytes, wait_terminal,
+};
 
 const MAGENTA: Rgba = [255, 0, 255, 255];
 const HALF_GREEN: Rgba = [10, 200, 30, 128];
@@ -348,25 +350,6 @@ fn daemon_job_with_a_locked_frame() {
     assert_eq!(err["field"], json!("locked[0].file"), "{err}");
 }
 
-/// `fixtures/aseprite/sprite.txt` drawn on frame 0 of its 4-frame sheet.
-fn aseprite_sheet_png() -> image::RgbaImage {
-    let fx = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite/sprite.txt");
-    let text = fs::read_to_string(fx).unwrap();
-    let mut img = image::RgbaImage::new(48, 10);
-    for (y, row) in text.lines().enumerate() {
-        for (x, c) in row.chars().enumerate() {
-            let colour = match c {
-                'k' => [0x14, 0x0c, 0x1c, 255],
-                'g' => [0x3c, 0xa0, 0x40, 255],
-                'y' => [0xf0, 0xd0, 0x40, 255],
-                _ => continue,
-            };
-            img.put_pixel(x as u32, y as u32, image::Rgba(colour));
-        }
-    }
-    img
-}
-
 fn aseprite_job(locked: Value, edit: &image::RgbaImage) -> Vec<(String, Vec<u8>)> {
     let fx = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite");
     let mut job: Value =
@@ -379,7 +362,10 @@ fn aseprite_job(locked: Value, edit: &image::RgbaImage) -> Vec<(String, Vec<u8>)
             "sheet.json".into(),
             fs::read(fx.join("keyed.json")).unwrap(),
         ),
-        ("sheet.png".into(), png_bytes(&aseprite_sheet_png())),
+        (
+            "sheet.png".into(),
+            png_bytes(&aseprite_sheet(&aseprite_sprite("kgy"))),
+        ),
         ("locked_0002.png".into(), png_bytes(edit)),
     ]
 }
@@ -388,7 +374,7 @@ fn aseprite_job(locked: Value, edit: &image::RgbaImage) -> Vec<(String, Vec<u8>)
 fn daemon_aseprite_job_with_a_locked_frame() {
     let root = Root::new("locked-ase");
     let _d = Proc::start(&root, &[]);
-    let sheet = aseprite_sheet_png();
+    let sheet = aseprite_sheet(&aseprite_sprite("kgy"));
     let mut edit = image::imageops::crop_imm(&sheet, 0, 0, 12, 10).to_image();
     edit.put_pixel(5, 3, image::Rgba(MAGENTA));
     edit.put_pixel(6, 3, image::Rgba(HALF_GREEN));

@@ -95,6 +95,37 @@ pub fn png_bytes(img: &image::RgbaImage) -> Vec<u8> {
     out.into_inner()
 }
 
+/// The sprite of `fixtures/aseprite/sprite.txt` (12×10), only the pixels
+/// whose letter is in `letters` (`k` outline, `g` flats, `y` shade); the
+/// rest transparent.
+pub fn aseprite_sprite(letters: &str) -> image::RgbaImage {
+    let fx = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/aseprite/sprite.txt");
+    let text = fs::read_to_string(fx).unwrap();
+    let mut img = image::RgbaImage::new(12, 10);
+    for (y, row) in text.lines().enumerate() {
+        for (x, ch) in row.chars().enumerate() {
+            let c = match ch {
+                'k' => [0x14, 0x0c, 0x1c, 255],
+                'g' => [0x3c, 0xa0, 0x40, 255],
+                'y' => [0xf0, 0xd0, 0x40, 255],
+                _ => continue,
+            };
+            if letters.contains(ch) {
+                img.put_pixel(x as u32, y as u32, image::Rgba(c));
+            }
+        }
+    }
+    img
+}
+
+/// The fixtures' 4-frame sheet PNG (48×10): `frame0` on frame 0, frames
+/// 1–3 empty.
+pub fn aseprite_sheet(frame0: &image::RgbaImage) -> image::RgbaImage {
+    let mut sheet = image::RgbaImage::new(48, 10);
+    image::imageops::replace(&mut sheet, frame0, 0, 0);
+    sheet
+}
+
 /// A valid `pixtween/1` request naming `sprite.png`, `last + 1` frames.
 pub fn request(method: &str, last: u32) -> Value {
     json!({"format": "pixtween/1", "source": "sprite.png", "method": method,
