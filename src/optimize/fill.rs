@@ -113,26 +113,30 @@ pub fn settle_vacated(image: &mut Sprite, initial: &[RasterLine], optimized: &[R
         }
     }
     // Step 2: the rest take the colour of the nearest settled pixel.
-    let mut queue: VecDeque<usize> = (0..w * h).filter(|&i| state[i] == 0).collect();
+    let queue: VecDeque<usize> = (0..w * h).filter(|&i| state[i] == 0).collect();
     let pixels = image.pixels_mut();
-    while let Some(i) = queue.pop_front() {
-        for j in neighbours(i) {
-            if state[j] == 1 {
-                state[j] = 0;
-                pixels[j] = pixels[i];
-                queue.push_back(j);
-            }
-        }
-    }
+    spread_colours(queue, &mut state, pixels, neighbours);
     // Step 3: a region closed off by lines that holds no settled pixel (a
     // narrow part, such as an ear, whose outline moved): its opaque samples
     // on neither line colour its vacated and transparent pixels.
-    let mut queue: VecDeque<usize> = (0..w * h)
+    let queue: VecDeque<usize> = (0..w * h)
         .filter(|&i| state[i] == 1 && !on_initial[i] && crate::raster::is_opaque(pixels[i]))
         .collect();
     for &i in &queue {
         state[i] = 0;
     }
+    spread_colours(queue, &mut state, pixels, neighbours);
+}
+
+/// Breadth-first from the settled pixels in `queue`: every unsettled
+/// neighbour (`state` 1) is settled (0) with the colour of the pixel it was
+/// reached from, so each takes the colour of its nearest source.
+fn spread_colours<I: Iterator<Item = usize>>(
+    mut queue: VecDeque<usize>,
+    state: &mut [u8],
+    pixels: &mut [crate::raster::Rgba],
+    neighbours: impl Fn(usize) -> I,
+) {
     while let Some(i) = queue.pop_front() {
         for j in neighbours(i) {
             if state[j] == 1 {
