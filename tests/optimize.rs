@@ -10,37 +10,12 @@ use pixtween::optimize::{Topology, check_invariants};
 use pixtween::pipeline::{KeyPose, Method, Tween, TweenInput, no_progress, tween};
 use pixtween::raster::warp::Canvas;
 
+#[path = "support/tweens.rs"]
+mod tweens;
+use tweens::demo_turn;
+
 fn demo() -> TweenInput {
     pixtween::demo::input(Method::Optimized)
-}
-
-fn turn_30(method: Method) -> TweenInput {
-    let mut base = pixtween::demo::input(method);
-    base.canvas = Canvas {
-        width: 70,
-        height: 70,
-        offset_x: 11,
-        offset_y: 11,
-    };
-    let c = Point::new(24.0, 26.0);
-    let pose: Vec<Point> = base
-        .anchors
-        .iter()
-        .map(|p| c + (*p - c).rotate(30f64.to_radians()))
-        .collect();
-    base.keyframes = vec![
-        KeyPose {
-            frame: 0,
-            pose: base.anchors.clone(),
-            easing: Easing::Linear,
-        },
-        KeyPose {
-            frame: 6,
-            pose,
-            easing: Easing::Linear,
-        },
-    ];
-    base
 }
 
 fn check_all_frames(t: &Tween) {
@@ -94,7 +69,7 @@ fn connected(p: &[Pixel]) -> bool {
 
 #[test]
 fn invariants_hold_on_every_frame_of_the_demo_and_a_30_degree_turn() {
-    for input in [demo(), turn_30(Method::Optimized)] {
+    for input in [demo(), demo_turn(Method::Optimized)] {
         let t = tween(&input, &no_progress).expect("tween");
         t.check_invariants(&input).expect("frames and palette");
         check_all_frames(&t);
@@ -106,7 +81,7 @@ fn invariants_hold_on_every_frame_of_the_demo_and_a_30_degree_turn() {
 
 #[test]
 fn the_checker_catches_broken_thick_and_detached_lines() {
-    let input = turn_30(Method::Optimized);
+    let input = demo_turn(Method::Optimized);
     let t = tween(&input, &no_progress).expect("tween");
     let topo = Topology::new(&t.features);
     let frame = &t.lines.as_ref().unwrap().frames[3];
@@ -281,7 +256,7 @@ fn one_and_four_threads_give_identical_bytes() {
             .unwrap()
             .install(|| tween(input, &no_progress).expect("tween"))
     };
-    for input in [demo(), turn_30(Method::Optimized)] {
+    for input in [demo(), demo_turn(Method::Optimized)] {
         let a = run(1, &input);
         let b = run(4, &input);
         assert_eq!(a.frames.len(), b.frames.len());

@@ -23,7 +23,7 @@ use pixtween::raster::{Rgba, Sprite};
 
 #[path = "support/tweens.rs"]
 mod tweens;
-use tweens::{first_difference, turned, with_keys};
+use tweens::{demo_turn, first_difference, with_keys};
 
 const K: Rgba = [0, 0, 0, 255];
 const A: Rgba = [200, 40, 40, 255];
@@ -251,17 +251,6 @@ fn rotsprite_rest_pose_and_integer_translation_are_exact() {
             "{name} translated"
         );
     }
-}
-
-fn demo_turn(method: Method) -> TweenInput {
-    let mut base = pixtween::demo::input(method);
-    base.canvas = Canvas {
-        width: 70,
-        height: 70,
-        offset_x: 11,
-        offset_y: 11,
-    };
-    turned(&base, Point::new(24.0, 26.0), 30f64.to_radians(), 6)
 }
 
 #[test]

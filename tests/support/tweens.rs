@@ -6,7 +6,8 @@
 
 use pixtween::arap::Easing;
 use pixtween::geom::{Pixel, Point};
-use pixtween::pipeline::{KeyPose, TweenInput};
+use pixtween::pipeline::{KeyPose, Method, TweenInput};
+use pixtween::raster::warp::Canvas;
 use pixtween::raster::{Rgba, Sprite};
 
 /// A copy of `input` whose keyframes are `(frame, pose)`, all linear.
@@ -40,4 +41,17 @@ pub fn first_difference(a: &Sprite, b: &Sprite) -> Option<(Pixel, Rgba, Rgba)> {
     a.positions()
         .find(|p| a.get(*p) != b.get(*p))
         .map(|p| (p, a.get(p), b.get(p)))
+}
+
+/// The demo turned rigidly by 30° about (24, 26) over frames 0–6, on a
+/// 70×70 canvas with the sprite 11 px in, by `method`.
+pub fn demo_turn(method: Method) -> TweenInput {
+    let mut base = pixtween::demo::input(method);
+    base.canvas = Canvas {
+        width: 70,
+        height: 70,
+        offset_x: 11,
+        offset_y: 11,
+    };
+    turned(&base, Point::new(24.0, 26.0), 30f64.to_radians(), 6)
 }
