@@ -630,6 +630,17 @@ pub fn load_request(
     limits: &Limits,
 ) -> Result<(Request, TweenInput)> {
     let req = crate::protocol::parse_request(request_path, limits)?;
+    let input = load_parsed(request_path, &req, method, limits)?;
+    Ok((req, input))
+}
+
+/// [`load_request`] for a request already parsed from `request_path`.
+pub fn load_parsed(
+    request_path: &Path,
+    req: &Request,
+    method: Option<&str>,
+    limits: &Limits,
+) -> Result<TweenInput> {
     if !req.layers.is_empty() {
         return Err(Error::request(
             request_path,
@@ -637,10 +648,9 @@ pub fn load_request(
             "this command takes a request with one `source`, not `layers`",
         ));
     }
-    let method = request_method(request_path, &req, method)?;
+    let method = request_method(request_path, req, method)?;
     let source = read_png(&req.source, limits)?;
-    let input = input_for_source(request_path, &req, method, source, &req.source, limits)?;
-    Ok((req, input))
+    input_for_source(request_path, req, method, source, &req.source, limits)
 }
 
 /// The method to run: `method` (a command-line override) or the request's,
@@ -1029,7 +1039,7 @@ pub fn run_request_file_limited(
                 method: input.base.method,
             });
         }
-        let (req, input) = load_request(request, method, limits)?;
+        let input = load_parsed(request, &req, method, limits)?;
         let locks = load_locked(request, &req, &input.canvas, limits)?;
         let tween = tween_locked(&input, &locks, &budgeted).map_err(|e| relabel(e, request))?;
         write_tween(out_dir, &input, &tween, &budgeted)?;

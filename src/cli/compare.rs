@@ -28,7 +28,7 @@ use crate::error::{Error, Result};
 use crate::geom::Pixel;
 use crate::pipeline::layers::{Layer, LayerLock, LayeredInput, load_layered, tween_layers};
 use crate::pipeline::{
-    IMPLEMENTED_METHODS, LockedFrame, Method, TweenInput, load_locked, load_request, no_progress,
+    IMPLEMENTED_METHODS, LockedFrame, Method, TweenInput, load_locked, load_parsed, no_progress,
     tween_locked,
 };
 use crate::protocol::Limits;
@@ -886,7 +886,7 @@ pub fn write_comparison(
     let any = Some(Method::Nearest.as_str());
     let req = crate::protocol::parse_request(request, &limits)?;
     let (input, layers, single_locks, layer_locks) = if req.layers.is_empty() {
-        let (req, input) = load_request(request, any, &limits)?;
+        let input = load_parsed(request, &req, any, &limits)?;
         let locks = load_locked(request, &req, &input.canvas, &limits)?;
         (input, Vec::new(), locks, Vec::new())
     } else {
