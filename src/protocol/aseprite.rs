@@ -470,6 +470,8 @@ pub struct Conversion {
     /// its `source_frame` image, written as [`layer_source_file`] next to
     /// the request. Empty for a single-sheet job (then `source` is used).
     pub layers: Vec<(String, image::RgbaImage)>,
+    /// The sheet frames the request produces.
+    pub range: FrameRange,
 }
 
 /// Where a layered job's layer image goes, relative to the request:
@@ -662,6 +664,7 @@ pub fn convert_limited(
         mask,
         sidecar,
         layers: Vec::new(),
+        range,
     })
 }
 
@@ -1220,7 +1223,7 @@ fn convert_layered_job(
     }
     conv.layers = images;
     if !job.locked.is_empty() {
-        let range = sidecar_range(&conv.sidecar)?;
+        let range = conv.range;
         let names: Vec<&str> = layers.iter().map(|l| l.name.as_str()).collect();
         let locked = locked_entries(job, job_file, range, &names)?;
         if let Some(req) = conv.request.as_object_mut() {
@@ -1229,21 +1232,6 @@ fn convert_layered_job(
         resolve_locked(job, job_file, resolve, &mut conv)?;
     }
     Ok(conv)
-}
-
-/// The frame range a conversion produced, as its sidecar records it.
-fn sidecar_range(sidecar: &Value) -> Result<FrameRange> {
-    let get = |k: &str| {
-        sidecar
-            .get(k)
-            .and_then(Value::as_u64)
-            .and_then(|v| u32::try_from(v).ok())
-            .ok_or_else(|| Error::Internal(format!("aseprite sidecar without `{k}`")))
-    };
-    Ok(FrameRange {
-        from: get("from")?,
-        to: get("to")?,
-    })
 }
 
 #[cfg(test)]
