@@ -22,6 +22,9 @@ pub struct BenchArgs {
     /// Also time the one-thread `optimized` 30° turn of these sprites.
     #[arg(long = "sprite", value_name = "PNG")]
     pub sprites: Vec<std::path::PathBuf>,
+    /// Time only the `--sprite` sprites (skip the demo creature).
+    #[arg(long, requires = "sprites")]
+    pub sprites_only: bool,
 }
 
 fn median_ms(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
@@ -36,6 +39,22 @@ fn median_ms(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
 }
 
 pub fn run(args: &BenchArgs) -> Result<i32> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .map_err(|e| crate::error::Error::Internal(format!("thread pool: {e}")))?;
+    if !args.sprites_only {
+        demo(args, &pool)?;
+    }
+    for path in &args.sprites {
+        sprite(args, &pool, path)?;
+    }
+    Ok(0)
+}
+
+/// The demo creature: preprocessing, every method on all cores, then
+/// `optimized` on one thread.
+fn demo(args: &BenchArgs, pool: &rayon::ThreadPool) -> Result<()> {
     let sprite = crate::demo::creature(64);
     let features = crate::lines::extract(&sprite, &FeatureSource::Auto)?;
     outln!(
@@ -73,22 +92,23 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
     // The optimizer on one core: the whole tween and the optimization
     // alone, per frame (the first frame is the rest pose, left as drawn).
     input.method = Method::Optimized;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .map_err(|e| crate::error::Error::Internal(format!("thread pool: {e}")))?;
-    let (t, opt, frames) = one_thread(args.runs, &pool, &input)?;
+    let (t, opt, frames) = one_thread(args.runs, pool, &input)?;
     let per = |x: f64| x / frames.max(1) as f64;
     outln!(
         "tween optimized on 1 thread, {frames} frames 64x64, total: {t:.2} ms ({:.2} ms/frame); optimization alone {opt:.2} ms ({:.2} ms/frame)",
         per(t),
         per(opt)
     );
-    for path in &args.sprites {
+    Ok(())
+}
+
+/// A real sprite's one-thread `optimized` 30° turn.
+fn sprite(args: &BenchArgs, pool: &rayon::ThreadPool, path: &std::path::Path) -> Result<()> {
+    {
         let sprite = crate::raster::io::read_png(path, &crate::protocol::Limits::default())?;
         let features = crate::lines::extract(&sprite, &FeatureSource::Auto)?;
         let input = crate::quality::turn_input(&sprite, 30f64.to_radians(), 12, Method::Optimized);
-        let (t, opt, frames) = one_thread(args.runs, &pool, &input)?;
+        let (t, opt, frames) = one_thread(args.runs, pool, &input)?;
         let per = |x: f64| x / frames.max(1) as f64;
         outln!(
             "{}: {}x{}, {} lines, {} feature px; optimized 30° turn on 1 thread, {frames} frames: total {t:.2} ms ({:.2} ms/frame); optimization alone {opt:.2} ms ({:.2} ms/frame)",
@@ -101,7 +121,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
             per(opt)
         );
     }
-    Ok(0)
+    Ok(())
 }
 
 /// Median total and optimization time of `input` on `pool`, and its frames.
