@@ -8,7 +8,7 @@ use super::metrics::shape::TurningStep;
 use super::metrics::spiky::extremum_cost;
 use super::metrics::temporal::TemporalState;
 use super::metrics::{LineEnergy, LineReference, TemporalRef, Weights, jaggy, line_energy};
-use super::operators::{Ctx, Grid, Op, candidates};
+use super::operators::{Ctx, Grid, Op, candidates, candidates_at};
 use super::topology::{LineState, Topology};
 use crate::geom::{Pixel, Point};
 use crate::pipeline::FrameLines;
@@ -23,6 +23,9 @@ pub const GRID_MARGIN: i32 = 4;
 /// changes at most [`REROUTE_REACH`] pixels next to it, and the rest of each
 /// line is already at a local minimum of the line pass.
 pub const JUNCTION_WINDOW: usize = 3;
+/// Line pass: how many of a greedy step's best candidates are scored first
+/// in the next step (see `greedy_line`).
+const SEEDS: usize = 3;
 /// Junction pass: how many pixels next to a junction a re-route may drop.
 pub const REROUTE_REACH: usize = 3;
 
@@ -94,6 +97,13 @@ impl<'a> LineEval<'a> {
     pub fn energy(&mut self, pixels: &[Pixel], bound: f64) -> Option<f64> {
         let w = self.problem.weights;
         let r = self.problem.reference;
+        // Early outs on partial sums, cheapest terms first: with
+        // non-negative weights every term only adds, so once a partial sum
+        // passes `cut` (the bound plus a margin far above the rounding of
+        // these few additions, whatever their order) the total, summed in
+        // the canonical order below, is certainly above `bound` too.
+        let prune = w.so >= 0.0 && w.sc >= 0.0 && w.qs >= 0.0 && w.qj >= 0.0 && w.tc >= 0.0;
+        let cut = bound + 1e-9 * (1.0 + bound.abs());
         let sc = r.coverage.evaluate(pixels);
         // E_qs and E_qj share the extrema (same order and arithmetic as
         // `SpikyRef::evaluate` and `jaggy_energy`).
@@ -110,30 +120,44 @@ impl<'a> LineEval<'a> {
             .extend(self.extrema.iter().map(|e| (e.first, e.last)));
         let qj = jaggy::triplets_between_cuts(pixels, &mut self.cuts) as f64
             / r.initial_spans.max(1) as f64;
+        let local = w.sc * sc + w.qs * qs + w.qj * qj;
+        if prune && local > cut {
+            return None;
+        }
+        // The largest `E_tc` that could still bring the total under `cut`.
+        let room = |spent: f64| {
+            if prune && w.tc > 0.0 {
+                (cut - spent) / w.tc
+            } else {
+                f64::INFINITY
+            }
+        };
+        let tc = match self.temporal.as_mut() {
+            Some(t) => Some(t.evaluate_below(pixels, room(local))?),
+            None => None,
+        };
+        if prune && local + tc.map_or(0.0, |tc| w.tc * tc) > cut {
+            return None;
+        }
         let so = r.shape.evaluate_with(pixels, &mut self.steps);
         let partial = w.so * so + w.sc * sc + w.qs * qs + w.qj * qj;
         if partial > bound + 1e-9 {
             return None;
         }
-        let terms = LineEnergy {
-            so,
-            sc,
-            qs,
-            qj,
-            tc: self.temporal.as_mut().map(|t| t.evaluate(pixels)),
-        };
+        let terms = LineEnergy { so, sc, qs, qj, tc };
         let total = terms.total(w);
         // With non-negative weights `total + next ≥ total` (a rounded sum of
         // non-negative terms never drops), so the second temporal term of
-        // the refinement sweep is skipped when `total` already reaches the
-        // bound (such a candidate is never taken).
+        // the refinement sweep is skipped when `total` already exceeds the
+        // bound (such a candidate is never taken; at equality it is
+        // computed, for the tie rule of `greedy_line`).
         let Some(t) = self.temporal_next.as_mut() else {
             return Some(total);
         };
-        if w.tc >= 0.0 && total >= bound {
+        if w.tc >= 0.0 && total > bound {
             return None;
         }
-        Some(total + w.tc * t.evaluate(pixels))
+        Some(total + w.tc * t.evaluate_below(pixels, room(total))?)
     }
 }
 
@@ -148,6 +172,32 @@ pub fn greedy_line(
     problem: &LineProblem<'_>,
     grid: &Grid,
     baseline: &[Pixel],
+    energy: f64,
+    window: Option<(Pixel, usize)>,
+    evaluations: &mut usize,
+) -> Vec<f64> {
+    if state.frozen {
+        return Vec::new();
+    }
+    let mut eval = LineEval::new(*problem, &state.pixels);
+    greedy_line_with(
+        state,
+        &mut eval,
+        grid,
+        baseline,
+        energy,
+        window,
+        evaluations,
+    )
+}
+
+/// [`greedy_line`] with a scorer already prepared for `state`'s pixels
+/// (its temporal tables describe them).
+fn greedy_line_with(
+    state: &mut LineState,
+    eval: &mut LineEval<'_>,
+    grid: &Grid,
+    baseline: &[Pixel],
     mut energy: f64,
     window: Option<(Pixel, usize)>,
     evaluations: &mut usize,
@@ -158,7 +208,10 @@ pub fn greedy_line(
     }
     let mut ops = Vec::new();
     let mut buf = Vec::new();
-    let mut eval = LineEval::new(*problem, &state.pixels);
+    let mut near: Vec<usize> = Vec::new();
+    let mut order: Vec<usize> = Vec::new();
+    let mut scored: Vec<(f64, usize)> = Vec::new();
+    let mut seeds: Vec<Op> = Vec::new();
     // The other lines' occupancy, `grid` less one count per distinct
     // `baseline` pixel: the counts [`Ctx::others`] derives from `grid` and
     // `baseline`, so the legality checks below run against it with an
@@ -167,16 +220,25 @@ pub fn greedy_line(
     others.apply(baseline, true);
     let max_steps = 8 * state.pixels.len() + 64;
     while steps.len() < max_steps {
-        candidates(&state.pixels, &state.fixed, state.closed, &mut ops);
-        if let Some((centre, radius)) = window {
-            let near: Vec<usize> = state
-                .pixels
-                .iter()
-                .enumerate()
-                .filter(|(_, p)| **p == centre)
-                .map(|(i, _)| i)
-                .collect();
-            ops.retain(|op| near.iter().any(|&c| op.index().abs_diff(c) <= radius));
+        match window {
+            None => candidates(&state.pixels, &state.fixed, state.closed, &mut ops),
+            Some((centre, radius)) => {
+                // The operators at the path positions within `radius` of an
+                // occurrence of `centre`, in the same order as `candidates`.
+                near.clear();
+                let n = state.pixels.len();
+                for (c, _) in state
+                    .pixels
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, p)| **p == centre)
+                {
+                    near.extend(c.saturating_sub(radius)..(c + radius + 1).min(n));
+                }
+                near.sort_unstable();
+                near.dedup();
+                candidates_at(&state.pixels, &state.fixed, state.closed, &near, &mut ops);
+            }
         }
         let ctx = Ctx {
             grid: &others,
@@ -185,8 +247,33 @@ pub fn greedy_line(
             closed: state.closed,
             shared: None,
         };
-        let mut best: Option<(f64, Op)> = None;
-        for op in &ops {
+        // The chosen operator is the first in `ops` order among those of
+        // least energy below `energy − MIN_DECREASE`. Candidates are scored
+        // in any order (the bound only drops candidates certainly above the
+        // best so far), so the previous step's runners-up go first: one of
+        // them is usually this step's best, and the tight bound it gives
+        // lets the other candidates stop early in `LineEval::energy`.
+        order.clear();
+        for seed in &seeds {
+            if let Some(k) = ops.iter().position(|op| op == seed)
+                && !order.contains(&k)
+            {
+                order.push(k);
+            }
+        }
+        let first = order.len();
+        for k in 0..ops.len() {
+            if !order[..first].contains(&k) {
+                order.push(k);
+            }
+        }
+        let mut best: Option<(f64, usize)> = None;
+        scored.clear();
+        for &k in &order {
+            let op = &ops[k];
+            if !ctx.may_be_ok(&state.pixels, op) {
+                continue;
+            }
             let new = op.apply(&state.pixels, &mut buf);
             if !ctx.op_ok(&buf, &new) {
                 continue;
@@ -196,11 +283,26 @@ pub fn greedy_line(
             let Some(e) = eval.energy(&buf, bound) else {
                 continue;
             };
-            if e < energy - MIN_DECREASE && best.is_none_or(|(b, _)| e < b) {
-                best = Some((e, *op));
+            if e < energy - MIN_DECREASE && best.is_none_or(|(b, bk)| e < b || (e == b && k < bk)) {
+                best = Some((e, k));
             }
+            scored.push((e, k));
         }
-        let Some((e, op)) = best else { break };
+        let Some((e, k)) = best else { break };
+        let op = ops[k];
+        // The runners-up of this step, carried to the next step's
+        // positions (operators next to the change are dropped: they are
+        // regenerated anyway).
+        scored.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let (at, delta) = (op.index(), op.len_change());
+        seeds.clear();
+        seeds.extend(
+            scored
+                .iter()
+                .filter(|s| s.1 != k)
+                .filter_map(|s| ops[s.1].moved(at, delta))
+                .take(SEEDS),
+        );
         op.apply(&state.pixels, &mut buf);
         std::mem::swap(&mut state.pixels, &mut buf);
         op.apply_fixed(&mut state.fixed);
@@ -439,6 +541,13 @@ pub fn refine_frame(
         // 8-connected neighborhood".
         let home = frame.junctions[j];
         let old_sum: f64 = lines_at[j].iter().map(|&m| energies[m]).sum();
+        // Scorers of the junction's lines as they are; each try re-targets
+        // a copy to its re-routed line (only the changed table columns are
+        // recomputed).
+        let scorers: Vec<LineEval> = lines_at[j]
+            .iter()
+            .map(|&m| LineEval::new(problem(m), &states[m].pixels))
+            .collect();
         let tries: Vec<Option<JunctionMove>> = from
             .neighbours8()
             .into_par_iter()
@@ -446,7 +555,7 @@ pub fn refine_frame(
                 if to.chebyshev(home) > 1 {
                     return None;
                 }
-                try_move(&states, &lines_at[j], &grid, from, to, &problem)
+                try_move(&states, &lines_at[j], &scorers, &grid, from, to, &problem)
             })
             .collect();
         let mut best: Option<JunctionMove> = None;
@@ -596,6 +705,7 @@ struct JunctionMove {
 fn try_move<'a>(
     states: &[LineState],
     lines: &[usize],
+    scorers: &[LineEval<'_>],
     grid: &Grid,
     from: Pixel,
     to: Pixel,
@@ -642,14 +752,18 @@ fn try_move<'a>(
     let mut out = Vec::with_capacity(lines.len());
     let mut sum = 0.0;
     let mut evaluations = 0;
-    for (&m, mut s) in lines.iter().zip(rerouted) {
+    for ((&m, mut s), scorer) in lines.iter().zip(rerouted).zip(scorers) {
         let base = sorted(&s.pixels);
-        let p = problem(m);
-        let e0 = p.energy(&s.pixels);
+        let mut eval = scorer.clone();
+        eval.reset(&s.pixels);
+        // The same bits as `problem(m).energy` (see `LineEval`).
+        let e0 = eval
+            .energy(&s.pixels, f64::INFINITY)
+            .unwrap_or_else(|| problem(m).energy(&s.pixels));
         let before = s.pixels.clone();
-        let steps = greedy_line(
+        let steps = greedy_line_with(
             &mut s,
-            &p,
+            &mut eval,
             &tmp,
             &base,
             e0,

@@ -171,6 +171,37 @@ impl Op {
         }
     }
 
+    /// How many pixels the operator adds to the path (negative: removes).
+    pub fn len_change(&self) -> isize {
+        match self {
+            Op::Delete(_) | Op::Merge(..) => -1,
+            Op::Shift(..) => 0,
+            Op::Add(..) | Op::Split(..) => 1,
+        }
+    }
+
+    /// This operator after another one acted at path position `at` and
+    /// changed the length by `delta`: the same pixels at the shifted
+    /// position when it acts well away from `at` (`None` when it is within
+    /// three positions, where the path changed around it).
+    pub fn moved(&self, at: usize, delta: isize) -> Option<Op> {
+        let i = self.index();
+        let j = if i + 3 < at {
+            i
+        } else if i > at + 3 {
+            i.checked_add_signed(delta)?
+        } else {
+            return None;
+        };
+        Some(match *self {
+            Op::Delete(_) => Op::Delete(j),
+            Op::Shift(_, q) => Op::Shift(j, q),
+            Op::Add(_, q) => Op::Add(j, q),
+            Op::Merge(_, q) => Op::Merge(j, q),
+            Op::Split(_, q1, q2) => Op::Split(j, q1, q2),
+        })
+    }
+
     /// The same change applied to the `fixed` flags of the path (new pixels
     /// are free).
     pub fn apply_fixed(&self, fixed: &mut Vec<bool>) {
@@ -198,6 +229,30 @@ impl Op {
 /// [`Pixel::neighbours8`] order.
 pub fn candidates(path: &[Pixel], fixed: &[bool], closed: bool, out: &mut Vec<Op>) {
     out.clear();
+    push_candidates(path, fixed, closed, 0..path.len(), out);
+}
+
+/// The operators of [`candidates`] at the path positions `indices` only
+/// (increasing, each `< path.len()`), in the same order: the operators at
+/// a position depend on that position's neighbourhood alone.
+pub fn candidates_at(
+    path: &[Pixel],
+    fixed: &[bool],
+    closed: bool,
+    indices: &[usize],
+    out: &mut Vec<Op>,
+) {
+    out.clear();
+    push_candidates(path, fixed, closed, indices.iter().copied(), out);
+}
+
+fn push_candidates(
+    path: &[Pixel],
+    fixed: &[bool],
+    closed: bool,
+    indices: impl Iterator<Item = usize>,
+    out: &mut Vec<Op>,
+) {
     let n = path.len();
     if n < 2 {
         return;
@@ -222,7 +277,7 @@ pub fn candidates(path: &[Pixel], fixed: &[bool], closed: bool, out: &mut Vec<Op
     };
     let adj = |a: Pixel, b: Pixel| a.is_8_neighbour(b);
     let min_len = if closed { 4 } else { 2 };
-    for i in 0..n {
+    for i in indices {
         let p = path[i];
         let free = !fixed[i];
         let (a, b) = (prev(i), next(i));
@@ -388,10 +443,189 @@ impl Ctx<'_> {
         !(full(0b0000_0111) || full(0b0001_1100) || full(0b0111_0000) || full(0b1100_0001))
     }
 
+    /// `false` when `op` on `path` certainly fails [`Ctx::op_ok`]: rules 1,
+    /// 3 and 5 for each new pixel, read from `path` and the operator
+    /// without building the new path (rules 2 and 4 are left to
+    /// [`Ctx::op_ok`]). The same tests as [`Ctx::new_pixel_ok`], so
+    /// `op_ok` never accepts an operator this rejects.
+    pub fn may_be_ok(&self, path: &[Pixel], op: &Op) -> bool {
+        let (at, removed, inserted): (usize, usize, [Option<Pixel>; 2]) = match *op {
+            Op::Delete(_) => return true,
+            Op::Shift(i, q) => (i, 1, [Some(q), None]),
+            Op::Add(i, q) => (i + 1, 0, [Some(q), None]),
+            Op::Merge(i, q) => (i, 2, [Some(q), None]),
+            Op::Split(i, q1, q2) => (i, 1, [Some(q1), Some(q2)]),
+        };
+        let ins = usize::from(inserted[0].is_some()) + usize::from(inserted[1].is_some());
+        let n = path.len();
+        let new_len = n + ins - removed.min(n - at.min(n));
+        // Pixel `t` of the new path.
+        let new_at = |t: usize| -> Option<Pixel> {
+            if t < at {
+                path.get(t).copied()
+            } else if t < at + ins {
+                inserted[t - at]
+            } else {
+                path.get(t - ins + removed).copied()
+            }
+        };
+        let neighbour = |k: usize, d: isize| -> Option<Pixel> {
+            let t = k as isize + d;
+            let len = new_len as isize;
+            if self.closed {
+                new_at(t.rem_euclid(len) as usize)
+            } else if (0..len).contains(&t) {
+                new_at(t as usize)
+            } else {
+                None
+            }
+        };
+        for (off, q) in inserted.iter().enumerate() {
+            let Some(q) = *q else { continue };
+            let k = at + off;
+            if !self.grid.contains(q) {
+                return false;
+            }
+            if self.shared == Some(q) {
+                continue;
+            }
+            if let (Some(a), Some(b)) = (neighbour(k, -1), neighbour(k, 1))
+                && a.is_8_neighbour(b)
+                && !self.near_junction(a, b)
+            {
+                return false;
+            }
+            if self.others(q) > 0 {
+                return false;
+            }
+            if q.neighbours8()
+                .iter()
+                .any(|r| self.others(*r) > 0 && !self.near_junction(q, *r))
+            {
+                return false;
+            }
+        }
+        true
+    }
+
     /// Whether every new pixel of an operator is legal.
     pub fn op_ok(&self, path: &[Pixel], new: &[Option<(usize, Pixel)>; 2]) -> bool {
         new.iter()
             .flatten()
             .all(|&(k, q)| self.new_pixel_ok(path, k, q))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rng(seed: u64) -> impl FnMut(u64) -> u64 {
+        let mut s = seed;
+        move |k| {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 33) % k
+        }
+    }
+
+    /// A random 8-connected walk (it may touch or cross itself).
+    fn walk(n: usize, next: &mut impl FnMut(u64) -> u64) -> Vec<Pixel> {
+        let mut p = vec![Pixel::new(8, 8)];
+        for _ in 1..n {
+            let l = p[p.len() - 1];
+            let d = [(1, 0), (1, 1), (0, 1), (1, -1), (-1, 1), (0, -1)][next(6) as usize];
+            p.push(l.offset(d.0, d.1));
+        }
+        p
+    }
+
+    #[test]
+    fn the_pre_check_never_refuses_a_legal_operator() {
+        let mut next = rng(11);
+        let (mut checked, mut refused) = (0, 0);
+        for case in 0..300 {
+            let path = walk(3 + next(20) as usize, &mut next);
+            let closed = case % 7 == 0 && path.len() > 4;
+            let mut fixed = vec![false; path.len()];
+            fixed[0] = true;
+            let last = path.len() - 1;
+            fixed[last] = true;
+            let mut grid = Grid::new(Pixel::new(0, 0), Pixel::new(30, 30));
+            grid.apply(&path, false);
+            let other = walk(2 + next(8) as usize, &mut next);
+            grid.apply(&other, false);
+            let junctions = if case % 3 == 0 { vec![path[0]] } else { vec![] };
+            let mut base = path.clone();
+            base.sort_unstable();
+            base.dedup();
+            let shared = (case % 5 == 0).then_some(path[0]);
+            let ctx = Ctx {
+                grid: &grid,
+                baseline: &base,
+                junctions: &junctions,
+                closed,
+                shared,
+            };
+            let mut ops = Vec::new();
+            candidates(&path, &fixed, closed, &mut ops);
+            let mut buf = Vec::new();
+            for op in &ops {
+                let new = op.apply(&path, &mut buf);
+                let ok = ctx.op_ok(&buf, &new);
+                let may = ctx.may_be_ok(&path, op);
+                assert!(!ok || may, "{op:?} on {path:?} refused but legal");
+                checked += 1;
+                refused += usize::from(!may);
+            }
+        }
+        // The check is not vacuous: it refuses a good share.
+        assert!(refused * 4 > checked, "{refused} of {checked}");
+    }
+
+    #[test]
+    fn windowed_candidates_are_the_filtered_full_list() {
+        let mut next = rng(5);
+        for case in 0..100 {
+            let path = walk(2 + next(16) as usize, &mut next);
+            let closed = case % 4 == 0 && path.len() > 4;
+            let fixed: Vec<bool> = (0..path.len()).map(|_| next(5) == 0).collect();
+            let mut all = Vec::new();
+            candidates(&path, &fixed, closed, &mut all);
+            let indices: Vec<usize> = (0..path.len()).filter(|_| next(2) == 0).collect();
+            let mut some = Vec::new();
+            candidates_at(&path, &fixed, closed, &indices, &mut some);
+            all.retain(|op| indices.contains(&op.index()));
+            assert_eq!(some, all);
+        }
+    }
+
+    #[test]
+    fn a_moved_operator_acts_on_the_same_pixels_after_a_change_elsewhere() {
+        let mut next = rng(9);
+        for _ in 0..200 {
+            let path = walk(12 + next(12) as usize, &mut next);
+            let fixed = vec![false; path.len()];
+            let mut ops = Vec::new();
+            candidates(&path, &fixed, false, &mut ops);
+            if ops.len() < 2 {
+                continue;
+            }
+            let first = ops[next(ops.len() as u64) as usize];
+            let second = ops[next(ops.len() as u64) as usize];
+            let mut after = Vec::new();
+            first.apply(&path, &mut after);
+            let delta = after.len() as isize - path.len() as isize;
+            assert_eq!(delta, first.len_change());
+            match second.moved(first.index(), delta) {
+                Some(m) => {
+                    assert!(second.index().abs_diff(first.index()) > 3);
+                    assert_eq!(after[m.index()], path[second.index()]);
+                    assert_eq!(std::mem::discriminant(&m), std::mem::discriminant(&second));
+                }
+                None => assert!(second.index().abs_diff(first.index()) <= 3),
+            }
+        }
     }
 }

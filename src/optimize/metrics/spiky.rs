@@ -64,6 +64,13 @@ impl SpikyRef {
             if r.axis != e.axis || r.kind != e.kind {
                 continue;
             }
+            // `hypot` is at least either coordinate difference, so a
+            // reference extremum farther than the match distance along an
+            // axis is out without computing it (the same outcome).
+            let (dx, dy) = (e.position.x - r.position.x, e.position.y - r.position.y);
+            if dx.abs() > MATCH_DISTANCE + 1e-9 || dy.abs() > MATCH_DISTANCE + 1e-9 {
+                continue;
+            }
             let d = e.position.distance(r.position);
             if d <= MATCH_DISTANCE + 1e-9 && best.is_none_or(|(_, bd)| d < bd) {
                 best = Some((r, d));

@@ -357,6 +357,17 @@ impl TemporalState {
     /// `E_tc` of a candidate line (any path; cheapest when it differs from
     /// the current line only locally).
     pub fn evaluate(&mut self, candidate: &[Pixel]) -> f64 {
+        self.evaluate_below(candidate, f64::INFINITY)
+            .unwrap_or(f64::INFINITY)
+    }
+
+    /// [`Self::evaluate`] when the result is at most `max` (exactly the
+    /// same value), `None` when it is certainly above `max`. Table cells
+    /// whose cost already exceeds `max` times the normaliser are not
+    /// computed (costs only add up along the programme, so no cheaper
+    /// result passes through them): a cutoff band around the cells that
+    /// matter.
+    pub fn evaluate_below(&mut self, candidate: &[Pixel], max: f64) -> Option<f64> {
         self.cand.clear();
         self.cand.extend(SpanIter::new(candidate).map(|s| SpanGeom {
             start: candidate[s.start],
@@ -366,8 +377,16 @@ impl TemporalState {
         let cand_len = total_len(&self.cand);
         let norm = self.old_len + cand_len;
         if norm == 0 {
-            return 0.0;
+            return Some(0.0);
         }
+        // The largest integer cost of interest, with a margin for the
+        // rounding of `max × norm` (a larger limit only computes more).
+        let scaled = max * norm as f64 * (1.0 + 1e-9) + 1.0;
+        let cap = if scaled.is_nan() || scaled >= 1e18 {
+            u64::MAX / 4
+        } else {
+            scaled.max(0.0) as u64
+        };
         let (n, m, mc) = (self.old.len(), self.cur.len(), self.cand.len());
         let h = n + 1;
         let limit = m.min(mc);
@@ -395,8 +414,44 @@ impl TemporalState {
         self.cols.clear();
         self.cols.extend_from_slice(&self.fwd[lo * h..(a + 1) * h]);
         self.cols.resize((c + 1 - lo) * h, 0);
+        // `band`: for the last two columns, the first and last row at most
+        // `cap` (every other row is above it; computed columns hold such
+        // rows as `cap + 1`).
+        const NONE: (usize, usize) = (usize::MAX, 0);
+        let scan = |cols: &[u64], j: usize| {
+            let col = &cols[(j - lo) * h..(j - lo + 1) * h];
+            match (
+                col.iter().position(|&v| v <= cap),
+                col.iter().rposition(|&v| v <= cap),
+            ) {
+                (Some(f), Some(l)) => (f, l),
+                _ => NONE,
+            }
+        };
+        let mut band = [
+            if a >= 1 {
+                scan(&self.cols, a - 1)
+            } else {
+                NONE
+            },
+            scan(&self.cols, a),
+        ];
         for j in a + 1..=c {
-            forward_column(&self.old, &self.cand, j, &mut self.cols, (j - lo) * h);
+            let prev = band[1];
+            let prev2 = band[0];
+            let r0 = prev.0.min(prev2.0.saturating_add(1));
+            let r1 = prev.1.saturating_add(2).max(prev2.1 + 1).min(n);
+            let b = forward_column_band(
+                &self.old,
+                &self.cand,
+                j,
+                &mut self.cols,
+                (j - lo) * h,
+                r0,
+                r1,
+                cap,
+            );
+            band = [prev, b];
         }
         let f = |i: usize, j: usize| self.cols[(j - lo) * h + i];
         let s = |i: usize, j: usize| self.bwd[j * h + i];
@@ -416,8 +471,79 @@ impl TemporalState {
                 );
             }
         }
-        best as f64 / norm as f64
+        if best > cap {
+            return None;
+        }
+        Some(best as f64 / norm as f64)
     }
+}
+
+/// [`forward_column`] for the rows that can be at most `limit`: rows before
+/// `r0` are above it, and so are rows after `r1` once the column's own
+/// chain (deleting old spans) passes it; those rows are set to
+/// `limit + 1`. Values at most `limit` are exact; the others stay above
+/// `limit`. Returns the first and last row at most `limit`
+/// (`(usize::MAX, 0)` when none).
+#[allow(clippy::too_many_arguments)]
+fn forward_column_band(
+    old: &[SpanGeom],
+    new: &[SpanGeom],
+    j: usize,
+    t: &mut [u64],
+    base: usize,
+    r0: usize,
+    r1: usize,
+    limit: u64,
+) -> (usize, usize) {
+    let n = old.len();
+    let h = n + 1;
+    let over = limit + 1;
+    let mut first = usize::MAX;
+    let mut last = 0;
+    let start = r0.min(n + 1);
+    t[base..base + start].fill(over);
+    let mut i = start;
+    while i <= n {
+        let mut best = u64::MAX;
+        if i == 0 && j == 0 {
+            best = 0;
+        } else {
+            if i > 0 {
+                best = best.min(t[base + i - 1] + add_delete_cost(&old[i - 1]));
+            }
+            if j > 0 {
+                let prev = base - h;
+                best = best.min(t[prev + i] + add_delete_cost(&new[j - 1]));
+                if i > 0 {
+                    best = best.min(t[prev + i - 1] + substitute_cost(&old[i - 1], &new[j - 1]));
+                }
+                if i > 1 {
+                    let b = t[prev + i - 2];
+                    best = min_with_merge(best, b, &old[i - 2], &old[i - 1], &new[j - 1]);
+                }
+                if i > 0 && j > 1 {
+                    let b = t[prev - h + i - 1];
+                    best = min_with_split(best, b, &old[i - 1], &new[j - 2], &new[j - 1]);
+                }
+            }
+        }
+        if best <= limit {
+            first = first.min(i);
+            last = i;
+            t[base + i] = best;
+        } else {
+            t[base + i] = over;
+            if i >= r1 {
+                i += 1;
+                break;
+            }
+        }
+        i += 1;
+    }
+    if i <= n {
+        t[base + i..base + h].fill(over);
+    }
+    (first, last)
 }
 
 /// Column `j` of the forward table of `old` → `new` into `t[base..]`
@@ -492,6 +618,21 @@ mod reset_tests {
                     }
                     _ => cur.insert(i, cur[i].offset(1, 0)),
                 }
+                // Candidates against the state: the banded evaluation is
+                // the exact value whenever it is at most the cap, and
+                // refuses only when the value is above it.
+                let mut cand = cur.clone();
+                let k = next(cand.len() as u64) as usize;
+                cand[k] = cand[k].offset(1, 1);
+                let exact = temporal_energy(&old, &cand);
+                assert_eq!(state.evaluate(&cand), exact);
+                for max in [0.0, exact * 0.5, exact - 1e-12, exact, exact + 1e-3, 2.0] {
+                    match state.evaluate_below(&cand, max) {
+                        Some(v) => assert_eq!(v.to_bits(), exact.to_bits()),
+                        None => assert!(exact > max, "{exact} <= {max} refused"),
+                    }
+                }
+                assert_eq!(state.evaluate_below(&cand, exact), Some(exact));
                 state.reset(&cur);
                 let fresh = TemporalState::new(&prev, &cur);
                 assert_eq!(state.fwd, fresh.fwd);
