@@ -3,7 +3,7 @@
 
 use rayon::prelude::*;
 
-use super::metrics::extrema::{Axis, Extremum, PathExtrema};
+use super::metrics::extrema::{Extremum, path_extrema_both};
 use super::metrics::shape::TurningStep;
 use super::metrics::spiky::extremum_cost;
 use super::metrics::temporal::TemporalState;
@@ -108,9 +108,7 @@ impl<'a> LineEval<'a> {
         // E_qs and E_qj share the extrema (same order and arithmetic as
         // `SpikyRef::evaluate` and `jaggy_energy`).
         self.extrema.clear();
-        for axis in Axis::BOTH {
-            self.extrema.extend(PathExtrema::new(pixels, axis));
-        }
+        path_extrema_both(pixels, &mut self.extrema);
         let qs = self
             .extrema
             .iter()
@@ -437,13 +435,16 @@ pub fn refine_frame(
     for s in &states {
         grid.apply(&s.pixels, false);
     }
-    let initial_energy = (0..m_count)
-        .map(|m| problem(m).energy(&states[m].pixels))
-        .sum();
-    let repairs = repair_width(&mut states, &mut grid, &problem);
     let mut energies: Vec<f64> = (0..m_count)
         .map(|m| problem(m).energy(&states[m].pixels))
         .collect();
+    let initial_energy = energies.iter().sum();
+    let repairs = repair_width(&mut states, &mut grid, &problem);
+    if repairs > 0 {
+        energies = (0..m_count)
+            .map(|m| problem(m).energy(&states[m].pixels))
+            .collect();
+    }
     let mut trace = FrameTrace {
         energy: vec![energies.iter().sum()],
         frozen_lines: states.iter().filter(|s| s.frozen).count(),
@@ -914,6 +915,10 @@ fn transplant_pass<'a>(
             }
         }
         let mut changed = false;
+        // Scores candidates around the line as it is (same bits as
+        // `problem(m).energy`; candidates certainly above the best so far
+        // are dropped early, which never changes the choice).
+        let mut eval = LineEval::new(problem(m), &states[m].pixels);
         for _ in 0..16 {
             let base = sorted(&states[m].pixels);
             let ctx = Ctx {
@@ -933,12 +938,16 @@ fn transplant_pass<'a>(
                     continue;
                 }
                 trace.line_evaluations += 1;
-                let e = problem(m).energy(&new);
+                let bound = best.as_ref().map_or(energies[m] - MIN_DECREASE, |b| b.0);
+                let Some(e) = eval.energy(&new, bound) else {
+                    continue;
+                };
                 if e < energies[m] - MIN_DECREASE && best.as_ref().is_none_or(|b| e < b.0) {
                     best = Some((e, new, fixed));
                 }
             }
             let Some((e, new, fixed)) = best else { break };
+            eval.reset(&new);
             grid.apply(&states[m].pixels, true);
             grid.apply(&new, false);
             states[m].pixels = new;

@@ -124,6 +124,16 @@ pub struct CoverageRef {
     /// Row-major tiles; `None` = no weight anywhere in the tile. A tile holds
     /// `TILE × TILE` block sums, row-major.
     tiles: Vec<Option<Box<[u32]>>>,
+    /// The same tiles holding each pixel's term of eq. 2, `1 − c_i` (1 for
+    /// `c_i < 0.5`), so [`Self::evaluate`] is one lookup and one addition
+    /// per pixel.
+    terms: Vec<Option<Box<[f64]>>>,
+}
+
+/// A pixel's term of eq. 2 from its block weight (module doc).
+fn term(weight: u32) -> f64 {
+    let c = (f64::from(weight) / f64::from(FULL_PIXEL_WEIGHT)).min(1.0);
+    if c < MIN_COVERAGE { 1.0 } else { 1.0 - c }
 }
 
 impl CoverageRef {
@@ -161,6 +171,7 @@ impl CoverageRef {
             tiles_x,
             tiles_y,
             tiles: Vec::with_capacity((tiles_x * tiles_y) as usize),
+            terms: Vec::new(),
         };
         let mut scratch: Vec<u16> = Vec::new();
         let mut near: Vec<usize> = Vec::new();
@@ -171,22 +182,36 @@ impl CoverageRef {
                     .push(tile_sums(tile_px, &rects, &mut scratch, &mut near));
             }
         }
+        out.terms = out
+            .tiles
+            .iter()
+            .map(|t| t.as_ref().map(|t| t.iter().map(|&w| term(w)).collect()))
+            .collect();
         out
+    }
+
+    /// The tile and the index in it of pixel `p` (`None` outside the grid).
+    fn locate(&self, p: Pixel) -> Option<(usize, usize)> {
+        let (dx, dy) = (p.x - self.origin.x, p.y - self.origin.y);
+        if dx < 0 || dy < 0 {
+            return None;
+        }
+        let (dx, dy) = (dx as u32, dy as u32);
+        let t = TILE as u32;
+        let (tx, ty) = (dx / t, dy / t);
+        if tx >= self.tiles_x as u32 || ty >= self.tiles_y as u32 {
+            return None;
+        }
+        Some((
+            (ty * self.tiles_x as u32 + tx) as usize,
+            ((dy % t) * t + dx % t) as usize,
+        ))
     }
 
     /// Sum of the stroke weights inside the 10×10 block of pixel `p`.
     pub fn block_weight(&self, p: Pixel) -> u32 {
-        let dx = p.x - self.origin.x;
-        let dy = p.y - self.origin.y;
-        if dx < 0 || dy < 0 {
-            return 0;
-        }
-        let (tx, ty) = (dx / TILE, dy / TILE);
-        if tx >= self.tiles_x || ty >= self.tiles_y {
-            return 0;
-        }
-        match &self.tiles[(ty * self.tiles_x + tx) as usize] {
-            Some(t) => t[((dy % TILE) * TILE + dx % TILE) as usize],
+        match self.locate(p) {
+            Some((t, k)) => self.tiles[t].as_ref().map_or(0, |t| t[k]),
             None => 0,
         }
     }
@@ -205,9 +230,9 @@ impl CoverageRef {
         }
         let sum: f64 = pixels
             .iter()
-            .map(|&p| {
-                let c = self.pixel_coverage(p);
-                if c < MIN_COVERAGE { 1.0 } else { 1.0 - c }
+            .map(|&p| match self.locate(p) {
+                Some((t, k)) => self.terms[t].as_ref().map_or(1.0, |t| t[k]),
+                None => 1.0,
             })
             .sum();
         sum / pixels.len() as f64

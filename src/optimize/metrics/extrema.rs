@@ -249,6 +249,79 @@ impl Iterator for PathExtrema<'_> {
     }
 }
 
+/// The extrema of a pixel path along both axes, vertical first, appended
+/// to `out`: the same values, in the same order, as [`PathExtrema`] for
+/// [`Axis::BOTH`], in one tight loop per axis (the optimizer's hot path).
+pub fn path_extrema_both(path: &[Pixel], out: &mut Vec<Extremum>) {
+    push_axis(path, Axis::Vertical, |p| p.y, |p| p.x, out);
+    push_axis(path, Axis::Horizontal, |p| p.x, |p| p.y, out);
+}
+
+fn push_axis(
+    path: &[Pixel],
+    axis: Axis,
+    key: impl Fn(Pixel) -> i32,
+    cross: impl Fn(Pixel) -> i32,
+    out: &mut Vec<Extremum>,
+) {
+    let (Some(&start), Some(&end)) = (path.first(), path.last()) else {
+        return;
+    };
+    let from = out.len();
+    let n = path.len();
+    let mut a: Option<PxRun> = None;
+    let mut b: Option<PxRun> = None;
+    let mut i = 0;
+    while i < n {
+        let p = path[i];
+        let k = key(p);
+        let c = cross(p);
+        let mut run = PxRun {
+            key: k,
+            first: i,
+            last: i,
+            cmin: c,
+            cmax: c,
+        };
+        i += 1;
+        while i < n && key(path[i]) == k {
+            let c = cross(path[i]);
+            run.cmin = run.cmin.min(c);
+            run.cmax = run.cmax.max(c);
+            run.last = i;
+            i += 1;
+        }
+        if let (Some(a), Some(b)) = (a, b)
+            && let Some(kind) = kind_of(a.key, b.key, run.key)
+        {
+            let value = f64::from(b.key);
+            let mid = 0.5 * f64::from(b.cmin + b.cmax);
+            out.push(Extremum {
+                axis,
+                kind,
+                position: axis.point(value, mid),
+                value,
+                width: f64::from(b.cmax - b.cmin + 1),
+                height: 0.0,
+                first: b.first,
+                last: b.last,
+            });
+        }
+        a = b;
+        b = Some(run);
+    }
+    // Heights: the key distance to the neighbouring extrema, the terminals
+    // standing in at both ends (as `PathExtrema` resolves them).
+    let mut prev_key = f64::from(key(start));
+    let end_key = f64::from(key(end));
+    for k in from..out.len() {
+        let next = out.get(k + 1).map_or(end_key, |x| x.value);
+        let v = out[k].value;
+        out[k].height = (v - prev_key).abs().min((v - next).abs());
+        prev_key = v;
+    }
+}
+
 /// The extrema of a pixel path along one axis (not filtered).
 pub fn path_extrema(path: &[Pixel], axis: Axis) -> Vec<Extremum> {
     PathExtrema::new(path, axis).collect()
@@ -378,5 +451,46 @@ pub fn reference_extrema(points: &[Point], axis: Axis) -> Vec<Extremum> {
     match (points.first(), points.last()) {
         (Some(&s), Some(&e)) => filter_low_extrema(ex, axis.key(s), axis.key(e), 1.0),
         _ => ex,
+    }
+}
+
+#[cfg(test)]
+mod fused_tests {
+    use super::*;
+
+    #[test]
+    fn the_fused_pass_gives_the_iterator_extrema_bit_for_bit() {
+        let mut seed = 17u64;
+        let mut next = move |k: u64| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) % k
+        };
+        let mut found = 0;
+        for case in 0..400 {
+            let n = case % 40;
+            let mut path = Vec::with_capacity(n);
+            let mut p = Pixel::new(0, 0);
+            for _ in 0..n {
+                path.push(p);
+                let d = [(1, 0), (1, 1), (0, 1), (-1, 1), (1, -1), (0, -1), (-1, 0)];
+                let d = d[next(7) as usize];
+                p = p.offset(d.0, d.1);
+            }
+            let expected: Vec<Extremum> = Axis::BOTH
+                .iter()
+                .flat_map(|&a| PathExtrema::new(&path, a))
+                .collect();
+            let mut got = vec![];
+            path_extrema_both(&path, &mut got);
+            assert_eq!(got.len(), expected.len(), "{path:?}");
+            for (g, e) in got.iter().zip(&expected) {
+                assert_eq!(format!("{g:?}"), format!("{e:?}"));
+                assert_eq!(g.height.to_bits(), e.height.to_bits());
+            }
+            found += got.len();
+        }
+        assert!(found > 400);
     }
 }
