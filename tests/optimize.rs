@@ -630,10 +630,11 @@ fn fast_shape_metric_is_bit_identical() {
     use pixtween::optimize::metrics::ShapeRef;
     let mut rng = Lcg(5);
     let mut scratch = Vec::new();
-    for _ in 0..200 {
-        let m = 2 + rng.below(20) as usize;
+    for case in 0..600 {
+        let m = 2 + rng.below(if case % 2 == 0 { 20 } else { 70 }) as usize;
         let p = random_path(&mut rng, m);
-        let r: Vec<Point> = (0..4)
+        let k = [1, 2, 4, 9, 30][case % 5];
+        let r: Vec<Point> = (0..k)
             .map(|_| Point::new(rng.below(100) as f64 / 7.0, rng.below(100) as f64 / 9.0))
             .collect();
         let s = ShapeRef::new(&r);

@@ -4,7 +4,6 @@
 use rayon::prelude::*;
 
 use super::metrics::extrema::{Extremum, path_extrema_both};
-use super::metrics::shape::TurningStep;
 use super::metrics::spiky::extremum_cost;
 use super::metrics::temporal::TemporalState;
 use super::metrics::{LineEnergy, LineReference, TemporalRef, Weights, jaggy, line_energy};
@@ -65,7 +64,8 @@ pub struct LineEval<'a> {
     temporal: Option<TemporalState>,
     /// The same for the next frame (refinement sweep).
     temporal_next: Option<TemporalState>,
-    steps: Vec<TurningStep>,
+    /// Step codes of the path, for `E_so`.
+    steps: Vec<u8>,
     extrema: Vec<Extremum>,
     cuts: Vec<(usize, usize)>,
 }
@@ -97,7 +97,9 @@ impl<'a> LineEval<'a> {
     pub fn energy(&mut self, pixels: &[Pixel], bound: f64) -> Option<f64> {
         let w = self.problem.weights;
         let r = self.problem.reference;
-        // Early outs on partial sums, cheapest terms first: with
+        // Early outs on partial sums: the local terms first (coverage and
+        // the extrema terms), then shape, then the temporal terms, which
+        // only compute their table cells that fit in the room left. With
         // non-negative weights every term only adds, so once a partial sum
         // passes `cut` (the bound plus a margin far above the rounding of
         // these few additions, whatever their order) the total, summed in
@@ -130,18 +132,15 @@ impl<'a> LineEval<'a> {
                 f64::INFINITY
             }
         };
-        let tc = match self.temporal.as_mut() {
-            Some(t) => Some(t.evaluate_below(pixels, room(local))?),
-            None => None,
-        };
-        if prune && local + tc.map_or(0.0, |tc| w.tc * tc) > cut {
-            return None;
-        }
         let so = r.shape.evaluate_with(pixels, &mut self.steps);
         let partial = w.so * so + w.sc * sc + w.qs * qs + w.qj * qj;
         if partial > bound + 1e-9 {
             return None;
         }
+        let tc = match self.temporal.as_mut() {
+            Some(t) => Some(t.evaluate_below(pixels, room(partial))?),
+            None => None,
+        };
         let terms = LineEnergy { so, sc, qs, qj, tc };
         let total = terms.total(w);
         // With non-negative weights `total + next ≥ total` (a rounded sum of

@@ -288,6 +288,9 @@ fn clamp_ends(steps: &mut [TurningStep]) {
 /// the same breakpoints, terms and order of additions, so the same bits,
 /// without the per-step clamping and end-of-slice tests (a step at its
 /// slice's last index ends at 1, where the other slice's ends stop too).
+/// (`ShapeRef::evaluate_with` runs this merge with the path's steps made on
+/// the fly; kept here, on slices, for the tests.)
+#[cfg(test)]
 fn area_between_clamped(a: &[TurningStep], b: &[TurningStep]) -> f64 {
     if a.is_empty() || b.is_empty() {
         return 0.0;
@@ -345,7 +348,7 @@ pub fn shape_energy(pixels: &[Pixel], reference: &[Point]) -> f64 {
 pub struct ShapeRef {
     steps: Vec<TurningStep>,
     /// `steps` with every end clamped to 1 and the last end set to 1, as
-    /// [`area_between_slices`] reads them ([`area_between_clamped`]).
+    /// [`area_between_slices`] reads them (`area_between_clamped`).
     clamped: Vec<TurningStep>,
 }
 
@@ -368,60 +371,74 @@ impl ShapeRef {
     }
 
     /// The same value as [`ShapeRef::evaluate`], bit for bit, faster: the
-    /// path's turning function is written into `scratch` (no per-edge
-    /// trigonometry for 8-neighbour steps) and merged with the reference's
-    /// over two slices.
-    pub fn evaluate_with(&self, pixels: &[Pixel], scratch: &mut Vec<TurningStep>) -> f64 {
+    /// path's 8-neighbour steps are coded once into `codes` (no per-edge
+    /// trigonometry, from tables), and its turning steps are generated
+    /// while they are merged with the reference's (the same breakpoints,
+    /// terms and order of additions as `area_between_clamped`).
+    pub fn evaluate_with(&self, pixels: &[Pixel], codes: &mut Vec<u8>) -> f64 {
         let Some(first_ref) = self.steps.first() else {
             return 0.0;
         };
         let (angle, length, turn) = pixel_tables();
-        // Step codes: 0..9 for 8-neighbour steps, None for others (then the
-        // general iterator is used, which gives the same value).
-        let code = |a: Pixel, b: Pixel| {
-            let (dx, dy) = (b.x - a.x, b.y - a.y);
-            (dx.abs() <= 1 && dy.abs() <= 1).then(|| ((dy + 1) * 3 + dx + 1) as usize)
-        };
+        codes.clear();
         let mut total = 0.0;
-        let mut first: Option<usize> = None;
         for w in pixels.windows(2) {
-            match code(w[0], w[1]) {
-                Some(4) => {}
-                Some(k) => {
-                    total += length[k];
-                    first.get_or_insert(k);
-                }
-                None => return self.evaluate(pixels),
+            let (dx, dy) = (w[1].x - w[0].x, w[1].y - w[0].y);
+            if dx.abs() > 1 || dy.abs() > 1 {
+                // Not a pixel path: the general iterator gives the value.
+                return self.evaluate(pixels);
+            }
+            let k = ((dy + 1) * 3 + dx + 1) as usize;
+            if k != 4 {
+                total += length[k];
+                codes.push(k as u8);
             }
         }
-        let Some(first) = first else {
+        let Some(&first) = codes.first() else {
             return 0.0;
         };
-        let shift = align_shift(angle[first], first_ref.angle);
-        scratch.clear();
-        let mut theta = 0.0;
-        let mut last: Option<usize> = None;
-        let mut acc = 0.0;
-        for w in pixels.windows(2) {
-            let k = code(w[0], w[1]).unwrap_or(4);
-            if k == 4 {
-                continue;
+        let shift = align_shift(angle[usize::from(first)], first_ref.angle);
+        let r = &self.clamped;
+        let (lr, lp) = (r.len() - 1, codes.len() - 1);
+        let (mut ir, mut ip) = (0, 0);
+        // The path's current step: its angle and end (the last ends at 1).
+        let mut theta = angle[usize::from(first)];
+        let mut acc = length[usize::from(first)];
+        let end_at = |ip: usize, acc: f64| {
+            if ip == lp {
+                1.0
+            } else {
+                (acc / total).min(1.0)
             }
-            theta = match last {
-                None => angle[k],
-                Some(l) => theta + turn[l * 9 + k],
-            };
-            last = Some(k);
-            acc += length[k];
-            scratch.push(TurningStep {
-                end: (acc / total).min(1.0),
-                angle: theta + shift,
-            });
+        };
+        let mut p_end = end_at(0, acc);
+        let mut p_angle = theta + shift;
+        let mut s = 0.0;
+        let mut area = 0.0;
+        loop {
+            let x = r[ir];
+            let e = x.end.min(p_end);
+            if e > s {
+                area += (e - s) * (x.angle - p_angle).abs();
+                s = e;
+            }
+            if ir == lr && ip == lp {
+                return area;
+            }
+            let step_ref = x.end <= p_end && ir < lr;
+            let step_path = p_end <= x.end && ip < lp;
+            if step_ref {
+                ir += 1;
+            }
+            if step_path {
+                let (l, k) = (usize::from(codes[ip]), usize::from(codes[ip + 1]));
+                ip += 1;
+                theta += turn[l * 9 + k];
+                acc += length[k];
+                p_end = end_at(ip, acc);
+                p_angle = theta + shift;
+            }
         }
-        if let Some(last) = scratch.last_mut() {
-            last.end = 1.0;
-        }
-        area_between_clamped(&self.clamped, scratch)
     }
 
     /// The same for any point sequence (e.g. a polyline).

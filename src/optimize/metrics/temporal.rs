@@ -503,29 +503,52 @@ fn forward_column_band(
     let start = r0.min(n + 1);
     t[base..base + start].fill(over);
     let mut i = start;
+    // For column j ≥ 1, the displacements of row i − 1's old span to the
+    // new span `new[j − 1]` are shared by the substitute, merge and split
+    // candidates of neighbouring rows: `ds_prev` is the start displacement
+    // of the previous row's old span (the first old span of a merge).
+    let nw = j.checked_sub(1).map(|k| new[k]);
+    let nw2 = j.checked_sub(2).map(|k| new[k]);
+    let mut ds_prev = match nw {
+        Some(nw) if start >= 2 => manhattan(old[start - 2].start, nw.start),
+        _ => 0,
+    };
     while i <= n {
-        let mut best = u64::MAX;
+        let mut best;
         if i == 0 && j == 0 {
             best = 0;
-        } else {
+        } else if let Some(nw) = nw {
+            let prev = base - h;
+            best = t[prev + i] + nw.len as u64;
             if i > 0 {
-                best = best.min(t[base + i - 1] + add_delete_cost(&old[i - 1]));
-            }
-            if j > 0 {
-                let prev = base - h;
-                best = best.min(t[prev + i] + add_delete_cost(&new[j - 1]));
-                if i > 0 {
-                    best = best.min(t[prev + i - 1] + substitute_cost(&old[i - 1], &new[j - 1]));
-                }
+                let o1 = &old[i - 1];
+                best = best.min(t[base + i - 1] + o1.len as u64);
+                let ds = manhattan(o1.start, nw.start);
+                let de = manhattan(o1.end, nw.end);
+                best = best.min(t[prev + i - 1] + ds + de);
                 if i > 1 {
-                    let b = t[prev + i - 2];
-                    best = min_with_merge(best, b, &old[i - 2], &old[i - 1], &new[j - 1]);
+                    // Merge old[i − 2], old[i − 1] into nw.
+                    let outer = t[prev + i - 2] + ds_prev + de;
+                    if outer < best
+                        && let Some(c) = cheapest_cut(&nw, old[i - 2].end, o1.start)
+                    {
+                        best = best.min(outer + c);
+                    }
                 }
-                if i > 0 && j > 1 {
-                    let b = t[prev - h + i - 1];
-                    best = min_with_split(best, b, &old[i - 1], &new[j - 2], &new[j - 1]);
+                if let Some(nw2) = nw2 {
+                    // Split old[i − 1] into nw2, nw.
+                    let outer = t[prev - h + i - 1] + manhattan(o1.start, nw2.start) + de;
+                    if outer < best
+                        && let Some(c) = cheapest_cut(o1, nw2.end, nw.start)
+                    {
+                        best = best.min(outer + c);
+                    }
                 }
+                ds_prev = ds;
             }
+        } else {
+            // Column 0: only deletions.
+            best = t[base + i - 1] + old[i - 1].len as u64;
         }
         if best <= limit {
             first = first.min(i);
@@ -550,34 +573,7 @@ fn forward_column_band(
 /// (rows `0..=old.len()`); columns `j − 1` and `j − 2` must be at
 /// `base − h` and `base − 2h`.
 fn forward_column(old: &[SpanGeom], new: &[SpanGeom], j: usize, t: &mut [u64], base: usize) {
-    let n = old.len();
-    let h = n + 1;
-    for i in 0..=n {
-        if i == 0 && j == 0 {
-            t[base] = 0;
-            continue;
-        }
-        let mut best = u64::MAX;
-        if i > 0 {
-            best = best.min(t[base + i - 1] + add_delete_cost(&old[i - 1]));
-        }
-        if j > 0 {
-            let prev = base - h;
-            best = best.min(t[prev + i] + add_delete_cost(&new[j - 1]));
-            if i > 0 {
-                best = best.min(t[prev + i - 1] + substitute_cost(&old[i - 1], &new[j - 1]));
-            }
-            if i > 1 {
-                let base = t[prev + i - 2];
-                best = min_with_merge(best, base, &old[i - 2], &old[i - 1], &new[j - 1]);
-            }
-            if i > 0 && j > 1 {
-                let base = t[prev - h + i - 1];
-                best = min_with_split(best, base, &old[i - 1], &new[j - 2], &new[j - 1]);
-            }
-        }
-        t[base + i] = best;
-    }
+    forward_column_band(old, new, j, t, base, 0, old.len(), u64::MAX / 4);
 }
 
 #[cfg(test)]
