@@ -264,8 +264,15 @@ fn tile_sums(
         return None;
     }
     let n = (wpx * SCALE) as usize;
-    grid.clear();
-    grid.resize(n * n, 0);
+    // `grid` is all zeros between calls: the cells set below are cleared
+    // again before returning, so only the stroke's cells are ever touched.
+    if grid.len() != n * n {
+        grid.clear();
+        grid.resize(n * n, 0);
+    }
+    // Columns of each row that hold stroke sub-pixels (`lo > hi`: none).
+    // Only those cells change below, so the passes skip the rest.
+    let mut extent = vec![(usize::MAX, 0usize); n];
     // Sub-pixel u has its centre at lo_x + (u + 0.5) / SCALE.
     let sub = |c: f64, lo: f64| (c - lo) * f64::from(SCALE) - 0.5;
     for &k in near.iter() {
@@ -285,18 +292,10 @@ fn tile_sums(
                 let x = lo_x + (u as f64 + 0.5) / f64::from(SCALE);
                 if grid[v * n + u] == 0 && r.contains(Point::new(x, y)) {
                     grid[v * n + u] = u16::MAX;
+                    let e = &mut extent[v];
+                    *e = (e.0.min(u), e.1.max(u));
                 }
             }
-        }
-    }
-    // Columns of each row that hold stroke sub-pixels (`lo > hi`: none).
-    // Only those cells change below, so the passes skip the rest.
-    let mut extent = vec![(usize::MAX, 0usize); n];
-    for (v, e) in extent.iter_mut().enumerate() {
-        let row = &grid[v * n..(v + 1) * n];
-        if let Some(lo) = row.iter().position(|&w| w != 0) {
-            let hi = row.iter().rposition(|&w| w != 0).unwrap_or(lo);
-            *e = (lo, hi);
         }
     }
     // City-block distance to the nearest outside sub-pixel; outside the
@@ -365,6 +364,11 @@ fn tile_sums(
             }
             any |= acc > 0;
             sums[py * t + px] = acc;
+        }
+    }
+    for (v, &(lo, hi)) in extent.iter().enumerate() {
+        if lo <= hi {
+            grid[v * n + lo..=v * n + hi].fill(0);
         }
     }
     any.then_some(sums)
