@@ -457,43 +457,54 @@ pub fn refine_frame(
     // in parallel; then, in line order, keep a result if it is still legal
     // against the lines already updated, else re-run that line serially.
     let snapshot = &grid;
-    let results: Vec<(LineState, Vec<f64>, usize)> = (0..m_count)
+    // Each line's scorer is kept (it describes the line as the pass leaves
+    // it) for the transplant step.
+    let results: Vec<(LineState, Vec<f64>, usize, Option<LineEval>)> = (0..m_count)
         .into_par_iter()
         .map(|m| {
             let mut s = states[m].clone();
+            if s.frozen {
+                return (s, Vec::new(), 0, None);
+            }
             let base = sorted(&s.pixels);
             let mut evals = 0;
-            let steps = greedy_line(
+            let mut eval = LineEval::new(problem(m), &s.pixels);
+            let steps = greedy_line_with(
                 &mut s,
-                &problem(m),
+                &mut eval,
                 snapshot,
                 &base,
                 energies[m],
                 None,
                 &mut evals,
             );
-            (s, steps, evals)
+            (s, steps, evals, Some(eval))
         })
         .collect();
-    for (m, (mut s, mut steps, evals)) in results.into_iter().enumerate() {
+    let mut scorers: Vec<Option<LineEval>> = Vec::with_capacity(m_count);
+    for (m, (mut s, mut steps, evals, mut eval)) in results.into_iter().enumerate() {
         trace.line_evaluations += evals;
         if steps.is_empty() {
+            scorers.push(eval);
             continue;
         }
         let base = sorted(&states[m].pixels);
         if !path_ok(&s, &grid, &base) {
             trace.reruns += 1;
             s = states[m].clone();
-            steps = greedy_line(
+            let mut fresh = LineEval::new(problem(m), &s.pixels);
+            steps = greedy_line_with(
                 &mut s,
-                &problem(m),
+                &mut fresh,
                 &grid,
                 &base,
                 energies[m],
                 None,
                 &mut trace.line_evaluations,
             );
+            eval = Some(fresh);
         }
+        scorers.push(eval);
         for e in &steps {
             total += e - energies[m];
             energies[m] = *e;
@@ -511,6 +522,7 @@ pub fn refine_frame(
     transplant_pass(
         frame,
         &donors,
+        &mut scorers,
         &mut states,
         &mut grid,
         &mut energies,
@@ -889,6 +901,7 @@ fn reroute_side(to: Pixel, chain: &[(Pixel, bool)]) -> Option<Vec<(Pixel, bool)>
 fn transplant_pass<'a>(
     frame: &FrameLines,
     sources: &[&FrameLines],
+    scorers: &mut [Option<LineEval<'a>>],
     states: &mut [LineState],
     grid: &mut Grid,
     energies: &mut [f64],
@@ -917,7 +930,10 @@ fn transplant_pass<'a>(
         // Scores candidates around the line as it is (same bits as
         // `problem(m).energy`; candidates certainly above the best so far
         // are dropped early, which never changes the choice).
-        let mut eval = LineEval::new(problem(m), &states[m].pixels);
+        let mut eval = match scorers.get_mut(m).and_then(Option::take) {
+            Some(e) => e,
+            None => LineEval::new(problem(m), &states[m].pixels),
+        };
         for _ in 0..16 {
             let base = sorted(&states[m].pixels);
             let ctx = Ctx {
@@ -960,9 +976,9 @@ fn transplant_pass<'a>(
         if changed {
             let base = sorted(&states[m].pixels);
             let mut s = states[m].clone();
-            let steps = greedy_line(
+            let steps = greedy_line_with(
                 &mut s,
-                &problem(m),
+                &mut eval,
                 grid,
                 &base,
                 energies[m],
