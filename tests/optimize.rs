@@ -695,3 +695,92 @@ fn a_moved_outline_does_not_eat_the_dark_area_beside_it() {
         assert_eq!(p(0), [0; 4], "row {y}: outside stays transparent");
     }
 }
+
+/// Regression (demo frame 11, right ear drawn a pixel too wide): a
+/// transplant took a stretch of the previous frame's outline where the
+/// line had moved by more than a pixel, which lowered `E_tc` more than it
+/// cost in shape. A transplanted pixel must lie within
+/// `TRANSPLANT_REACH` (1 px) of this frame's reference.
+#[test]
+fn regression_a_transplant_stays_within_a_pixel_of_the_reference() {
+    use pixtween::lines::{FeatureLine, FeatureSet};
+    use pixtween::optimize::frame::TRANSPLANT_REACH;
+    use pixtween::optimize::{Options, Weights};
+    use pixtween::pipeline::{FrameLines, LineSequence};
+    use pixtween::raster::bresenham::RasterLine;
+    let straight: Vec<Pixel> = (2..=14).map(|x| Pixel::new(x, 5)).collect();
+    let line_ref = vec![Point::new(2.0, 5.0), Point::new(14.0, 5.0)];
+    // Frame 0 bumps up by `h` pixels over x = 7..=9.
+    let run = |h: i32| {
+        let mut bump: Vec<Pixel> = (2..=6).map(|x| Pixel::new(x, 5)).collect();
+        for k in 1..h {
+            bump.push(Pixel::new(6, 5 - k));
+        }
+        bump.extend((7..=9).map(|x| Pixel::new(x, 5 - h)));
+        for k in (1..h).rev() {
+            bump.push(Pixel::new(10, 5 - k));
+        }
+        bump.extend((10..=14).map(|x| Pixel::new(x, 5)));
+        let bump_ref = vec![
+            Point::new(2.0, 5.0),
+            Point::new(6.0, 5.0),
+            Point::new(7.0, f64::from(5 - h)),
+            Point::new(9.0, f64::from(5 - h)),
+            Point::new(10.0, 5.0),
+            Point::new(14.0, 5.0),
+        ];
+        let frame = |pixels: &[Pixel], reference: &[Point]| FrameLines {
+            lines: vec![RasterLine {
+                pixels: pixels.to_vec(),
+                colours: vec![[0, 0, 0, 255]; pixels.len()],
+            }],
+            references: vec![reference.to_vec()],
+            junctions: vec![],
+        };
+        let seq = LineSequence {
+            frames: vec![frame(&bump, &bump_ref), frame(&straight, &line_ref)],
+        };
+        let features = FeatureSet {
+            width: 32,
+            height: 32,
+            threshold: Some(30),
+            feature_mask: vec![false; 32 * 32],
+            dark_areas: vec![false; 32 * 32],
+            junctions: vec![],
+            lines: vec![FeatureLine {
+                // Not a translation of either frame's raster (those are
+                // left as drawn).
+                pixels: (0..=12).map(|x| Pixel::new(x, 20 + x / 7)).collect(),
+                closed: false,
+                start_junction: None,
+                end_junction: None,
+                through_junctions: vec![],
+                polyline: line_ref.clone(),
+            }],
+        };
+        // A temporal weight so high that copying frame 0 pays off.
+        let options = Options {
+            weights: Weights {
+                tc: 60.0,
+                ..Weights::default()
+            },
+            threads: None,
+        };
+        let (out, trace) =
+            pixtween::optimize::optimize_sequence(&seq, &features, &options, &|_| true).unwrap();
+        (
+            out.frames[1].lines[0].pixels.clone(),
+            trace.frames[1].transplants,
+        )
+    };
+    // One pixel away: within reach, the stretch is taken.
+    let (near, taken) = run(1);
+    assert!(taken > 0, "{near:?}");
+    // Two pixels away: out of reach, refused; frame 1 keeps to its line.
+    let (far, taken) = run(2);
+    assert_eq!(taken, 0, "{far:?}");
+    for p in &far {
+        let d = pixtween::geom::distance_to_polyline(p.center(), &line_ref);
+        assert!(d <= TRANSPLANT_REACH, "{p:?} is {d} px from the line");
+    }
+}

@@ -5,7 +5,7 @@
 //! `optimized` tween on one thread, and prints the median of several runs.
 //! `--sprite PNG` (repeatable) adds real sprites: the `optimized` tween of
 //! the quality report's 30° turn (12 frames, automatic anchors) of each, on
-//! one thread.
+//! one thread and on all cores; `--sprites-only` skips the demo creature.
 
 use std::time::Instant;
 
@@ -19,7 +19,8 @@ pub struct BenchArgs {
     /// Runs per measurement (the median is reported).
     #[arg(long, default_value_t = 21)]
     pub runs: usize,
-    /// Also time the one-thread `optimized` 30° turn of these sprites.
+    /// Also time the `optimized` 30° turn of these sprites (one thread and
+    /// all cores).
     #[arg(long = "sprite", value_name = "PNG")]
     pub sprites: Vec<std::path::PathBuf>,
     /// Time only the `--sprite` sprites (skip the demo creature).
@@ -102,25 +103,24 @@ fn demo(args: &BenchArgs, pool: &rayon::ThreadPool) -> Result<()> {
     Ok(())
 }
 
-/// A real sprite's one-thread `optimized` 30° turn.
+/// A real sprite's `optimized` 30° turn: on one thread, and on all cores.
 fn sprite(args: &BenchArgs, pool: &rayon::ThreadPool, path: &std::path::Path) -> Result<()> {
-    {
-        let sprite = crate::raster::io::read_png(path, &crate::protocol::Limits::default())?;
-        let features = crate::lines::extract(&sprite, &FeatureSource::Auto)?;
-        let input = crate::quality::turn_input(&sprite, 30f64.to_radians(), 12, Method::Optimized);
-        let (t, opt, frames) = one_thread(args.runs, pool, &input)?;
-        let per = |x: f64| x / frames.max(1) as f64;
-        outln!(
-            "{}: {}x{}, {} lines, {} feature px; optimized 30° turn on 1 thread, {frames} frames: total {t:.2} ms ({:.2} ms/frame); optimization alone {opt:.2} ms ({:.2} ms/frame)",
-            path.display(),
-            sprite.width(),
-            sprite.height(),
-            features.lines.len(),
-            features.lines.iter().map(|l| l.pixels.len()).sum::<usize>(),
-            per(t),
-            per(opt)
-        );
-    }
+    let sprite = crate::raster::io::read_png(path, &crate::protocol::Limits::default())?;
+    let features = crate::lines::extract(&sprite, &FeatureSource::Auto)?;
+    let input = crate::quality::turn_input(&sprite, 30f64.to_radians(), 12, Method::Optimized);
+    let (t, opt, frames) = one_thread(args.runs, pool, &input)?;
+    let all = median_ms(args.runs, || tween(&input, &no_progress).map(|_| ()))?;
+    let per = |x: f64| x / frames.max(1) as f64;
+    outln!(
+        "{}: {}x{}, {} lines, {} feature px; optimized 30° turn, {frames} frames: 1 thread {t:.2} ms ({:.2} ms/frame; optimization alone {opt:.2} ms, {:.2} ms/frame); all cores {all:.2} ms",
+        path.display(),
+        sprite.width(),
+        sprite.height(),
+        features.lines.len(),
+        features.lines.iter().map(|l| l.pixels.len()).sum::<usize>(),
+        per(t),
+        per(opt)
+    );
     Ok(())
 }
 

@@ -271,6 +271,29 @@ impl Div<f64> for Vector {
     }
 }
 
+/// Distance from `q` to the polyline `poly` (open; a single point is that
+/// point; `f64::INFINITY` for an empty polyline).
+pub fn distance_to_polyline(q: Point, poly: &[Point]) -> f64 {
+    match poly {
+        [] => f64::INFINITY,
+        [a] => q.distance(*a),
+        _ => poly
+            .windows(2)
+            .map(|w| {
+                let (a, b) = (w[0], w[1]);
+                let ab = b - a;
+                let len2 = ab.length_squared();
+                let t = if len2 > 0.0 {
+                    ((q - a).dot(ab) / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                q.distance(a + ab * t)
+            })
+            .fold(f64::INFINITY, f64::min),
+    }
+}
+
 /// Centroid (plain mean) of a set of points; `None` when empty.
 pub fn centroid(points: &[Point]) -> Option<Point> {
     if points.is_empty() {

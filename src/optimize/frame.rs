@@ -9,7 +9,7 @@ use super::metrics::temporal::TemporalState;
 use super::metrics::{LineEnergy, LineReference, TemporalRef, Weights, jaggy, line_energy};
 use super::operators::{Ctx, Grid, Op, candidates, candidates_at};
 use super::topology::{LineState, Topology};
-use crate::geom::{Pixel, Point};
+use crate::geom::{Pixel, Point, distance_to_polyline};
 use crate::pipeline::FrameLines;
 
 /// A decrease smaller than this is no decrease (floating-point noise).
@@ -25,6 +25,9 @@ pub const JUNCTION_WINDOW: usize = 3;
 /// Line pass: how many of a greedy step's best candidates are scored first
 /// in the next step (see `greedy_line`).
 const SEEDS: usize = 3;
+/// Transplants: how far (pixels, Euclidean) a transplanted pixel may be
+/// from this frame's reference polyline.
+pub const TRANSPLANT_REACH: f64 = 1.0;
 /// Junction pass: how many pixels next to a junction a re-route may drop.
 pub const REROUTE_REACH: usize = 3;
 
@@ -948,8 +951,17 @@ fn transplant_pass<'a>(
             for q in &donors {
                 transplants(&states[m].pixels, &states[m].fixed, q, &mut cands);
             }
+            let reference = &frame.references[m];
             for (new, fixed, from, to) in cands {
-                if !(from..to).all(|k| ctx.new_pixel_ok(&new, k, new[k])) {
+                // The donor's pixels must also be a plausible drawing of
+                // this frame's line: each within `TRANSPLANT_REACH` of its
+                // reference (a neighbour's stretch where the line moved
+                // more is not this frame's shape, whatever it saves in
+                // E_tc).
+                if !(from..to)
+                    .all(|k| distance_to_polyline(new[k].center(), reference) <= TRANSPLANT_REACH)
+                    || !(from..to).all(|k| ctx.new_pixel_ok(&new, k, new[k]))
+                {
                     continue;
                 }
                 trace.line_evaluations += 1;

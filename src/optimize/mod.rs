@@ -56,7 +56,11 @@
 //! a shared pixel and meets it again later, the free stretch in between is
 //! replaced by the neighbour's (and once from the first shared pixel to
 //! the last). A candidate is taken only if its new pixels pass the
-//! legality rules and it lowers the line's share of the same objective;
+//! legality rules, lie within [`frame::TRANSPLANT_REACH`] (one pixel) of
+//! this frame's reference (where the line moved more between the frames,
+//! the neighbour's stretch is not this frame's shape, even when it saves
+//! more in `E_tc` than it costs), and it lowers the line's share of the
+//! same objective;
 //! the best is applied until none is left, then the greedy line pass runs
 //! again on that line ([`FrameTrace::transplants`]). Each is a descent
 //! step, so `E` still never increases.
@@ -96,21 +100,30 @@
 //!
 //! **Speed.** Each line's references are built once per frame; a
 //! candidate is scored by [`frame::LineEval`]: coverage is a lookup per
-//! pixel in the cached 10× grid, the turning function of `E_so` uses tables
-//! for the eight pixel steps, `E_qs` and `E_qj` share one extrema pass, and
-//! `E_tc` reuses the forward and backward dynamic-programming tables of the
-//! current line so only the spans the operator touched are recomputed
+//! pixel in a cached per-tile table of eq. 2 terms, the extrema of `E_qs`
+//! and `E_qj` come from one tight pass per axis, the turning function of
+//! `E_so` is coded from tables for the eight pixel steps and generated
+//! inside the merge with the reference's, and `E_tc` reuses the forward and
+//! backward dynamic-programming tables of the current line so only the
+//! spans the operator touched are recomputed
 //! ([`metrics::temporal::TemporalState`]; after an applied operator only
 //! the table columns past the shared span prefix / before the shared
-//! suffix are rebuilt), and in every cell of those
-//! tables a merge or split skips its cut search when its end-pixel
-//! displacements alone already reach the cell's best; the reference's
-//! turning steps are clamped once per frame for the `E_so` merge; all give
-//! the same bits as the plain metrics. The temporal term is computed last
-//! and skipped when the other (non-negative) terms already exceed the best
-//! candidate so far (in the refinement sweep, the next-frame term likewise).
-//! Legality is one pass over the path plus lookups in a grid of the other
-//! lines' pixels, built once per greedy run.
+//! suffix are rebuilt), and in every cell of those tables a merge or split
+//! skips its cut search when its end-pixel displacements alone already
+//! reach the cell's best; all give the same bits as the plain metrics.
+//! **Early outs**: every term is non-negative, so the terms are computed
+//! cheapest first (coverage and extrema, then shape, then the temporal
+//! terms) and a candidate stops as soon as its partial sum is certainly
+//! above the best candidate so far; the temporal programme then computes
+//! only the cells that fit in the room left (a cutoff band). The greedy
+//! loop scores the previous step's runners-up first, so that bound is
+//! tight early. Candidates are still compared in [`operators::candidates`]
+//! order on ties, so the choice is the same as scoring all of them in
+//! order. Legality is one pass over the path plus lookups in a grid of the
+//! other lines' pixels, built once per greedy run, after a pre-check of
+//! the rules that need no copy of the path. Each line's scorer is carried
+//! from its line pass to its transplants, and a junction's tries re-target
+//! one scorer per line. Figures: `pixtween bench --sprite PNG`.
 //!
 //! **Colours.** Each optimized line pixel takes the colour of the nearest
 //! pixel (Euclidean, ties to the first in path order) of the same line's

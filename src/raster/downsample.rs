@@ -62,7 +62,7 @@ use std::collections::BTreeMap;
 
 use super::bresenham::RasterLine;
 use super::image::TRANSPARENT;
-use crate::geom::{Pixel, Point};
+use crate::geom::{Pixel, Point, distance_to_polyline};
 use crate::lines::FeatureSet;
 use crate::optimize::metrics::CoverageRef;
 
@@ -268,28 +268,6 @@ fn keeps_holes(grid: &mut Grid, holes: &[usize], p: Pixel) -> bool {
     let outside = outside_of(grid);
     grid.set(p, IN);
     holes.iter().all(|&i| !outside[i])
-}
-
-/// Distance from `q` to the polyline `poly`.
-fn distance_to_polyline(q: Point, poly: &[Point]) -> f64 {
-    match poly {
-        [] => f64::INFINITY,
-        [a] => q.distance(*a),
-        _ => poly
-            .windows(2)
-            .map(|w| {
-                let (a, b) = (w[0], w[1]);
-                let ab = b - a;
-                let len2 = ab.length_squared();
-                let t = if len2 > 0.0 {
-                    ((q - a).dot(ab) / len2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                q.distance(a + ab * t)
-            })
-            .fold(f64::INFINITY, f64::min),
-    }
 }
 
 /// For every cell of `grid`: not in the set and 4-connected to the grid
