@@ -71,18 +71,28 @@ pub struct LineEval<'a> {
     steps: Vec<u8>,
     extrema: Vec<Extremum>,
     cuts: Vec<(usize, usize)>,
+    /// The current line, its pixels' `E_sc` terms and their running sums
+    /// (`prefix[k]` = the sum of the first `k`).
+    current: Vec<Pixel>,
+    terms: Vec<f64>,
+    prefix: Vec<f64>,
 }
 
 impl<'a> LineEval<'a> {
     pub fn new(problem: LineProblem<'a>, current: &[Pixel]) -> Self {
-        LineEval {
+        let mut e = LineEval {
             temporal: problem.previous.map(|p| TemporalState::new(p, current)),
             temporal_next: problem.next.map(|p| TemporalState::new(p, current)),
             problem,
             steps: Vec::new(),
             extrema: Vec::new(),
             cuts: Vec::new(),
-        }
+            current: Vec::new(),
+            terms: Vec::new(),
+            prefix: Vec::new(),
+        };
+        e.keep(current);
+        e
     }
 
     /// The current line changed.
@@ -93,6 +103,57 @@ impl<'a> LineEval<'a> {
         if let Some(t) = &mut self.temporal_next {
             t.reset(current);
         }
+        self.keep(current);
+    }
+
+    /// Caches the current line's coverage terms and their running sums.
+    fn keep(&mut self, current: &[Pixel]) {
+        let c = &self.problem.reference.coverage;
+        self.current.clear();
+        self.current.extend_from_slice(current);
+        self.terms.clear();
+        self.terms.extend(current.iter().map(|&p| c.term(p)));
+        self.prefix.clear();
+        self.prefix.push(0.0);
+        let mut acc = 0.0;
+        for t in &self.terms {
+            acc += t;
+            self.prefix.push(acc);
+        }
+    }
+
+    /// `E_sc` of `pixels`, bit for bit [`super::metrics::CoverageRef::evaluate`]
+    /// (the same additions in the same order): the running sum of the
+    /// prefix shared with the current line is taken from the cache, the
+    /// terms of the shared suffix too.
+    fn coverage(&self, pixels: &[Pixel]) -> f64 {
+        let (n, m) = (self.current.len(), pixels.len());
+        if m == 0 {
+            return 0.0;
+        }
+        let a = self
+            .current
+            .iter()
+            .zip(pixels)
+            .take_while(|(x, y)| x == y)
+            .count();
+        let b = self
+            .current
+            .iter()
+            .rev()
+            .zip(pixels.iter().rev())
+            .take(n.min(m) - a)
+            .take_while(|(x, y)| x == y)
+            .count();
+        let c = &self.problem.reference.coverage;
+        let mut sum = self.prefix[a];
+        for &p in &pixels[a..m - b] {
+            sum += c.term(p);
+        }
+        for t in &self.terms[n - b..] {
+            sum += t;
+        }
+        sum / m as f64
     }
 
     /// The energy of `pixels`, or `None` when it is certainly not below
@@ -109,7 +170,7 @@ impl<'a> LineEval<'a> {
         // the canonical order below, is certainly above `bound` too.
         let prune = w.so >= 0.0 && w.sc >= 0.0 && w.qs >= 0.0 && w.qj >= 0.0 && w.tc >= 0.0;
         let cut = bound + 1e-9 * (1.0 + bound.abs());
-        let sc = r.coverage.evaluate(pixels);
+        let sc = self.coverage(pixels);
         // E_qs and E_qj share the extrema (same order and arithmetic as
         // `SpikyRef::evaluate` and `jaggy_energy`).
         self.extrema.clear();
@@ -1093,6 +1154,76 @@ mod tests {
 
     fn px(v: &[(i32, i32)]) -> Vec<Pixel> {
         v.iter().map(|&(x, y)| Pixel::new(x, y)).collect()
+    }
+
+    #[test]
+    fn the_scorer_gives_the_plain_energy_bit_for_bit_and_drops_only_what_is_above_the_bound() {
+        let mut seed = 21u64;
+        let mut next = move |k: u64| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) % k
+        };
+        let walk = |n: usize, next: &mut dyn FnMut(u64) -> u64| {
+            let mut p = vec![Pixel::new(5, 5)];
+            for _ in 1..n {
+                let l = p[p.len() - 1];
+                let d = [(1, 0), (1, 1), (0, 1), (1, -1)][next(4) as usize];
+                p.push(l.offset(d.0, d.1));
+            }
+            p
+        };
+        let (mut checked, mut dropped) = (0, 0);
+        for case in 0..60 {
+            let cur0 = walk(4 + next(40) as usize, &mut next);
+            let reference: Vec<Point> = cur0
+                .iter()
+                .step_by(3)
+                .map(|p| Point::new(f64::from(p.x) + 0.3, f64::from(p.y) - 0.4))
+                .collect();
+            let lref = LineReference::new(&reference, &cur0);
+            let prev = TemporalRef::new(&walk(cur0.len(), &mut next));
+            let nxt = TemporalRef::new(&walk(cur0.len(), &mut next));
+            let weights = Weights::default();
+            let problem = LineProblem {
+                reference: &lref,
+                previous: (case % 3 != 0).then_some(&prev),
+                next: (case % 2 == 0).then_some(&nxt),
+                weights: &weights,
+            };
+            let mut cur = cur0.clone();
+            let mut eval = LineEval::new(problem, &cur);
+            let fixed = vec![false; 1024];
+            for _ in 0..8 {
+                let mut ops = Vec::new();
+                candidates(&cur, &fixed[..cur.len()], false, &mut ops);
+                let mut buf = Vec::new();
+                for op in &ops {
+                    op.apply(&cur, &mut buf);
+                    let exact = problem.energy(&buf);
+                    let got = eval.energy(&buf, f64::INFINITY);
+                    assert_eq!(got.map(f64::to_bits), Some(exact.to_bits()));
+                    let bound = exact + (next(7) as f64 - 3.0) * 0.05;
+                    match eval.energy(&buf, bound) {
+                        Some(v) => assert_eq!(v.to_bits(), exact.to_bits()),
+                        None => {
+                            assert!(exact > bound, "{exact} <= {bound} dropped");
+                            dropped += 1;
+                        }
+                    }
+                    checked += 1;
+                }
+                // Move on to a random candidate, as a greedy step would.
+                if ops.is_empty() {
+                    break;
+                }
+                ops[next(ops.len() as u64) as usize].apply(&cur, &mut buf);
+                cur = buf;
+                eval.reset(&cur);
+            }
+        }
+        assert!(checked > 2000 && dropped > 200, "{checked} {dropped}");
     }
 
     #[test]

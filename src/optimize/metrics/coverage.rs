@@ -222,19 +222,21 @@ impl CoverageRef {
         (f64::from(self.block_weight(p)) / f64::from(FULL_PIXEL_WEIGHT)).min(1.0)
     }
 
+    /// A pixel's term of eq. 2: `1 − c_i`, or 1 when `c_i < 0.5`.
+    pub fn term(&self, p: Pixel) -> f64 {
+        match self.locate(p) {
+            Some((t, k)) => self.terms[t].as_ref().map_or(1.0, |t| t[k]),
+            None => 1.0,
+        }
+    }
+
     /// `E_sc` of one line (eq. 2): `Σ (1 − c_i) / |l|`, with `c_i < 0.5`
     /// counted as 0 (module doc). 0 for an empty line.
     pub fn evaluate(&self, pixels: &[Pixel]) -> f64 {
         if pixels.is_empty() {
             return 0.0;
         }
-        let sum: f64 = pixels
-            .iter()
-            .map(|&p| match self.locate(p) {
-                Some((t, k)) => self.terms[t].as_ref().map_or(1.0, |t| t[k]),
-                None => 1.0,
-            })
-            .sum();
+        let sum: f64 = pixels.iter().map(|&p| self.term(p)).sum();
         sum / pixels.len() as f64
     }
 }
