@@ -7,7 +7,7 @@ use super::metrics::extrema::{Extremum, path_extrema_both};
 use super::metrics::spiky::extremum_cost;
 use super::metrics::temporal::TemporalState;
 use super::metrics::{LineEnergy, LineReference, TemporalRef, Weights, jaggy, line_energy};
-use super::operators::{Ctx, Grid, Op, candidates, candidates_at};
+use super::operators::{Ctx, Grid, Op, OwnIndex, candidates, candidates_at};
 use super::topology::{LineState, Topology};
 use crate::geom::{Pixel, Point, distance_to_polyline};
 use crate::pipeline::FrameLines;
@@ -25,6 +25,9 @@ pub const JUNCTION_WINDOW: usize = 3;
 /// Line pass: how many of a greedy step's best candidates are scored first
 /// in the next step (see `greedy_line`).
 const SEEDS: usize = 3;
+/// Line pass: from this many pixels on, a line's legality checks read an
+/// index of its pixels ([`OwnIndex`]) instead of walking the path.
+const INDEXED_LEGALITY: usize = 32;
 /// Transplants: how far (pixels, Euclidean) a transplanted pixel may be
 /// from this frame's reference polyline.
 pub const TRANSPLANT_REACH: f64 = 1.0;
@@ -279,6 +282,7 @@ fn greedy_line_with(
     // empty baseline (no search of `baseline` per lookup).
     let mut others = grid.clone();
     others.apply(baseline, true);
+    let mut own = OwnIndex::new(&others);
     let max_steps = 8 * state.pixels.len() + 64;
     while steps.len() < max_steps {
         match window {
@@ -328,6 +332,12 @@ fn greedy_line_with(
                 order.push(k);
             }
         }
+        // Long lines check rules 2 and 4 in an index of their pixels;
+        // short ones walk the path (cheaper than indexing it).
+        let indexed = state.pixels.len() >= INDEXED_LEGALITY && {
+            own.set_path(&state.pixels);
+            own.unique()
+        };
         let mut best: Option<(f64, usize)> = None;
         scored.clear();
         for &k in &order {
@@ -335,9 +345,16 @@ fn greedy_line_with(
             if !ctx.may_be_ok(&state.pixels, op) {
                 continue;
             }
-            let new = op.apply(&state.pixels, &mut buf);
-            if !ctx.op_ok(&buf, &new) {
-                continue;
+            if indexed {
+                if !ctx.op_ok_indexed(&state.pixels, op, &own) {
+                    continue;
+                }
+                op.apply(&state.pixels, &mut buf);
+            } else {
+                let new = op.apply(&state.pixels, &mut buf);
+                if !ctx.op_ok(&buf, &new) {
+                    continue;
+                }
             }
             *evaluations += 1;
             let bound = best.map_or(energy - MIN_DECREASE, |(b, _)| b);

@@ -111,6 +111,79 @@ impl Grid {
     }
 }
 
+/// Where a line's own pixels are: the path positions of each pixel over
+/// the rectangle of a [`Grid`], so the rule-2 and rule-4 checks of a new
+/// pixel look at its nine cells instead of walking the path. Valid for a
+/// path that holds each pixel at most twice (a line that loops back to its
+/// junction holds that pixel twice; else [`OwnIndex::unique`] is false and
+/// the walk is used).
+#[derive(Clone, Debug)]
+pub struct OwnIndex {
+    origin: Pixel,
+    width: i32,
+    height: i32,
+    /// Path positions + 1 of the pixel at each cell, 0 for none.
+    cells: Vec<[u32; 2]>,
+    /// The pixels set in `cells`, to clear them.
+    set: Vec<usize>,
+    unique: bool,
+}
+
+impl OwnIndex {
+    /// An empty index over `grid`'s rectangle.
+    pub fn new(grid: &Grid) -> Self {
+        OwnIndex {
+            origin: grid.origin,
+            width: grid.width,
+            height: grid.height,
+            cells: vec![[0; 2]; grid.counts.len()],
+            set: Vec::new(),
+            unique: true,
+        }
+    }
+
+    fn index(&self, p: Pixel) -> Option<usize> {
+        let (dx, dy) = (p.x - self.origin.x, p.y - self.origin.y);
+        (dx >= 0 && dy >= 0 && dx < self.width && dy < self.height)
+            .then(|| (dy * self.width + dx) as usize)
+    }
+
+    /// Indexes `path` (the line as it is now).
+    pub fn set_path(&mut self, path: &[Pixel]) {
+        for &c in &self.set {
+            self.cells[c] = [0; 2];
+        }
+        self.set.clear();
+        self.unique = true;
+        for (j, &p) in path.iter().enumerate() {
+            let Some(c) = self.index(p) else {
+                self.unique = false;
+                continue;
+            };
+            let cell = &mut self.cells[c];
+            if cell[0] == 0 {
+                cell[0] = j as u32 + 1;
+                self.set.push(c);
+            } else if cell[1] == 0 {
+                cell[1] = j as u32 + 1;
+            } else {
+                self.unique = false;
+            }
+        }
+    }
+
+    /// Whether every position of the indexed path is in `cells`.
+    pub fn unique(&self) -> bool {
+        self.unique
+    }
+
+    /// The path positions of the pixel at `p` (`usize::MAX` for none).
+    fn at(&self, p: Pixel) -> [usize; 2] {
+        let cell = self.index(p).map_or([0; 2], |c| self.cells[c]);
+        cell.map(|j| j.checked_sub(1).map_or(usize::MAX, |j| j as usize))
+    }
+}
+
 /// One refinement operator (module doc).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Op {
@@ -326,6 +399,21 @@ fn push_candidates(
     }
 }
 
+/// The bit of the neighbour at `(dx, dy)` in [`Pixel::neighbours8`] order:
+/// E, SE, S, SW, W, NW, N, NE.
+fn ring_bit(dx: i32, dy: i32) -> u8 {
+    match (dx, dy) {
+        (1, 0) => 0,
+        (1, 1) => 1,
+        (0, 1) => 2,
+        (-1, 1) => 3,
+        (-1, 0) => 4,
+        (-1, -1) => 5,
+        (0, -1) => 6,
+        _ => 7,
+    }
+}
+
 /// What the legality rules need to know besides the new path.
 #[derive(Clone, Copy, Debug)]
 pub struct Ctx<'a> {
@@ -423,18 +511,7 @@ impl Ctx<'_> {
                     return false;
                 }
             }
-            // Index in `neighbours8` order: E, SE, S, SW, W, NW, N, NE.
-            let b = match (dx, dy) {
-                (1, 0) => 0,
-                (1, 1) => 1,
-                (0, 1) => 2,
-                (-1, 1) => 3,
-                (-1, 0) => 4,
-                (-1, -1) => 5,
-                (0, -1) => 6,
-                _ => 7,
-            };
-            own_ring |= 1 << b;
+            own_ring |= 1 << ring_bit(dx, dy);
         }
         // Rule 4: the 2×2 blocks around q are E,SE,S / S,SW,W / W,NW,N /
         // N,NE,E.
@@ -502,6 +579,93 @@ impl Ctx<'_> {
                 .iter()
                 .any(|r| self.others(*r) > 0 && !self.near_junction(q, *r))
             {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// [`Ctx::op_ok`] of `op` on `path` for an operator that passed
+    /// [`Ctx::may_be_ok`], without building the new path: rules 2 and 4
+    /// read the line's own pixels from `own`, the index of `path` (which
+    /// must be [`OwnIndex::unique`]). The same answer as `op_ok` on the new
+    /// path.
+    pub fn op_ok_indexed(&self, path: &[Pixel], op: &Op, own: &OwnIndex) -> bool {
+        let (at, removed, inserted): (usize, usize, [Option<Pixel>; 2]) = match *op {
+            Op::Delete(_) => return true,
+            Op::Shift(i, q) => (i, 1, [Some(q), None]),
+            Op::Add(i, q) => (i + 1, 0, [Some(q), None]),
+            Op::Merge(i, q) => (i, 2, [Some(q), None]),
+            Op::Split(i, q1, q2) => (i, 1, [Some(q1), Some(q2)]),
+        };
+        let ins = usize::from(inserted[0].is_some()) + usize::from(inserted[1].is_some());
+        let n = path.len();
+        let removed = removed.min(n - at.min(n));
+        let new_len = n + ins - removed;
+        for (off, q) in inserted.iter().enumerate() {
+            let Some(q) = *q else { continue };
+            let k = at + off;
+            let shared = self.shared == Some(q);
+            let mut own_ring = 0u8;
+            // The new path's pixels next to q: the old ones that stay (at
+            // their new positions) and the other inserted pixel.
+            let mut near: [(usize, Pixel); 20] = [(0, q); 20];
+            let mut count = 0;
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let r = q.offset(dx, dy);
+                    for j in own.at(r) {
+                        if j == usize::MAX || (j >= at && j < at + removed) {
+                            continue;
+                        }
+                        let j = if j < at { j } else { j - removed + ins };
+                        near[count] = (j, r);
+                        count += 1;
+                    }
+                }
+            }
+            for (o, p) in inserted.iter().enumerate() {
+                if let Some(p) = *p
+                    && o != off
+                    && p.chebyshev(q) <= 1
+                {
+                    near[count] = (at + o, p);
+                    count += 1;
+                }
+            }
+            for &(j, r) in &near[..count] {
+                if j == k {
+                    continue;
+                }
+                let (dx, dy) = (r.x - q.x, r.y - q.y);
+                if dx == 0 && dy == 0 {
+                    if shared {
+                        continue;
+                    }
+                    return false;
+                }
+                if !shared {
+                    let d = j.abs_diff(k);
+                    let d = if self.closed { d.min(new_len - d) } else { d };
+                    if d > 1 && !self.near_junction(q, r) {
+                        return false;
+                    }
+                }
+                own_ring |= 1 << ring_bit(dx, dy);
+            }
+            // Rule 3's ring (for a shared pixel `may_be_ok` left it out).
+            let mut other_ring = 0u8;
+            for (b, r) in q.neighbours8().iter().enumerate() {
+                if self.others(*r) > 0 {
+                    if !self.near_junction(q, *r) {
+                        return false;
+                    }
+                    other_ring |= 1 << b;
+                }
+            }
+            let taken = own_ring | other_ring;
+            let full = |m: u8| taken & m == m;
+            if full(0b0000_0111) || full(0b0001_1100) || full(0b0111_0000) || full(0b1100_0001) {
                 return false;
             }
         }
@@ -582,6 +746,58 @@ mod tests {
         }
         // The check is not vacuous: it refuses a good share.
         assert!(refused * 4 > checked, "{refused} of {checked}");
+    }
+
+    #[test]
+    fn the_indexed_check_agrees_with_the_path_walk() {
+        let mut next = rng(23);
+        let (mut agreed, mut legal) = (0, 0);
+        for case in 0..400 {
+            let path = walk(3 + next(24) as usize, &mut next);
+            let closed = case % 6 == 0 && path.len() > 4;
+            let mut fixed = vec![false; path.len()];
+            fixed[0] = true;
+            let last = path.len() - 1;
+            fixed[last] = true;
+            let mut grid = Grid::new(Pixel::new(-2, -2), Pixel::new(34, 34));
+            let other = walk(2 + next(8) as usize, &mut next);
+            grid.apply(&other, false);
+            let junctions = if case % 3 == 0 { vec![path[0]] } else { vec![] };
+            let shared = (case % 5 == 0).then_some(path[0]);
+            let ctx = Ctx {
+                grid: &grid,
+                baseline: &[],
+                junctions: &junctions,
+                closed,
+                shared,
+            };
+            let mut own = OwnIndex::new(&grid);
+            own.set_path(&path);
+            if !own.unique() {
+                continue;
+            }
+            let mut ops = Vec::new();
+            candidates(&path, &fixed, closed, &mut ops);
+            let mut buf = Vec::new();
+            for op in &ops {
+                if !ctx.may_be_ok(&path, op) {
+                    continue;
+                }
+                let new = op.apply(&path, &mut buf);
+                let walked = ctx.op_ok(&buf, &new);
+                assert_eq!(
+                    ctx.op_ok_indexed(&path, op, &own),
+                    walked,
+                    "{op:?} on {path:?} (closed {closed})"
+                );
+                agreed += 1;
+                legal += usize::from(walked);
+            }
+        }
+        assert!(
+            agreed > 1000 && legal > 200 && legal < agreed,
+            "{legal} of {agreed}"
+        );
     }
 
     #[test]
