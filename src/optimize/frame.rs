@@ -25,6 +25,11 @@ pub const JUNCTION_WINDOW: usize = 3;
 /// Line pass: how many of a greedy step's best candidates are scored first
 /// in the next step (see `greedy_line`).
 const SEEDS: usize = 3;
+/// Line pass: a greedy step with this many candidates scores them in
+/// parallel, in chunks of [`CANDIDATE_CHUNK`] (only with more than one
+/// thread; the choice is the same).
+const PARALLEL_CANDIDATES: usize = 96;
+const CANDIDATE_CHUNK: usize = 24;
 /// Line pass: from this many pixels on, a line's legality checks read an
 /// index of its pixels ([`OwnIndex`]) instead of walking the path.
 const INDEXED_LEGALITY: usize = 32;
@@ -338,33 +343,46 @@ fn greedy_line_with(
             own.set_path(&state.pixels);
             own.unique()
         };
-        let mut best: Option<(f64, usize)> = None;
+        let scorer = Scorer {
+            ctx: &ctx,
+            path: &state.pixels,
+            ops: &ops,
+            own: indexed.then_some(&own),
+            energy,
+        };
         scored.clear();
-        for &k in &order {
-            let op = &ops[k];
-            if !ctx.may_be_ok(&state.pixels, op) {
-                continue;
-            }
-            if indexed {
-                if !ctx.op_ok_indexed(&state.pixels, op, &own) {
-                    continue;
+        let mut best;
+        if rayon::current_num_threads() > 1 && order.len() >= PARALLEL_CANDIDATES {
+            // The runners-up first, for a bound; then the rest in fixed
+            // chunks in parallel, each from that bound (a weaker bound only
+            // scores more candidates: the choice is the same).
+            let (b0, n0) = scorer.score(&order[..first], None, eval, &mut buf, &mut scored);
+            *evaluations += n0;
+            best = b0;
+            let parts: Vec<Scored> = order[first..]
+                .par_chunks(CANDIDATE_CHUNK)
+                .map_init(
+                    || (eval.clone(), Vec::new()),
+                    |(ev, buf), chunk| {
+                        let mut sc = Vec::new();
+                        let (b, n) = scorer.score(chunk, b0, ev, buf, &mut sc);
+                        (b, n, sc)
+                    },
+                )
+                .collect();
+            for (b, n, sc) in parts {
+                *evaluations += n;
+                scored.extend(sc);
+                if let Some((e, k)) = b
+                    && best.is_none_or(|(be, bk)| e < be || (e == be && k < bk))
+                {
+                    best = Some((e, k));
                 }
-                op.apply(&state.pixels, &mut buf);
-            } else {
-                let new = op.apply(&state.pixels, &mut buf);
-                if !ctx.op_ok(&buf, &new) {
-                    continue;
-                }
             }
-            *evaluations += 1;
-            let bound = best.map_or(energy - MIN_DECREASE, |(b, _)| b);
-            let Some(e) = eval.energy(&buf, bound) else {
-                continue;
-            };
-            if e < energy - MIN_DECREASE && best.is_none_or(|(b, bk)| e < b || (e == b && k < bk)) {
-                best = Some((e, k));
-            }
-            scored.push((e, k));
+        } else {
+            let (b, n) = scorer.score(&order, None, eval, &mut buf, &mut scored);
+            *evaluations += n;
+            best = b;
         }
         let Some((e, k)) = best else { break };
         let op = ops[k];
@@ -389,6 +407,74 @@ fn greedy_line_with(
         steps.push(e);
     }
     steps
+}
+
+/// The best candidate of a greedy step so far: its energy and position.
+type Best = Option<(f64, usize)>;
+
+/// What a chunk of candidates gave: its best, its number of legal
+/// operators, and the candidates scored in full.
+type Scored = (Best, usize, Vec<(f64, usize)>);
+
+/// Scores the candidates of one greedy step (see [`greedy_line`]).
+struct Scorer<'s> {
+    ctx: &'s Ctx<'s>,
+    path: &'s [Pixel],
+    ops: &'s [Op],
+    /// The index of `path` when rules 2 and 4 read it.
+    own: Option<&'s OwnIndex>,
+    /// The line's energy now.
+    energy: f64,
+}
+
+impl Scorer<'_> {
+    /// Scores the legal operators `ops[k]`, `k` in `order`, starting from
+    /// `best` (energy and position of the best so far): returns the best
+    /// (least energy below `energy − MIN_DECREASE`, then least position)
+    /// and the number of legal operators; every candidate scored in full is
+    /// pushed to `scored`.
+    fn score(
+        &self,
+        order: &[usize],
+        mut best: Best,
+        eval: &mut LineEval<'_>,
+        buf: &mut Vec<Pixel>,
+        scored: &mut Vec<(f64, usize)>,
+    ) -> (Best, usize) {
+        let mut legal = 0;
+        for &k in order {
+            let op = &self.ops[k];
+            if !self.ctx.may_be_ok(self.path, op) {
+                continue;
+            }
+            match self.own {
+                Some(own) => {
+                    if !self.ctx.op_ok_indexed(self.path, op, own) {
+                        continue;
+                    }
+                    op.apply(self.path, buf);
+                }
+                None => {
+                    let new = op.apply(self.path, buf);
+                    if !self.ctx.op_ok(buf, &new) {
+                        continue;
+                    }
+                }
+            }
+            legal += 1;
+            let bound = best.map_or(self.energy - MIN_DECREASE, |(b, _)| b);
+            let Some(e) = eval.energy(buf, bound) else {
+                continue;
+            };
+            if e < self.energy - MIN_DECREASE
+                && best.is_none_or(|(b, bk)| e < b || (e == b && k < bk))
+            {
+                best = Some((e, k));
+            }
+            scored.push((e, k));
+        }
+        (best, legal)
+    }
 }
 
 fn sorted(pixels: &[Pixel]) -> Vec<Pixel> {
