@@ -11,7 +11,7 @@
 //!   source means an outline broke.
 //! - [`l_corners`]: staircase "L" corner pixels (a thickened line).
 //! - [`jaggies`]: the feature lines are extracted from the *frame* with
-//!   the source's outline colours (paper §3, [`crate::lines::extract`]) and
+//!   the source's outline colours (paper §3, [`crate::lines::extract()`]) and
 //!   each line's non-monotonic span triplets are counted exactly as the
 //!   jaggy metric `E_qj` counts them (eq. 4, Figure 8:
 //!   [`crate::optimize::metrics::jaggy::nonmonotonic_triplets`]).

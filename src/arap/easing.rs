@@ -2,7 +2,7 @@
 //!
 //! The interpolation of Alexa et al. 2000 is parametrised by a time
 //! `t ∈ [0, 1]` between two keyframes (paper §3: "the intermediate frames are
-//! interpolated using the method by [ACOL00]"). An easing curve remaps the
+//! interpolated using the method by \[ACOL00\]"). An easing curve remaps the
 //! uniform frame time before it is handed to
 //! [`Interpolator::at`](super::Interpolator::at), so motion can start or stop
 //! gently. Every curve maps 0 → 0 and 1 → 1 and is monotone non-decreasing:

@@ -1,6 +1,6 @@
 //! In-betweens: as-rigid-as-possible shape interpolation (Alexa, Cohen-Or,
 //! Levin 2000), as used by the paper (§3: "the intermediate frames are
-//! interpolated using the method by [ACOL00]").
+//! interpolated using the method by \[ACOL00\]").
 //!
 //! **Per-triangle maps (§3 of Alexa et al.).** For keyframe `k` and triangle
 //! `t`, the linear part of the affine map from the *rest* triangle to the

@@ -70,7 +70,7 @@ pub struct AsepriteArgs {
     /// Outline threshold: auto or 0..255 (default: auto).
     #[arg(long)]
     pub threshold: Option<String>,
-    /// Name of the new layer (default: "<layer> tween").
+    /// Name of the new layer (default: the source layer's name and " tween").
     #[arg(long, value_name = "NAME")]
     pub target: Option<String>,
     /// Seconds to wait for the daemon's result (default: 300).

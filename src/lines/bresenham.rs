@@ -1,7 +1,7 @@
 //! Bresenham line rasterization between two pixel centres.
 //!
 //! The paper rasterizes the reconstructed polylines of every frame "using
-//! Bresenham's line drawing algorithm [Bre65]" (§3, "Keyframe-based
+//! Bresenham's line drawing algorithm \[Bre65\]" (§3, "Keyframe-based
 //! animation"), and the vectorization of Appendix A is built so that this
 //! rasterization reproduces an undeformed feature line exactly (see
 //! [`crate::lines::vectorize`]).

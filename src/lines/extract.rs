@@ -2,7 +2,7 @@
 //!
 //! The paper focuses on the popular style where "the pixelated feature lines
 //! are composed of nearly black pixels" and keeps pixels whose R, G and B are
-//! below a threshold (20 in the paper), then "filter[s] out the outliers with
+//! below a threshold (20 in the paper), then "filter\[s\] out the outliers with
 //! only a single pixel". This module does that in three steps:
 //!
 //! 1. **Dark pixels** ([`dark_mask`]): opaque pixels with `max(R, G, B) <= t`

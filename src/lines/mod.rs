@@ -4,7 +4,7 @@
 //! OWNER: lines helper. Public API below is the contract the rest of the
 //! crate codes against; extend it, do not break it.
 //!
-//! [`extract`] runs the preprocessing of §3 in order:
+//! [`extract()`] runs the preprocessing of §3 in order:
 //! [`extract`](mod@extract) picks and cleans the feature pixels (threshold,
 //! mask or automatic dark-cluster threshold; 2×2 dark blocks and isolated
 //! pixels dropped), [`graph`] builds the 8-connected pixel graph without

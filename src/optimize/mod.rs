@@ -93,14 +93,19 @@
 //! pixels are still legal against the lines already updated, otherwise
 //! that line is optimized again, serially, against the current state. In
 //! the junction pass the eight positions of a junction are tried in
-//! parallel and the best is chosen in a fixed order. Every choice is made by
+//! parallel and the best is chosen in a fixed order. A greedy step with
+//! many candidates scores them in parallel chunks; the chosen operator is
+//! the least energy, then the first in candidate order, whichever chunk
+//! found it (a chunk's weaker bound only scores more). Every choice is made by
 //! the same rule whatever the thread count, so 1 and N threads give
 //! identical bytes. [`Options::threads`] runs on a pool of that size
 //! (otherwise on the current rayon pool, sized by `RAYON_NUM_THREADS`).
 //!
 //! **Speed.** Each line's references are built once per frame; a
 //! candidate is scored by [`frame::LineEval`]: coverage is a lookup per
-//! pixel in a cached per-tile table of eq. 2 terms, the extrema of `E_qs`
+//! pixel in a cached per-tile table of eq. 2 terms (and the running sum of
+//! the prefix a candidate shares with the current line, and the terms of
+//! the shared suffix, come from a cache of the current line), the extrema of `E_qs`
 //! and `E_qj` come from one tight pass per axis, the turning function of
 //! `E_so` is coded from tables for the eight pixel steps and generated
 //! inside the merge with the reference's, and `E_tc` reuses the forward and
@@ -121,7 +126,9 @@
 //! order on ties, so the choice is the same as scoring all of them in
 //! order. Legality is one pass over the path plus lookups in a grid of the
 //! other lines' pixels, built once per greedy run, after a pre-check of
-//! the rules that need no copy of the path. Each line's scorer is carried
+//! the rules that need no copy of the path; a long line reads its own
+//! pixels from an index ([`operators::OwnIndex`]) instead of walking
+//! itself. Each line's scorer is carried
 //! from its line pass to its transplants, and a junction's tries re-target
 //! one scorer per line. Figures: `pixtween bench --sprite PNG`.
 //!

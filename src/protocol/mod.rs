@@ -12,7 +12,7 @@
 //!
 //! Everything is validated on the way in: unknown fields, duplicate keys,
 //! wrong types, out-of-range numbers and exceeded [`Limits`] are refused
-//! with an [`Error`](crate::error::Error) naming the file and the JSON path
+//! with an [`Error`] naming the file and the JSON path
 //! of the offending field (`keyframes[1].anchors.hed`), so a typo is never
 //! silently ignored. The user-facing description of the format is
 //! `docs/request-format.md`.

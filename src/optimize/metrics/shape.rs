@@ -1,5 +1,5 @@
 //! `E_so`, shape similarity by turning functions (paper §4.1, eq. 1, Figure 4;
-//! turning functions after Arkin et al. 1990 [ACH*90]).
+//! turning functions after Arkin et al. 1990 \[ACH*90\]).
 //!
 //! A polyline's *turning function* maps normalized arc length `s ∈ [0, 1]`
 //! to the direction angle of the edge at `s`: a step function with one step
