@@ -65,10 +65,11 @@ impl LineProblem<'_> {
 
 /// Scores candidates of one line: the same value as
 /// [`LineProblem::energy`] (the terms are summed in the same order), with
-/// the temporal term evaluated incrementally around the current line
-/// ([`TemporalState`]) and evaluated last, so that a candidate whose other
-/// terms alone (all terms are non-negative) already reach the bound is
-/// dropped without it.
+/// coverage and the temporal term evaluated incrementally around the
+/// current line (cached running sums, [`TemporalState`]), and the terms
+/// computed cheapest first so that a candidate whose partial sum (all
+/// terms are non-negative) is already certainly above the bound is dropped
+/// without the rest (see [`LineEval::energy`]).
 #[derive(Clone, Debug)]
 pub struct LineEval<'a> {
     problem: LineProblem<'a>,
