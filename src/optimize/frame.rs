@@ -3,7 +3,7 @@
 
 use rayon::prelude::*;
 
-use super::metrics::extrema::{Extremum, path_extrema_both};
+use super::metrics::extrema::{Axis, AxisExtrema, Extremum};
 use super::metrics::spiky::extremum_cost;
 use super::metrics::temporal::TemporalState;
 use super::metrics::{LineEnergy, LineReference, TemporalRef, Weights, jaggy, line_energy};
@@ -78,7 +78,10 @@ pub struct LineEval<'a> {
     temporal_next: Option<TemporalState>,
     /// Step codes of the path, for `E_so`.
     steps: Vec<u8>,
-    extrema: Vec<Extremum>,
+    /// The current line's extrema per axis, and a candidate's with their
+    /// `E_qs` costs.
+    axes: [AxisExtrema; 2],
+    found: Vec<(Extremum, f64)>,
     cuts: Vec<(usize, usize)>,
     /// The current line, its pixels' `E_sc` terms and their running sums
     /// (`prefix[k]` = the sum of the first `k`).
@@ -94,7 +97,11 @@ impl<'a> LineEval<'a> {
             temporal_next: problem.next.map(|p| TemporalState::new(p, current)),
             problem,
             steps: Vec::new(),
-            extrema: Vec::new(),
+            axes: [
+                AxisExtrema::new(Axis::Vertical),
+                AxisExtrema::new(Axis::Horizontal),
+            ],
+            found: Vec::new(),
             cuts: Vec::new(),
             current: Vec::new(),
             terms: Vec::new(),
@@ -117,6 +124,10 @@ impl<'a> LineEval<'a> {
 
     /// Caches the current line's coverage terms and their running sums.
     fn keep(&mut self, current: &[Pixel]) {
+        let r = self.problem.reference;
+        for ax in &mut self.axes {
+            ax.set(current, |e| extremum_cost(e, r.spiky.matching(e)));
+        }
         let c = &self.problem.reference.coverage;
         self.current.clear();
         self.current.extend_from_slice(current);
@@ -131,15 +142,10 @@ impl<'a> LineEval<'a> {
         }
     }
 
-    /// `E_sc` of `pixels`, bit for bit [`super::metrics::CoverageRef::evaluate`]
-    /// (the same additions in the same order): the running sum of the
-    /// prefix shared with the current line is taken from the cache, the
-    /// terms of the shared suffix too.
-    fn coverage(&self, pixels: &[Pixel]) -> f64 {
+    /// How many pixels `pixels` shares with the current line at its start
+    /// and, after those, at its end.
+    fn shared(&self, pixels: &[Pixel]) -> (usize, usize) {
         let (n, m) = (self.current.len(), pixels.len());
-        if m == 0 {
-            return 0.0;
-        }
         let a = self
             .current
             .iter()
@@ -154,6 +160,18 @@ impl<'a> LineEval<'a> {
             .take(n.min(m) - a)
             .take_while(|(x, y)| x == y)
             .count();
+        (a, b)
+    }
+
+    /// `E_sc` of `pixels`, bit for bit [`super::metrics::CoverageRef::evaluate`]
+    /// (the same additions in the same order): the running sum of the
+    /// prefix shared with the current line is taken from the cache, the
+    /// terms of the shared suffix too.
+    fn coverage(&self, pixels: &[Pixel], (a, b): (usize, usize)) -> f64 {
+        let (n, m) = (self.current.len(), pixels.len());
+        if m == 0 {
+            return 0.0;
+        }
         let c = &self.problem.reference.coverage;
         let mut sum = self.prefix[a];
         for &p in &pixels[a..m - b] {
@@ -179,18 +197,25 @@ impl<'a> LineEval<'a> {
         // the canonical order below, is certainly above `bound` too.
         let prune = w.so >= 0.0 && w.sc >= 0.0 && w.qs >= 0.0 && w.qj >= 0.0 && w.tc >= 0.0;
         let cut = bound + 1e-9 * (1.0 + bound.abs());
-        let sc = self.coverage(pixels);
+        let shared = self.shared(pixels);
+        let sc = self.coverage(pixels, shared);
         // E_qs and E_qj share the extrema (same order and arithmetic as
-        // `SpikyRef::evaluate` and `jaggy_energy`).
-        self.extrema.clear();
-        path_extrema_both(pixels, &mut self.extrema);
-        let qs = self
-            .extrema
-            .iter()
-            .fold(0.0, |acc, e| acc + extremum_cost(e, r.spiky.matching(e)));
+        // `SpikyRef::evaluate` and `jaggy_energy`); only those near the
+        // pixels not shared with the current line are found again.
+        self.found.clear();
+        for ax in &mut self.axes {
+            ax.candidate(
+                pixels,
+                shared.0,
+                shared.1,
+                |e| extremum_cost(e, r.spiky.matching(e)),
+                &mut self.found,
+            );
+        }
+        let qs = self.found.iter().fold(0.0, |acc, (_, c)| acc + c);
         self.cuts.clear();
         self.cuts
-            .extend(self.extrema.iter().map(|e| (e.first, e.last)));
+            .extend(self.found.iter().map(|(e, _)| (e.first, e.last)));
         let qj = jaggy::triplets_between_cuts(pixels, &mut self.cuts) as f64
             / r.initial_spans.max(1) as f64;
         let local = w.sc * sc + w.qs * qs + w.qj * qj;

@@ -106,7 +106,9 @@
 //! pixel in a cached per-tile table of eq. 2 terms (and the running sum of
 //! the prefix a candidate shares with the current line, and the terms of
 //! the shared suffix, come from a cache of the current line), the extrema of `E_qs`
-//! and `E_qj` come from one tight pass per axis, the turning function of
+//! and `E_qj` are found again only around the pixels a candidate does not
+//! share with the current line ([`metrics::extrema::AxisExtrema`] keeps
+//! the current line's runs and extrema per axis), the turning function of
 //! `E_so` is coded from tables for the eight pixel steps and generated
 //! inside the merge with the reference's, and `E_tc` reuses the forward and
 //! backward dynamic-programming tables of the current line so only the

@@ -249,76 +249,203 @@ impl Iterator for PathExtrema<'_> {
     }
 }
 
-/// The extrema of a pixel path along both axes, vertical first, appended
-/// to `out`: the same values, in the same order, as [`PathExtrema`] for
-/// [`Axis::BOTH`], in one tight loop per axis (the optimizer's hot path).
-pub fn path_extrema_both(path: &[Pixel], out: &mut Vec<Extremum>) {
-    push_axis(path, Axis::Vertical, |p| p.y, |p| p.x, out);
-    push_axis(path, Axis::Horizontal, |p| p.x, |p| p.y, out);
+/// The extrema of one axis of a line as it is now, kept so that the extrema
+/// of a candidate sharing a prefix and a suffix of pixels with it are found
+/// by scanning only the pixels in between: the runs (plateaus) of the
+/// shared parts are the same, so are the extrema whose three runs all lie
+/// in them (in the suffix, shifted). Heights are not kept (0): the
+/// optimizer's terms read kind, position, width and the plateau's indices.
+#[derive(Clone, Debug)]
+pub struct AxisExtrema {
+    axis: Axis,
+    runs: Vec<PxRun>,
+    /// `(run index, extremum, cost)` in path order.
+    extrema: Vec<(usize, Extremum, f64)>,
+    /// Scratch: the candidate's runs between the shared parts.
+    mid: Vec<PxRun>,
 }
 
-fn push_axis(
-    path: &[Pixel],
-    axis: Axis,
-    key: impl Fn(Pixel) -> i32,
-    cross: impl Fn(Pixel) -> i32,
-    out: &mut Vec<Extremum>,
-) {
-    let (Some(&start), Some(&end)) = (path.first(), path.last()) else {
-        return;
-    };
-    let from = out.len();
-    let n = path.len();
-    let mut a: Option<PxRun> = None;
-    let mut b: Option<PxRun> = None;
-    let mut i = 0;
-    while i < n {
-        let p = path[i];
-        let k = key(p);
-        let c = cross(p);
-        let mut run = PxRun {
-            key: k,
-            first: i,
-            last: i,
-            cmin: c,
-            cmax: c,
-        };
-        i += 1;
-        while i < n && key(path[i]) == k {
-            let c = cross(path[i]);
-            run.cmin = run.cmin.min(c);
-            run.cmax = run.cmax.max(c);
-            run.last = i;
-            i += 1;
+impl AxisExtrema {
+    pub fn new(axis: Axis) -> Self {
+        AxisExtrema {
+            axis,
+            runs: Vec::new(),
+            extrema: Vec::new(),
+            mid: Vec::new(),
         }
-        if let (Some(a), Some(b)) = (a, b)
-            && let Some(kind) = kind_of(a.key, b.key, run.key)
-        {
+    }
+
+    fn key(&self, p: Pixel) -> i32 {
+        self.axis.key_px(p)
+    }
+
+    fn cross(&self, p: Pixel) -> i32 {
+        self.axis.cross_px(p)
+    }
+
+    /// The runs of `path` from index `from` on, pushed to `out`, stopping
+    /// before a run that starts at or after `sync` where `at_boundary`
+    /// says the current line's runs start again; returns that start.
+    fn scan(
+        &self,
+        path: &[Pixel],
+        from: usize,
+        sync: usize,
+        at_boundary: impl Fn(usize) -> bool,
+        out: &mut Vec<PxRun>,
+    ) -> Option<usize> {
+        let n = path.len();
+        let mut i = from;
+        while i < n {
+            if i >= sync && at_boundary(i) {
+                return Some(i);
+            }
+            let k = self.key(path[i]);
+            let c = self.cross(path[i]);
+            let mut run = PxRun {
+                key: k,
+                first: i,
+                last: i,
+                cmin: c,
+                cmax: c,
+            };
+            i += 1;
+            while i < n && self.key(path[i]) == k {
+                let c = self.cross(path[i]);
+                run.cmin = run.cmin.min(c);
+                run.cmax = run.cmax.max(c);
+                run.last = i;
+                i += 1;
+            }
+            out.push(run);
+        }
+        None
+    }
+
+    fn extremum_at(&self, a: &PxRun, b: &PxRun, n: &PxRun) -> Option<Extremum> {
+        kind_of(a.key, b.key, n.key).map(|kind| {
             let value = f64::from(b.key);
             let mid = 0.5 * f64::from(b.cmin + b.cmax);
-            out.push(Extremum {
-                axis,
+            Extremum {
+                axis: self.axis,
                 kind,
-                position: axis.point(value, mid),
+                position: self.axis.point(value, mid),
                 value,
                 width: f64::from(b.cmax - b.cmin + 1),
                 height: 0.0,
                 first: b.first,
                 last: b.last,
-            });
-        }
-        a = b;
-        b = Some(run);
+            }
+        })
     }
-    // Heights: the key distance to the neighbouring extrema, the terminals
-    // standing in at both ends (as `PathExtrema` resolves them).
-    let mut prev_key = f64::from(key(start));
-    let end_key = f64::from(key(end));
-    for k in from..out.len() {
-        let next = out.get(k + 1).map_or(end_key, |x| x.value);
-        let v = out[k].value;
-        out[k].height = (v - prev_key).abs().min((v - next).abs());
-        prev_key = v;
+
+    /// Indexes `path` as the current line; `cost` prices an extremum.
+    pub fn set(&mut self, path: &[Pixel], cost: impl Fn(&Extremum) -> f64) {
+        let mut runs = std::mem::take(&mut self.runs);
+        runs.clear();
+        self.scan(path, 0, usize::MAX, |_| false, &mut runs);
+        self.extrema.clear();
+        for t in 1..runs.len().saturating_sub(1) {
+            if let Some(e) = self.extremum_at(&runs[t - 1], &runs[t], &runs[t + 1]) {
+                let c = cost(&e);
+                self.extrema.push((t, e, c));
+            }
+        }
+        self.runs = runs;
+    }
+
+    /// Pushes the extrema of `cand` with their costs, in path order (the
+    /// same extrema as [`PathExtrema`] gives, heights aside). `cand` shares
+    /// its first `a` and last `b` pixels with the indexed line
+    /// (`a + b ≤` both lengths).
+    pub fn candidate(
+        &mut self,
+        cand: &[Pixel],
+        a: usize,
+        b: usize,
+        cost: impl Fn(&Extremum) -> f64,
+        out: &mut Vec<(Extremum, f64)>,
+    ) {
+        let runs = &self.runs;
+        let n = runs.last().map_or(0, |r| r.last + 1);
+        let m = cand.len();
+        if m == 0 {
+            return;
+        }
+        // Runs [0, r0) are the same: they end before pixel a − 1.
+        let r0 = if a == 0 {
+            0
+        } else {
+            runs.partition_point(|r| r.last + 1 < a)
+        };
+        let from = runs.get(r0).map_or(0, |r| r.first).min(m);
+        let delta = m as isize - n as isize;
+        // A candidate run starting at j (≥ m − b + 1: it and the pixel
+        // before are shared) where a current run starts at j − delta: from
+        // there on the runs are the current line's, shifted.
+        let sync = (m - b + 1).max(from);
+        let starts_at = |j: usize| {
+            let i = j as isize - delta;
+            i >= 0 && {
+                let i = i as usize;
+                let k = runs.partition_point(|r| r.first < i);
+                k < runs.len() && runs[k].first == i
+            }
+        };
+        let mut mid = std::mem::take(&mut self.mid);
+        mid.clear();
+        let r1 = match self.scan(cand, from, sync, starts_at, &mut mid) {
+            Some(j) => runs.partition_point(|r| (r.first as isize) < j as isize - delta),
+            None => runs.len(),
+        };
+        let shift = |r: &PxRun| PxRun {
+            first: (r.first as isize + delta) as usize,
+            last: (r.last as isize + delta) as usize,
+            ..*r
+        };
+        // Candidate run t: prefix, middle, then shifted suffix.
+        let len = r0 + mid.len() + (runs.len() - r1);
+        let run = |t: usize| -> PxRun {
+            if t < r0 {
+                runs[t]
+            } else if t < r0 + mid.len() {
+                mid[t - r0]
+            } else {
+                shift(&runs[t - r0 - mid.len() + r1])
+            }
+        };
+        // Extrema at runs 1..=r0−2 are the current ones; at runs whose
+        // triple touches the middle they are found again; past that they
+        // are the current ones at run t − (r0 + mid − r1), shifted.
+        let lo = r0.saturating_sub(1).max(1);
+        let hi = (r0 + mid.len()).min(len.saturating_sub(2));
+        for (t, e, c) in &self.extrema {
+            if *t >= lo {
+                break;
+            }
+            out.push((*e, *c));
+        }
+        for t in lo..=hi {
+            if t + 1 >= len {
+                break;
+            }
+            if let Some(e) = self.extremum_at(&run(t - 1), &run(t), &run(t + 1)) {
+                let c = cost(&e);
+                out.push((e, c));
+            }
+        }
+        let back = r0 + mid.len();
+        for (t, e, c) in &self.extrema {
+            // Current run t is candidate run t − r1 + back.
+            if *t < r1 || *t + back - r1 <= hi {
+                continue;
+            }
+            let mut e = *e;
+            e.first = (e.first as isize + delta) as usize;
+            e.last = (e.last as isize + delta) as usize;
+            out.push((e, *c));
+        }
+        self.mid = mid;
     }
 }
 
@@ -455,42 +582,72 @@ pub fn reference_extrema(points: &[Point], axis: Axis) -> Vec<Extremum> {
 }
 
 #[cfg(test)]
-mod fused_tests {
+mod incremental_tests {
     use super::*;
 
     #[test]
-    fn the_fused_pass_gives_the_iterator_extrema_bit_for_bit() {
-        let mut seed = 17u64;
+    fn candidate_extrema_from_the_shared_parts_equal_a_fresh_pass() {
+        let mut seed = 29u64;
         let mut next = move |k: u64| {
             seed = seed
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
             (seed >> 33) % k
         };
-        let mut found = 0;
-        for case in 0..400 {
-            let n = case % 40;
+        let dirs = [(1, 0), (1, 1), (0, 1), (-1, 1), (1, -1), (0, -1), (-1, 0)];
+        let walk = |from: Pixel, n: usize, next: &mut dyn FnMut(u64) -> u64| {
             let mut path = Vec::with_capacity(n);
-            let mut p = Pixel::new(0, 0);
+            let mut p = from;
             for _ in 0..n {
                 path.push(p);
-                let d = [(1, 0), (1, 1), (0, 1), (-1, 1), (1, -1), (0, -1), (-1, 0)];
-                let d = d[next(7) as usize];
+                let d = dirs[next(7) as usize];
                 p = p.offset(d.0, d.1);
             }
-            let expected: Vec<Extremum> = Axis::BOTH
-                .iter()
-                .flat_map(|&a| PathExtrema::new(&path, a))
-                .collect();
-            let mut got = vec![];
-            path_extrema_both(&path, &mut got);
-            assert_eq!(got.len(), expected.len(), "{path:?}");
-            for (g, e) in got.iter().zip(&expected) {
-                assert_eq!(format!("{g:?}"), format!("{e:?}"));
-                assert_eq!(g.height.to_bits(), e.height.to_bits());
+            path
+        };
+        // Any function of the fields the optimizer reads.
+        let cost = |e: &Extremum| e.width * 0.37 + e.position.x * 0.01 - e.position.y * 0.003;
+        let mut compared = 0;
+        for case in 0..600 {
+            let cur = walk(Pixel::new(0, 0), 1 + next(40) as usize, &mut next);
+            // A candidate: a prefix and a suffix of `cur`, a new middle.
+            let a = next(cur.len() as u64 + 1) as usize;
+            let b = next((cur.len() - a) as u64 + 1) as usize;
+            let mut cand: Vec<Pixel> = cur[..a].to_vec();
+            let start = cand.last().map_or(Pixel::new(0, 0), |p| p.offset(0, 1));
+            cand.extend(walk(start, next(4) as usize, &mut next));
+            cand.extend_from_slice(&cur[cur.len() - b..]);
+            if case % 10 == 0 {
+                cand = cur.clone();
             }
-            found += got.len();
+            // The shared parts as the scorer measures them.
+            let sa = cur.iter().zip(&cand).take_while(|(x, y)| x == y).count();
+            let sb = cur
+                .iter()
+                .rev()
+                .zip(cand.iter().rev())
+                .take(cur.len().min(cand.len()) - sa)
+                .take_while(|(x, y)| x == y)
+                .count();
+            for axis in Axis::BOTH {
+                let mut ax = AxisExtrema::new(axis);
+                ax.set(&cur, cost);
+                let mut got = Vec::new();
+                ax.candidate(&cand, sa, sb, cost, &mut got);
+                let want: Vec<Extremum> = PathExtrema::new(&cand, axis)
+                    .map(|mut e| {
+                        e.height = 0.0;
+                        e
+                    })
+                    .collect();
+                assert_eq!(got.len(), want.len(), "{cur:?} -> {cand:?} ({sa}, {sb})");
+                for ((g, c), w) in got.iter().zip(&want) {
+                    assert_eq!(format!("{g:?}"), format!("{w:?}"), "{cur:?} -> {cand:?}");
+                    assert_eq!(c.to_bits(), cost(w).to_bits());
+                }
+                compared += got.len();
+            }
         }
-        assert!(found > 400);
+        assert!(compared > 1000, "{compared}");
     }
 }
