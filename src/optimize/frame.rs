@@ -236,7 +236,7 @@ impl<'a> LineEval<'a> {
             return None;
         }
         let tc = match self.temporal.as_mut() {
-            Some(t) => Some(t.evaluate_below(pixels, room(partial))?),
+            Some(t) => Some(t.evaluate_shared(pixels, shared, room(partial))?),
             None => None,
         };
         let terms = LineEnergy { so, sc, qs, qj, tc };
@@ -252,7 +252,7 @@ impl<'a> LineEval<'a> {
         if w.tc >= 0.0 && total > bound {
             return None;
         }
-        Some(total + w.tc * t.evaluate_below(pixels, room(total))?)
+        Some(total + w.tc * t.evaluate_shared(pixels, shared, room(total))?)
     }
 }
 

@@ -243,6 +243,10 @@ pub struct TemporalState {
     fwd: Vec<u64>,
     bwd: Vec<u64>,
     cand: Vec<SpanGeom>,
+    /// The current line's pixel count and the first pixel index of each of
+    /// its spans.
+    cur_px: usize,
+    cur_first: Vec<usize>,
     cols: Vec<u64>,
     /// The previous backward table while [`Self::reset`] builds the next.
     bwd_scratch: Vec<u64>,
@@ -271,11 +275,16 @@ impl TemporalState {
         let h = n + 1;
         let valid = self.fwd.len() == h * (m + 1) && self.bwd.len() == h * (m + 1);
         self.cand.clear();
-        self.cand.extend(SpanIter::new(current).map(|s| SpanGeom {
-            start: current[s.start],
-            end: current[s.end()],
-            len: s.len,
-        }));
+        self.cur_first.clear();
+        for s in SpanIter::new(current) {
+            self.cur_first.push(s.start);
+            self.cand.push(SpanGeom {
+                start: current[s.start],
+                end: current[s.end()],
+                len: s.len,
+            });
+        }
+        self.cur_px = current.len();
         std::mem::swap(&mut self.cur, &mut self.cand);
         let prev = &self.cand;
         let mn = self.cur.len();
@@ -374,6 +383,64 @@ impl TemporalState {
             end: candidate[s.end()],
             len: s.len,
         }));
+        self.programme(max)
+    }
+
+    /// [`Self::evaluate_below`] of a candidate that shares its first `a`
+    /// and, after those, its last `b` pixels with the current line: the
+    /// spans of the shared parts are copied from the current line's (a
+    /// span that starts where both lines have the same pixels before and
+    /// at it is the same span), only the pixels in between are cut again.
+    pub fn evaluate_shared(
+        &mut self,
+        candidate: &[Pixel],
+        (a, b): (usize, usize),
+        max: f64,
+    ) -> Option<f64> {
+        let (n, m) = (self.cur_px, candidate.len());
+        if self.cur_first.len() != self.cur.len() || a + b > n.min(m) {
+            return self.evaluate_below(candidate, max);
+        }
+        self.cand.clear();
+        // Spans that end before pixel a − 1 are the same.
+        let s0 = self
+            .cur
+            .iter()
+            .zip(&self.cur_first)
+            .take_while(|(s, f)| **f + s.len < a)
+            .count();
+        self.cand.extend_from_slice(&self.cur[..s0]);
+        let from = self.cur_first.get(s0).copied().unwrap_or(0).min(m);
+        let delta = m as isize - n as isize;
+        let sync = m + 1 - b;
+        let mut rest = None;
+        for s in SpanIter::new(&candidate[from..]) {
+            let j = from + s.start;
+            if j >= sync {
+                let i = j as isize - delta;
+                if i >= 0 {
+                    let k = self.cur_first.partition_point(|&f| f < i as usize);
+                    if k < self.cur_first.len() && self.cur_first[k] == i as usize {
+                        rest = Some(k);
+                        break;
+                    }
+                }
+            }
+            self.cand.push(SpanGeom {
+                start: candidate[j],
+                end: candidate[j + s.len - 1],
+                len: s.len,
+            });
+        }
+        if let Some(k) = rest {
+            self.cand.extend_from_slice(&self.cur[k..]);
+        }
+        self.programme(max)
+    }
+
+    /// The programme of `self.cand` against the old spans, joined to the
+    /// current line's tables (see [`Self::evaluate_below`]).
+    fn programme(&mut self, max: f64) -> Option<f64> {
         let cand_len = total_len(&self.cand);
         let norm = self.old_len + cand_len;
         if norm == 0 {
@@ -598,12 +665,14 @@ mod reset_tests {
             }
             p
         };
+        let mut shared_checked = 0;
         for _ in 0..80 {
             let n = 3 + next(14) as usize;
             let old = walk(n, &mut next);
             let prev = TemporalRef::new(&old);
             let mut cur = walk(3 + next(14) as usize, &mut next);
             let mut state = TemporalState::new(&prev, &cur);
+            let mut prev_cur = cur.clone();
             for _ in 0..12 {
                 // A local change: one pixel moved, removed or inserted.
                 let i = next(cur.len() as u64) as usize;
@@ -629,12 +698,44 @@ mod reset_tests {
                     }
                 }
                 assert_eq!(state.evaluate_below(&cand, exact), Some(exact));
+                // A candidate sharing a prefix and a suffix with the line
+                // the state describes, through the span-reusing path.
+                let base = state.cur_px;
+                if base == prev_cur.len() && base > 0 {
+                    let a = next(base as u64 + 1) as usize;
+                    let b = next((base - a) as u64 + 1) as usize;
+                    let mut mixed = prev_cur[..a].to_vec();
+                    let from = mixed.last().map_or(Pixel::new(0, 0), |p| p.offset(1, 0));
+                    let extra = walk(1 + next(4) as usize, &mut next);
+                    mixed.extend(extra.iter().map(|p| p.offset(from.x, from.y + 1)));
+                    mixed.extend_from_slice(&prev_cur[base - b..]);
+                    let sa = prev_cur
+                        .iter()
+                        .zip(&mixed)
+                        .take_while(|(x, y)| x == y)
+                        .count();
+                    let sb = prev_cur
+                        .iter()
+                        .rev()
+                        .zip(mixed.iter().rev())
+                        .take(base.min(mixed.len()) - sa)
+                        .take_while(|(x, y)| x == y)
+                        .count();
+                    let want = temporal_energy(&old, &mixed);
+                    assert_eq!(
+                        state.evaluate_shared(&mixed, (sa, sb), f64::INFINITY),
+                        Some(want)
+                    );
+                    shared_checked += 1;
+                }
                 state.reset(&cur);
+                prev_cur = cur.clone();
                 let fresh = TemporalState::new(&prev, &cur);
                 assert_eq!(state.fwd, fresh.fwd);
                 assert_eq!(state.bwd, fresh.bwd);
                 assert_eq!(state.current(), temporal_energy(&old, &cur));
             }
         }
+        assert!(shared_checked > 500, "{shared_checked}");
     }
 }
