@@ -313,7 +313,8 @@ fn greedy_line_with(
     // empty baseline (no search of `baseline` per lookup).
     let mut others = grid.clone();
     others.apply(baseline, true);
-    let mut own = OwnIndex::new(&others);
+    // Made on first use (short lines never need it).
+    let mut own: Option<OwnIndex> = None;
     let max_steps = 8 * state.pixels.len() + 64;
     while steps.len() < max_steps {
         match window {
@@ -366,14 +367,15 @@ fn greedy_line_with(
         // Long lines check rules 2 and 4 in an index of their pixels;
         // short ones walk the path (cheaper than indexing it).
         let indexed = state.pixels.len() >= INDEXED_LEGALITY && {
-            own.set_path(&state.pixels);
-            own.unique()
+            let index = own.get_or_insert_with(|| OwnIndex::new(&others));
+            index.set_path(&state.pixels);
+            index.unique()
         };
         let scorer = Scorer {
             ctx: &ctx,
             path: &state.pixels,
             ops: &ops,
-            own: indexed.then_some(&own),
+            own: own.as_ref().filter(|_| indexed),
             energy,
         };
         scored.clear();
