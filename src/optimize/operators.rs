@@ -54,7 +54,7 @@
 //! per pixel) minus a *baseline* set of pixels of this line that the grid
 //! already counts.
 
-use crate::geom::Pixel;
+use crate::geom::{NEIGHBOURS8, Pixel};
 
 /// Lines per pixel over a rectangle of the canvas.
 #[derive(Clone, Debug, PartialEq)]
@@ -244,6 +244,28 @@ impl Op {
         }
     }
 
+    /// Where its new pixels go on a path of `n` pixels; `None` for a
+    /// delete, which adds none.
+    #[inline]
+    fn insertion(&self, n: usize) -> Option<Insertion> {
+        let (at, removed, pixels) = match *self {
+            Op::Delete(_) => return None,
+            Op::Shift(i, q) => (i, 1, [Some(q), None]),
+            Op::Add(i, q) => (i + 1, 0, [Some(q), None]),
+            Op::Merge(i, q) => (i, 2, [Some(q), None]),
+            Op::Split(i, q1, q2) => (i, 1, [Some(q1), Some(q2)]),
+        };
+        let count = pixels.iter().flatten().count();
+        let removed = removed.min(n - at.min(n));
+        Some(Insertion {
+            at,
+            removed,
+            pixels,
+            count,
+            new_len: n + count - removed,
+        })
+    }
+
     /// How many pixels the operator adds to the path (negative: removes).
     pub fn len_change(&self) -> isize {
         match self {
@@ -414,6 +436,30 @@ fn ring_bit(dx: i32, dy: i32) -> u8 {
     }
 }
 
+/// Rule 4: whether the ring bits `taken` (line pixels around a pixel, in
+/// [`Pixel::neighbours8`] order) complete a 2×2 block with it: E,SE,S /
+/// S,SW,W / W,NW,N / N,NE,E.
+#[inline]
+fn completes_block(taken: u8) -> bool {
+    let full = |m: u8| taken & m == m;
+    full(0b0000_0111) || full(0b0001_1100) || full(0b0111_0000) || full(0b1100_0001)
+}
+
+/// Where an operator's new pixels go in the new path (see
+/// [`Op::insertion`]).
+#[derive(Clone, Copy, Debug)]
+struct Insertion {
+    /// Position of the first new pixel (and of the first removed one).
+    at: usize,
+    /// How many pixels of the old path it replaces.
+    removed: usize,
+    /// The new pixels, in path order, and how many there are.
+    pixels: [Option<Pixel>; 2],
+    count: usize,
+    /// Length of the new path.
+    new_len: usize,
+}
+
 /// What the legality rules need to know besides the new path.
 #[derive(Clone, Copy, Debug)]
 pub struct Ctx<'a> {
@@ -466,10 +512,7 @@ impl Ctx<'_> {
                 }
             };
             let k = k as isize;
-            if let (Some(a), Some(b)) = (at(k - 1), at(k + 1))
-                && a.is_8_neighbour(b)
-                && !self.near_junction(a, b)
-            {
+            if self.redundant(at(k - 1), at(k + 1)) {
                 return false;
             }
         }
@@ -477,47 +520,75 @@ impl Ctx<'_> {
         if !shared && self.others(q) > 0 {
             return false;
         }
-        let ring = q.neighbours8();
-        let mut other_ring = 0u8;
-        for (b, r) in ring.iter().enumerate() {
-            if self.others(*r) > 0 {
-                if !self.near_junction(q, *r) {
-                    return false;
-                }
-                other_ring |= 1 << b;
-            }
-        }
+        let Some(other_ring) = self.other_ring(q) else {
+            return false;
+        };
         // Rule 2, and which ring pixels the line holds, in one pass.
         let n = path.len();
         let mut own_ring = 0u8;
         for (j, &r) in path.iter().enumerate() {
-            if j == k {
+            if j == k || r.chebyshev(q) > 1 {
                 continue;
             }
-            let (dx, dy) = (r.x - q.x, r.y - q.y);
-            if dx.abs() > 1 || dy.abs() > 1 {
-                continue;
+            match self.own_neighbour(q, k, j, r, n, shared) {
+                Some(bit) => own_ring |= bit,
+                None => return false,
             }
-            if dx == 0 && dy == 0 {
-                if shared {
-                    continue;
-                }
-                return false;
-            }
-            if !shared {
-                let d = j.abs_diff(k);
-                let d = if self.closed { d.min(n - d) } else { d };
-                if d > 1 && !self.near_junction(q, r) {
-                    return false;
-                }
-            }
-            own_ring |= 1 << ring_bit(dx, dy);
         }
-        // Rule 4: the 2×2 blocks around q are E,SE,S / S,SW,W / W,NW,N /
-        // N,NE,E.
-        let taken = own_ring | other_ring;
-        let full = |m: u8| taken & m == m;
-        !(full(0b0000_0111) || full(0b0001_1100) || full(0b0111_0000) || full(0b1100_0001))
+        !completes_block(own_ring | other_ring)
+    }
+
+    /// Rule 5 for a new pixel whose path neighbours are `a` and `b`: they
+    /// touch each other away from a junction.
+    #[inline]
+    fn redundant(&self, a: Option<Pixel>, b: Option<Pixel>) -> bool {
+        matches!((a, b), (Some(a), Some(b)) if a.is_8_neighbour(b) && !self.near_junction(a, b))
+    }
+
+    /// Rule 3's ring around `q`: the neighbours that hold other lines, as
+    /// bits in [`Pixel::neighbours8`] order; `None` when one of them is not
+    /// near a junction this line holds.
+    #[inline]
+    fn other_ring(&self, q: Pixel) -> Option<u8> {
+        let mut ring = 0u8;
+        for (b, &(dx, dy)) in NEIGHBOURS8.iter().enumerate() {
+            let r = q.offset(dx, dy);
+            if self.others(r) > 0 {
+                if !self.near_junction(q, r) {
+                    return None;
+                }
+                ring |= 1 << b;
+            }
+        }
+        Some(ring)
+    }
+
+    /// Rule 2 for the line's pixel `r` at position `j` of the new path
+    /// (length `len`), within one pixel of the new pixel `q` at position
+    /// `k ≠ j`: `None` when it makes `q` illegal, else its ring bit (0 for
+    /// `q` itself when `q` is the shared junction pixel).
+    #[inline]
+    fn own_neighbour(
+        &self,
+        q: Pixel,
+        k: usize,
+        j: usize,
+        r: Pixel,
+        len: usize,
+        shared: bool,
+    ) -> Option<u8> {
+        let (dx, dy) = (r.x - q.x, r.y - q.y);
+        if dx == 0 && dy == 0 {
+            return shared.then_some(0);
+        }
+        if !shared {
+            let d = j.abs_diff(k);
+            let d = if self.closed { d.min(len - d) } else { d };
+            if d > 1 && !self.near_junction(q, r) {
+                return None;
+            }
+        }
+        Some(1 << ring_bit(dx, dy))
     }
 
     /// `false` when `op` on `path` certainly fails [`Ctx::op_ok`]: rules 1,
@@ -526,29 +597,22 @@ impl Ctx<'_> {
     /// [`Ctx::op_ok`]). The same tests as [`Ctx::new_pixel_ok`], so
     /// `op_ok` never accepts an operator this rejects.
     pub fn may_be_ok(&self, path: &[Pixel], op: &Op) -> bool {
-        let (at, removed, inserted): (usize, usize, [Option<Pixel>; 2]) = match *op {
-            Op::Delete(_) => return true,
-            Op::Shift(i, q) => (i, 1, [Some(q), None]),
-            Op::Add(i, q) => (i + 1, 0, [Some(q), None]),
-            Op::Merge(i, q) => (i, 2, [Some(q), None]),
-            Op::Split(i, q1, q2) => (i, 1, [Some(q1), Some(q2)]),
+        let Some(ins) = op.insertion(path.len()) else {
+            return true;
         };
-        let ins = usize::from(inserted[0].is_some()) + usize::from(inserted[1].is_some());
-        let n = path.len();
-        let new_len = n + ins - removed.min(n - at.min(n));
         // Pixel `t` of the new path.
         let new_at = |t: usize| -> Option<Pixel> {
-            if t < at {
+            if t < ins.at {
                 path.get(t).copied()
-            } else if t < at + ins {
-                inserted[t - at]
+            } else if t < ins.at + ins.count {
+                ins.pixels[t - ins.at]
             } else {
-                path.get(t - ins + removed).copied()
+                path.get(t - ins.count + ins.removed).copied()
             }
         };
         let neighbour = |k: usize, d: isize| -> Option<Pixel> {
             let t = k as isize + d;
-            let len = new_len as isize;
+            let len = ins.new_len as isize;
             if self.closed {
                 new_at(t.rem_euclid(len) as usize)
             } else if (0..len).contains(&t) {
@@ -557,27 +621,18 @@ impl Ctx<'_> {
                 None
             }
         };
-        for (off, q) in inserted.iter().enumerate() {
+        for (off, q) in ins.pixels.iter().enumerate() {
             let Some(q) = *q else { continue };
-            let k = at + off;
+            let k = ins.at + off;
             if !self.grid.contains(q) {
                 return false;
             }
             if self.shared == Some(q) {
                 continue;
             }
-            if let (Some(a), Some(b)) = (neighbour(k, -1), neighbour(k, 1))
-                && a.is_8_neighbour(b)
-                && !self.near_junction(a, b)
-            {
-                return false;
-            }
-            if self.others(q) > 0 {
-                return false;
-            }
-            if q.neighbours8()
-                .iter()
-                .any(|r| self.others(*r) > 0 && !self.near_junction(q, *r))
+            if self.redundant(neighbour(k, -1), neighbour(k, 1))
+                || self.others(q) > 0
+                || self.other_ring(q).is_none()
             {
                 return false;
             }
@@ -591,22 +646,13 @@ impl Ctx<'_> {
     /// must be [`OwnIndex::unique`]). The same answer as `op_ok` on the new
     /// path.
     pub fn op_ok_indexed(&self, path: &[Pixel], op: &Op, own: &OwnIndex) -> bool {
-        let (at, removed, inserted): (usize, usize, [Option<Pixel>; 2]) = match *op {
-            Op::Delete(_) => return true,
-            Op::Shift(i, q) => (i, 1, [Some(q), None]),
-            Op::Add(i, q) => (i + 1, 0, [Some(q), None]),
-            Op::Merge(i, q) => (i, 2, [Some(q), None]),
-            Op::Split(i, q1, q2) => (i, 1, [Some(q1), Some(q2)]),
+        let Some(ins) = op.insertion(path.len()) else {
+            return true;
         };
-        let ins = usize::from(inserted[0].is_some()) + usize::from(inserted[1].is_some());
-        let n = path.len();
-        let removed = removed.min(n - at.min(n));
-        let new_len = n + ins - removed;
-        for (off, q) in inserted.iter().enumerate() {
+        for (off, q) in ins.pixels.iter().enumerate() {
             let Some(q) = *q else { continue };
-            let k = at + off;
+            let k = ins.at + off;
             let shared = self.shared == Some(q);
-            let mut own_ring = 0u8;
             // The new path's pixels next to q: the old ones that stay (at
             // their new positions) and the other inserted pixel.
             let mut near: [(usize, Pixel); 20] = [(0, q); 20];
@@ -615,58 +661,42 @@ impl Ctx<'_> {
                 for dx in -1..=1 {
                     let r = q.offset(dx, dy);
                     for j in own.at(r) {
-                        if j == usize::MAX || (j >= at && j < at + removed) {
+                        if j == usize::MAX || (j >= ins.at && j < ins.at + ins.removed) {
                             continue;
                         }
-                        let j = if j < at { j } else { j - removed + ins };
+                        let j = if j < ins.at {
+                            j
+                        } else {
+                            j - ins.removed + ins.count
+                        };
                         near[count] = (j, r);
                         count += 1;
                     }
                 }
             }
-            for (o, p) in inserted.iter().enumerate() {
+            for (o, p) in ins.pixels.iter().enumerate() {
                 if let Some(p) = *p
                     && o != off
                     && p.chebyshev(q) <= 1
                 {
-                    near[count] = (at + o, p);
+                    near[count] = (ins.at + o, p);
                     count += 1;
                 }
             }
+            let mut own_ring = 0u8;
             for &(j, r) in &near[..count] {
                 if j == k {
                     continue;
                 }
-                let (dx, dy) = (r.x - q.x, r.y - q.y);
-                if dx == 0 && dy == 0 {
-                    if shared {
-                        continue;
-                    }
-                    return false;
+                match self.own_neighbour(q, k, j, r, ins.new_len, shared) {
+                    Some(bit) => own_ring |= bit,
+                    None => return false,
                 }
-                if !shared {
-                    let d = j.abs_diff(k);
-                    let d = if self.closed { d.min(new_len - d) } else { d };
-                    if d > 1 && !self.near_junction(q, r) {
-                        return false;
-                    }
-                }
-                own_ring |= 1 << ring_bit(dx, dy);
             }
             // Rule 3's ring (for a shared pixel `may_be_ok` left it out).
-            let mut other_ring = 0u8;
-            for (b, r) in q.neighbours8().iter().enumerate() {
-                if self.others(*r) > 0 {
-                    if !self.near_junction(q, *r) {
-                        return false;
-                    }
-                    other_ring |= 1 << b;
-                }
-            }
-            let taken = own_ring | other_ring;
-            let full = |m: u8| taken & m == m;
-            if full(0b0000_0111) || full(0b0001_1100) || full(0b0111_0000) || full(0b1100_0001) {
-                return false;
+            match self.other_ring(q) {
+                Some(other_ring) if !completes_block(own_ring | other_ring) => {}
+                _ => return false,
             }
         }
         true
