@@ -258,37 +258,12 @@ impl<'a> LineEval<'a> {
 
 /// The greedy loop of Algorithm 1 (lines 9–12) on one line: apply the
 /// legal operator with the largest decrease of the line's energy (the first
-/// in [`candidates`] order on ties) until none decreases it. `window`
-/// restricts the operators to positions near a pixel (junction pass).
-/// Returns the energy after every applied step (the last is the final
-/// energy; empty when nothing changed).
+/// in [`candidates`] order on ties) until none decreases it. `eval` scores
+/// candidates and must describe `state`'s pixels (it is kept up to date and
+/// describes the final line on return). `window` restricts the operators to
+/// positions near a pixel (junction pass). Returns the energy after every
+/// applied step (the last is the final energy; empty when nothing changed).
 pub fn greedy_line(
-    state: &mut LineState,
-    problem: &LineProblem<'_>,
-    grid: &Grid,
-    baseline: &[Pixel],
-    energy: f64,
-    window: Option<(Pixel, usize)>,
-    evaluations: &mut usize,
-) -> Vec<f64> {
-    if state.frozen {
-        return Vec::new();
-    }
-    let mut eval = LineEval::new(*problem, &state.pixels);
-    greedy_line_with(
-        state,
-        &mut eval,
-        grid,
-        baseline,
-        energy,
-        window,
-        evaluations,
-    )
-}
-
-/// [`greedy_line`] with a scorer already prepared for `state`'s pixels
-/// (its temporal tables describe them).
-fn greedy_line_with(
     state: &mut LineState,
     eval: &mut LineEval<'_>,
     grid: &Grid,
@@ -664,7 +639,7 @@ pub fn refine_frame(
             let base = sorted(&s.pixels);
             let mut evals = 0;
             let mut eval = LineEval::new(problem(m), &s.pixels);
-            let steps = greedy_line_with(
+            let steps = greedy_line(
                 &mut s,
                 &mut eval,
                 snapshot,
@@ -688,7 +663,7 @@ pub fn refine_frame(
             trace.reruns += 1;
             s = states[m].clone();
             let mut fresh = LineEval::new(problem(m), &s.pixels);
-            steps = greedy_line_with(
+            steps = greedy_line(
                 &mut s,
                 &mut fresh,
                 &grid,
@@ -968,7 +943,7 @@ fn try_move<'a>(
             .energy(&s.pixels, f64::INFINITY)
             .unwrap_or_else(|| problem(m).energy(&s.pixels));
         let before = s.pixels.clone();
-        let steps = greedy_line_with(
+        let steps = greedy_line(
             &mut s,
             &mut eval,
             &tmp,
@@ -1180,7 +1155,7 @@ fn transplant_pass<'a>(
         if changed {
             let base = sorted(&states[m].pixels);
             let mut s = states[m].clone();
-            let steps = greedy_line_with(
+            let steps = greedy_line(
                 &mut s,
                 &mut eval,
                 grid,
@@ -1289,13 +1264,7 @@ mod tests {
 
     #[test]
     fn the_scorer_gives_the_plain_energy_bit_for_bit_and_drops_only_what_is_above_the_bound() {
-        let mut seed = 21u64;
-        let mut next = move |k: u64| {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 33) % k
-        };
+        let mut next = crate::optimize::test_rng(21);
         let walk = |n: usize, next: &mut dyn FnMut(u64) -> u64| {
             let mut p = vec![Pixel::new(5, 5)];
             for _ in 1..n {

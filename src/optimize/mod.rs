@@ -288,6 +288,19 @@ fn run(
     Ok((out, trace))
 }
 
+/// The unit tests' deterministic generator (a 64-bit LCG): `next(k)` is a
+/// number in `0..k`.
+#[cfg(test)]
+pub(crate) fn test_rng(seed: u64) -> impl FnMut(u64) -> u64 {
+    let mut s = seed;
+    move |k| {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 33) % k
+    }
+}
+
 /// Colours of an optimized line: each pixel takes the colour of the
 /// nearest pixel of the initial raster (ties to the first in path order).
 pub fn recolour(pixels: Vec<Pixel>, initial: &RasterLine) -> RasterLine {

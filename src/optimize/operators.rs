@@ -714,16 +714,6 @@ impl Ctx<'_> {
 mod tests {
     use super::*;
 
-    fn rng(seed: u64) -> impl FnMut(u64) -> u64 {
-        let mut s = seed;
-        move |k| {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 33) % k
-        }
-    }
-
     /// A random 8-connected walk (it may touch or cross itself).
     fn walk(n: usize, next: &mut impl FnMut(u64) -> u64) -> Vec<Pixel> {
         let mut p = vec![Pixel::new(8, 8)];
@@ -737,7 +727,7 @@ mod tests {
 
     #[test]
     fn the_pre_check_never_refuses_a_legal_operator() {
-        let mut next = rng(11);
+        let mut next = crate::optimize::test_rng(11);
         let (mut checked, mut refused) = (0, 0);
         for case in 0..300 {
             let path = walk(3 + next(20) as usize, &mut next);
@@ -780,7 +770,7 @@ mod tests {
 
     #[test]
     fn the_indexed_check_agrees_with_the_path_walk() {
-        let mut next = rng(23);
+        let mut next = crate::optimize::test_rng(23);
         let (mut agreed, mut legal) = (0, 0);
         for case in 0..400 {
             let path = walk(3 + next(24) as usize, &mut next);
@@ -832,7 +822,7 @@ mod tests {
 
     #[test]
     fn windowed_candidates_are_the_filtered_full_list() {
-        let mut next = rng(5);
+        let mut next = crate::optimize::test_rng(5);
         for case in 0..100 {
             let path = walk(2 + next(16) as usize, &mut next);
             let closed = case % 4 == 0 && path.len() > 4;
@@ -849,7 +839,7 @@ mod tests {
 
     #[test]
     fn a_moved_operator_acts_on_the_same_pixels_after_a_change_elsewhere() {
-        let mut next = rng(9);
+        let mut next = crate::optimize::test_rng(9);
         for _ in 0..200 {
             let path = walk(12 + next(12) as usize, &mut next);
             let fixed = vec![false; path.len()];

@@ -587,13 +587,7 @@ mod incremental_tests {
 
     #[test]
     fn candidate_extrema_from_the_shared_parts_equal_a_fresh_pass() {
-        let mut seed = 29u64;
-        let mut next = move |k: u64| {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 33) % k
-        };
+        let mut next = crate::optimize::test_rng(29);
         let dirs = [(1, 0), (1, 1), (0, 1), (-1, 1), (1, -1), (0, -1), (-1, 0)];
         let walk = |from: Pixel, n: usize, next: &mut dyn FnMut(u64) -> u64| {
             let mut path = Vec::with_capacity(n);

@@ -649,13 +649,7 @@ mod reset_tests {
 
     #[test]
     fn reset_after_local_changes_equals_a_fresh_state() {
-        let mut seed = 3u64;
-        let mut next = move |k: u64| {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 33) % k
-        };
+        let mut next = crate::optimize::test_rng(3);
         let walk = |n: usize, next: &mut dyn FnMut(u64) -> u64| {
             let mut p = vec![Pixel::new(0, 0)];
             for _ in 1..n {
