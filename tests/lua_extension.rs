@@ -1625,13 +1625,7 @@ fn dialog_offers_the_line_art_layer_and_none_and_one_layer_stays_single() {
         "one name per layer: no target entry"
     );
     run(&lua, "dlg:set('lines', 'shade'); dlg:press('ok')");
-    for _ in 0..400 {
-        run(&lua, "fake.tick()");
-        if eval::<i64>(&lua, "return fake.running_timers()") == 0 {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    tick_until_done(&lua);
     assert_eq!(
         layer_names(&lua),
         "flats|flats tween|shade|shade tween|Line art"
@@ -1657,13 +1651,7 @@ fn dialog_offers_the_line_art_layer_and_none_and_one_layer_stays_single() {
         "return dlg.data.lines == nil and dlg.data.target == 'Line art tween'"
     ));
     run(&lua, "dlg:press('ok')");
-    for _ in 0..400 {
-        run(&lua, "fake.tick()");
-        if eval::<i64>(&lua, "return fake.running_timers()") == 0 {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    tick_until_done(&lua);
     assert_eq!(
         layer_names(&lua),
         "flats|flats tween|shade|shade tween|Line art|Line art tween"

@@ -507,18 +507,12 @@ fn legality_refuses_overlap_contact_blocks_and_folds() {
 
 // ------------------------------------------------------------ hand cases
 
-/// Runs the optimizer on one open line between two free ends: `source` is
-/// the line as drawn (only used to decide whether it is a translation),
-/// `initial` its rasterization, `reference` its polyline.
-fn optimize_one(
-    source: &[Pixel],
-    initial: &[Pixel],
-    reference: &[Point],
-) -> (Vec<Pixel>, pixtween::optimize::Trace) {
+/// The feature set of one open line between two free ends, drawn as
+/// `source` (the optimizer only asks whether a frame's raster is a
+/// translation of it) with the polyline `reference`.
+fn one_line_features(source: &[Pixel], reference: &[Point]) -> pixtween::lines::FeatureSet {
     use pixtween::lines::{FeatureLine, FeatureSet};
-    use pixtween::pipeline::{FrameLines, LineSequence};
-    use pixtween::raster::bresenham::RasterLine;
-    let features = FeatureSet {
+    FeatureSet {
         width: 32,
         height: 32,
         threshold: Some(30),
@@ -533,16 +527,33 @@ fn optimize_one(
             through_junctions: vec![],
             polyline: reference.to_vec(),
         }],
-    };
-    let seq = LineSequence {
-        frames: vec![FrameLines {
-            lines: vec![RasterLine {
-                pixels: initial.to_vec(),
-                colours: vec![[0, 0, 0, 255]; initial.len()],
-            }],
-            references: vec![reference.to_vec()],
-            junctions: vec![],
+    }
+}
+
+/// One frame of that line: its raster `pixels` and its reference.
+fn one_line_frame(pixels: &[Pixel], reference: &[Point]) -> pixtween::pipeline::FrameLines {
+    use pixtween::raster::bresenham::RasterLine;
+    pixtween::pipeline::FrameLines {
+        lines: vec![RasterLine {
+            pixels: pixels.to_vec(),
+            colours: vec![[0, 0, 0, 255]; pixels.len()],
         }],
+        references: vec![reference.to_vec()],
+        junctions: vec![],
+    }
+}
+
+/// Runs the optimizer on one open line between two free ends: `source` is
+/// the line as drawn (only used to decide whether it is a translation),
+/// `initial` its rasterization, `reference` its polyline.
+fn optimize_one(
+    source: &[Pixel],
+    initial: &[Pixel],
+    reference: &[Point],
+) -> (Vec<Pixel>, pixtween::optimize::Trace) {
+    let features = one_line_features(source, reference);
+    let seq = pixtween::pipeline::LineSequence {
+        frames: vec![one_line_frame(initial, reference)],
     };
     let (out, trace) =
         pixtween::optimize::optimize_sequence(&seq, &features, &Default::default(), &|_| true)
@@ -703,11 +714,9 @@ fn a_moved_outline_does_not_eat_the_dark_area_beside_it() {
 /// `TRANSPLANT_REACH` (1 px) of this frame's reference.
 #[test]
 fn regression_a_transplant_stays_within_a_pixel_of_the_reference() {
-    use pixtween::lines::{FeatureLine, FeatureSet};
     use pixtween::optimize::frame::TRANSPLANT_REACH;
     use pixtween::optimize::{Options, Weights};
-    use pixtween::pipeline::{FrameLines, LineSequence};
-    use pixtween::raster::bresenham::RasterLine;
+    use pixtween::pipeline::LineSequence;
     let straight: Vec<Pixel> = (2..=14).map(|x| Pixel::new(x, 5)).collect();
     let line_ref = vec![Point::new(2.0, 5.0), Point::new(14.0, 5.0)];
     // Frame 0 bumps up by `h` pixels over x = 7..=9.
@@ -729,35 +738,16 @@ fn regression_a_transplant_stays_within_a_pixel_of_the_reference() {
             Point::new(10.0, 5.0),
             Point::new(14.0, 5.0),
         ];
-        let frame = |pixels: &[Pixel], reference: &[Point]| FrameLines {
-            lines: vec![RasterLine {
-                pixels: pixels.to_vec(),
-                colours: vec![[0, 0, 0, 255]; pixels.len()],
-            }],
-            references: vec![reference.to_vec()],
-            junctions: vec![],
-        };
         let seq = LineSequence {
-            frames: vec![frame(&bump, &bump_ref), frame(&straight, &line_ref)],
+            frames: vec![
+                one_line_frame(&bump, &bump_ref),
+                one_line_frame(&straight, &line_ref),
+            ],
         };
-        let features = FeatureSet {
-            width: 32,
-            height: 32,
-            threshold: Some(30),
-            feature_mask: vec![false; 32 * 32],
-            dark_areas: vec![false; 32 * 32],
-            junctions: vec![],
-            lines: vec![FeatureLine {
-                // Not a translation of either frame's raster (those are
-                // left as drawn).
-                pixels: (0..=12).map(|x| Pixel::new(x, 20 + x / 7)).collect(),
-                closed: false,
-                start_junction: None,
-                end_junction: None,
-                through_junctions: vec![],
-                polyline: line_ref.clone(),
-            }],
-        };
+        // Not a translation of either frame's raster (those are left as
+        // drawn).
+        let source: Vec<Pixel> = (0..=12).map(|x| Pixel::new(x, 20 + x / 7)).collect();
+        let features = one_line_features(&source, &line_ref);
         // A temporal weight so high that copying frame 0 pays off.
         let options = Options {
             weights: Weights {

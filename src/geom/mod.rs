@@ -271,6 +271,18 @@ impl Div<f64> for Vector {
     }
 }
 
+/// Distance from `q` to the segment `a`–`b` (a point when `a == b`).
+pub fn distance_to_segment(q: Point, a: Point, b: Point) -> f64 {
+    let ab = b - a;
+    let len2 = ab.length_squared();
+    let t = if len2 > 0.0 {
+        ((q - a).dot(ab) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    q.distance(a + ab * t)
+}
+
 /// Distance from `q` to the polyline `poly` (open; a single point is that
 /// point; `f64::INFINITY` for an empty polyline).
 pub fn distance_to_polyline(q: Point, poly: &[Point]) -> f64 {
@@ -279,17 +291,7 @@ pub fn distance_to_polyline(q: Point, poly: &[Point]) -> f64 {
         [a] => q.distance(*a),
         _ => poly
             .windows(2)
-            .map(|w| {
-                let (a, b) = (w[0], w[1]);
-                let ab = b - a;
-                let len2 = ab.length_squared();
-                let t = if len2 > 0.0 {
-                    ((q - a).dot(ab) / len2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                q.distance(a + ab * t)
-            })
+            .map(|w| distance_to_segment(q, w[0], w[1]))
             .fold(f64::INFINITY, f64::min),
     }
 }

@@ -30,7 +30,7 @@
 //!   the reference's start and runs the way the reference runs), because
 //!   `E_tc` compares spans in path order.
 
-use crate::geom::{Pixel, Point};
+use crate::geom::{Pixel, Point, distance_to_segment};
 use crate::lines::{FeatureSet, FeatureSource};
 use crate::raster::Sprite;
 use crate::raster::bresenham::RasterLine;
@@ -98,18 +98,10 @@ pub fn locked_feature_source(
 /// Distance from `p` to the polyline `r` (a closed one includes the
 /// closing segment); `f64::INFINITY` for an empty polyline.
 fn distance_to_polyline(p: Point, r: &[Point], closed: bool) -> f64 {
-    let mut best = f64::INFINITY;
-    for (a, b) in segments(r, closed) {
-        let ab = b - a;
-        let len2 = ab.length_squared();
-        let t = if len2 > 0.0 {
-            ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        best = best.min(p.distance(a.lerp(b, t)));
-    }
-    best
+    segments(r, closed)
+        .into_iter()
+        .map(|(a, b)| distance_to_segment(p, a, b))
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// The segments of a polyline (a single point is one degenerate segment).
