@@ -1266,13 +1266,7 @@ mod tests {
     fn the_scorer_gives_the_plain_energy_bit_for_bit_and_drops_only_what_is_above_the_bound() {
         let mut next = crate::optimize::test_rng(21);
         let walk = |n: usize, next: &mut dyn FnMut(u64) -> u64| {
-            let mut p = vec![Pixel::new(5, 5)];
-            for _ in 1..n {
-                let l = p[p.len() - 1];
-                let d = [(1, 0), (1, 1), (0, 1), (1, -1)][next(4) as usize];
-                p.push(l.offset(d.0, d.1));
-            }
-            p
+            crate::optimize::test_walk(Pixel::new(5, 5), n, next)
         };
         let (mut checked, mut dropped) = (0, 0);
         for case in 0..60 {

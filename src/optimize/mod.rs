@@ -301,6 +301,19 @@ pub(crate) fn test_rng(seed: u64) -> impl FnMut(u64) -> u64 {
     }
 }
 
+/// The unit tests' random line: `n` pixels from `from`, each a step right,
+/// down-right, down or up-right (so it never doubles back).
+#[cfg(test)]
+pub(crate) fn test_walk(from: Pixel, n: usize, next: &mut dyn FnMut(u64) -> u64) -> Vec<Pixel> {
+    let mut p = vec![from];
+    for _ in 1..n {
+        let l = p[p.len() - 1];
+        let d = [(1, 0), (1, 1), (0, 1), (1, -1)][next(4) as usize];
+        p.push(l.offset(d.0, d.1));
+    }
+    p
+}
+
 /// Colours of an optimized line: each pixel takes the colour of the
 /// nearest pixel of the initial raster (ties to the first in path order).
 pub fn recolour(pixels: Vec<Pixel>, initial: &RasterLine) -> RasterLine {

@@ -651,13 +651,7 @@ mod reset_tests {
     fn reset_after_local_changes_equals_a_fresh_state() {
         let mut next = crate::optimize::test_rng(3);
         let walk = |n: usize, next: &mut dyn FnMut(u64) -> u64| {
-            let mut p = vec![Pixel::new(0, 0)];
-            for _ in 1..n {
-                let l = p[p.len() - 1];
-                let d = [(1, 0), (1, 1), (0, 1), (1, -1)][next(4) as usize];
-                p.push(l.offset(d.0, d.1));
-            }
-            p
+            crate::optimize::test_walk(Pixel::new(0, 0), n, next)
         };
         let mut shared_checked = 0;
         for _ in 0..80 {
