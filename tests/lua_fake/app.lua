@@ -2,24 +2,38 @@
 -- (https://www.aseprite.org/api/) that the pixtween extension and the
 -- conformance transcripts in ../shared/aseprite/transcripts/ use.
 --
--- It is held to the real editor by those transcripts (same printed output)
--- and by the real sheet exports (same JSON). Behaviour copied from the real
--- build: a new sprite has one layer "Layer 1", one frame of 0.1 s and one
--- cel; slices are listed newest first; Lua sees only a slice's frame-0 key;
--- json numbers decode as floats; Dialog() is nil and app.isUIAvailable is
--- false in batch; one app.undo() reverts a whole app.transaction.
+-- It is held to the real editor by those transcripts (same printed output),
+-- by ../shared/notes/aseprite-facts.md and by the real sheet exports (same
+-- JSON). Where neither pins a behaviour the fake refuses loudly ("not faked",
+-- "not pinned") rather than guess. What it copies from the real build:
+-- - API objects (sprites, layers, frames, cels, slices, tags, images, palettes,
+--   app.range) are userdata made afresh on every access (07): `==` compares
+--   what they stand for, `rawequal` and table keys do not; a Frame stands for
+--   a frame number; a cel replaced by newCel is dead.
+-- - json.decode returns userdata for every value (06, 15); json.encode writes
+--   as json11 does, `{}` as `[]`, and refuses mixed or sparse tables (09).
+-- - os.exit and os.tmpname raise "unsupported function" (06); os.rename and
+--   os.remove answer as Aseprite's replacements do (16); math.tointeger and
+--   ("%d"):format floor floats (13); print("") writes nothing (13).
+-- - Group layers (11), indexed images and "the palette last changed" (12),
+--   RangeType values and app.range (08), frames, durations and saving (14).
+-- - In GUI mode (app.isUIAvailable = true) every call the real editor guards
+--   asks for permission per Lua file and per mode (security.cpp): answers
+--   come from `fake.on_permission(prompt)`; every prompt shown is recorded in
+--   `fake.prompts`. Batch mode never asks.
 --
--- Batch mode: app.params holds the --script-param values, app.command.<id>()
--- runs a plugin's command (its onclick gets no parameters), Sprite:saveAs
--- writes the sprite as JSON, os.exit ends the script (fake.run_script).
+-- Internally every object is a plain state table; `wrap(state)` makes the
+-- userdata handed to scripts (native `N.proxy`), `S(obj)` reads it back.
 --
--- Native helpers come from the Rust test as the global `__native`:
--- png_read, png_write, json_decode, json_encode, is_file, is_dir, list_dir,
--- mkdirs, rmdir. Everything the fake did is appended to `fake.log`.
+-- Native helpers come from the Rust test as the global `__native`
+-- (tests/lua_fake/native.rs). Everything the fake did is appended to `fake.log`.
 
 local N = __native
-local fake = { log = {}, out = {}, alerts = {}, timers = {}, dialogs = {}, commands = {} }
+local fake = { log = {}, out = {}, alerts = {}, timers = {}, dialogs = {}, commands = {}, prompts = {},
+  permissions = {}, errors = {} }
 _G.fake = fake
+
+local FAKE_SOURCE = "@tests/lua_fake/app.lua"
 
 local function log(...)
   local t = table.pack(...)
@@ -29,45 +43,256 @@ local function log(...)
   fake.log[#fake.log + 1] = table.concat(t, " ", 1, t.n)
 end
 
--- print collects what a script prints (tab-separated, like Lua's print).
+-- print collects what a script prints (tab-separated, like Lua's print); a
+-- print with nothing to print writes no line at all (13).
 print = function(...)
   local t = table.pack(...)
   for i = 1, t.n do
     t[i] = tostring(t[i])
   end
-  fake.out[#fake.out + 1] = table.concat(t, "\t", 1, t.n)
+  local line = table.concat(t, "\t", 1, t.n)
+  if line ~= "" then
+    fake.out[#fake.out + 1] = line
+  end
 end
 
--- Objects are proxies: state in rawget(obj, "_"), properties through getters/setters.
-local function class(name, getters, setters, methods)
-  local mt = { __name = name }
-  mt.__index = function(t, k)
+-- Numbers: Aseprite's Lua is built with LUA_FLOORN2I=F2Ifloor (13). -----------
+local orig_tointeger, orig_format = math.tointeger, string.format
+math.tointeger = function(x)
+  if math.type(x) == "float" then
+    if x ~= x or x == math.huge or x == -math.huge then
+      return nil
+    end
+    return orig_tointeger(math.floor(x))
+  end
+  return orig_tointeger(x)
+end
+string.format = function(fmt, ...)
+  local args = table.pack(...)
+  if type(fmt) == "string" then
+    local i = 0
+    for spec in fmt:gmatch("%%[-+ #0]*%d*%.?%d*(%a?%%?)") do
+      if spec ~= "%" then
+        i = i + 1
+        local v = args[i]
+        if spec:match("^[dioxXc]$") and math.type(v) == "float" and v == v
+          and v ~= math.huge and v ~= -math.huge then
+          args[i] = math.floor(v)
+        end
+      end
+    end
+  end
+  return orig_format(fmt, table.unpack(args, 1, args.n))
+end
+
+-- Permissions (security.cpp): per Lua file making the call and per mode. ------
+local MODE_BIT = { execute = 1, write = 2, read = 4 }
+local FULL_TRUST = 31
+
+--- The Lua file that made the guarded call: the first Lua function on the
+--- stack outside this fake (the real editor reads the caller's source).
+local function calling_script()
+  for level = 1, 60 do
+    local info = N.getinfo(level, "S")
+    if not info then
+      return ""
+    end
+    local src = info.source or ""
+    if info.what ~= "C" and src ~= FAKE_SOURCE and src:sub(1, 1) ~= "=" then
+      return (src:gsub("^@", ""))
+    end
+  end
+  return ""
+end
+
+--- Asks the user (fake.on_permission) unless batch mode or already remembered.
+--- Answers: "allow" (this call only), "always" ("Don't show this again":
+--- this mode for this file), "trust" ("Give full trust"), "deny".
+local function ask_access(path, mode)
+  if not rawget(app, "isUIAvailable") then
+    return true
+  end
+  local script = calling_script()
+  local have = fake.permissions[script] or 0
+  local bit = MODE_BIT[mode]
+  if have & bit == bit then
+    return true
+  end
+  local prompt = { script = script, mode = mode, path = path }
+  fake.prompts[#fake.prompts + 1] = prompt
+  log("permission prompt", mode, script, path)
+  local answer = fake.on_permission and fake.on_permission(prompt) or "allow"
+  if answer == "always" then
+    fake.permissions[script] = have | bit
+    return true
+  elseif answer == "trust" then
+    fake.permissions[script] = have | FULL_TRUST
+    return true
+  elseif answer == "allow" then
+    return true
+  elseif answer == "deny" then
+    return false
+  end
+  error("fake.on_permission answered " .. tostring(answer) .. " (allow, always, trust or deny)", 0)
+end
+fake.ask_access = ask_access
+
+-- os and io as Aseprite replaces them ------------------------------------------
+local function unsupported(name)
+  return function()
+    error("unsupported function '" .. name .. "'", 2)
+  end
+end
+os.exit = unsupported("exit")
+os.tmpname = unsupported("tmpname")
+
+local orig_open, orig_lines, orig_remove, orig_rename = io.open, io.lines, os.remove, os.rename
+local orig_execute, orig_popen = os.execute, io.popen
+local ENOENT, EACCES, EIO = 2, 13, 5
+local STRERROR = { [ENOENT] = "No such file or directory", [EACCES] = "Permission denied",
+  [EIO] = "Input/output error" }
+local function file_fail(errno, name)
+  if name == "" then
+    return nil, STRERROR[errno], errno
+  end
+  return nil, name .. ": " .. STRERROR[errno], errno
+end
+
+io.open = function(path, mode)
+  local abs = N.abs_path(path)
+  local m = (type(mode) == "string" and mode:find("w")) and "write" or "read"
+  if not ask_access(abs, m) then
+    error("the script doesn't have access to file '" .. abs .. "'", 0)
+  end
+  return orig_open(path, mode)
+end
+io.lines = function(path, ...)
+  if type(path) == "string" then
+    local abs = N.abs_path(path)
+    if not ask_access(abs, "read") then
+      error("the script doesn't have access to file '" .. abs .. "'", 0)
+    end
+  end
+  return orig_lines(path, ...)
+end
+os.execute = function(cmd)
+  if cmd ~= nil and not ask_access(cmd, "execute") then
+    error("the script doesn't have access to execute the command: '" .. tostring(cmd) .. "'", 0)
+  end
+  return orig_execute(cmd)
+end
+io.popen = function(cmd, mode)
+  if not ask_access(cmd, "execute") then
+    error("the script doesn't have access to execute the command: '" .. tostring(cmd) .. "'", 0)
+  end
+  return orig_popen(cmd, mode)
+end
+-- os.remove removes files and empty folders; a failure is EIO (16).
+os.remove = function(path)
+  if not N.exists(path) then
+    return file_fail(ENOENT, "")
+  end
+  local abs = N.abs_path(path)
+  if not ask_access(abs, "write") then
+    return file_fail(EACCES, abs)
+  end
+  if N.is_dir(path) then
+    if N.remove_dir(path) then
+      return true
+    end
+    return file_fail(EIO, abs)
+  end
+  if orig_remove(path) then
+    return true
+  end
+  return file_fail(EIO, abs)
+end
+-- os.rename asks to write the source, and the destination when it exists (16).
+os.rename = function(from, to)
+  if not N.exists(from) then
+    return file_fail(ENOENT, "")
+  end
+  local src, dst = N.abs_path(from), N.abs_path(to)
+  if not ask_access(src, "write") then
+    return file_fail(EACCES, src)
+  end
+  if N.exists(to) and not ask_access(dst, "write") then
+    return file_fail(EACCES, dst)
+  end
+  if orig_rename(from, to) then
+    return true
+  end
+  return file_fail(EIO, src)
+end
+
+-- next() refuses userdata (decoded JSON among them) by itself; the table
+-- library reads a userdata through its __index and __len, as in the real
+-- editor (table.concat of a decoded array works, 15).
+
+-- Objects: state tables inside, fresh userdata outside -------------------------
+local function S(obj)
+  return N.state(obj)
+end
+
+local function wrap(st)
+  if st == nil then
+    return nil
+  end
+  return N.proxy(st, st.cls)
+end
+
+local function wrap_list(list)
+  local t = {}
+  for i, st in ipairs(list) do
+    t[i] = wrap(st)
+  end
+  return t
+end
+
+--- A class: getters(state, self), setters(state, value, self), methods(self, ...).
+local function class(name, getters, setters, methods, extra)
+  local cls = { name = name }
+  cls.index = function(st, k, _)
+    if st.dead then
+      error(name .. " no longer exists (replaced or deleted)", 2)
+    end
     local g = getters[k]
     if g then
-      return g(rawget(t, "_"), t)
+      return g(st)
     end
     return methods[k]
   end
-  mt.__newindex = function(t, k, v)
+  cls.newindex = function(st, k, v, _)
+    if st.dead then
+      error(name .. " no longer exists (replaced or deleted)", 2)
+    end
     local s = setters[k]
     if not s then
       error(name .. "." .. tostring(k) .. " cannot be set", 2)
     end
-    s(rawget(t, "_"), v, t)
+    s(st, v)
   end
-  return mt
+  for k, v in pairs(extra or {}) do
+    cls[k] = v
+  end
+  return cls
 end
 
-local function new(mt, state)
-  return setmetatable({ _ = state }, mt)
-end
-
-local function is(obj, mt)
-  return type(obj) == "table" and getmetatable(obj) == mt
+local function is(obj, cls)
+  return N.class(obj) == cls
 end
 
 local function int(v)
   return math.tointeger(v) or math.tointeger(math.floor(v + 0.5))
+end
+
+local function index_of(list, x)
+  for i, v in ipairs(list) do
+    if rawequal(v, x) then
+      return i
+    end
+  end
+  return nil
 end
 
 -- Constants -----------------------------------------------------------------
@@ -76,6 +301,7 @@ SpriteSheetType = { HORIZONTAL = 1, VERTICAL = 2, ROWS = 3, COLUMNS = 4, PACKED 
 SpriteSheetDataFormat = { JSON_HASH = 0, JSON_ARRAY = 1 }
 BlendMode = { NORMAL = 0 }
 AniDir = { FORWARD = 0, REVERSE = 1, PING_PONG = 2, PING_PONG_REVERSE = 3 }
+RangeType = { EMPTY = 0, CELS = 1, FRAMES = 2, LAYERS = 4 } -- 08
 
 -- app.pixelColor --------------------------------------------------------------
 local pc = {}
@@ -90,7 +316,7 @@ function pc.graya(v, a) return (v & 255) | (((a or 255) & 255) << 8) end
 function pc.grayaV(v) return v & 255 end
 function pc.grayaA(v) return (v >> 8) & 255 end
 
--- Point, Rectangle, Size, ImageSpec ---------------------------------------------
+-- Point, Rectangle, Size, ImageSpec, Color (value types) ------------------------
 local PointMT = { __name = "Point" }
 PointMT.__index = PointMT
 PointMT.__eq = function(a, b) return a.x == b.x and a.y == b.y end
@@ -132,9 +358,32 @@ function ImageSpec(t)
   return spec_of(t.width, t.height, t.colorMode, t.transparentColor)
 end
 
--- Colour conversion (the active sprite's palette for indexed images) -----------
+local ColorMT = { __name = "Color" }
+ColorMT.__index = function(c, k)
+  if k == "r" then return rawget(c, "red") end
+  if k == "g" then return rawget(c, "green") end
+  if k == "b" then return rawget(c, "blue") end
+  if k == "a" then return rawget(c, "alpha") end
+  if k == "rgbaPixel" then return pc.rgba(c.red, c.green, c.blue, c.alpha) end
+  return nil
+end
+ColorMT.__eq = function(a, b)
+  return a.red == b.red and a.green == b.green and a.blue == b.blue and a.alpha == b.alpha
+end
+function Color(r, g, b, a)
+  if type(r) == "table" then
+    local t = r
+    return setmetatable({ red = t.r or t.red or 0, green = t.g or t.green or 0, blue = t.b or t.blue or 0,
+      alpha = t.a or t.alpha or 255 }, ColorMT)
+  elseif type(r) == "number" and g == nil then
+    return setmetatable({ red = pc.rgbaR(r), green = pc.rgbaG(r), blue = pc.rgbaB(r), alpha = pc.rgbaA(r) }, ColorMT)
+  end
+  return setmetatable({ red = r or 0, green = g or 0, blue = b or 0, alpha = a or 255 }, ColorMT)
+end
+
+-- Palettes: a sprite's palette is { n = count, [0] = {r,g,b,a}, ... } ----------------
 local function default_palette()
-  local p = {}
+  local p = { n = 256 }
   for i = 0, 255 do
     p[i] = { i, i, i, 255 }
   end
@@ -142,10 +391,9 @@ local function default_palette()
   return p
 end
 
-local function current_palette()
-  local s = fake.active_sprite
-  return (s and rawget(s, "_").palette) or default_palette()
-end
+-- RGB -> indexed (and back) maps through the palette *last changed* by a
+-- script, not the sprite's (12): loading a sprite does not change it.
+fake.current_palette = default_palette()
 
 local function to_rgba(v, mode, palette, transparent)
   if mode == ColorMode.RGB then
@@ -157,7 +405,7 @@ local function to_rgba(v, mode, palette, transparent)
     if v == (transparent or 0) then
       return 0
     end
-    local c = (palette or current_palette())[v] or { 0, 0, 0, 255 }
+    local c = (palette or fake.current_palette)[v] or { 0, 0, 0, 255 }
     return pc.rgba(c[1], c[2], c[3], c[4])
   end
 end
@@ -172,9 +420,9 @@ local function from_rgba(v, mode, palette, transparent)
     if pc.rgbaA(v) == 0 then
       return transparent or 0
     end
-    local pal = palette or current_palette()
+    local pal = palette or fake.current_palette
     local best, dist = transparent or 0, math.huge
-    for i = 0, 255 do
+    for i = 0, (pal.n or 256) - 1 do
       local c = pal[i]
       if c and i ~= (transparent or 0) then
         local d = (c[1] - pc.rgbaR(v)) ^ 2 + (c[2] - pc.rgbaG(v)) ^ 2 + (c[3] - pc.rgbaB(v)) ^ 2
@@ -187,16 +435,57 @@ local function from_rgba(v, mode, palette, transparent)
   end
 end
 
+local PaletteC = class("Palette", {}, {}, {
+  resize = function(self, n)
+    local p = S(self).sprite.palette
+    for i = p.n, n - 1 do
+      p[i] = { 0, 0, 0, 255 }
+    end
+    for i = n, p.n - 1 do
+      p[i] = nil
+    end
+    p.n = n
+    fake.current_palette = p
+  end,
+  setColor = function(self, i, c)
+    local p = S(self).sprite.palette
+    if type(c) == "number" then
+      c = Color(c)
+    end
+    p[i] = { c.red, c.green, c.blue, c.alpha }
+    fake.current_palette = p
+  end,
+  getColor = function(self, i)
+    local c = S(self).sprite.palette[i]
+    if not c then
+      error("index out of bounds", 2)
+    end
+    return Color(c[1], c[2], c[3], c[4])
+  end,
+}, {
+  len = function(st) return st.sprite.palette.n end,
+  eq = function(a, b) return rawequal(a.sprite, b.sprite) end,
+})
+
 -- Image -------------------------------------------------------------------------
-local ImageMT
-local function image_new(w, h, mode, transparent)
+local ImageC
+
+--- An image state; `transparent` is its mask colour (an indexed image's
+--- transparent index, from the spec it was made with).
+local function image_state(w, h, mode, fill, transparent)
   local px = {}
-  local fill = (mode == ColorMode.INDEXED) and (transparent or 0) or 0
   for i = 1, w * h do
-    px[i] = fill
+    px[i] = fill or 0
   end
-  return new(ImageMT, { width = w, height = h, mode = mode or ColorMode.RGB,
-    transparent = transparent or 0, px = px })
+  return { cls = ImageC, width = w, height = h, mode = mode or ColorMode.RGB, px = px, transparent = transparent or 0 }
+end
+
+local function image_copy(s)
+  local c = image_state(s.width, s.height, s.mode, 0, s.transparent)
+  for i = 1, #s.px do
+    c.px[i] = s.px[i]
+  end
+  return c
 end
 
 local function image_pixel(s, x, y)
@@ -206,40 +495,64 @@ local function image_pixel(s, x, y)
   return s.px[y * s.width + x + 1]
 end
 
-ImageMT = class("Image", {
+--- Writes an image state as PNG: RGBA, or 8-bit indexed with `pal`.
+local function write_png(path, s, pal, transparent)
+  if s.mode == ColorMode.INDEXED then
+    local idx, colors = {}, {}
+    for i = 1, s.width * s.height do
+      idx[i] = string.char(s.px[i] & 255)
+    end
+    pal = pal or fake.current_palette
+    for i = 0, (pal.n or 256) - 1 do
+      local c = pal[i] or { 0, 0, 0, 255 }
+      local a = (i == (transparent or 0)) and 0 or c[4]
+      colors[#colors + 1] = string.char(c[1], c[2], c[3], a)
+    end
+    N.png_write_indexed(path, s.width, s.height, table.concat(idx), table.concat(colors))
+  else
+    local bytes = {}
+    for i = 1, s.width * s.height do
+      local v = to_rgba(s.px[i], s.mode, pal, transparent)
+      bytes[i] = string.char(pc.rgbaR(v), pc.rgbaG(v), pc.rgbaB(v), pc.rgbaA(v))
+    end
+    N.png_write(path, s.width, s.height, table.concat(bytes))
+  end
+end
+
+ImageC = class("Image", {
   width = function(s) return s.width end,
   height = function(s) return s.height end,
   colorMode = function(s) return s.mode end,
   spec = function(s) return spec_of(s.width, s.height, s.mode, s.transparent) end,
   bounds = function(s) return Rectangle(0, 0, s.width, s.height) end,
-  cel = function(s) return s.cel end,
+  cel = function(s) return wrap(s.cel) end,
 }, {}, {
   getPixel = function(self, x, y)
-    return image_pixel(rawget(self, "_"), x, y) or 0
+    return image_pixel(S(self), x, y) or 0
   end,
   drawPixel = function(self, x, y, v)
-    local s = rawget(self, "_")
+    local s = S(self)
+    if x >= 0 and y >= 0 and x < s.width and y < s.height then
+      s.px[y * s.width + x + 1] = v
+    end
+  end,
+  putPixel = function(self, x, y, v)
+    local s = S(self)
     if x >= 0 and y >= 0 and x < s.width and y < s.height then
       s.px[y * s.width + x + 1] = v
     end
   end,
   clone = function(self)
-    local s = rawget(self, "_")
-    local c = image_new(s.width, s.height, s.mode, s.transparent)
-    local cs = rawget(c, "_")
-    for i = 1, #s.px do
-      cs.px[i] = s.px[i]
-    end
-    return c
+    return wrap(image_copy(S(self)))
   end,
-  clear = function(self)
-    local s = rawget(self, "_")
+  clear = function(self, v)
+    local s = S(self)
     for i = 1, #s.px do
-      s.px[i] = (s.mode == ColorMode.INDEXED) and s.transparent or 0
+      s.px[i] = v or s.transparent
     end
   end,
   isEmpty = function(self)
-    local s = rawget(self, "_")
+    local s = S(self)
     for i = 1, #s.px do
       local v = s.px[i]
       if s.mode == ColorMode.INDEXED then
@@ -252,23 +565,22 @@ ImageMT = class("Image", {
     end
     return true
   end,
-  -- Image:saveAs(filename) / saveAs{ filename, palette }: writes a PNG (RGBA
-  -- here; an indexed image is drawn with the given palette, else the active sprite's).
+  -- Image:saveAs(filename) / saveAs{ filename, palette }: a PNG, indexed for
+  -- an indexed image (with the given palette, else the current one).
   saveAs = function(self, t)
-    local s = rawget(self, "_")
+    local s = S(self)
     local path = type(t) == "table" and t.filename or t
-    local pal = type(t) == "table" and t.palette and t.palette._fake_palette or nil
-    local bytes = {}
-    for i = 1, s.width * s.height do
-      local v = to_rgba(s.px[i], s.mode, pal, s.transparent)
-      bytes[i] = string.char(pc.rgbaR(v), pc.rgbaG(v), pc.rgbaB(v), pc.rgbaA(v))
+    local pal = type(t) == "table" and t.palette and S(t.palette).sprite.palette or nil
+    local abs = N.abs_path(path)
+    if not ask_access(abs, "write") then
+      error("script doesn't have access to write file " .. abs, 0)
     end
-    N.png_write(path, s.width, s.height, table.concat(bytes))
+    write_png(path, s, pal, s.transparent)
     log("Image:saveAs", path)
     return true
   end,
   isEqual = function(self, other)
-    local a, b = rawget(self, "_"), rawget(other, "_")
+    local a, b = S(self), S(other)
     if a.width ~= b.width or a.height ~= b.height or a.mode ~= b.mode then
       return false
     end
@@ -279,52 +591,90 @@ ImageMT = class("Image", {
     end
     return true
   end,
+  -- Indexed onto indexed copies indices; across modes colours map through
+  -- the current palette (12).
   drawImage = function(self, src, pos)
-    local d, s = rawget(self, "_"), rawget(src, "_")
+    local d, s = S(self), S(src)
     local ox, oy = pos and pos.x or 0, pos and pos.y or 0
     log("Image:drawImage", s.width .. "x" .. s.height, "mode", s.mode, "->", d.mode)
     for y = 0, s.height - 1 do
       for x = 0, s.width - 1 do
         local dx, dy = x + ox, y + oy
         if dx >= 0 and dy >= 0 and dx < d.width and dy < d.height then
-          local rgba = to_rgba(s.px[y * s.width + x + 1], s.mode, nil, s.transparent)
-          if pc.rgbaA(rgba) ~= 0 then
-            d.px[dy * d.width + dx + 1] = from_rgba(rgba, d.mode, nil, d.transparent)
+          local v = s.px[y * s.width + x + 1]
+          if s.mode == d.mode then
+            local empty = (s.mode == ColorMode.INDEXED and v == s.transparent)
+              or (s.mode == ColorMode.RGB and pc.rgbaA(v) == 0)
+              or (s.mode == ColorMode.GRAYSCALE and pc.grayaA(v) == 0)
+            if not empty then
+              d.px[dy * d.width + dx + 1] = v
+            end
+          else
+            local rgba = to_rgba(v, s.mode, nil, s.transparent)
+            if pc.rgbaA(rgba) ~= 0 then
+              d.px[dy * d.width + dx + 1] = from_rgba(rgba, d.mode, nil, d.transparent)
+            end
           end
         end
       end
     end
   end,
+}, {
+  eq = function(a, b) return rawequal(a, b) end,
 })
-ImageMT.__eq = nil
+
+local function load_image(path)
+  local abs = N.abs_path(path)
+  if not ask_access(abs, "read") then
+    error("script doesn't have access to open file " .. abs, 0)
+  end
+  if not N.is_file(path) then
+    print(('File not found: "%s"'):format(path))
+    return nil
+  end
+  local w, h, bytes, idx = N.png_read(path)
+  if not w then
+    log("Image{fromFile} failed", path, h)
+    return nil
+  end
+  local st
+  if idx then
+    st = image_state(w, h, ColorMode.INDEXED)
+    for i = 1, w * h do
+      st.px[i] = idx:byte(i)
+    end
+  else
+    st = image_state(w, h, ColorMode.RGB)
+    for i = 1, w * h do
+      local r, g, bl, al = bytes:byte(i * 4 - 3, i * 4)
+      st.px[i] = pc.rgba(r, g, bl, al)
+    end
+  end
+  log("Image{fromFile}", path)
+  return wrap(st)
+end
 
 function Image(a, b, c)
   if type(a) == "number" then
-    return image_new(a, b, c or ColorMode.RGB)
-  elseif is(a, ImageMT) then
-    return a:clone()
+    -- Image(w, h, mode) starts at 0 (index 0 for indexed images, 12)
+    return wrap(image_state(a, b, c or ColorMode.RGB, 0))
+  elseif is(a, ImageC) then
+    return wrap(image_copy(S(a)))
   elseif type(a) == "table" and a.fromFile then
-    local w, h, bytes = N.png_read(a.fromFile)
-    if not w then
-      log("Image{fromFile} failed", a.fromFile, h)
-      return nil
-    end
-    local img = image_new(w, h, ColorMode.RGB)
-    local px = rawget(img, "_").px
-    for i = 1, w * h do
-      local r, g, bl, al = bytes:byte(i * 4 - 3, i * 4)
-      px[i] = pc.rgba(r, g, bl, al)
-    end
-    log("Image{fromFile}", a.fromFile)
-    return img
+    return load_image(a.fromFile)
   elseif type(a) == "table" and a.width then
-    return image_new(a.width, a.height, a.colorMode or ColorMode.RGB, a.transparentColor)
+    -- Image(spec) is cleared to the spec's transparent colour
+    local t = a.transparentColor or 0
+    return wrap(image_state(a.width, a.height, a.colorMode or ColorMode.RGB, t, t))
   end
   error("fake Image(): unsupported arguments", 2)
 end
 
 -- Sprite structure and undo -----------------------------------------------------
-local SpriteMT, LayerMT, FrameMT, CelMT, SliceMT, TagMT
+-- A sprite state `ss` holds `layers` (its root layers, bottom first; a group
+-- layer state holds its own `layers`), `frames` (frame records { duration }),
+-- `cels`, `slices` (newest first, as the real editor lists them), `tags`.
+local SpriteC, LayerC, FrameC, CelC, SliceC, TagC, SelectionC, RangeC
 
 local function deep(v)
   if type(v) ~= "table" or getmetatable(v) then
@@ -337,56 +687,91 @@ local function deep(v)
   return t
 end
 
+--- Every layer of the tree, depth first, a group before what it holds.
+local function all_layers(ss)
+  local out = {}
+  local function walk(list)
+    for _, l in ipairs(list) do
+      out[#out + 1] = l
+      if l.group then
+        walk(l.layers)
+      end
+    end
+  end
+  walk(ss.layers)
+  return out
+end
+
+local function container(l)
+  return l.parent and l.parent.layers or l.sprite.layers
+end
+
 local function snapshot(ss)
-  local snap = { layers = {}, frames = {}, cels = {}, slices = {}, tags = {} }
+  local snap = { root = {}, layers = {}, frames = {}, cels = {}, slices = {}, tags = {} }
   for i, l in ipairs(ss.layers) do
-    local st = rawget(l, "_")
-    snap.layers[i] = { l, st.name, st.data, deep(st.props), st.visible }
+    snap.root[i] = l
+  end
+  for i, l in ipairs(all_layers(ss)) do
+    local kids
+    if l.group then
+      kids = {}
+      for k, x in ipairs(l.layers) do
+        kids[k] = x
+      end
+    end
+    snap.layers[i] = { l, l.name, l.data, deep(l.props), l.visible, l.parent, kids }
   end
   for i, f in ipairs(ss.frames) do
-    snap.frames[i] = { f, rawget(f, "_").duration }
+    snap.frames[i] = { f, f.duration }
   end
   for i, c in ipairs(ss.cels) do
-    local st = rawget(c, "_")
-    snap.cels[i] = { c, st.layer, st.frame, st.image, st.x, st.y, deep(st.props), st.data }
+    snap.cels[i] = { c, c.layer, c.frame, c.image, c.x, c.y, deep(c.props), c.data }
   end
   for i, s in ipairs(ss.slices) do
-    local st = rawget(s, "_")
-    snap.slices[i] = { s, st.name, deep(st.keys), st.data, st.color }
+    snap.slices[i] = { s, s.name, deep(s.keys), s.data, s.color }
   end
   for i, t in ipairs(ss.tags) do
-    snap.tags[i] = { t, deep(rawget(t, "_")) }
+    snap.tags[i] = { t, t.name, t.from, t.to, t.dir }
   end
   return snap
 end
 
 local function restore(ss, snap)
+  for _, c in ipairs(ss.cels) do
+    c.dead = true
+  end
   ss.layers, ss.frames, ss.cels, ss.slices, ss.tags = {}, {}, {}, {}, {}
-  for i, e in ipairs(snap.layers) do
-    local st = rawget(e[1], "_")
-    st.name, st.data, st.props, st.visible = e[2], e[3], deep(e[4]), e[5]
-    ss.layers[i] = e[1]
+  for i, l in ipairs(snap.root) do
+    ss.layers[i] = l
+  end
+  for _, e in ipairs(snap.layers) do
+    local l = e[1]
+    l.name, l.data, l.props, l.visible, l.parent = e[2], e[3], deep(e[4]), e[5], e[6]
+    if e[7] then
+      l.layers = {}
+      for k, x in ipairs(e[7]) do
+        l.layers[k] = x
+      end
+    end
   end
   for i, e in ipairs(snap.frames) do
-    rawget(e[1], "_").duration = e[2]
+    e[1].duration = e[2]
     ss.frames[i] = e[1]
   end
   for i, e in ipairs(snap.cels) do
-    local st = rawget(e[1], "_")
-    st.layer, st.frame, st.image, st.x, st.y, st.props, st.data = e[2], e[3], e[4], e[5], e[6], deep(e[7]), e[8]
-    ss.cels[i] = e[1]
+    local c = e[1]
+    c.layer, c.frame, c.image, c.x, c.y, c.props, c.data = e[2], e[3], e[4], e[5], e[6], deep(e[7]), e[8]
+    c.dead = nil
+    ss.cels[i] = c
   end
   for i, e in ipairs(snap.slices) do
-    local st = rawget(e[1], "_")
-    st.name, st.keys, st.data, st.color = e[2], deep(e[3]), e[4], e[5]
-    ss.slices[i] = e[1]
+    local s = e[1]
+    s.name, s.keys, s.data, s.color = e[2], deep(e[3]), e[4], e[5]
+    ss.slices[i] = s
   end
   for i, e in ipairs(snap.tags) do
     local t = e[1]
-    local keep = deep(e[2])
-    for k, v in pairs(keep) do
-      rawget(t, "_")[k] = v
-    end
+    t.name, t.from, t.to, t.dir = e[2], e[3], e[4], e[5]
     ss.tags[i] = t
   end
 end
@@ -401,25 +786,29 @@ local function change(ss, what, fn)
   return fn()
 end
 
-local function index_of(list, x)
-  for i, v in ipairs(list) do
-    if v == x then
-      return i
-    end
+local function frame_number(fr)
+  return index_of(fr.sprite.frames, fr)
+end
+
+--- A frame record from a frame number or a Frame object.
+local function to_frame(ss, f)
+  if type(f) == "number" then
+    return ss.frames[math.tointeger(f) or -1]
+  end
+  local st = S(f)
+  if st and st.cls == FrameC then
+    return ss.frames[st.n]
   end
   return nil
 end
 
-local function frame_number(f)
-  local st = rawget(f, "_")
-  return index_of(rawget(st.sprite, "_").frames, f)
-end
-
-local function to_frame(ss, f)
-  if type(f) == "number" then
-    return ss.frames[f]
+--- A Frame object stands for a frame number of a sprite (07).
+local function wrap_frame(fr)
+  if fr == nil then
+    return nil
   end
-  return f
+  local n = frame_number(fr)
+  return n and N.proxy({ cls = FrameC, sprite = fr.sprite, n = n }, FrameC) or nil
 end
 
 local function props_accessor(st)
@@ -444,275 +833,398 @@ local function props_accessor(st)
   })
 end
 
-LayerMT = class("Layer", {
+local function layer_visible(l)
+  while l do
+    if not l.visible then
+      return false
+    end
+    l = l.parent
+  end
+  return true
+end
+
+local function cels_of_layer(l)
+  local out = {}
+  for _, c in ipairs(l.sprite.cels) do
+    if c.layer == l then
+      out[#out + 1] = c
+    end
+  end
+  table.sort(out, function(a, b) return frame_number(a.frame) < frame_number(b.frame) end)
+  return out
+end
+
+LayerC = class("Layer", {
   name = function(s) return s.name end,
-  sprite = function(s) return s.sprite end,
-  parent = function(s) return s.sprite end,
-  stackIndex = function(s, self) return index_of(rawget(s.sprite, "_").layers, self) end,
-  isImage = function() return true end,
-  isGroup = function() return false end,
+  sprite = function(s) return wrap(s.sprite) end,
+  parent = function(s) return wrap(s.parent or s.sprite) end,
+  stackIndex = function(s) return index_of(container(s), s) end,
+  isImage = function(s) return not s.group end,
+  isGroup = function(s) return s.group == true end,
   isTilemap = function() return false end,
   isTransparent = function() return true end,
   isBackground = function() return false end,
   isReference = function() return false end,
   isVisible = function(s) return s.visible end,
   isEditable = function() return true end,
-  opacity = function() return 255 end,
-  blendMode = function() return BlendMode.NORMAL end,
+  isExpanded = function() return true end,
+  opacity = function(s) return (not s.group) and 255 or nil end,
+  blendMode = function(s) return (not s.group) and BlendMode.NORMAL or nil end,
   data = function(s) return s.data end,
+  color = function() return Color(0, 0, 0, 0) end,
   properties = function(s) return props_accessor(s) end,
-  layers = function() return nil end,
-  cels = function(s, self)
-    local out = {}
-    for _, c in ipairs(rawget(s.sprite, "_").cels) do
-      if rawget(c, "_").layer == self then
-        out[#out + 1] = c
-      end
-    end
-    table.sort(out, function(a, b) return a.frameNumber < b.frameNumber end)
-    return out
-  end,
+  layers = function(s) return s.group and wrap_list(s.layers) or nil end,
+  cels = function(s) return wrap_list(cels_of_layer(s)) end,
 }, {
-  name = function(s, v) change(rawget(s.sprite, "_"), "layer name", function() s.name = v end) end,
-  data = function(s, v) change(rawget(s.sprite, "_"), "layer data", function() s.data = v end) end,
-  isVisible = function(s, v) change(rawget(s.sprite, "_"), "layer visibility", function() s.visible = v end) end,
-  stackIndex = function(s, v, self)
-    local ss = rawget(s.sprite, "_")
-    change(ss, "layer order", function()
-      table.remove(ss.layers, index_of(ss.layers, self))
-      local i = math.max(1, math.min(int(v), #ss.layers + 1))
-      table.insert(ss.layers, i, self)
+  name = function(s, v) change(s.sprite, "layer name", function() s.name = v end) end,
+  data = function(s, v) change(s.sprite, "layer data", function() s.data = v end) end,
+  isVisible = function(s, v) change(s.sprite, "layer visibility", function() s.visible = v end) end,
+  stackIndex = function(s, v)
+    change(s.sprite, "layer order", function()
+      local list = container(s)
+      table.remove(list, index_of(list, s))
+      local i = math.max(1, math.min(int(v), #list + 1))
+      table.insert(list, i, s)
+    end)
+  end,
+  -- layer.parent = group or sprite: the layer goes on top of its new parent (11).
+  parent = function(s, v)
+    local p = S(v)
+    if not p or not (p.cls == SpriteC or (p.cls == LayerC and p.group)) then
+      error("fake: Layer.parent must be a group layer or the sprite", 3)
+    end
+    local target = p.cls == SpriteC and nil or p
+    change(s.sprite, "layer parent", function()
+      local list = container(s)
+      table.remove(list, index_of(list, s))
+      s.parent = target
+      local to = container(s)
+      to[#to + 1] = s
     end)
   end,
 }, {
   cel = function(self, f)
-    local ss = rawget(rawget(self, "_").sprite, "_")
-    local fr = to_frame(ss, f)
-    for _, c in ipairs(ss.cels) do
-      local cs = rawget(c, "_")
-      if cs.layer == self and cs.frame == fr then
-        return c
+    local s = S(self)
+    local fr = to_frame(s.sprite, f)
+    for _, c in ipairs(s.sprite.cels) do
+      if c.layer == s and c.frame == fr then
+        return wrap(c)
       end
     end
     return nil
   end,
+}, {
+  eq = function(a, b) return rawequal(a, b) end,
 })
 
-FrameMT = class("Frame", {
-  frameNumber = function(_, self) return frame_number(self) end,
-  duration = function(s) return s.duration end,
-  sprite = function(s) return s.sprite end,
-  previous = function(s, self)
-    local n = frame_number(self)
-    return n and rawget(s.sprite, "_").frames[n - 1]
-  end,
-  next = function(s, self)
-    local n = frame_number(self)
-    return n and rawget(s.sprite, "_").frames[n + 1]
-  end,
+FrameC = class("Frame", {
+  frameNumber = function(s) return s.n end,
+  duration = function(s) local fr = s.sprite.frames[s.n]; return fr and fr.duration end,
+  sprite = function(s) return wrap(s.sprite) end,
+  previous = function(s) return wrap_frame(s.sprite.frames[s.n - 1]) end,
+  next = function(s) return wrap_frame(s.sprite.frames[s.n + 1]) end,
 }, {
+  -- Durations are whole milliseconds, 1 to 65535 (14).
   duration = function(s, v)
-    change(rawget(s.sprite, "_"), "frame duration", function() s.duration = v end)
+    local fr = s.sprite.frames[s.n]
+    if not fr then
+      error("fake: frame " .. tostring(s.n) .. " does not exist", 3)
+    end
+    local ms = math.max(1, math.min(65535, math.tointeger(math.floor(v * 1000)) or 1))
+    change(s.sprite, "frame duration", function() fr.duration = ms / 1000 end)
   end,
-}, {})
+}, {}, {
+  eq = function(a, b) return rawequal(a.sprite, b.sprite) and a.n == b.n end,
+})
 
-CelMT = class("Cel", {
-  layer = function(s) return s.layer end,
-  frame = function(s) return s.frame end,
+CelC = class("Cel", {
+  layer = function(s) return wrap(s.layer) end,
+  frame = function(s) return wrap_frame(s.frame) end,
   frameNumber = function(s) return frame_number(s.frame) end,
-  image = function(s) return s.image end,
+  image = function(s) return wrap(s.image) end,
   position = function(s) return Point(s.x, s.y) end,
   bounds = function(s) return Rectangle(s.x, s.y, s.image.width, s.image.height) end,
-  sprite = function(s) return s.sprite end,
+  sprite = function(s) return wrap(s.sprite) end,
   opacity = function() return 255 end,
   data = function(s) return s.data or "" end,
   properties = function(s) return props_accessor(s) end,
 }, {
-  data = function(s, v) change(rawget(s.sprite, "_"), "cel data", function() s.data = v end) end,
-  image = function(s, v) change(rawget(s.sprite, "_"), "cel image", function() s.image = v end) end,
-  position = function(s, v) change(rawget(s.sprite, "_"), "cel position", function() s.x, s.y = v.x, v.y end) end,
-}, {})
+  data = function(s, v) change(s.sprite, "cel data", function() s.data = v end) end,
+  image = function(s, v)
+    local copy = image_copy(S(v))
+    copy.cel = s
+    change(s.sprite, "cel image", function() s.image = copy end)
+  end,
+  position = function(s, v) change(s.sprite, "cel position", function() s.x, s.y = v.x, v.y end) end,
+}, {}, {
+  eq = function(a, b) return rawequal(a, b) end,
+})
 
 -- A slice keeps keys per 0-based frame; Lua sees and edits only the frame-0 key.
-SliceMT = class("Slice", {
+SliceC = class("Slice", {
   name = function(s) return s.name end,
   bounds = function(s) return rect_copy(s.keys[0].bounds) end,
   pivot = function(s) local p = s.keys[0].pivot; return p and Point(p.x, p.y) or nil end,
   center = function(s) return rect_copy(s.keys[0].center) end,
-  sprite = function(s) return s.sprite end,
+  sprite = function(s) return wrap(s.sprite) end,
   data = function(s) return s.data or "" end,
   color = function(s) return s.color end,
   properties = function(s) return props_accessor(s) end,
 }, {
-  name = function(s, v) change(rawget(s.sprite, "_"), "slice name", function() s.name = v end) end,
+  name = function(s, v) change(s.sprite, "slice name", function() s.name = v end) end,
   bounds = function(s, v)
-    change(rawget(s.sprite, "_"), "slice bounds", function() s.keys[0].bounds = rect_copy(v) end)
+    change(s.sprite, "slice bounds", function() s.keys[0].bounds = rect_copy(v) end)
   end,
   pivot = function(s, v)
-    change(rawget(s.sprite, "_"), "slice pivot", function() s.keys[0].pivot = v and { x = v.x, y = v.y } end)
+    change(s.sprite, "slice pivot", function() s.keys[0].pivot = v and { x = v.x, y = v.y } end)
   end,
   center = function(s, v)
-    change(rawget(s.sprite, "_"), "slice center", function() s.keys[0].center = rect_copy(v) end)
+    change(s.sprite, "slice center", function() s.keys[0].center = rect_copy(v) end)
   end,
   data = function(s, v) s.data = v end,
   color = function(s, v) s.color = v end,
-}, {})
+}, {}, {
+  eq = function(a, b) return rawequal(a, b) end,
+})
 
-TagMT = class("Tag", {
+TagC = class("Tag", {
   name = function(s) return s.name end,
-  fromFrame = function(s) return s.from end,
-  toFrame = function(s) return s.to end,
+  fromFrame = function(s) return wrap_frame(s.from) end,
+  toFrame = function(s) return wrap_frame(s.to) end,
   frames = function(s) return frame_number(s.to) - frame_number(s.from) + 1 end,
   aniDir = function(s) return s.dir end,
-  sprite = function(s) return s.sprite end,
+  sprite = function(s) return wrap(s.sprite) end,
 }, {
   name = function(s, v) s.name = v end,
   aniDir = function(s, v) s.dir = v end,
-}, {})
+}, {}, {
+  eq = function(a, b) return rawequal(a, b) end,
+})
 
+--- The sprite's cels, by layer (tree order) then frame.
 local function sprite_cels_sorted(ss)
+  local order = {}
+  for i, l in ipairs(all_layers(ss)) do
+    order[l] = i
+  end
   local out = {}
   for _, c in ipairs(ss.cels) do
     out[#out + 1] = c
   end
   table.sort(out, function(a, b)
-    local la, lb = index_of(ss.layers, rawget(a, "_").layer), index_of(ss.layers, rawget(b, "_").layer)
+    local la, lb = order[a.layer] or 0, order[b.layer] or 0
     if la ~= lb then
       return la < lb
     end
-    return frame_number(rawget(a, "_").frame) < frame_number(rawget(b, "_").frame)
+    return frame_number(a.frame) < frame_number(b.frame)
   end)
   return out
 end
 
-local function new_layer(sprite, name)
-  return new(LayerMT, { sprite = sprite, name = name, data = "", props = {}, visible = true })
+local layer_serial = 0
+local function new_layer(ss, name, group)
+  layer_serial = layer_serial + 1
+  return { cls = LayerC, sprite = ss, name = name, data = "", props = {}, visible = true, group = group or nil,
+    layers = group and {} or nil, serial = layer_serial }
 end
 
-local function new_frame(sprite, duration)
-  return new(FrameMT, { sprite = sprite, duration = duration or 0.1 })
+local function new_frame(ss, duration)
+  return { sprite = ss, duration = duration or 0.1 }
 end
 
-local function new_cel(sprite, layer, frame, image, x, y)
-  local c = new(CelMT, { sprite = sprite, layer = layer, frame = frame, image = image, x = x or 0, y = y or 0 })
+local function new_cel(ss, layer, frame, image, x, y)
+  local c = { cls = CelC, sprite = ss, layer = layer, frame = frame, image = image, x = x or 0, y = y or 0 }
+  image.cel = c
   return c
 end
 
-SpriteMT = class("Sprite", {
+local function find_layer(ss, layer)
+  local st = type(layer) == "string" and nil or S(layer)
+  for _, l in ipairs(all_layers(ss)) do
+    if (st and l == st) or (type(layer) == "string" and l.name == layer) then
+      return l
+    end
+  end
+  return nil
+end
+
+local function is_modified(s)
+  return #s.undo ~= (s.undo_saved or 0)
+end
+
+local function save_as(self, path, copy)
+  local ss = S(self)
+  if type(path) ~= "string" or path == "" then
+    error("bad argument #1 to 'saveAs' (string expected)", 3)
+  end
+  local abs = N.abs_path(path)
+  if not ask_access(abs, "write") then
+    error("script doesn't have access to write file " .. abs, 0)
+  end
+  local ext = (path:match("%.([^./\\]*)$") or ""):lower()
+  if not (ext == "aseprite" or ext == "ase" or ext == "png" or ext == "gif") then
+    error("fake Sprite:saveAs: saving as ." .. ext .. " is not faked", 3)
+  end
+  fake.save_sprite(ss, path)
+  if not copy then
+    ss.filename = abs
+    ss.undo_saved = #ss.undo
+  end
+  return true
+end
+
+SpriteC = class("Sprite", {
   width = function(s) return s.width end,
   height = function(s) return s.height end,
   colorMode = function(s) return s.mode end,
-  spec = function(s) return spec_of(s.width, s.height, s.mode, 0) end,
+  spec = function(s) return spec_of(s.width, s.height, s.mode, s.transparent) end,
   bounds = function(s) return Rectangle(0, 0, s.width, s.height) end,
-  layers = function(s) local t = {}; for i, l in ipairs(s.layers) do t[i] = l end; return t end,
-  frames = function(s) local t = {}; for i, f in ipairs(s.frames) do t[i] = f end; return t end,
-  cels = function(s) return sprite_cels_sorted(s) end,
-  slices = function(s) local t = {}; for i, x in ipairs(s.slices) do t[i] = x end; return t end,
-  tags = function(s) local t = {}; for i, x in ipairs(s.tags) do t[i] = x end; return t end,
+  layers = function(s) return wrap_list(s.layers) end,
+  frames = function(s)
+    local t = {}
+    for i, f in ipairs(s.frames) do
+      t[i] = wrap_frame(f)
+    end
+    return t
+  end,
+  cels = function(s) return wrap_list(sprite_cels_sorted(s)) end,
+  slices = function(s) return wrap_list(s.slices) end,
+  tags = function(s) return wrap_list(s.tags) end,
   filename = function(s) return s.filename end,
-  selection = function(s) return s.selection end,
-  transparentColor = function() return 0 end,
+  selection = function(s) return wrap(s.selection) end,
+  transparentColor = function(s) return s.transparent end,
   properties = function(s) return props_accessor(s) end,
   data = function(s) return s.data or "" end,
-  isModified = function(s) return #s.undo > 0 end,
-  palettes = function(s) return { { _fake_palette = s.palette } } end,
+  isModified = function(s) return is_modified(s) end,
+  palettes = function(s) return { N.proxy({ cls = PaletteC, sprite = s }, PaletteC) } end,
 }, {
   filename = function(s, v) s.filename = v end,
   data = function(s, v) s.data = v end,
+  transparentColor = function(s, v) s.transparent = v end,
 }, {
   newLayer = function(self)
-    local ss = rawget(self, "_")
+    local ss = S(self)
     return change(ss, "new layer", function()
-      local l = new_layer(self, "Layer " .. (#ss.layers + 1))
+      local l = new_layer(ss, "Layer " .. (#all_layers(ss) + 1))
       ss.layers[#ss.layers + 1] = l
       fake.active_layer = l
-      return l
+      return wrap(l)
+    end)
+  end,
+  newGroup = function(self)
+    local ss = S(self)
+    return change(ss, "new group", function()
+      local l = new_layer(ss, "Group", true)
+      ss.layers[#ss.layers + 1] = l
+      fake.active_layer = l
+      return wrap(l)
     end)
   end,
   deleteLayer = function(self, layer)
-    local ss = rawget(self, "_")
-    if type(layer) == "string" then
-      for _, l in ipairs(ss.layers) do
-        if rawget(l, "_").name == layer then
-          layer = l
-          break
-        end
-      end
-    end
-    local i = index_of(ss.layers, layer)
-    if not i then
+    local ss = S(self)
+    local l = find_layer(ss, layer)
+    if not l then
       error("fake: deleteLayer: layer not in sprite", 2)
     end
     change(ss, "delete layer", function()
-      table.remove(ss.layers, i)
+      local gone = {}
+      local function mark(x)
+        gone[x] = true
+        if x.group then
+          for _, y in ipairs(x.layers) do
+            mark(y)
+          end
+        end
+      end
+      mark(l)
+      local list = container(l)
+      table.remove(list, index_of(list, l))
       local keep = {}
       for _, c in ipairs(ss.cels) do
-        if rawget(c, "_").layer ~= layer then
+        if gone[c.layer] then
+          c.dead = true
+        else
           keep[#keep + 1] = c
         end
       end
       ss.cels = keep
+      if fake.active_layer and gone[fake.active_layer] then
+        fake.active_layer = ss.layers[#ss.layers]
+      end
     end)
   end,
+  -- The new frame becomes the active frame (14).
   newEmptyFrame = function(self, n)
-    local ss = rawget(self, "_")
+    local ss = S(self)
     n = int(n or (#ss.frames + 1))
     return change(ss, "new empty frame", function()
       local prev = ss.frames[math.min(n, #ss.frames)]
-      local f = new_frame(self, prev and rawget(prev, "_").duration or 0.1)
+      local f = new_frame(ss, prev and prev.duration or 0.1)
       table.insert(ss.frames, math.min(n, #ss.frames + 1), f)
-      return f
+      fake.active_frame = f
+      return wrap_frame(f)
     end)
   end,
-  newFrame = function(self, n)
+  newFrame = function()
     error("fake: Sprite:newFrame is not used by pixtween and not faked", 2)
   end,
   deleteFrame = function(self, f)
-    local ss = rawget(self, "_")
+    local ss = S(self)
     local fr = to_frame(ss, f)
     change(ss, "delete frame", function()
       table.remove(ss.frames, index_of(ss.frames, fr))
       local keep = {}
       for _, c in ipairs(ss.cels) do
-        if rawget(c, "_").frame ~= fr then
+        if c.frame ~= fr then
           keep[#keep + 1] = c
+        else
+          c.dead = true
         end
       end
       ss.cels = keep
+      if fake.active_frame == fr then
+        fake.active_frame = ss.frames[math.min(#ss.frames, 1)]
+      end
     end)
   end,
+  -- newCel copies the image; a cel it replaces is dead (07, 14).
   newCel = function(self, layer, f, image, pos)
-    local ss = rawget(self, "_")
+    local ss = S(self)
     local fr = to_frame(ss, f)
     if not fr then
       error("fake: newCel: no frame " .. tostring(f), 2)
     end
-    if not index_of(ss.layers, layer) then
+    local l = S(layer)
+    if not l or not find_layer(ss, layer) then
       error("fake: newCel: layer not in sprite", 2)
     end
-    image = image or image_new(ss.width, ss.height, ss.mode)
-    if image.colorMode ~= ss.mode then
-      error("fake: newCel: image colour mode " .. image.colorMode .. " differs from the sprite's " .. ss.mode, 2)
+    if l.group then
+      error("fake: newCel: a group layer has no cels", 2)
+    end
+    local img = image and image_copy(S(image)) or image_state(ss.width, ss.height, ss.mode, ss.transparent, ss.transparent)
+    if img.mode ~= ss.mode then
+      error("fake: newCel: image colour mode " .. img.mode .. " differs from the sprite's " .. ss.mode, 2)
     end
     return change(ss, "new cel", function()
       local keep = {}
       for _, c in ipairs(ss.cels) do
-        local cs = rawget(c, "_")
-        if not (cs.layer == layer and cs.frame == fr) then
+        if c.layer == l and c.frame == fr then
+          c.dead = true
+        else
           keep[#keep + 1] = c
         end
       end
       ss.cels = keep
-      local c = new_cel(self, layer, fr, image, pos and pos.x or 0, pos and pos.y or 0)
+      local c = new_cel(ss, l, fr, img, pos and pos.x or 0, pos and pos.y or 0)
       ss.cels[#ss.cels + 1] = c
-      return c
+      return wrap(c)
     end)
   end,
   deleteCel = function(self, a, b)
-    local ss = rawget(self, "_")
-    local cel = a
+    local ss = S(self)
+    local cel = S(a)
     if b ~= nil then
-      cel = a:cel(b)
+      cel = S(a:cel(b))
     end
     local i = cel and index_of(ss.cels, cel)
     if not i then
@@ -720,59 +1232,59 @@ SpriteMT = class("Sprite", {
     end
     change(ss, "delete cel", function()
       table.remove(ss.cels, i)
+      cel.dead = true
     end)
   end,
   newSlice = function(self, rect)
-    local ss = rawget(self, "_")
+    local ss = S(self)
     return change(ss, "new slice", function()
-      local s = new(SliceMT, { sprite = self, name = "Slice", keys = { [0] = { bounds = rect_copy(rect) or Rectangle(0, 0, ss.width, ss.height) } } })
+      local s = { cls = SliceC, sprite = ss, name = "Slice",
+        keys = { [0] = { bounds = rect_copy(rect) or Rectangle(0, 0, ss.width, ss.height) } } }
       table.insert(ss.slices, 1, s) -- newest first, as the real editor lists them
-      return s
+      return wrap(s)
     end)
   end,
   deleteSlice = function(self, slice)
-    local ss = rawget(self, "_")
+    local ss = S(self)
     change(ss, "delete slice", function()
-      table.remove(ss.slices, index_of(ss.slices, slice))
+      table.remove(ss.slices, index_of(ss.slices, S(slice)))
     end)
   end,
   newTag = function(self, from, to)
-    local ss = rawget(self, "_")
+    local ss = S(self)
     return change(ss, "new tag", function()
-      local t = new(TagMT, { sprite = self, name = "Tag", from = to_frame(ss, from), to = to_frame(ss, to), dir = AniDir.FORWARD })
+      local t = { cls = TagC, sprite = ss, name = "Tag", from = to_frame(ss, from), to = to_frame(ss, to),
+        dir = AniDir.FORWARD }
       ss.tags[#ss.tags + 1] = t
-      return t
+      return wrap(t)
     end)
   end,
-  -- The fake cannot write .aseprite files: it writes what the sprite holds as
-  -- JSON (format "fake-aseprite/1"), so a test can read back what was saved.
-  saveAs = function(self, path)
-    fake.save_sprite(self, path)
-    rawget(self, "_").filename = path
-    rawget(self, "_").undo_saved = #rawget(self, "_").undo
-  end,
-  saveCopyAs = function(self, path)
-    fake.save_sprite(self, path)
-  end,
+  saveAs = function(self, path) return save_as(self, path, false) end,
+  saveCopyAs = function(self, path) return save_as(self, path, true) end,
   close = function(self)
-    local i = index_of(fake.sprites, self)
+    local ss = S(self)
+    local i = index_of(fake.sprites, ss)
     if i then
       table.remove(fake.sprites, i)
     end
-    rawget(self, "_").closed = true
-    if fake.active_sprite == self then
+    ss.closed = true
+    if fake.active_sprite == ss then
       fake.active_sprite = fake.sprites[#fake.sprites]
     end
     log("Sprite:close")
   end,
+}, {
+  eq = function(a, b) return rawequal(a, b) end,
 })
 
-local SelectionMT = class("Selection", {
+SelectionC = class("Selection", {
   bounds = function(s) return rect_copy(s.rect) or Rectangle(0, 0, 0, 0) end,
   isEmpty = function(s) return s.rect == nil or s.rect.width <= 0 or s.rect.height <= 0 end,
 }, {}, {
-  select = function(self, r) rawget(self, "_").rect = rect_copy(r) end,
-  deselect = function(self) rawget(self, "_").rect = nil end,
+  select = function(self, r) S(self).rect = rect_copy(r) end,
+  deselect = function(self) S(self).rect = nil end,
+}, {
+  eq = function(a, b) return rawequal(a, b) end,
 })
 
 function Sprite(a, b, c)
@@ -784,114 +1296,181 @@ function Sprite(a, b, c)
   else
     error("fake Sprite(): unsupported arguments", 2)
   end
-  local st = { width = w, height = h, mode = mode, layers = {}, frames = {}, cels = {}, slices = {}, tags = {},
-    undo = {}, redo = {}, txn = 0, filename = "", palette = default_palette() }
-  local s = new(SpriteMT, st)
-  st.selection = new(SelectionMT, {})
-  local l = new_layer(s, "Layer 1")
-  local f = new_frame(s, 0.1)
-  st.layers[1], st.frames[1] = l, f
-  st.cels[1] = new_cel(s, l, f, image_new(w, h, mode), 0, 0)
-  fake.sprites[#fake.sprites + 1] = s
-  fake.active_sprite, fake.active_layer, fake.active_frame = s, l, f
+  local ss = { cls = SpriteC, width = w, height = h, mode = mode, layers = {}, frames = {}, cels = {},
+    slices = {}, tags = {}, undo = {}, redo = {}, txn = 0, filename = "", palette = default_palette(),
+    transparent = 0, undo_saved = 0 }
+  ss.selection = { cls = SelectionC }
+  local l = new_layer(ss, "Layer 1")
+  local f = new_frame(ss, 0.1)
+  ss.layers[1], ss.frames[1] = l, f
+  ss.cels[1] = new_cel(ss, l, f, image_state(w, h, mode, 0, 0), 0, 0)
+  fake.sprites[#fake.sprites + 1] = ss
+  fake.active_sprite, fake.active_layer, fake.active_frame = ss, l, f
   log("Sprite", w, h, mode)
-  return s
+  return wrap(ss)
 end
 fake.sprites = {}
 
--- Test hooks: what the UI can do but Lua cannot ---------------------------------
+-- Test hooks: what the UI (or opening a file) can do but Lua cannot ------------
 --- A slice key on a 0-based frame (what the editor records with "Prefer slice keyframes").
 function fake.set_slice_key(slice, frame0, rect, pivot)
-  rawget(slice, "_").keys[frame0] = { bounds = rect_copy(rect), pivot = pivot and { x = pivot.x, y = pivot.y } }
+  S(slice).keys[frame0] = { bounds = rect_copy(rect), pivot = pivot and { x = pivot.x, y = pivot.y } }
 end
---- The palette of an indexed sprite: list of {r,g,b,a}, index 0 first.
+--- The palette of a sprite as a file loads it: list of {r,g,b,a}, index 0
+--- first. Like opening a file, it does not change the current palette (12).
 function fake.set_palette(sprite, colors)
-  local p = {}
+  local p = { n = #colors }
   for i, c in ipairs(colors) do
-    p[i - 1] = c
+    p[i - 1] = { c[1], c[2], c[3], c[4] or 255 }
   end
-  rawget(sprite, "_").palette = p
+  S(sprite).palette = p
 end
 function fake.undo_depth(sprite)
-  return #rawget(sprite, "_").undo
+  return #S(sprite).undo
 end
 function fake.undo_labels(sprite)
   local t = {}
-  for i, u in ipairs(rawget(sprite, "_").undo) do
+  for i, u in ipairs(S(sprite).undo) do
     t[i] = u.label
   end
   return t
 end
 
---- What Sprite:saveAs writes: the sprite as JSON (layers bottom first, cels with pixels).
-function fake.save_sprite(sprite, path)
-  local ss = rawget(sprite, "_")
-  if type(path) ~= "string" or path == "" then
-    error("fake Sprite:saveAs: no file name", 3)
+--- One frame of the sprite flattened (visible image layers, or `layers`):
+--- RGBA values, or indices for an indexed sprite.
+local function render_frame(ss, layers, fr)
+  local w, h = ss.width, ss.height
+  local indexed = ss.mode == ColorMode.INDEXED
+  local out = {}
+  for i = 1, w * h do
+    out[i] = indexed and ss.transparent or 0
   end
-  local doc = { format = "fake-aseprite/1", width = ss.width, height = ss.height, colorMode = ss.mode,
-    frames = {}, layers = {}, slices = {} }
-  for i, f in ipairs(ss.frames) do
-    doc.frames[i] = rawget(f, "_").duration
-  end
-  for i, l in ipairs(ss.layers) do
-    local ls = rawget(l, "_")
-    local ext = ls.props and ls.props["pixtween/pixtween"]
-    local entry = { name = ls.name, tween_of = ext and ext.tween_of or nil, cel_count = 0, cels = {} }
-    for _, c in ipairs(sprite_cels_sorted(ss)) do
-      local cs = rawget(c, "_")
-      if cs.layer == l then
-        local im = rawget(cs.image, "_")
-        local px = {}
-        for k = 1, #im.px do
-          px[k] = im.px[k]
+  for _, layer in ipairs(layers) do
+    for _, c in ipairs(ss.cels) do
+      if c.layer == layer and c.frame == fr then
+        local im = c.image
+        for y = 0, im.height - 1 do
+          for x = 0, im.width - 1 do
+            local dx, dy = x + c.x, y + c.y
+            if dx >= 0 and dy >= 0 and dx < w and dy < h then
+              local v = im.px[y * im.width + x + 1]
+              if indexed then
+                if v ~= ss.transparent then
+                  out[dy * w + dx + 1] = v
+                end
+              else
+                v = to_rgba(v, im.mode, ss.palette, im.transparent)
+                if pc.rgbaA(v) ~= 0 then
+                  out[dy * w + dx + 1] = v
+                end
+              end
+            end
+          end
         end
-        entry.cel_count = entry.cel_count + 1
-        entry.cels[entry.cel_count] = { frame = frame_number(cs.frame), x = cs.x, y = cs.y, w = im.width,
-          h = im.height, px = px }
       end
     end
-    doc.layers[i] = entry
   end
-  for i, sl in ipairs(ss.slices) do
-    doc.slices[i] = rawget(sl, "_").name
+  return out
+end
+
+local function visible_image_layers(ss)
+  local out = {}
+  for _, l in ipairs(all_layers(ss)) do
+    if not l.group and layer_visible(l) then
+      out[#out + 1] = l
+    end
   end
-  local f, err = io.open(path, "wb")
-  if not f then
-    error("fake Sprite:saveAs: cannot write " .. path .. ": " .. tostring(err), 3)
+  return out
+end
+
+--- What Sprite:saveAs writes (and, for any other name, what a test hook
+--- snapshots). `.aseprite`/`.ase`: the sprite as JSON (format
+--- "fake-aseprite/1", layers bottom first with their cels' pixels), so a test
+--- can read back what was saved. `.png`: one PNG per frame, `X1.png … XN.png`
+--- for several frames and no `X.png` (14). `.gif`: an animated GIF. Missing
+--- folders are made (14).
+function fake.save_sprite(sprite, path)
+  local ss = S(sprite) or sprite
+  local dir = path:match("^(.*)[/\\][^/\\]*$")
+  if dir and dir ~= "" then
+    N.mkdirs(dir)
   end
-  f:write(N.json_encode(doc))
-  f:close()
+  local ext = (path:match("%.([^./\\]*)$") or ""):lower()
+  if ext == "png" then
+    local layers = visible_image_layers(ss)
+    local title = path:sub(1, #path - 4)
+    for i, fr in ipairs(ss.frames) do
+      local px = render_frame(ss, layers, fr)
+      local st = { width = ss.width, height = ss.height, mode = ss.mode, px = px, transparent = ss.transparent }
+      local file = #ss.frames == 1 and path or (title .. i .. ".png")
+      write_png(file, st, ss.palette, ss.transparent)
+    end
+  elseif ext == "gif" then
+    local layers = visible_image_layers(ss)
+    local frames, delays = {}, {}
+    for i, fr in ipairs(ss.frames) do
+      local px = render_frame(ss, layers, fr)
+      local bytes = {}
+      for k = 1, #px do
+        local v = ss.mode == ColorMode.INDEXED and to_rgba(px[k], ColorMode.INDEXED, ss.palette, ss.transparent)
+          or px[k]
+        bytes[k] = string.char(pc.rgbaR(v), pc.rgbaG(v), pc.rgbaB(v), pc.rgbaA(v))
+      end
+      frames[i] = table.concat(bytes)
+      delays[i] = math.floor(fr.duration * 1000 + 0.5)
+    end
+    N.gif_write(path, ss.width, ss.height, frames, delays)
+  else
+    local doc = { format = "fake-aseprite/1", width = ss.width, height = ss.height, colorMode = ss.mode,
+      frames = {}, layers = {}, slices = {} }
+    for i, f in ipairs(ss.frames) do
+      doc.frames[i] = f.duration
+    end
+    for i, l in ipairs(all_layers(ss)) do
+      local ext_props = l.props and l.props["pixtween/pixtween"]
+      local entry = { name = l.name, group = l.parent and l.parent.name or nil, is_group = l.group or nil,
+        tween_of = ext_props and ext_props.tween_of or nil, cel_count = 0, cels = {} }
+      for _, c in ipairs(sprite_cels_sorted(ss)) do
+        if c.layer == l then
+          local im = c.image
+          local px = {}
+          for k = 1, #im.px do
+            px[k] = im.px[k]
+          end
+          entry.cel_count = entry.cel_count + 1
+          entry.cels[entry.cel_count] = { frame = frame_number(c.frame), x = c.x, y = c.y, w = im.width,
+            h = im.height, px = px }
+        end
+      end
+      doc.layers[i] = entry
+    end
+    for i, sl in ipairs(ss.slices) do
+      doc.slices[i] = sl.name
+    end
+    local f, err = orig_open(path, "wb")
+    if not f then
+      error("fake Sprite:saveAs: cannot write " .. path .. ": " .. tostring(err), 3)
+    end
+    f:write(json.encode(doc))
+    f:close()
+  end
   fake.saved[#fake.saved + 1] = path
   log("Sprite:saveAs", path)
 end
 fake.saved = {}
 
--- os.exit ends Aseprite (the real one works in batch mode). Here it ends the
--- script only: fake.run_script returns the exit code, nothing after it runs.
-local ExitMT = { __tostring = function(e) return "os.exit(" .. tostring(e.code) .. ")" end }
-os.exit = function(code)
-  if code == nil or code == true then
-    code = 0
-  elseif code == false then
-    code = 1
-  end
-  fake.exit_code = code
-  log("os.exit", code)
-  error(setmetatable({ code = code }, ExitMT), 0)
-end
-
 --- Runs a script as `aseprite -b ... --script path` does (app.params already
---- set); returns its exit code: 0 when it ends normally, else os.exit's code.
+--- set); returns its exit status: 0 when it ends normally, 1 when it raises
+--- an error (the real editor then exits non-zero; the message is kept in
+--- fake.errors, not in what the script printed).
 function fake.run_script(path)
   local ok, err = pcall(dofile, path)
   if ok then
     return 0
   end
-  if type(err) == "table" and getmetatable(err) == ExitMT then
-    return err.code
-  end
-  error(err, 0)
+  fake.errors[#fake.errors + 1] = tostring(err)
+  log("script error", err)
+  return 1
 end
 
 -- app.transaction / undo / redo ------------------------------------------------
@@ -900,7 +1479,7 @@ local function active_state()
   if not s then
     error("fake: no active sprite", 3)
   end
-  return rawget(s, "_")
+  return s
 end
 
 local function transaction(label, fn)
@@ -952,17 +1531,19 @@ local function redo()
   end
 end
 
--- app.fs ----------------------------------------------------------------------
+-- app.fs (16) -------------------------------------------------------------------
 local fs = { pathSeparator = "/" }
-function fs.joinPath(...)
-  local parts = {}
+local function is_sep(c) return c == "/" or c == "\\" end
+--- Each part appended with one separator unless the path so far ends with one.
+function fs.joinPath(first, ...)
+  local result = first or ""
   for _, p in ipairs({ ... }) do
-    if p ~= "" then
-      parts[#parts + 1] = p
+    if result ~= "" and not is_sep(result:sub(-1)) then
+      result = result .. "/"
     end
+    result = result .. p
   end
-  local s = table.concat(parts, "/")
-  return (s:gsub("//+", "/"))
+  return result
 end
 function fs.fileName(p) return p:match("([^/\\]*)$") end
 function fs.filePath(p) return p:match("^(.*)[/\\][^/\\]*$") or "" end
@@ -973,55 +1554,60 @@ function fs.normalizePath(p) return (p:gsub("//+", "/")) end
 function fs.isFile(p) return N.is_file(p) end
 function fs.isDirectory(p) return N.is_dir(p) end
 function fs.listFiles(p) return N.list_dir(p) end
-function fs.makeDirectory(p) return N.mkdirs(p) end
-function fs.makeAllDirectories(p) return N.mkdirs(p) end
-function fs.removeDirectory(p) return N.rmdir(p) end
-function fs.fileSize(p) local f = io.open(p, "rb"); if not f then return 0 end; local n = f:seek("end"); f:close(); return n end
+-- Making a folder that exists asks nothing; otherwise it asks to write.
+function fs.makeDirectory(p)
+  if N.is_dir(p) then
+    return true
+  end
+  if not ask_access(p, "write") then
+    error("the script doesn't have access to create the directory '" .. p .. "'", 0)
+  end
+  local parent = fs.filePath(p)
+  if parent == "" or N.is_dir(parent) then
+    N.mkdirs(p)
+  end
+  return N.is_dir(p)
+end
+function fs.makeAllDirectories(p)
+  if N.is_dir(p) then
+    return true
+  end
+  if not ask_access(p, "write") then
+    error("the script doesn't have access to create all directories '" .. p .. "'", 0)
+  end
+  N.mkdirs(p)
+  return N.is_dir(p)
+end
+-- Removes an empty folder; a file is not removed (false); a missing folder is gone already (true).
+function fs.removeDirectory(p)
+  if not N.is_dir(p) then
+    return not N.is_file(p)
+  end
+  if not ask_access(p, "write") then
+    error("the script doesn't have access to remove the directory '" .. p .. "'", 0)
+  end
+  N.remove_dir(p)
+  return not N.is_dir(p)
+end
+function fs.fileSize(p)
+  local f = orig_open(p, "rb")
+  if not f then
+    return 0
+  end
+  local n = f:seek("end")
+  f:close()
+  return n
+end
 fs.tempPath = os.getenv("TMPDIR") or "/tmp"
 fs.userConfigPath = (os.getenv("HOME") or "/tmp") .. "/.config/aseprite"
 fs.userDocsPath = os.getenv("HOME") or "/tmp"
+fs.currentPath = N.abs_path(".")
 
 -- ExportSpriteSheet, as the real one writes it (HORIZONTAL, JSON_ARRAY) ------------
-local function layer_by_name(ss, name)
-  for _, l in ipairs(ss.layers) do
-    if rawget(l, "_").name == name then
-      return l
-    end
-  end
-  return nil
+local function jesc(s)
+  return (s:gsub('[\\"]', "\\%0"))
 end
 
-local function render_frame(ss, layers, fr)
-  local w, h = ss.width, ss.height
-  local out = {}
-  for i = 1, w * h do
-    out[i] = 0
-  end
-  for _, layer in ipairs(layers) do
-    for _, c in ipairs(ss.cels) do
-      local cs = rawget(c, "_")
-      if cs.layer == layer and cs.frame == fr then
-        local im = rawget(cs.image, "_")
-        for y = 0, im.height - 1 do
-          for x = 0, im.width - 1 do
-            local dx, dy = x + cs.x, y + cs.y
-            if dx >= 0 and dy >= 0 and dx < w and dy < h then
-              local v = to_rgba(im.px[y * im.width + x + 1], im.mode, ss.palette, im.transparent)
-              if pc.rgbaA(v) ~= 0 then
-                out[dy * w + dx + 1] = v
-              end
-            end
-          end
-        end
-      end
-    end
-  end
-  return out
-end
-
-local function rect_json(r)
-  return string.format('{ "x": %d, "y": %d, "w": %d, "h": %d }', r.x, r.y, r.width, r.height)
-end
 local function rect_json_tight(r)
   return string.format('{"x": %d, "y": %d, "w": %d, "h": %d }', r.x, r.y, r.width, r.height)
 end
@@ -1040,20 +1626,27 @@ local function export_sprite_sheet(p)
     error("fake ExportSpriteSheet: pass ui=false (no dialog in batch)", 2)
   end
   local ss = active_state()
-  local layers = {}
+  -- a layer found by its plain name anywhere in the tree (11); an unknown
+  -- name exports every visible layer instead of failing (facts)
+  local layers = nil
   if p.layer and p.layer ~= "" then
-    local l = layer_by_name(ss, p.layer)
-    if not l then
-      error("fake ExportSpriteSheet: no layer " .. p.layer, 2)
-    end
-    layers = { l }
-  else
-    for _, l in ipairs(ss.layers) do
-      if rawget(l, "_").visible then
-        layers[#layers + 1] = l
+    local l = find_layer(ss, p.layer)
+    if l and not l.group then
+      layers = { l }
+    elseif l then
+      layers = {}
+      for _, x in ipairs(all_layers(ss)) do
+        local up = x.parent
+        while up and up ~= l do
+          up = up.parent
+        end
+        if up == l and not x.group then
+          layers[#layers + 1] = x
+        end
       end
     end
   end
+  layers = layers or visible_image_layers(ss)
   local w, h, n = ss.width, ss.height, #ss.frames
   local fmt = p.filenameFormat or "{title} {frame}.{extension}"
   local lines = { '{ "frames": [' }
@@ -1063,13 +1656,13 @@ local function export_sprite_sheet(p)
       :gsub("{layer}", p.layer or "")
     frames_json[#frames_json + 1] = table.concat({
       "   {",
-      string.format('    "filename": "%s",', name),
+      string.format('    "filename": "%s",', jesc(name)),
       string.format('    "frame": { "x": %d, "y": 0, "w": %d, "h": %d },', (i - 1) * w, w, h),
       '    "rotated": false,',
       '    "trimmed": false,',
       string.format('    "spriteSourceSize": { "x": 0, "y": 0, "w": %d, "h": %d },', w, h),
       string.format('    "sourceSize": { "w": %d, "h": %d },', w, h),
-      string.format('    "duration": %d', int(rawget(fr, "_").duration * 1000)),
+      string.format('    "duration": %d', math.floor(fr.duration * 1000 + 0.5)),
       "   }",
     }, "\n")
   end
@@ -1081,7 +1674,7 @@ local function export_sprite_sheet(p)
     '  "version": "' .. fake.version .. '"',
   }
   if p.textureFilename and p.textureFilename ~= "" then
-    meta[#meta + 1] = '  "image": "' .. fs.fileName(p.textureFilename) .. '"'
+    meta[#meta + 1] = '  "image": "' .. jesc(fs.fileName(p.textureFilename)) .. '"'
   end
   meta[#meta + 1] = '  "format": "' .. (ss.mode == ColorMode.INDEXED and "I8" or "RGBA8888") .. '"'
   meta[#meta + 1] = string.format('  "size": { "w": %d, "h": %d }', w * n, h)
@@ -1089,31 +1682,53 @@ local function export_sprite_sheet(p)
   if p.listTags then
     local tags = {}
     for _, t in ipairs(ss.tags) do
-      local ts = rawget(t, "_")
       tags[#tags + 1] = string.format('   { "name": "%s", "from": %d, "to": %d, "direction": "%s", "color": "#000000ff" }',
-        ts.name, frame_number(ts.from) - 1, frame_number(ts.to) - 1, DIRECTIONS[ts.dir] or "forward")
+        jesc(t.name), frame_number(t.from) - 1, frame_number(t.to) - 1, DIRECTIONS[t.dir] or "forward")
     end
     meta[#meta + 1] = '  "frameTags": [\n' .. (#tags > 0 and (table.concat(tags, ",\n") .. "\n") or "") .. "  ]"
   end
   if p.listLayers then
-    local ls = {}
+    -- each exported layer after the groups that hold it (doc_exporter)
+    local listed, seen = {}, {}
     for _, l in ipairs(layers) do
-      ls[#ls + 1] = '   { "name": "' .. rawget(l, "_").name .. '", "opacity": 255, "blendMode": "normal" }'
+      local chain = {}
+      local up = l.parent
+      while up do
+        table.insert(chain, 1, up)
+        up = up.parent
+      end
+      chain[#chain + 1] = l
+      for _, x in ipairs(chain) do
+        if not seen[x] then
+          seen[x] = true
+          listed[#listed + 1] = x
+        end
+      end
+    end
+    local ls = {}
+    for _, l in ipairs(listed) do
+      local e = '   { "name": "' .. jesc(l.name) .. '"'
+      if l.parent then
+        e = e .. ', "group": "' .. jesc(l.parent.name) .. '"'
+      end
+      if not l.group then
+        e = e .. ', "opacity": 255, "blendMode": "normal"'
+      end
+      ls[#ls + 1] = e .. " }"
     end
     meta[#meta + 1] = '  "layers": [\n' .. (#ls > 0 and (table.concat(ls, ",\n") .. "\n") or "") .. "  ]"
   end
   if p.listSlices then
     local sl = {}
     for _, s in ipairs(ss.slices) do
-      local st = rawget(s, "_")
       local frames = {}
-      for f in pairs(st.keys) do
+      for f in pairs(s.keys) do
         frames[#frames + 1] = f
       end
       table.sort(frames)
       local keys = {}
       for _, f in ipairs(frames) do
-        local k = st.keys[f]
+        local k = s.keys[f]
         local txt = string.format('{ "frame": %d, "bounds": %s', f, rect_json_tight(k.bounds))
         if k.center then
           txt = txt .. ', "center": ' .. rect_json_tight(k.center)
@@ -1123,7 +1738,7 @@ local function export_sprite_sheet(p)
         end
         keys[#keys + 1] = txt .. " }"
       end
-      sl[#sl + 1] = string.format('   { "name": "%s", "keys": [%s] }', st.name, table.concat(keys, ", "))
+      sl[#sl + 1] = string.format('   { "name": "%s", "keys": [%s] }', jesc(s.name), table.concat(keys, ", "))
     end
     meta[#meta + 1] = '  "slices": [\n' .. (#sl > 0 and (table.concat(sl, ",\n") .. "\n") or "") .. "  ]"
   end
@@ -1132,29 +1747,30 @@ local function export_sprite_sheet(p)
   lines[#lines + 1] = "}"
   local text = table.concat(lines, "\n") .. "\n"
   if p.textureFilename and p.textureFilename ~= "" then
-    local bytes = {}
+    -- the sheet PNG: 8-bit indexed with the sprite's palette for an indexed sprite (as the real one)
     local rendered = {}
     for i, fr in ipairs(ss.frames) do
       rendered[i] = render_frame(ss, layers, fr)
     end
+    local sheet = { width = w * n, height = h, px = {}, transparent = ss.transparent,
+      mode = ss.mode == ColorMode.INDEXED and ColorMode.INDEXED or ColorMode.RGB }
     for y = 0, h - 1 do
       for i = 1, n do
         local px = rendered[i]
         for x = 0, w - 1 do
-          local v = px[y * w + x + 1]
-          bytes[#bytes + 1] = string.char(pc.rgbaR(v), pc.rgbaG(v), pc.rgbaB(v), pc.rgbaA(v))
+          sheet.px[y * w * n + (i - 1) * w + x + 1] = px[y * w + x + 1]
         end
       end
     end
-    N.png_write(p.textureFilename, w * n, h, table.concat(bytes))
+    write_png(p.textureFilename, sheet, ss.palette, ss.transparent)
   end
   if p.dataFilename and p.dataFilename ~= "" then
-    local f = assert(io.open(p.dataFilename, "wb"))
+    local f = assert(orig_open(p.dataFilename, "wb"))
     f:write(text)
     f:close()
   end
+  return true
 end
-
 -- Dialog and Timer: nil / inert in batch; scriptable when fake.ui is on -------------
 local DialogMT = {}
 DialogMT.__index = function(d, k)
@@ -1274,35 +1890,64 @@ function fake.running_timers()
 end
 
 -- app.range: the timeline selection (set by tests with fake.select_layers) ------------
--- As documented: when nothing is selected, isEmpty is true and `layers` holds
--- just the active layer (and `frames` the active frame). fake.range_type sets
--- the kind of a non-empty range (RangeType.LAYERS by default).
+-- app.range: the timeline selection (08) -----------------------------------------
+-- Without a UI it is empty (its `layers` hold the active layer, `frames` the
+-- active frame) and a script can set `range.layers`; non-empty, `layers`
+-- come in creation order. Tests select layers with fake.select_layers (as a
+-- user would in the timeline) and may set fake.range_type.
 fake.selected_layers = nil
 function fake.select_layers(layers)
-  fake.selected_layers = layers
-end
-function fake.range()
-  local sel = fake.selected_layers
-  local empty = sel == nil or #sel == 0
-  local layers = {}
-  if empty then
-    layers = { fake.active_layer }
-  else
-    for i, l in ipairs(sel) do
-      layers[i] = l
-    end
+  local t = {}
+  for i, l in ipairs(layers or {}) do
+    t[i] = S(l)
   end
-  return {
-    isEmpty = empty,
-    type = empty and 0 or (fake.range_type or 1), -- RangeType.EMPTY / LAYERS (or what a test sets)
-    sprite = fake.active_sprite,
-    layers = layers,
-    frames = { fake.active_frame },
-  }
+  fake.selected_layers = t
 end
-RangeType = { EMPTY = 0, LAYERS = 1, FRAMES = 2, CELS = 4 }
+
+local function range_layers()
+  local sel = fake.selected_layers
+  if sel == nil or #sel == 0 then
+    return { fake.active_layer }, true
+  end
+  local t = {}
+  for i, l in ipairs(sel) do
+    t[i] = l
+  end
+  table.sort(t, function(a, b) return a.serial < b.serial end)
+  return t, false
+end
+
+RangeC = class("Range", {
+  isEmpty = function() local _, empty = range_layers(); return empty end,
+  type = function()
+    local _, empty = range_layers()
+    return empty and RangeType.EMPTY or (fake.range_type or RangeType.LAYERS)
+  end,
+  sprite = function() return wrap(fake.active_sprite) end,
+  layers = function() return wrap_list((range_layers())) end,
+  frames = function() return { wrap_frame(fake.active_frame) } end,
+  cels = function()
+    local out = {}
+    for _, l in ipairs((range_layers())) do
+      for _, c in ipairs(l.sprite.cels) do
+        if c.layer == l and c.frame == fake.active_frame then
+          out[#out + 1] = wrap(c)
+        end
+      end
+    end
+    return out
+  end,
+}, {
+  layers = function(_, v) fake.select_layers(v) end,
+}, {
+  clear = function() fake.selected_layers = nil end,
+}, {
+  eq = function() return true end,
+})
 
 -- app ----------------------------------------------------------------------------
+-- A plugin command runs only when its onenabled allows it (it returns false
+-- otherwise); its onclick gets no parameters (facts).
 local command = setmetatable({}, {
   __index = function(_, name)
     if name == "ExportSpriteSheet" then
@@ -1312,7 +1957,12 @@ local command = setmetatable({}, {
     if c then
       return function()
         log("command", name)
-        c.onclick() -- the real editor passes no parameters to a plugin's onclick
+        if c.onenabled and not c.onenabled() then
+          log("command disabled", name)
+          return false
+        end
+        c.onclick()
+        return true
       end
     end
     error("fake app.command." .. tostring(name) .. " is not faked", 2)
@@ -1346,43 +1996,125 @@ app = setmetatable({
 }, {
   __index = function(_, k)
     if k == "sprite" or k == "activeSprite" then
-      return fake.active_sprite
+      return wrap(fake.active_sprite)
     elseif k == "layer" or k == "activeLayer" then
-      return fake.active_layer
+      return wrap(fake.active_layer)
     elseif k == "frame" or k == "activeFrame" then
-      return fake.active_frame
+      return wrap_frame(fake.active_frame)
     elseif k == "cel" or k == "activeCel" then
-      return fake.active_layer and fake.active_layer:cel(fake.active_frame)
-    elseif k == "sprites" then
-      local t = {}
-      for i, s in ipairs(fake.sprites) do
-        t[i] = s
+      local l, f = fake.active_layer, fake.active_frame
+      if l then
+        for _, c in ipairs(l.sprite.cels) do
+          if c.layer == l and c.frame == f then
+            return wrap(c)
+          end
+        end
       end
-      return t
+      return nil
+    elseif k == "sprites" then
+      return wrap_list(fake.sprites)
     elseif k == "editor" then
       return fake.editor
     elseif k == "range" then
-      return fake.range()
+      return N.proxy({ cls = RangeC }, RangeC)
     end
     return nil
   end,
   __newindex = function(_, k, v)
     if k == "sprite" or k == "activeSprite" then
-      fake.active_sprite = v
+      fake.active_sprite = S(v)
     elseif k == "layer" or k == "activeLayer" then
-      fake.active_layer = v
+      fake.active_layer = S(v)
     elseif k == "frame" or k == "activeFrame" then
-      if type(v) == "number" then
-        v = rawget(fake.active_sprite, "_").frames[v]
-      end
-      fake.active_frame = v
+      fake.active_frame = to_frame(fake.active_sprite, v)
     else
       error("fake app." .. tostring(k) .. " cannot be set", 2)
     end
   end,
 })
 
-json = { decode = N.json_decode, encode = N.json_encode }
+-- json (json_class.cpp over json11) -----------------------------------------------
+local JSON_ESC = { ["\\"] = "\\\\", ['"'] = '\\"', ["\b"] = "\\b", ["\f"] = "\\f", ["\n"] = "\\n",
+  ["\r"] = "\\r", ["\t"] = "\\t" }
+local function json_string(s)
+  s = s:gsub('[%z\1-\31\\"]', function(c) return JSON_ESC[c] or orig_format("\\u%04x", c:byte()) end)
+  s = s:gsub("\226\128\168", "\\u2028"):gsub("\226\128\169", "\\u2029")
+  return '"' .. s .. '"'
+end
+
+--- A table is an array when its keys, in traversal order, are 1, 2, 3, ... (an empty one too).
+local function is_array_table(t)
+  local i = 0
+  for k in next, t do
+    if math.type(k) ~= "integer" then
+      return false
+    end
+    i = i + 1
+    if k ~= i then
+      return false
+    end
+  end
+  return true
+end
+
+local function json_value(v)
+  local tv = type(v)
+  if tv == "nil" then
+    return "null"
+  elseif tv == "boolean" then
+    return v and "true" or "false"
+  elseif tv == "number" then
+    return N.fmt_g17(v)
+  elseif tv == "string" then
+    return json_string(v)
+  elseif tv == "table" then
+    if is_array_table(v) then
+      local items = {}
+      for _, x in next, v do
+        items[#items + 1] = json_value(x)
+      end
+      return "[" .. table.concat(items, ", ") .. "]"
+    end
+    -- An object: a number key is turned into a string in place by Aseprite's
+    -- encoder, and the traversal then fails (09).
+    local keys, vals = {}, {}
+    for k, x in next, v do
+      if type(k) == "number" then
+        error("invalid key to 'next'", 0)
+      elseif type(k) == "string" then
+        keys[#keys + 1] = k
+        vals[k] = json_value(x)
+      end
+    end
+    table.sort(keys)
+    local items = {}
+    for i, k in ipairs(keys) do
+      items[i] = json_string(k) .. ": " .. vals[k]
+    end
+    return "{" .. table.concat(items, ", ") .. "}"
+  end
+  -- userdata (decoded JSON included) and functions inside a table: null (09)
+  return "null"
+end
+
+json = {
+  decode = function(s)
+    if type(s) ~= "string" and type(s) ~= "number" then
+      return
+    end
+    return N.json_decode(tostring(s))
+  end,
+  -- A decoded value is written as it is, a Lua table as above; anything else gives nothing.
+  encode = function(v)
+    local dumped = N.json_dump(v)
+    if dumped then
+      return dumped
+    end
+    if type(v) == "table" then
+      return json_value(v)
+    end
+  end,
+}
 
 -- Aseprite opens Lua's debug library (a script can find its own file with
 -- debug.getinfo(1, "S").source, "@/path/script.lua"); mlua's safe mode does not.
