@@ -15,44 +15,17 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a test: unwrap is the assertion
 
 use mlua::Lua;
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::path::Path;
 
 #[path = "lua_fake/native.rs"]
 mod native;
-use native::fake_lua;
-
-fn temp_dir(tag: &str) -> PathBuf {
-    static N: AtomicUsize = AtomicUsize::new(0);
-    let p = std::env::temp_dir().join(format!(
-        "pixtween-fake-{}-{}-{}",
-        tag,
-        std::process::id(),
-        N.fetch_add(1, Ordering::SeqCst)
-    ));
-    let _ = std::fs::remove_dir_all(&p);
-    std::fs::create_dir_all(&p).unwrap();
-    p
-}
+use native::{eval, exec, fake_lua, temp_dir};
 
 /// A Lua file in `dir` whose code makes the guarded calls (the prompts name it).
 fn script(dir: &Path, name: &str, code: &str) -> String {
     let p = dir.join(name);
     std::fs::write(&p, code).unwrap();
     p.to_string_lossy().into_owned()
-}
-
-fn exec(lua: &Lua, code: &str) {
-    if let Err(e) = lua.load(code).exec() {
-        panic!("Lua error in {code}: {e}");
-    }
-}
-
-fn eval<T: mlua::FromLua>(lua: &Lua, code: &str) -> T {
-    match lua.load(code).eval::<T>() {
-        Ok(v) => v,
-        Err(e) => panic!("Lua error in {code}: {e}"),
-    }
 }
 
 /// The fake in GUI mode with `answer` given to every prompt; `data.txt` exists in `dir`.

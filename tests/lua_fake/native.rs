@@ -523,3 +523,32 @@ pub fn fake_lua() -> Lua {
         .unwrap();
     lua
 }
+
+/// A fresh empty folder under the system temp dir (one per call).
+pub fn temp_dir(tag: &str) -> PathBuf {
+    static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let p = std::env::temp_dir().join(format!(
+        "pixtween-lua-{}-{}-{}",
+        tag,
+        std::process::id(),
+        N.fetch_add(1, std::sync::atomic::Ordering::SeqCst)
+    ));
+    let _ = std::fs::remove_dir_all(&p);
+    std::fs::create_dir_all(&p).unwrap();
+    p
+}
+
+/// Runs Lua code; a Lua error fails the test with the code and the error.
+pub fn exec(lua: &Lua, code: &str) {
+    if let Err(e) = lua.load(code).exec() {
+        panic!("Lua error in {code}: {e}");
+    }
+}
+
+/// Evaluates Lua code; a Lua error fails the test with the code and the error.
+pub fn eval<T: mlua::FromLua>(lua: &Lua, code: &str) -> T {
+    match lua.load(code).eval::<T>() {
+        Ok(v) => v,
+        Err(e) => panic!("Lua error in {code}: {e}"),
+    }
+}
