@@ -13,7 +13,8 @@
 -- anchor has a pose). The result is a new layer "<layer> tween" above the
 -- layer, made in one transaction, saved to `out` (never over IN unless out
 -- is IN). It prints `pixtween: done <n> frames -> OUT`, or
--- `pixtween: error: <message>` and exits with status 1 without writing `out`.
+-- `pixtween: error: <message>` and ends with a Lua error (so `aseprite -b`
+-- exits with a non-zero status) without writing `out`.
 -- `--script-param layers=lines,flats` tweens several layers together (one
 -- new layer above each, `lines=NAME|none` picks the line art); a re-run keeps
 -- the cels edited by hand on pixtween's layer unless `unlock=3,7` lets it redo
@@ -40,14 +41,14 @@ local function here()
   return nil
 end
 
-local function fail(lines)
-  if type(lines) == "string" then
-    lines = { lines }
+-- Prints the error and stops the script with a Lua error: Aseprite removes
+-- os.exit (it raises "unsupported function 'exit'"), and an error at the top
+-- of the script is what makes `aseprite -b` exit with a non-zero status.
+local function fail(message, printed)
+  if not printed then
+    print("pixtween: error: " .. message)
   end
-  for i, l in ipairs(lines) do
-    print((i == 1 and "pixtween: error: " or "pixtween: ") .. l)
-  end
-  os.exit(1)
+  error("pixtween: the tween failed (see the error above)", 0)
 end
 
 local dir = here()
@@ -67,5 +68,5 @@ if not called then
 end
 P.glue.report(ok, res)
 if not ok then
-  os.exit(1)
+  fail(nil, true)
 end

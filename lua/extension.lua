@@ -50,6 +50,30 @@ end
 ---------------------------------------------------------------------------
 -- The dialog (editor only)
 
+-- Before the first tween (until one has come back), what Aseprite is about
+-- to ask: its permission questions for the file accesses of
+-- pixtween/glue.lua, the only file of the extension that touches files.
+-- Returns true to go on.
+local function explain_permissions(r)
+  if prefs().permissions_seen then
+    return true
+  end
+  local answer = app.alert {
+    title = "pixtween: Aseprite will ask for permission",
+    text = {
+      "pixtween works through files in its job folder, " .. r .. ",",
+      "and Aseprite asks before a script uses files. It will ask whether pixtween/glue.lua may:",
+      "  - read files there (the daemon's heartbeat, the sprite sheet Aseprite exports, the frames",
+      "    the daemon sends back), and",
+      "  - write files there (the job, and renaming the job's folder to hand it to the daemon).",
+      "Tick \"Don't show this again\" (or \"Give full trust\") before Allow: otherwise Aseprite",
+      "asks again at every file. Your sprite is not touched until the frames come back.",
+    },
+    buttons = { "Continue", "Cancel" },
+  }
+  return answer == 1
+end
+
 -- The dialog's check boxes of hand-edited frames: id "keep_<source>_<frame>".
 local function keep_id(source, frame)
   return "keep_" .. source .. "_" .. frame
@@ -117,30 +141,54 @@ local function show_tween_dialog(ctx, o, info, note, edits)
       end
       local ok, err = G.submit(ctx, o)
       if not ok then
-        dlg:modify { id = "status", text = err }
+        dlg:modify { id = "status", text = err[1] }
+        if #err > 1 then
+          tell("pixtween", err)
+        end
         return
       end
       dlg:modify { id = "ok", enabled = false }
       dlg:modify { id = "status", text = P.progress.describe({ state = "queued" }) }
+      -- The Timer looks at the job folder quietly (folders only: no file is
+      -- opened, so Aseprite asks nothing at a tick), and never runs twice at
+      -- once (a question Aseprite shows while a tick reads a file lets the
+      -- next tick run inside it).
+      local busy = false
+      local function tick()
+        local st = G.poll(ctx, true)
+        if G.TERMINAL[st.state] then
+          timer:stop()
+          local n, lines = G.finish(ctx, st)
+          if n then
+            prefs().permissions_seen = true
+          elseif lines then
+            tell("pixtween", lines)
+          end
+          if st.state ~= "closed" then
+            dlg:close()
+          end
+          return
+        end
+        if st.daemon_gone then
+          dlg:modify { id = "status", text = "No daemon is running: start pixtween watch \"" .. ctx.root .. "\"" }
+        else
+          dlg:modify { id = "status", text = P.progress.describe(st) }
+        end
+      end
       timer = Timer {
         interval = 0.25,
         ontick = function()
-          local st = G.poll(ctx)
-          if G.TERMINAL[st.state] then
-            timer:stop()
-            local n, lines = G.finish(ctx, st)
-            if not n and lines then
-              tell("pixtween", lines)
-            end
-            if st.state ~= "closed" then
-              dlg:close()
-            end
+          if busy then
             return
           end
-          if st.daemon_gone then
-            dlg:modify { id = "status", text = "No daemon is running: start pixtween watch \"" .. ctx.root .. "\"" }
-          else
-            dlg:modify { id = "status", text = P.progress.describe(st) }
+          busy = true
+          local ok, err = pcall(tick)
+          busy = false
+          if not ok then
+            timer:stop()
+            G.cancel(ctx)
+            pcall(function() dlg:close() end)
+            tell("pixtween", { "pixtween stopped following the job: " .. tostring(err), "(please report it)" })
           end
         end,
       }
@@ -152,8 +200,11 @@ local function show_tween_dialog(ctx, o, info, note, edits)
     id = "cancel",
     text = "Cancel",
     onclick = function()
-      G.cancel(ctx)
+      local _, lines = G.cancel(ctx)
       dlg:close()
+      if lines then
+        tell("pixtween", lines)
+      end
     end,
   }
   dlg:show { wait = false }
@@ -193,12 +244,15 @@ local function tween_command()
   if not r then
     return tell("pixtween", "Set the job folder in pixtween: Settings.")
   end
+  if not explain_permissions(r) then
+    return
+  end
   local ctx, info = G.prepare(sprite, sources, r)
   if not ctx then
     return tell("pixtween", info)
   end
   local src = frame and frame.frameNumber or 1
-  local o, no_range = G.job_options(sprite, layer, info, src, {}, {
+  local o, no_range = G.job_options(sprite, ctx.layer, info, src, {}, {
     method = pref("method"), easing = pref("easing"), threshold = pref("threshold"),
   })
   o.to = o.to or src

@@ -170,6 +170,7 @@ const SPRITE: &str = r#"
     dot:drawPixel(0, 0, ink)
     spr:newCel(top, 2, dot, Point(0, 0))
     app.layer = body
+    app.frame = 1 -- newEmptyFrame made the last frame active; the artist is on frame 1
     local a = spr:newSlice(Rectangle(2, 5, 1, 1)); a.name = "a"
     local b = spr:newSlice(Rectangle(9, 5, 1, 1)); b.name = "b"
     fake.set_slice_key(b, 2, Rectangle(10, 4, 1, 1))
@@ -213,11 +214,15 @@ impl Editor {
         app.set("params", t).unwrap();
     }
 
-    /// Runs batch.lua as `aseprite -b ... --script batch.lua`; its exit code.
+    /// Runs batch.lua as `aseprite -b ... --script batch.lua`; its exit code
+    /// (a script that ends with a Lua error makes `aseprite -b` exit non-zero).
     fn run_batch(&self) -> i64 {
         eval(
             &self.lua,
-            &format!("return fake.run_script({:?})", batch_lua()),
+            &format!(
+                "local ok, code = pcall(fake.run_script, {:?}); return ok and code or 1",
+                batch_lua()
+            ),
         )
     }
 
@@ -691,7 +696,7 @@ fn batch_lua_finds_its_modules_from_its_own_path() {
     ]);
     let code: i64 = eval(
         &e.lua,
-        "local ok, err = pcall(load(code, '=batch')); return fake.exit_code",
+        "local ok, err = pcall(load(code, '=batch')); return ok and 0 or 1",
     );
     assert_eq!(code, 1);
     assert_eq!(

@@ -176,7 +176,18 @@ fn build_knight(lua: &Lua, shared: &Path, mode: &str) {
         end
         for i = 2, 7 do spr:newEmptyFrame(i) end
         local img = Image(spr.spec)
-        img:drawImage(src)
+        if spr.colorMode == ColorMode.INDEXED then
+          -- RGB -> indexed by the sprite's own palette (drawImage would map
+          -- through the palette last changed, which is not this one)
+          local pal, index = spr.palettes[1], {{}}
+          for i = 1, #pal - 1 do index[pal:getColor(i).rgbaPixel] = i end
+          for y = 0, src.height - 1 do for x = 0, src.width - 1 do
+            local v = src:getPixel(x, y)
+            if app.pixelColor.rgbaA(v) > 0 then img:drawPixel(x, y, index[v]) end
+          end end
+        else
+          img:drawImage(src)
+        end
         spr:newCel(body, 1, img, Point(0, 0)) -- the real knight has its one cel on frame 1
         local tag = spr:newTag(1, 7)
         tag.name = "turn"
@@ -996,6 +1007,7 @@ const SMALL_SPRITE: &str = r#"
     fake.set_slice_key(b, 2, Rectangle(3, 4, 1, 1))
     body_image = img
     sprite = spr
+    app.frame = 1 -- newEmptyFrame made the last frame active; the artist is on frame 1
 "#;
 
 fn setup_extension(root: &Path, mode: &str, ui: bool) -> Lua {
@@ -1056,11 +1068,12 @@ fn assert_imported(lua: &Lua, to: i64, layer_name: &str) {
         );
         assert_eq!(eval::<String>(lua, &code), "0,0,ink,empty", "frame {k}");
     }
-    // the source layer is untouched: one cel, the same image object and pixels
+    // the source layer is untouched: one cel with the same pixels (newCel
+    // copied body_image into it, so compare contents, not objects)
     assert_eq!(eval::<i64>(lua, "return #sprite.layers[1].cels"), 1);
     assert!(eval::<bool>(
         lua,
-        "return sprite.layers[1]:cel(1).image == body_image"
+        "return sprite.layers[1]:cel(1).image:isEqual(body_image)"
     ));
     assert!(eval::<bool>(
         lua,
@@ -1301,10 +1314,12 @@ fn dialog_submits_polls_with_a_timer_and_cancels() {
         0,
         "the job finished"
     );
+    // the Timer follows the job by its folders only (no file opened at a
+    // tick, so Aseprite asks nothing): queued, then working, then done
     assert!(
         statuses
             .iter()
-            .any(|s| s.contains("optimize:") && s.contains("/3 frames")),
+            .any(|s| s.starts_with("The daemon is tweening… (")),
         "{statuses:?}"
     );
     assert!(
@@ -1379,6 +1394,7 @@ const LAYERED_SPRITE: &str = r#"
     local b = spr:newSlice(Rectangle(3, 2, 1, 1)); b.name = "b"
     fake.set_slice_key(b, 2, Rectangle(3, 4, 1, 1))
     app.layer = flats
+    app.frame = 1 -- newEmptyFrame made the last frame active; the artist is on frame 1
     sprite = spr
 "#;
 
@@ -1425,7 +1441,8 @@ fn opaque_pixels(lua: &Lua, name: &str, k: i64) -> String {
     )
 }
 
-/// The three layers of LAYERED_SPRITE are untouched: one cel each, the same image, the same pixels.
+/// The three layers of LAYERED_SPRITE are untouched: one cel each, with the same pixels
+/// (newCel copied the image, so contents are compared, not objects).
 fn assert_layered_sources_untouched(lua: &Lua) {
     for (name, px) in [
         ("flats", "1,3 2,3 3,3"),
@@ -1437,7 +1454,7 @@ fn assert_layered_sources_untouched(lua: &Lua) {
                 lua,
                 &format!(
                     "for _, l in ipairs(sprite.layers) do if l.name == {name:?} then \
-                     return #l.cels == 1 and l:cel(1).image == src[l.name] end end return false"
+                     return #l.cels == 1 and l:cel(1).image:isEqual(src[l.name]) end end return false"
                 )
             ),
             "{name} untouched"

@@ -28,56 +28,245 @@ local function sep()
   return app.fs.pathSeparator or "/"
 end
 
-local function read_file(path)
-  local f = io.open(path, "rb")
-  if not f then
-    return nil
+---------------------------------------------------------------------------
+-- Files. Every call Aseprite guards with a permission question (io.open,
+-- os.rename, os.remove, os.execute, Image{fromFile=}, Image:saveAs,
+-- Sprite:saveAs, app.fs.makeAllDirectories, app.fs.removeDirectory) is made
+-- in this section and nowhere else in the extension: the editor asks per Lua
+-- file and per mode, so the user is asked about this one file, once for
+-- reading and once for writing (when they tick "Don't show this again").
+-- Batch mode never asks. Each call runs in a closure defined here (so the
+-- caller Aseprite sees is this file, not pcall) under pcall: a refusal is an
+-- error from io.open, Image{fromFile=}, saveAs and app.fs.make*, and
+-- nil, message, EACCES from os.rename/os.remove. A refusal is remembered in
+-- M.refusal = { mode = "read"|"write", path } for the message the user sees.
+
+local EACCES = 13
+M.refusal = nil
+
+local function refused(err)
+  return tostring(err or ""):find("have access", 1, true) ~= nil
+end
+
+-- Runs fn under pcall; returns its first result, or nil and a message (a
+-- refusal of `mode` on `path` is recorded in M.refusal).
+local function guarded(mode, path, fn)
+  local ok, v, err, code = pcall(fn)
+  if not ok then
+    if refused(v) then
+      M.refusal = { mode = mode, path = path }
+    end
+    return nil, tostring(v)
   end
-  local s = f:read("a")
-  f:close()
+  if v == nil and code == EACCES then
+    M.refusal = { mode = mode, path = path }
+  end
+  if v == nil then
+    return nil, tostring(err or "failed")
+  end
+  return v
+end
+
+local function read_file(path)
+  local f, err = guarded("read", path, function()
+    return io.open(path, "rb")
+  end)
+  if not f then
+    return nil, err
+  end
+  local ok, s = pcall(function()
+    local text = f:read("a")
+    f:close()
+    return text
+  end)
+  if not ok then
+    return nil, tostring(s)
+  end
   return s
 end
 
 local function write_file(path, text)
-  local f, err = io.open(path, "wb")
+  local f, err = guarded("write", path, function()
+    return io.open(path, "wb")
+  end)
   if not f then
     return nil, err
   end
-  f:write(text)
-  f:close()
+  local ok, werr = pcall(function()
+    f:write(text)
+    f:close()
+  end)
+  if not ok then
+    return nil, tostring(werr)
+  end
   return true
 end
 
-local function read_json(path)
-  local s = read_file(path)
-  if not s then
-    return nil
+-- Creates a folder and its parents. Aseprite asks only when the folder does
+-- not exist yet, so an existing one costs no question.
+local function make_dirs(path)
+  if app.fs.isDirectory(path) then
+    return true
   end
-  local ok, v = pcall(json.decode, s)
-  if ok and type(v) == "table" then
+  local ok, err = guarded("write", path, function()
+    return app.fs.makeAllDirectories(path)
+  end)
+  if not ok or not app.fs.isDirectory(path) then
+    return nil, err or ("could not create the folder " .. path)
+  end
+  return true
+end
+
+local function rename(from, to)
+  return guarded("write", from, function()
+    return os.rename(from, to)
+  end)
+end
+
+local function remove_file(path)
+  return guarded("write", path, function()
+    return os.remove(path)
+  end)
+end
+
+local function remove_dir(path)
+  return guarded("write", path, function()
+    return app.fs.removeDirectory(path)
+  end)
+end
+
+-- Image{fromFile=}: nil and a message when the file is missing or unreadable.
+local function load_image(path)
+  if not app.fs.isFile(path) then
+    return nil, "no file " .. path
+  end
+  return guarded("read", path, function()
+    return Image { fromFile = path }
+  end)
+end
+
+local function save_image(image, path, palette)
+  return guarded("write", path, function()
+    if palette then
+      image:saveAs { filename = path, palette = palette }
+    else
+      image:saveAs(path)
+    end
+    return true
+  end)
+end
+
+local function save_sprite(sprite, path)
+  return guarded("write", path, function()
+    sprite:saveAs(path)
+    return true
+  end)
+end
+
+local function sleep(seconds)
+  pcall(function()
+    if app.os and app.os.windows then
+      os.execute("ping -n 1 -w " .. math.floor(seconds * 1000) .. " 127.0.0.1 >NUL")
+    else
+      os.execute("sleep " .. seconds)
+    end
+  end)
+end
+
+-- What json.decode gives, as plain Lua tables. The real json.decode returns
+-- userdata for every object and array (`v.key`, `v[i]`, `#v`, ipairs over
+-- an array and pairs over an object work on it; next and the table library
+-- do not), numbers as floats: converted once, here, the pure modules work
+-- on tables. An array has #v > 0 and v[1]; anything else is an object
+-- (an empty one becomes {}).
+local function to_plain(v, depth)
+  local t = type(v)
+  if t ~= "userdata" and t ~= "table" then
     return v
   end
-  return nil
+  depth = (depth or 0) + 1
+  if depth > 64 then
+    return nil
+  end
+  local out = {}
+  if #v > 0 and v[1] ~= nil then
+    for i, x in ipairs(v) do
+      out[i] = to_plain(x, depth)
+    end
+  else
+    for k in pairs(v) do
+      out[k] = to_plain(v[k], depth)
+    end
+  end
+  return out
+end
+
+-- A JSON file as plain tables, or nil (and a message) when it is missing,
+-- unreadable or not JSON.
+local function read_json(path)
+  local s, err = read_file(path)
+  if not s then
+    return nil, err
+  end
+  local ok, v = pcall(function()
+    return to_plain(json.decode(s))
+  end)
+  if ok and v ~= nil then
+    return v
+  end
+  return nil, "not JSON: " .. path
 end
 
 -- Removes a folder this extension wrote (its files, then the folder).
 local function remove_tree(dir)
   if not app.fs.isDirectory(dir) then
-    return
+    return true
   end
   for _, name in ipairs(app.fs.listFiles(dir)) do
-    os.remove(join(dir, name))
+    local p = join(dir, name)
+    if app.fs.isDirectory(p) then
+      remove_tree(p)
+    else
+      remove_file(p)
+    end
   end
-  app.fs.removeDirectory(dir)
+  remove_dir(dir)
+  return not app.fs.isDirectory(dir)
 end
 
-local function sleep(seconds)
-  if app.os and app.os.windows then
-    os.execute("ping -n 1 -w " .. math.floor(seconds * 1000) .. " 127.0.0.1 >NUL")
+--- The lines to show when Aseprite refused a file access (M.refusal):
+--- which permission pixtween needs, and why.
+function M.refusal_lines(refusal, root)
+  local where = root and (" (" .. root .. ")") or ""
+  local lines
+  if refusal.mode == "read" then
+    lines = {
+      "Aseprite did not let pixtween read " .. tostring(refusal.path) .. ".",
+      "pixtween needs to read files in its job folder" .. where .. ": the daemon's heartbeat,",
+      "the sprite sheet Aseprite exports for the daemon, and the frames the daemon sends back.",
+    }
   else
-    os.execute("sleep " .. seconds)
+    lines = {
+      "Aseprite did not let pixtween write " .. tostring(refusal.path) .. ".",
+      "pixtween needs to write files in its job folder" .. where .. ": it hands the layer to the",
+      "daemon there (the sheet and job.json, then renaming the job's folder into new/).",
+    }
   end
+  lines[#lines + 1] = "Nothing was changed in your sprite. Tween again and answer \"Allow\" (tick"
+  lines[#lines + 1] = "\"Don't show this again\", or \"Give full trust\", to be asked only once)."
+  return lines
 end
+
+-- The lines for a failed file step: the refusal's, when Aseprite refused.
+local function file_failure(ctx_root, message)
+  local r = M.refusal
+  if r then
+    M.refusal = nil
+    return M.refusal_lines(r, ctx_root)
+  end
+  return { message }
+end
+M.file_failure = file_failure
 
 local function sprite_is_open(sprite)
   for _, s in ipairs(app.sprites) do
@@ -88,6 +277,7 @@ local function sprite_is_open(sprite)
   return false
 end
 
+--- Is a daemon serving ROOT `r`? (One read of r/daemon.json.)
 function M.daemon_alive(r)
   return P.progress.daemon_alive(read_json(join(r, "daemon.json")), os.time())
 end
@@ -107,7 +297,7 @@ M.NO_ANCHORS = {
   "1. On the source frame, put anchors on the joints that should move",
   "   (Frame > pixtween: Add anchor, or slices drawn with the Slice tool).",
   "2. On a later frame, move them to the new pose (turn on Edit > Preferences >",
-  '   Editor > "Prefer slice keyframes" first), or add a slice named NAME@F',
+  '   Guides & Slices > "Prefer slice keyframes" first), or add a slice named NAME@F',
   "   to place anchor NAME on frame F.",
 }
 
@@ -153,43 +343,91 @@ local function names_of(layers)
   return names
 end
 
--- Every layer's place in the stack, bottom = 1 (a group's layers below the group).
-local function stack_positions(layers, pos, n)
-  for _, l in ipairs(layers) do
-    if l.isGroup then
-      n = stack_positions(l.layers, pos, n)
+-- A layer's place in the stack: the stackIndex of each group from the root
+-- down to it, then its own (Aseprite objects are fresh userdata on every
+-- access, so a table keyed by a layer never finds it again: places are
+-- compared instead).
+local function stack_path(sprite, layer)
+  local path, l = {}, layer
+  for _ = 1, 64 do
+    table.insert(path, 1, l.stackIndex)
+    local parent = l.parent
+    if parent == nil or parent == sprite then
+      break
     end
-    n = n + 1
-    pos[l] = n
+    l = parent
   end
-  return n
+  return path
+end
+
+-- Is place `a` above place `b` in the stack?
+local function is_above(a, b)
+  for i = 1, math.max(#a, #b) do
+    local x, y = a[i], b[i]
+    if x == nil or y == nil then
+      return y == nil and x ~= nil
+    end
+    if x ~= y then
+      return x > y
+    end
+  end
+  return false
+end
+
+local function path_key(path)
+  return table.concat(path, "/")
 end
 
 --- `layers` sorted top first, the order of a layered job (protocol: the
 --- composite is drawn from its last layer up).
 function M.top_first(sprite, layers)
-  local pos = {}
-  stack_positions(sprite.layers, pos, 0)
-  local out = {}
+  local items = {}
   for i, l in ipairs(layers) do
-    out[i] = l
+    items[i] = { layer = l, place = stack_path(sprite, l) }
   end
-  table.sort(out, function(a, b)
-    return (pos[a] or 0) > (pos[b] or 0)
+  table.sort(items, function(a, b)
+    return is_above(a.place, b.place)
   end)
+  local out = {}
+  for i, it in ipairs(items) do
+    out[i] = it.layer
+  end
   return out
+end
+
+-- Every layer of the sprite, groups and the layers inside them (depth first).
+local function all_layers(layers, out)
+  for _, l in ipairs(layers) do
+    out[#out + 1] = l
+    if l.isGroup then
+      all_layers(l.layers, out)
+    end
+  end
+  return out
+end
+
+-- How many layers of the sprite are named `name` (the sheet export finds a
+-- layer by its name, nested or not).
+local function count_named(sprite, name)
+  local n = 0
+  for _, l in ipairs(all_layers(sprite.layers, {})) do
+    if l.name == name then
+      n = n + 1
+    end
+  end
+  return n
 end
 
 --- Checks the daemon, exports the layer (or each of a list of layers, top
 --- first: one sheet per layer, layers.lua) into ROOT/tmp/<id>/ and reads the
 --- anchors (from the first sheet: slices are sprite-wide). Returns ctx, info
 --- (anchors.from_sheet) — or nil and the lines to show.
-function M.prepare(sprite, layer_or_list, r)
-  local sources = layer_or_list
-  if type(sources) ~= "table" or sources.name ~= nil or #sources == 0 then
-    sources = { layer_or_list }
+function M.prepare(sprite, list, r)
+  M.refusal = nil
+  local sources = M.top_first(sprite, list)
+  if #sources == 0 then
+    return nil, { "select the image layer to animate" }
   end
-  sources = M.top_first(sprite, sources)
   local layered = #sources > 1
   if layered then
     local ok, err = P.layers.check(names_of(sources))
@@ -197,13 +435,25 @@ function M.prepare(sprite, layer_or_list, r)
       return nil, { err }
     end
   end
+  for _, l in ipairs(sources) do
+    if count_named(sprite, l.name) > 1 then
+      return nil, { "the sprite has " .. count_named(sprite, l.name) .. " layers named \"" .. l.name
+        .. "\": rename one of them (Aseprite's sheet export finds a layer by its name)" }
+    end
+  end
   if not M.daemon_alive(r) then
+    if M.refusal then
+      return nil, file_failure(r)
+    end
     return nil, M.no_daemon_lines(r)
   end
   local id = P.job.new_id(sources[1].name, os.time(), math.random(0, 999999))
   local ctx = { sprite = sprite, layer = sources[1], sources = sources, layered = layered, id = id, root = r,
     paths = P.paths.job_paths(r, id, sep()) }
-  app.fs.makeAllDirectories(ctx.paths.tmp)
+  local made, merr = make_dirs(ctx.paths.tmp)
+  if not made then
+    return nil, file_failure(r, "could not create the job folder " .. ctx.paths.tmp .. ": " .. tostring(merr))
+  end
   local first
   for i, l in ipairs(sources) do
     local json_name, png_name
@@ -213,8 +463,11 @@ function M.prepare(sprite, layer_or_list, r)
     export_layer(l, ctx.paths.tmp, json_name, png_name)
     local sheet = read_json(join(ctx.paths.tmp, json_name or P.job.SHEET_JSON))
     if not sheet then
+      local lines = file_failure(r, "Aseprite did not write the sprite sheet of layer \"" .. l.name .. "\" into "
+        .. ctx.paths.tmp)
       remove_tree(ctx.paths.tmp)
-      return nil, { "Aseprite did not write the sprite sheet of layer \"" .. l.name .. "\" into " .. ctx.paths.tmp }
+      M.refusal = nil
+      return nil, lines
     end
     first = first or sheet
   end
@@ -307,21 +560,48 @@ local function edited_cels(sprite, layer)
   return P.locks.edited(list), by_frame
 end
 
--- The layer each source's frames go to: the choice of import.choose_layer.
-local function choices(sprite, targets)
-  local layers = {}
-  for i, l in ipairs(sprite.layers) do
-    layers[i] = { name = l.name, ours = is_ours(l), layer = l }
+-- The layer each source's frames go to: the choice of import.choose_layer
+-- among every layer of the sprite, groups included (a source inside a group
+-- has its tween layer beside it, in the group), the source's own siblings
+-- looked at first. Returns the choices and every layer's name.
+local function choices(ctx, targets)
+  local sprite = ctx.sprite
+  local every = {}
+  for i, l in ipairs(all_layers(sprite.layers, {})) do
+    every[i] = { name = l.name, layer = l, key = path_key(stack_path(sprite, l)) }
+  end
+  local names = {}
+  for i, e in ipairs(every) do
+    names[i] = e.name
   end
   local out = {}
   for i, t in ipairs(targets) do
-    local c = P.import.choose_layer(layers, t)
+    local source = ctx.sources[i]
+    local parent = source.parent
+    local siblings = (parent and parent ~= sprite) and parent.layers or sprite.layers
+    local list, seen = {}, {}
+    for _, l in ipairs(siblings) do
+      local key = path_key(stack_path(sprite, l))
+      seen[key] = true
+      list[#list + 1] = { name = l.name, layer = l }
+    end
+    for _, e in ipairs(every) do
+      if not seen[e.key] then
+        list[#list + 1] = { name = e.name, layer = e.layer }
+      end
+    end
+    for _, e in ipairs(list) do
+      if e.name == t then
+        e.ours = is_ours(e.layer)
+      end
+    end
+    local c = P.import.choose_layer(list, t)
     if c.action == "replace" then
-      c.layer = layers[c.index].layer
+      c.layer = list[c.index].layer
     end
     out[i] = c
   end
-  return out, layers
+  return out, names
 end
 
 -- The wanted tween layer name of each source.
@@ -343,7 +623,7 @@ M.targets_of = targets_of
 --- only sources that have some.
 function M.find_edits(ctx, o)
   local out = {}
-  local cs = choices(ctx.sprite, targets_of(ctx, o))
+  local cs = choices(ctx, targets_of(ctx, o))
   for i, c in ipairs(cs) do
     if c.action == "replace" then
       local frames = edited_cels(ctx.sprite, c.layer)
@@ -364,8 +644,53 @@ function M.edits_note(ctx, edits)
   return lines
 end
 
+-- An empty image in the sprite's colour mode: every pixel transparent (for
+-- an indexed sprite its transparent index, which need not be 0, while
+-- Image(w, h, INDEXED) starts at index 0).
+local function blank_image(sprite, w, h)
+  local mode = sprite.colorMode
+  local img = Image(w, h, mode)
+  if mode == ColorMode.INDEXED then
+    local t = sprite.transparentColor
+    for y = 0, h - 1 do
+      for x = 0, w - 1 do
+        img:drawPixel(x, y, t)
+      end
+    end
+  end
+  return img
+end
+
+-- Is pixel value v transparent in the sprite's colour mode?
+local function clear_pixel(sprite, v)
+  local mode = sprite.colorMode
+  if mode == ColorMode.INDEXED then
+    return v == sprite.transparentColor
+  elseif mode == ColorMode.GRAYSCALE then
+    return app.pixelColor.grayaA(v) == 0
+  end
+  return app.pixelColor.rgbaA(v) == 0
+end
+
+-- Copies the opaque pixels of `src` (in the sprite's colour mode) onto `dst` at `pos`.
+local function copy_pixels(sprite, dst, src, pos)
+  local ox, oy = pos and pos.x or 0, pos and pos.y or 0
+  for y = 0, src.height - 1 do
+    for x = 0, src.width - 1 do
+      local dx, dy = x + ox, y + oy
+      if dx >= 0 and dy >= 0 and dx < dst.width and dy < dst.height then
+        local v = src:getPixel(x, y)
+        if not clear_pixel(sprite, v) then
+          dst:drawPixel(dx, dy, v)
+        end
+      end
+    end
+  end
+end
+
 -- Writes the kept edited cels as full-canvas PNGs into tmp/<id>/ and returns
--- the job's `locked` entries (1-based frames) and, per source, the set of locked frames.
+-- the job's `locked` entries (1-based frames) and, per source, the set of
+-- locked frames; or nil and the lines to show.
 local function write_locks(ctx, o)
   local entries, sets = {}, {}
   local from, to = P.job.int(o.from), P.job.int(o.to)
@@ -381,12 +706,12 @@ local function write_locks(ctx, o)
     for _, f in ipairs(kept) do
       local cel = e.layer:cel(f)
       local file = P.locks.file_name(f, layer_name)
-      local canvas = Image(sprite.spec)
-      canvas:drawImage(cel.image, cel.position)
-      if sprite.colorMode == ColorMode.INDEXED then
-        canvas:saveAs { filename = join(ctx.paths.tmp, file), palette = sprite.palettes[1] }
-      else
-        canvas:saveAs(join(ctx.paths.tmp, file))
+      local canvas = blank_image(sprite, sprite.width, sprite.height)
+      copy_pixels(sprite, canvas, cel.image, cel.position)
+      local palette = (sprite.colorMode == ColorMode.INDEXED) and sprite.palettes[1] or nil
+      local saved, serr = save_image(canvas, join(ctx.paths.tmp, file), palette)
+      if not saved then
+        return nil, file_failure(ctx.root, "could not write " .. join(ctx.paths.tmp, file) .. ": " .. tostring(serr))
       end
       entries[#entries + 1] = { frame = f, file = file, layer = layer_name }
       sets[e.source][f] = true
@@ -398,40 +723,65 @@ end
 --- Writes job.json into tmp/<id>/ and renames the folder into new/<id>/.
 --- `o` are the dialog's values (see job.build; for a layered ctx also
 --- `lines` = the line-art layer's name or "none"; `unticked[source][frame]`
---- = edited frames to redo). Returns true or nil, message.
+--- = edited frames to redo). Returns true or nil and the lines to show
+--- (tmp/<id>/ is then left for M.discard).
 function M.submit(ctx, o)
   if ctx.layered then
     local idx, lerr = P.layers.lines_index(names_of(ctx.sources), o.lines)
     if idx == false then
-      return nil, lerr
+      return nil, { lerr }
     end
     o.layers = P.layers.entries(#ctx.sources, idx)
   end
-  o.locked, ctx.locked = write_locks(ctx, o)
+  M.refusal = nil
+  local locked, sets = write_locks(ctx, o)
+  if not locked then
+    return nil, sets
+  end
+  o.locked, ctx.locked = locked, sets
   local job, err = P.job.build(o)
   if not job then
-    return nil, err
+    return nil, { err }
   end
-  local ok, werr = write_file(join(ctx.paths.tmp, "job.json"), json.encode(job))
+  local encoded, eerr = pcall(json.encode, job)
+  if not encoded or type(eerr) ~= "string" then
+    return nil, { "could not encode job.json (please report it): " .. tostring(eerr) }
+  end
+  local ok, werr = write_file(join(ctx.paths.tmp, "job.json"), eerr)
   if not ok then
-    return nil, "could not write job.json: " .. tostring(werr)
+    return nil, file_failure(ctx.root, "could not write job.json: " .. tostring(werr))
   end
-  app.fs.makeAllDirectories(join(ctx.root, "new"))
-  local renamed, rerr = os.rename(ctx.paths.tmp, ctx.paths.new)
+  local made, merr = make_dirs(join(ctx.root, "new"))
+  if not made then
+    return nil, file_failure(ctx.root, "could not create " .. join(ctx.root, "new") .. ": " .. tostring(merr))
+  end
+  local renamed, rerr = rename(ctx.paths.tmp, ctx.paths.new)
   if not renamed then
-    return nil, "could not move the job into " .. ctx.paths.new .. ": " .. tostring(rerr)
+    return nil, file_failure(ctx.root, "could not move the job into " .. ctx.paths.new .. ": " .. tostring(rerr))
   end
   ctx.submitted = true
+  ctx.submitted_at = os.time()
   ctx.o = o
   M.active[ctx.id] = M.active[ctx.id] or { ctx = ctx }
   return true
 end
 
 --- Cancels a job: cancel/<id> once submitted, else its tmp folder goes.
+--- Returns true, or nil and the lines to show (Aseprite refused the write).
 function M.cancel(ctx)
+  local ok, lines = true, nil
   if ctx.submitted and not ctx.finished then
-    app.fs.makeAllDirectories(ctx.paths.cancel_dir)
-    write_file(ctx.paths.cancel, "")
+    M.refusal = nil
+    local made, merr = make_dirs(ctx.paths.cancel_dir)
+    local wrote, werr = false, merr
+    if made then
+      wrote, werr = write_file(ctx.paths.cancel, "")
+    end
+    if not wrote then
+      ok = nil
+      lines = file_failure(ctx.root, "could not write " .. ctx.paths.cancel .. ": " .. tostring(werr))
+      table.insert(lines, 1, "The job could not be cancelled: the daemon finishes it, nothing is imported.")
+    end
   elseif not ctx.submitted then
     remove_tree(ctx.paths.tmp)
   end
@@ -441,23 +791,98 @@ function M.cancel(ctx)
     a.timer:stop()
   end
   M.active[ctx.id] = nil
+  return ok, lines
 end
 
 ---------------------------------------------------------------------------
 -- Import
 
-local function read_image(sprite, path)
-  local img = Image { fromFile = path }
+-- The palette index of each colour the daemon sends back, for the frames of
+-- `source` in an indexed sprite. Drawing RGB into an indexed image would map
+-- through the palette Aseprite changed last, not necessarily this sprite's,
+-- so the sprite's own palette is matched here: an exact colour among the
+-- entries the source layer uses, else an exact colour anywhere in the
+-- palette, else the nearest entry the source uses; transparent pixels get
+-- the sprite's transparent index. Returns function(rgba) -> index.
+local function palette_mapper(sprite, source)
+  local pc = app.pixelColor
+  local t = sprite.transparentColor
+  local used = {}
+  for _, cel in ipairs(source.cels) do
+    local img = cel.image
+    for y = 0, img.height - 1 do
+      for x = 0, img.width - 1 do
+        used[img:getPixel(x, y)] = true
+      end
+    end
+  end
+  local pal = sprite.palettes[1]
+  local exact_used, exact_any, near_used, near_any = {}, {}, {}, {}
+  for i = 0, #pal - 1 do
+    local c = pal:getColor(i)
+    if i ~= t and c.alpha > 0 then
+      local key = pc.rgba(c.red, c.green, c.blue, c.alpha)
+      local entry = { i = i, r = c.red, g = c.green, b = c.blue }
+      if used[i] then
+        exact_used[key] = exact_used[key] or i
+        near_used[#near_used + 1] = entry
+      end
+      exact_any[key] = exact_any[key] or i
+      near_any[#near_any + 1] = entry
+    end
+  end
+  local memo = {}
+  return function(v)
+    if pc.rgbaA(v) == 0 then
+      return t
+    end
+    local i = exact_used[v] or exact_any[v] or memo[v]
+    if i then
+      return i
+    end
+    local r, g, b = pc.rgbaR(v), pc.rgbaG(v), pc.rgbaB(v)
+    local best, dist = t, math.huge
+    for _, e in ipairs(#near_used > 0 and near_used or near_any) do
+      local d = (e.r - r) ^ 2 + (e.g - g) ^ 2 + (e.b - b) ^ 2
+      if d < dist then
+        best, dist = e.i, d
+      end
+    end
+    memo[v] = best
+    return best
+  end
+end
+
+-- A frame the daemon wrote (RGBA PNG), in the sprite's colour mode; `map`
+-- is the source's palette_mapper for an indexed sprite. Returns the image,
+-- or nil and a message.
+local function read_image(sprite, path, map)
+  local img, err = load_image(path)
   if not img then
-    return nil
+    return nil, err
   end
-  if img.colorMode ~= sprite.colorMode then
-    -- back to the sprite's colour mode (indexed or grayscale)
-    local conv = Image(img.width, img.height, sprite.colorMode)
-    conv:drawImage(img)
-    img = conv
+  local mode = sprite.colorMode
+  if img.colorMode == mode or img.colorMode ~= ColorMode.RGB then
+    return img
   end
-  return img
+  local pc = app.pixelColor
+  local out = blank_image(sprite, img.width, img.height)
+  for y = 0, img.height - 1 do
+    for x = 0, img.width - 1 do
+      local v = img:getPixel(x, y)
+      local a = pc.rgbaA(v)
+      if a > 0 then
+        if mode == ColorMode.INDEXED then
+          out:drawPixel(x, y, map(v))
+        else
+          local r, g, b = pc.rgbaR(v), pc.rgbaG(v), pc.rgbaB(v)
+          local k = (r == g and g == b) and r or ((r * 299 + g * 587 + b * 114 + 500) // 1000)
+          out:drawPixel(x, y, pc.graya(k, a))
+        end
+      end
+    end
+  end
+  return out
 end
 
 -- Puts one source's frames on its tween layer: a new layer above the source,
@@ -486,8 +911,10 @@ local function place(ctx, source, choice, cels, images, locked)
   else
     layer = sprite:newLayer()
     layer.name = choice.name
-    if source.parent ~= sprite then
-      layer.parent = source.parent
+    -- right above the source, inside the source's group if it is in one
+    local parent = source.parent
+    if parent ~= nil and parent ~= sprite then
+      layer.parent = parent
     end
     layer.stackIndex = source.stackIndex + 1
   end
@@ -513,7 +940,11 @@ end
 function M.import_result(ctx)
   local sprite = ctx.sprite
   local frames = sprite.frames
-  local result = read_json(join(ctx.paths.done, "result.json"))
+  M.refusal = nil
+  local result, rerr = read_json(join(ctx.paths.done, "result.json"))
+  if not result and M.refusal then
+    return nil, file_failure(ctx.root)
+  end
   local o = { frame_count = #frames, last_duration = frames[#frames].duration }
   local plan, err
   local per_source = {}
@@ -541,16 +972,18 @@ function M.import_result(ctx)
   local images = {}
   for i, cels in ipairs(per_source) do
     images[i] = {}
+    local map = (sprite.colorMode == ColorMode.INDEXED) and palette_mapper(sprite, ctx.sources[i]) or nil
     for k, c in ipairs(cels) do
-      local img = read_image(sprite, join(ctx.paths.done, c.file))
+      local path = join(ctx.paths.done, c.file)
+      local img, ierr = read_image(sprite, path, map)
       if not img then
-        return nil, { "could not read " .. join(ctx.paths.done, c.file) }
+        return nil, file_failure(ctx.root, "could not read " .. path .. ": " .. tostring(ierr))
       end
       images[i][k] = img
     end
   end
   local targets = targets_of(ctx, ctx.o)
-  local cs, layers = choices(sprite, targets)
+  local cs, names = choices(ctx, targets)
   local replacing = {}
   for _, c in ipairs(cs) do
     if c.action == "replace" then
@@ -565,10 +998,6 @@ function M.import_result(ctx)
       buttons = { "Replace", "Keep both" },
     }
     if answer ~= 1 then
-      local names = {}
-      for i, l in ipairs(layers) do
-        names[i] = l.name
-      end
       for i, c in ipairs(cs) do
         if c.action == "replace" then
           cs[i] = { action = "create", name = P.import.unique_name(names, c.name) }
@@ -582,6 +1011,7 @@ function M.import_result(ctx)
   end
   local label = ctx.layered and ("pixtween: tween " .. #ctx.sources .. " layers") or ("pixtween: tween " .. ctx.layer.name)
   local made = {}
+  local frame_before = app.frame and app.frame.frameNumber
   app.transaction(label, function()
     for _ = 1, plan.add_frames do
       local f = sprite:newEmptyFrame(#sprite.frames + 1)
@@ -594,24 +1024,55 @@ function M.import_result(ctx)
   end)
   ctx.layer_name = made[1]
   ctx.layer_names = made
-  -- keep the artist on the layer they tweened, so running again replaces the tween
+  -- keep the artist on the layer and frame they tweened from (newEmptyFrame
+  -- makes the new frame active), so running again replaces the tween
   pcall(function() app.layer = ctx.layer end)
+  if frame_before then
+    pcall(function() app.frame = sprite.frames[frame_before] end)
+  end
   return #per_source[1]
 end
 
 ---------------------------------------------------------------------------
 -- Following a job
 
---- Where the job is now (progress.job_state, plus "closed" and daemon_gone).
-function M.poll(ctx)
+-- Seconds a job may wait in new/ before a quiet poll reads daemon.json (once).
+M.QUIET_DAEMON_CHECK = 10
+
+local function job_io(reads)
+  return {
+    is_dir = app.fs.isDirectory,
+    read_json = reads and read_json or function()
+      return nil
+    end,
+    join = join,
+  }
+end
+
+--- Where the job is now (progress.job_state, plus "closed", daemon_gone
+--- and, quiet, `elapsed` seconds since the job was submitted). A `quiet`
+--- poll (the dialog's Timer, four times a second) looks at the folders
+--- only, with app.fs.isDirectory, which asks no permission: it never reads
+--- progress.json, reads error.json once when the job has failed, and reads
+--- daemon.json at most once per job (when it has waited in new/ for
+--- QUIET_DAEMON_CHECK s), so a user who lets each file access through one at
+--- a time is not asked at every tick. Otherwise (batch mode, where Aseprite
+--- never asks) it reads progress.json and daemon.json at every poll.
+function M.poll(ctx, quiet)
   if not sprite_is_open(ctx.sprite) then
     return { state = "closed" }
   end
-  local st = P.progress.job_state({
-    is_dir = app.fs.isDirectory,
-    read_json = read_json,
-    join = join,
-  }, ctx.paths)
+  M.refusal = nil
+  local st = P.progress.job_state(job_io(not quiet), ctx.paths)
+  if quiet and st.state == "failed" then
+    st = P.progress.job_state(job_io(true), ctx.paths)
+    if M.refusal then
+      st.refused = file_failure(ctx.root)
+    end
+  end
+  if quiet then
+    st.elapsed = os.time() - (ctx.submitted_at or os.time())
+  end
   -- A job between two folders (a daemon renaming it) is not lost yet: allow 2 s.
   if st.state == "missing" then
     ctx.missing_since = ctx.missing_since or os.time()
@@ -621,7 +1082,17 @@ function M.poll(ctx)
   else
     ctx.missing_since = nil
   end
-  if st.state == "queued" or st.state == "running" then
+  if quiet then
+    if st.state == "queued" then
+      ctx.queued_since = ctx.queued_since or os.time()
+      if not ctx.daemon_checked and os.time() - ctx.queued_since >= M.QUIET_DAEMON_CHECK then
+        ctx.daemon_checked = true
+        ctx.daemon_gone = not M.daemon_alive(ctx.root) and not M.refusal
+        M.refusal = nil
+      end
+      st.daemon_gone = ctx.daemon_gone
+    end
+  elseif st.state == "queued" or st.state == "running" then
     if not M.daemon_alive(ctx.root) then
       st.daemon_gone = true
     end
@@ -643,6 +1114,9 @@ function M.finish(ctx, st)
   if st.state == "done" then
     return M.import_result(ctx)
   elseif st.state == "failed" then
+    if st.refused then
+      return nil, st.refused
+    end
     local lines = { "the daemon could not tween layer " .. ctx.layer.name .. ": " .. tostring(st.message) }
     if st.field then
       lines[#lines + 1] = "(in " .. tostring(st.field) .. ")"
@@ -868,7 +1342,7 @@ function M.batch(params, opts)
   local ok, serr = M.submit(ctx, job_o)
   if not ok then
     M.discard(ctx)
-    return nil, { serr }
+    return nil, serr
   end
   local n, lines = M.wait(ctx, o.timeout or defaults.timeout or M.DEFAULTS.timeout)
   if not n then
@@ -882,7 +1356,7 @@ function M.batch(params, opts)
     return true, "done " .. n .. " frames -> " .. (#made > 1 and "layers " or "layer ") .. table.concat(made, ", ")
       .. " (not saved: no out parameter)"
   end
-  local saved, err = pcall(function() sprite:saveAs(o.out) end)
+  local saved, err = save_sprite(sprite, o.out)
   if not saved or not app.fs.isFile(o.out) then
     return nil, { "could not save " .. o.out .. (saved and "" or (": " .. tostring(err))) }
   end

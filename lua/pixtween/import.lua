@@ -16,6 +16,16 @@ local M = {}
 M.RESULT_FORMAT = "pixtween/1-result"
 M.PROPERTY_KEY = "pixtween/pixtween" -- publisher/name, as Aseprite's properties require
 
+-- A whole number (a float from json.decode or tonumber included) as an
+-- integer, else nil. Not math.tointeger: Aseprite's Lua floors with it
+-- (math.tointeger(1.5) is 1 there), so 1.5 would pass as 1.
+local function whole(v)
+  if type(v) ~= "number" or v ~= v or v == math.huge or v == -math.huge or v ~= math.floor(v) then
+    return nil
+  end
+  return math.floor(v)
+end
+
 -- A plain file name inside the job folder: no separators, no "..", not hidden.
 local function plain(name)
   return type(name) == "string" and name ~= "" and not name:find("[/\\:]") and name:sub(1, 1) ~= "."
@@ -31,9 +41,20 @@ function M.plan(result, o)
   if type(result.frames) ~= "table" or #result.frames == 0 then
     return nil, "the daemon produced no frames"
   end
+  -- the canvas offset of a padded request: every frame is drawn that far
+  -- from the sprite's origin
+  local ox, oy = 0, 0
+  local off = result.offset
+  if off ~= nil then
+    ox = type(off) == "table" and whole(off.x) or nil
+    oy = type(off) == "table" and whole(off.y) or nil
+    if not ox or not oy then
+      return nil, "result.json: offset is not {\"x\": whole number, \"y\": whole number}"
+    end
+  end
   local cels, seen, last = {}, {}, 0
   for i, f in ipairs(result.frames) do
-    local n = type(f.frame) == "number" and math.tointeger(f.frame) or nil
+    local n = type(f) == "table" and whole(f.frame) or nil
     if not n or n < 0 then
       return nil, "result.json: frames[" .. (i - 1) .. "].frame is not a frame number"
     end
@@ -44,10 +65,6 @@ function M.plan(result, o)
       return nil, "result.json: frame " .. n .. " is listed twice"
     end
     seen[n] = true
-    local ox, oy = 0, 0
-    if type(result.offset) == "table" then
-      ox, oy = math.tointeger(result.offset.x) or 0, math.tointeger(result.offset.y) or 0
-    end
     cels[#cels + 1] = { frame = n + 1, file = f.file, x = -ox, y = -oy }
     if n + 1 > last then
       last = n + 1
@@ -56,7 +73,7 @@ function M.plan(result, o)
   table.sort(cels, function(a, b)
     return a.frame < b.frame
   end)
-  local count = math.tointeger(o.frame_count) or 0
+  local count = whole(o.frame_count) or 0
   return {
     add_frames = math.max(0, last - count),
     new_duration = o.last_duration,
@@ -94,7 +111,7 @@ function M.plan_layers(result, o, names)
       if not dir or not plain(dir) or not plain(base) then
         return nil, "result.json: layer " .. name .. " file " .. tostring(file) .. " is not a file in the job folder"
       end
-      file_of[math.tointeger(f.frame) + 1] = file
+      file_of[whole(f.frame) + 1] = file
     end
     local cels = {}
     for i, c in ipairs(plan.cels) do

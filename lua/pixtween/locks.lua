@@ -188,7 +188,9 @@ function M.parse_frames(text)
     return set
   end
   for part in tostring(text):gmatch("[^,]+") do
-    local n = math.tointeger(tonumber(part:match("^%s*(.-)%s*$")))
+    -- not math.tointeger: it floors in Aseprite's Lua, 1.5 would pass as 1
+    local v = tonumber(part:match("^%s*(.-)%s*$"))
+    local n = (v and v == v and v ~= math.huge and v == math.floor(v)) and math.floor(v) or nil
     if not n or n < 1 then
       return nil, "parameter unlock must list frame numbers from 1, e.g. 3,7 (got \"" .. tostring(text) .. "\")"
     end

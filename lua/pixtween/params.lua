@@ -60,8 +60,11 @@ function M.get(params, name)
   return v
 end
 
+-- A frame number from 1 ("3"; not "1.5", "0", "x"). Not math.tointeger,
+-- which floors in Aseprite's Lua (math.tointeger(1.5) is 1 there).
 local function frame_number(text)
-  local n = math.tointeger(tonumber(text:match("^%s*(.-)%s*$")))
+  local v = tonumber(text:match("^%s*(.-)%s*$"))
+  local n = (v and v == v and v ~= math.huge and v == math.floor(v)) and math.floor(v) or nil
   if n and n >= 1 then
     return n
   end

@@ -10,6 +10,17 @@ local M = {}
 
 M.STALE_AFTER = 5
 
+-- A whole number (a float from json.decode or tonumber included) as an
+-- integer, else nil. Not math.tointeger: Aseprite's Lua floors with it
+-- (math.tointeger(1.5) is 1 there), so 1.5 would pass as 1.
+local function whole(v)
+  if type(v) ~= "number" or v ~= v or v == math.huge or v == -math.huge or v ~= math.floor(v) then
+    return nil
+  end
+  return math.floor(v)
+end
+
+
 local function days_from_civil(y, m, d)
   y = (m <= 2) and (y - 1) or y
   local era = (y >= 0 and y or y - 399) // 400
@@ -119,10 +130,14 @@ function M.describe(st)
   if st.state == "queued" then
     return "Waiting for the daemon to pick up the job…"
   elseif st.state == "running" then
-    local done, total = math.tointeger(st.frames_done), math.tointeger(st.frames_total)
+    local done, total = whole(st.frames_done), whole(st.frames_total)
     local stage = st.stage or "working"
     if done and total and total > 0 then
       return string.format("%s: %d/%d frames", stage, done, total)
+    end
+    local secs = whole(st.elapsed)
+    if not st.stage and secs then
+      return "The daemon is tweening… (" .. secs .. " s)"
     end
     return stage .. "…"
   elseif st.state == "done" then
