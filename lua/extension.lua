@@ -141,9 +141,13 @@ local function show_tween_dialog(ctx, o, info, note, edits)
       end
       local ok, err = G.submit(ctx, o)
       if not ok then
-        dlg:modify { id = "status", text = err[1] }
         if #err > 1 then
+          -- a file step failed (Aseprite refused a write): close the dialog,
+          -- which removes what this tween wrote, and say why
+          dlg:close()
           tell("pixtween", err)
+        else
+          dlg:modify { id = "status", text = err[1] }
         end
         return
       end

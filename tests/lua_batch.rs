@@ -487,6 +487,7 @@ fn bad_parameters_are_refused_before_anything_is_exported() {
     fake_heartbeat(&root.0);
     let r = root.0.to_string_lossy().into_owned();
     let out = root.s("OUT.aseprite");
+    let anim = root.s("anim.png");
     let cases: Vec<(Vec<(&str, &str)>, &str)> = vec![
         (
             vec![("root", &r), ("layer", "body")],
@@ -580,6 +581,36 @@ fn bad_parameters_are_refused_before_anything_is_exported() {
             vec![("root", &r), ("layer", "body"), ("out", "OUT")],
             "parameter out must name a file with an extension",
         ),
+        // Aseprite's Lua floors with math.tointeger (transcript 13): 1.5 is
+        // no frame number, not frame 1
+        (
+            vec![
+                ("root", &r),
+                ("layer", "body"),
+                ("out", &out),
+                ("from", "1.5"),
+            ],
+            "parameter from must be a frame number from 1 (got \"1.5\")",
+        ),
+        (
+            vec![
+                ("root", &r),
+                ("layer", "body"),
+                ("out", &out),
+                ("unlock", "2.5"),
+            ],
+            "parameter unlock must list frame numbers from 1",
+        ),
+        // saved as .png a sprite of 3 frames is anim1.png..anim3.png and no
+        // anim.png (transcript 14), and the tween layer would be flattened
+        (
+            vec![
+                ("root", &r),
+                ("layer", "body"),
+                ("out", &anim),
+            ],
+            "parameter out must be an .aseprite or .ase file, e.g. OUT.aseprite (got",
+        ),
     ];
     for (params, want) in &cases {
         let e = Editor::open(params);
@@ -592,6 +623,11 @@ fn bad_parameters_are_refused_before_anything_is_exported() {
         e.assert_untouched();
         assert!(!Path::new(&out).exists());
     }
+    assert!(
+        !dir_entries(&root.0).iter().any(|f| f.starts_with("anim")),
+        "{:?}",
+        dir_entries(&root.0)
+    );
     assert!(dir_entries(&root.p("tmp")).is_empty());
     assert!(
         dir_entries(&root.p("new")).is_empty(),

@@ -2335,3 +2335,487 @@ fn lua_package_json_version_equals_cargo_toml_version() {
     assert_eq!(manifest["version"], version);
     assert_eq!(version, env!("CARGO_PKG_VERSION"));
 }
+
+// ---------------------------------------------------------------------------
+// The real editor's rules (issue 14): each test below failed under the
+// corrected fake with the extension as it was before the fix it names.
+
+/// The pure modules under Aseprite's Lua number rules (the fake's
+/// `math.tointeger` floors, transcript 13): a fraction is no frame number.
+#[test]
+fn pure_modules_refuse_fractions_under_the_editors_number_rules() {
+    let lua = fake_lua();
+    let path = format!("{}/?.lua", lua_dir().display());
+    run(
+        &lua,
+        &format!(
+            r#"
+        package.path = {path:?} .. ';' .. package.path
+        assert(math.tointeger(1.5) == 1, "the fake floors as the editor does")
+        local params = require "pixtween.params"
+        local locks = require "pixtween.locks"
+        local import = require "pixtween.import"
+        local progress = require "pixtween.progress"
+        local o, err = params.read({{ from = "1.5" }}, {{}})
+        assert(o == nil and err:find("parameter from must be a frame number from 1 (got \"1.5\")", 1, true), tostring(err))
+        local s, uerr = locks.parse_frames("3,2.5")
+        assert(s == nil and uerr:find("parameter unlock must list frame numbers", 1, true), tostring(uerr))
+        assert(params.read({{ from = "2", to = "3.0" }}, {{}}).to == 3, "3.0 is a whole number")
+        local plan, perr = import.plan({{ format = "pixtween/1-result",
+          frames = {{ {{ frame = 0.5, file = "frame_0000.png" }} }} }}, {{ frame_count = 3 }})
+        assert(plan == nil and perr:find("frames[0].frame is not a frame number", 1, true), tostring(perr))
+        local bad_off = import.plan({{ format = "pixtween/1-result", offset = {{ x = 1.5, y = 0 }},
+          frames = {{ {{ frame = 0, file = "frame_0000.png" }} }} }}, {{ frame_count = 3 }})
+        assert(bad_off == nil, "a fractional offset is refused, not floored")
+        assert(progress.describe({{ state = "running", stage = "mesh", frames_done = 2.0, frames_total = 6.0 }})
+          == "mesh: 2/6 frames")
+        assert(progress.describe({{ state = "running", elapsed = 12 }}) == "The daemon is tweening… (12 s)")
+    "#
+        ),
+    );
+}
+
+/// `result.json` decoded by the real json.decode is userdata: its `offset`
+/// must still place every cel (it was dropped by a `type(v) == "table"` test).
+#[test]
+fn the_import_reads_result_json_through_the_userdata_json_decode() {
+    let root = temp_dir("offset");
+    let lua = setup_extension(&root, "RGB", false);
+    let done = root.join("done/job-offset");
+    std::fs::create_dir_all(&done).unwrap();
+    let mut frames = Vec::new();
+    for i in 0..3u32 {
+        let img = image::RgbaImage::from_fn(10, 8, |x, y| {
+            if (x, y) == (3 + i, 3) {
+                image::Rgba([20, 12, 28, 255])
+            } else {
+                image::Rgba([0, 0, 0, 0])
+            }
+        });
+        let name = format!("frame_{i:04}.png");
+        img.save(done.join(&name)).unwrap();
+        frames.push(serde_json::json!({"frame": i, "file": name, "keyframe": i == 0}));
+    }
+    let result = serde_json::json!({"format": "pixtween/1-result", "frames": frames,
+        "offset": {"x": 2, "y": 1}});
+    std::fs::write(done.join("result.json"), result.to_string()).unwrap();
+    run(
+        &lua,
+        &format!(
+            r#"
+        assert(type(json.decode('{{"a": 1}}')) == "userdata", "the fake decodes to userdata")
+        local P = dofile({dir:?} .. "/pixtween/load.lua")({dir:?})
+        local body = sprite.layers[1]
+        local ctx = {{ sprite = sprite, layer = body, sources = {{ body }}, layered = false, id = "job-offset",
+          root = {root:?}, paths = P.paths.job_paths({root:?}, "job-offset", "/"), o = {{ target = "body tween" }} }}
+        local n, lines = P.glue.import_result(ctx)
+        assert(n == 3, table.concat(lines or {{}}, " / "))
+    "#,
+            dir = lua_dir().to_string_lossy(),
+            root = root.to_string_lossy()
+        ),
+    );
+    // the frame's pixel (3 + k, 3) drawn 2 left and 1 up of the canvas origin
+    for k in 1..=3i64 {
+        assert_eq!(
+            eval::<String>(
+                &lua,
+                &format!("local c = sprite.layers[2]:cel({k}); return c.position.x .. ',' .. c.position.y")
+            ),
+            "-2,-1",
+            "frame {k}"
+        );
+        assert_eq!(opaque_pixels(&lua, "body tween", k), format!("{},2", k));
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// Layers are sorted by their place in the stack, not through a table keyed
+/// by layer (API objects are fresh userdata, transcript 07), and
+/// `app.range.layers` comes in creation order (08): the job still lists its
+/// layers top first when the stack order is not the creation order.
+#[test]
+fn a_layered_job_goes_top_first_when_the_stack_is_not_the_creation_order() {
+    let root = temp_dir("e2e-order");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_layered(&root, false);
+    // flats (created first) moved to the top: shade | Line art | flats;
+    // shade and Line art selected, the range lists them shade first
+    run(&lua, "sprite.layers[1].stackIndex = 3");
+    assert_eq!(layer_names(&lua), "shade|Line art|flats");
+    run(
+        &lua,
+        "local l = sprite.layers; fake.select_layers({ l[2], l[1] }); app.command.PixtweenTween()",
+    );
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 1, "{seen:?} {:?}", out_lines(&lua));
+    assert_eq!(
+        out_lines(&lua).last().unwrap(),
+        "pixtween: done 3 frames -> layers \"Line art tween\", \"shade tween\" (not saved: no out parameter)"
+    );
+    assert_eq!(
+        layer_names(&lua),
+        "shade|shade tween|Line art|Line art tween|flats"
+    );
+    let done = dir_entries(&root.join("done"));
+    let job_dir = root.join("done").join(&done[0]);
+    for (i, name) in ["Line art", "shade"].iter().enumerate() {
+        let sheet: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(job_dir.join(format!("layer_{}.json", i + 1))).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(sheet["meta"]["layers"][0]["name"], *name, "layer_{}", i + 1);
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// SMALL_SPRITE's `body` inside a group `grp`, under a layer `arm` of the
+/// same group, with a layer `top` at the root (transcript 11's calls).
+const GROUPED: &str = r#"
+    local g = sprite:newGroup()
+    g.name = "grp"
+    local body = sprite.layers[1]
+    body.parent = g
+    local arm = sprite:newLayer()
+    arm.name = "arm"
+    arm.parent = g
+    local top = sprite:newLayer()
+    top.name = "top"
+    app.layer = body
+    function tree(layers)
+      local t = {}
+      for i, l in ipairs(layers or sprite.layers) do
+        t[i] = l.name .. (l.isGroup and ("[" .. tree(l.layers) .. "]") or "")
+      end
+      return table.concat(t, "|")
+    end
+"#;
+
+/// A layer inside a group: its tween layer goes right above it inside the
+/// group, and a second run replaces that layer (the layers pixtween looks at
+/// are the whole tree, not the root's).
+#[test]
+fn a_layer_in_a_group_gets_one_tween_layer_beside_it_replaced_on_a_rerun() {
+    let root = temp_dir("e2e-group");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_extension(&root, "RGB", false);
+    run(&lua, GROUPED);
+    assert_eq!(eval::<String>(&lua, "return tree()"), "grp[body|arm]|top");
+    run(&lua, "app.command.PixtweenTween()");
+    assert_eq!(
+        out_lines(&lua).last().unwrap(),
+        "pixtween: done 3 frames -> layer \"body tween\" (not saved: no out parameter)"
+    );
+    assert_eq!(
+        eval::<String>(&lua, "return tree()"),
+        "grp[body|body tween|arm]|top"
+    );
+    run(&lua, "app.params.pixtween_to = '4'; app.command.PixtweenTween()");
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 2, "{seen:?} {:?}", out_lines(&lua));
+    assert_eq!(
+        eval::<String>(&lua, "return tree()"),
+        "grp[body|body tween|arm]|top",
+        "{:?}",
+        out_lines(&lua)
+    );
+    assert_eq!(
+        eval::<i64>(&lua, "return #sprite.layers[1].layers[2].cels"),
+        4,
+        "the second run's frames"
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// An indexed sprite whose transparent index is not 0, with another sprite's
+/// palette changed last (drawImage RGB -> indexed would map through that one,
+/// transcript 12): the tween layer holds only palette entries the source
+/// layer uses, and the sprite's transparent index everywhere else.
+#[test]
+fn an_indexed_tween_uses_only_the_source_layers_palette_entries() {
+    let root = temp_dir("e2e-indexed");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = fake_lua();
+    run(
+        &lua,
+        r#"
+        local spr = Sprite(8, 6, ColorMode.INDEXED)
+        spr.layers[1].name = "body"
+        local pal = spr.palettes[1]
+        pal:resize(6)
+        pal:setColor(0, Color(90, 90, 90, 255))   -- opaque: index 0 is not transparent here
+        pal:setColor(1, Color(20, 12, 28, 255))   -- the body's ink
+        pal:setColor(2, Color(200, 80, 40, 255))
+        pal:setColor(3, Color(0, 0, 0, 0))        -- the transparent index
+        pal:setColor(4, Color(20, 12, 28, 255))   -- the ink again: unused by the body
+        pal:setColor(5, Color(21, 12, 28, 255))
+        spr.transparentColor = 3
+        local img = Image(spr.spec)
+        for y = 0, 5 do for x = 0, 7 do img:drawPixel(x, y, 3) end end
+        for x = 1, 3 do img:drawPixel(x, 2, 1) end
+        spr:newCel(spr.layers[1], 1, img, Point(0, 0))
+        spr:newEmptyFrame(2)
+        spr:newEmptyFrame(3)
+        local a = spr:newSlice(Rectangle(1, 2, 1, 1)); a.name = "a"
+        local b = spr:newSlice(Rectangle(3, 2, 1, 1)); b.name = "b"
+        fake.set_slice_key(b, 2, Rectangle(3, 4, 1, 1))
+        -- another sprite's palette, changed last: its index 2 is the ink
+        local other = Sprite(2, 2, ColorMode.INDEXED)
+        local op = other.palettes[1]
+        op:resize(3)
+        op:setColor(0, Color(0, 0, 0, 0))
+        op:setColor(1, Color(255, 255, 255, 255))
+        op:setColor(2, Color(20, 12, 28, 255))
+        app.sprite = spr
+        app.layer = spr.layers[1]
+        app.frame = 1
+        sprite = spr
+    "#,
+    );
+    run(
+        &lua,
+        &format!(
+            "app.params.pixtween_root = {:?}; fake.load_extension({:?}); app.command.PixtweenTween()",
+            root.to_string_lossy(),
+            lua_dir().to_string_lossy()
+        ),
+    );
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 1, "{seen:?} {:?}", out_lines(&lua));
+    for k in 1..=3i64 {
+        let got: String = eval(
+            &lua,
+            &format!(
+                r#"
+            local c = sprite.layers[2]:cel({k})
+            assert(c.image.colorMode == ColorMode.INDEXED)
+            local t = {{}}
+            for y = 0, 5 do for x = 0, 7 do
+              local v = c.image:getPixel(x - c.position.x, y - c.position.y)
+              if x - c.position.x < 0 or y - c.position.y < 0 or x - c.position.x >= c.image.width
+                or y - c.position.y >= c.image.height then v = 3 end
+              if v ~= 3 then t[#t + 1] = x .. "," .. y .. "=" .. v end
+            end end
+            return table.concat(t, " ")
+        "#
+            ),
+        );
+        let want: Vec<String> = (1..=3).map(|x| format!("{},2=1", x + k - 1)).collect();
+        assert_eq!(got, want.join(" "), "frame {k}: only index 1 (the body's ink), 3 elsewhere");
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// A command whose onenabled is false does not run at all when called as
+/// app.command.X() (it returns false): with no sprite open the command says
+/// nothing; batch.lua does not go through it and says why.
+#[test]
+fn the_tween_command_without_a_sprite_does_not_run() {
+    let root = temp_dir("nosprite");
+    let lua = fake_lua();
+    run(
+        &lua,
+        &format!(
+            "app.params.pixtween_root = {:?}; fake.load_extension({:?}); ran = app.command.PixtweenTween()",
+            root.to_string_lossy(),
+            lua_dir().to_string_lossy()
+        ),
+    );
+    assert!(!eval::<bool>(&lua, "return ran"));
+    assert!(out_lines(&lua).is_empty(), "{:?}", out_lines(&lua));
+    run(
+        &lua,
+        &format!(
+            "app.params = {{ root = {:?}, layer = 'body', out = {:?} }}; code = fake.run_script({:?})",
+            root.to_string_lossy(),
+            root.join("OUT.aseprite").to_string_lossy(),
+            lua_dir().join("batch.lua").to_string_lossy()
+        ),
+    );
+    assert_eq!(eval::<i64>(&lua, "return code"), 1);
+    assert!(
+        out_lines(&lua)[0].starts_with("pixtween: error: no sprite is open"),
+        "{:?}",
+        out_lines(&lua)
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+// ---------------------------------------------------------------------------
+// Permissions in the editor (GUI mode): the fake asks `fake.on_permission`
+// per Lua file and per mode, as security.cpp does.
+
+/// The prompts shown so far: "mode script path" per prompt, with the
+/// script's last two path parts, the path's last one (a job folder as `<job>`).
+fn prompts(lua: &Lua) -> Vec<String> {
+    eval(
+        lua,
+        r#"local t = {} for i, p in ipairs(fake.prompts) do
+             local name = p.path:match("[^/\\]+$"):gsub("^ase%-.*", "<job>")
+             t[i] = p.mode .. " " .. p.script:match("[^/\\]+/[^/\\]+$") .. " " .. name
+           end return t"#,
+    )
+}
+
+/// The GUI tween of SMALL_SPRITE through the dialog, answering every
+/// permission prompt with `answer` (see the fake): the prompts shown before
+/// the dialog, when Tween is pressed, while the Timer follows the job, and
+/// when the frames come back.
+fn gui_tween_prompts(lua: &Lua, answer: &str) -> [Vec<String>; 4] {
+    run(
+        lua,
+        &format!(
+            "fake.prompts = {{}}; fake.on_permission = function() return {answer:?} end
+             app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]"
+        ),
+    );
+    let before = prompts(lua);
+    run(lua, "dlg:press('ok')");
+    let submit = prompts(lua)[before.len()..].to_vec();
+    let mut ticking = Vec::new();
+    for _ in 0..2000 {
+        let n = prompts(lua).len();
+        run(lua, "fake.tick()");
+        let now = prompts(lua);
+        if eval::<i64>(lua, "return fake.running_timers()") == 0 {
+            return [before, submit, ticking, now[n..].to_vec()];
+        }
+        ticking.extend_from_slice(&now[n..]);
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    panic!("the job did not finish: {ticking:?}");
+}
+
+#[test]
+fn a_user_who_allows_each_call_sees_nine_prompts_all_for_glue_lua_none_while_waiting() {
+    let root = temp_dir("perm-allow");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(20));
+    let lua = setup_extension(&root, "RGB", true);
+    let [before, submit, ticking, finish] = gui_tween_prompts(&lua, "allow");
+    // before the first prompt, a notice of what Aseprite will ask
+    let log: Vec<String> = eval(&lua, "return fake.log");
+    let notice = log.iter().position(|l| l.starts_with("alert")).unwrap();
+    let first = log
+        .iter()
+        .position(|l| l.starts_with("permission prompt"))
+        .unwrap();
+    assert!(notice < first, "the notice comes first");
+    let alert: String = eval(&lua, "return fake.alerts[1]");
+    for w in [
+        "read files there",
+        "write files there",
+        "renaming",
+        "Don't show this again",
+        "Give full trust",
+    ] {
+        assert!(alert.contains(w), "{w:?} in {alert}");
+    }
+    // the daemon's heartbeat, making tmp/<id>/, the exported sheet
+    assert_eq!(
+        before,
+        [
+            "read pixtween/glue.lua daemon.json",
+            "write pixtween/glue.lua <job>",
+            "read pixtween/glue.lua sheet.json"
+        ]
+    );
+    // job.json, renaming tmp/<id> into new/<id> (new/ exists: no question)
+    assert_eq!(
+        submit,
+        [
+            "write pixtween/glue.lua job.json",
+            "write pixtween/glue.lua <job>"
+        ]
+    );
+    assert!(ticking.is_empty(), "no prompt while the Timer polls: {ticking:?}");
+    assert_eq!(
+        finish,
+        [
+            "read pixtween/glue.lua result.json",
+            "read pixtween/glue.lua frame_0000.png",
+            "read pixtween/glue.lua frame_0001.png",
+            "read pixtween/glue.lua frame_0002.png"
+        ]
+    );
+    assert_imported(&lua, 3, "body tween");
+    // the notice is not shown again once a tween has come back
+    let alerts = eval::<i64>(&lua, "return #fake.alerts");
+    let [b2, s2, t2, f2] = gui_tween_prompts(&lua, "allow");
+    assert_eq!(b2.len() + s2.len() + t2.len() + f2.len(), 9);
+    assert!(t2.is_empty());
+    let alerts2: Vec<String> = eval(&lua, "return fake.alerts");
+    assert!(
+        alerts2[alerts as usize..].iter().all(|a| !a.contains("Don't show this again")),
+        "{alerts2:?}"
+    );
+    daemon.stop();
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn dont_show_again_means_one_read_and_one_write_question_and_full_trust_one() {
+    let root = temp_dir("perm-always");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(5));
+    let lua = setup_extension(&root, "RGB", true);
+    let all = gui_tween_prompts(&lua, "always").concat();
+    assert_eq!(
+        all.iter().map(|p| p.split(' ').take(2).collect::<Vec<_>>().join(" ")).collect::<Vec<_>>(),
+        ["read pixtween/glue.lua", "write pixtween/glue.lua"],
+        "{all:?}"
+    );
+    assert_imported(&lua, 3, "body tween");
+    // remembered: the next tween asks nothing
+    assert!(gui_tween_prompts(&lua, "always").concat().is_empty());
+    let lua = setup_extension(&root, "RGB", true);
+    let all = gui_tween_prompts(&lua, "trust").concat();
+    assert_eq!(all.len(), 1, "{all:?}");
+    assert_imported(&lua, 3, "body tween");
+    daemon.stop();
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// A refusal: a clear message naming the permission and why, no Lua error,
+/// the sprite untouched and nothing left in the job folder.
+#[test]
+fn a_refusal_says_which_permission_and_why_and_leaves_the_job_folder_clean() {
+    let root = temp_dir("perm-deny");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(5));
+    for (rule, want) in [
+        ("return 'deny'", "Aseprite did not let pixtween read "),
+        (
+            "return p.mode == 'read' and 'always' or 'deny'",
+            "Aseprite did not let pixtween write ",
+        ),
+        (
+            "return p.path:match('job%.json$') and 'deny' or 'allow'",
+            "Aseprite did not let pixtween write ",
+        ),
+    ] {
+        let lua = setup_extension(&root, "RGB", true);
+        run(
+            &lua,
+            &format!(
+                "fake.on_permission = function(p) {rule} end
+                 app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]
+                 if dlg and rawget(dlg, '_shown') then dlg:press('ok') end"
+            ),
+        );
+        let alerts: Vec<String> = eval(&lua, "return fake.alerts");
+        let last = alerts.last().unwrap();
+        assert!(last.starts_with(want), "{rule}: {alerts:?}");
+        for w in ["job folder", "Give full trust", "Don't show this again"] {
+            assert!(last.contains(w), "{w:?} in {last}");
+        }
+        assert!(
+            !last.contains("traceback") && !last.contains(".lua:"),
+            "no Lua error shown: {last}"
+        );
+        assert_eq!(eval::<i64>(&lua, "return #sprite.layers"), 1, "{rule}");
+        assert_eq!(eval::<i64>(&lua, "return fake.running_timers()"), 0);
+        assert!(dir_entries(&root.join("tmp")).is_empty(), "{rule}: {:?}", dir_entries(&root.join("tmp")));
+        assert!(dir_entries(&root.join("new")).is_empty(), "{rule}");
+    }
+    let seen = daemon.stop();
+    assert!(seen.is_empty(), "no job reached the daemon: {seen:?}");
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -138,6 +138,13 @@ function M.read(params, opts)
     return nil, "parameter out must name a file with an extension Aseprite saves, e.g. OUT.aseprite (got \""
       .. o.out .. "\")"
   end
+  -- The tween is a new layer: only Aseprite's own format keeps it. (Saved as
+  -- X.png, a sprite of several frames becomes X1.png ... XN.png and no X.png.)
+  local ext = o.out and o.out:match("%.([%w]+)$")
+  if ext and ext:lower() ~= "aseprite" and ext:lower() ~= "ase" then
+    return nil, "parameter out must be an .aseprite or .ase file, e.g. OUT.aseprite (got \"" .. o.out
+      .. "\"): the tween is a new layer, which only Aseprite's own format keeps (export frames from it afterwards)"
+  end
   return o
 end
 
