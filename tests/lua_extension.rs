@@ -2819,3 +2819,71 @@ fn a_refusal_says_which_permission_and_why_and_leaves_the_job_folder_clean() {
     assert!(seen.is_empty(), "no job reached the daemon: {seen:?}");
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// A job nobody picks up: the quiet Timer reads the heartbeat once, after
+/// the job has waited QUIET_DAEMON_CHECK (10) seconds in new/, says that no
+/// daemon runs, and asks nothing more while it keeps waiting.
+#[test]
+fn a_job_nobody_picks_up_costs_one_heartbeat_read_and_says_so() {
+    let root = temp_dir("perm-nodaemon");
+    for d in ["tmp", "new", "cur", "done", "failed", "cancel"] {
+        std::fs::create_dir_all(root.join(d)).unwrap();
+    }
+    let beat = serde_json::json!({"pid": 1, "version": "0.1.0", "started": rfc3339_now(), "beat": rfc3339_now()});
+    std::fs::write(root.join("daemon.json"), beat.to_string()).unwrap();
+    let lua = setup_extension(&root, "RGB", true);
+    run(
+        &lua,
+        "fake.on_permission = function() return 'allow' end
+         app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]; dlg:press('ok')
+         fake.tick(); fake.tick()",
+    );
+    assert_eq!(dir_entries(&root.join("new")).len(), 1, "submitted");
+    let asked = prompts(&lua).len();
+    assert_eq!(
+        eval::<String>(&lua, "return dlg:text('status')"),
+        "Waiting for the daemon to pick up the job…"
+    );
+    // eleven seconds later (the heartbeat is then stale too)
+    run(
+        &lua,
+        "local real = os.time; os.time = function(t) return t and real(t) or real() + 11 end
+         for _ = 1, 5 do fake.tick() end",
+    );
+    let later = prompts(&lua)[asked..].to_vec();
+    assert_eq!(later, ["read pixtween/glue.lua daemon.json"]);
+    assert_eq!(
+        eval::<String>(&lua, "return dlg:text('status')"),
+        format!("No daemon is running: start pixtween watch \"{}\"", root.to_string_lossy())
+    );
+    assert_eq!(eval::<i64>(&lua, "return fake.running_timers()"), 1, "still waiting");
+    run(&lua, "dlg:press('cancel')");
+    assert_eq!(eval::<i64>(&lua, "return fake.running_timers()"), 0);
+    assert_eq!(dir_entries(&root.join("cancel")).len(), 1);
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// Aseprite's sheet export finds a layer by its name, nested or not (11), and
+/// exports every visible layer for a name it does not find: two layers of one
+/// name anywhere in the tree are refused before anything is exported.
+#[test]
+fn two_layers_of_one_name_in_the_tree_are_refused_before_the_export() {
+    let root = temp_dir("dupname");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_extension(&root, "RGB", false);
+    run(
+        &lua,
+        "local g = sprite:newGroup(); g.name = 'grp'
+         local other = sprite:newLayer(); other.name = 'body'; other.parent = g
+         app.layer = sprite.layers[1]
+         app.command.PixtweenTween()",
+    );
+    let seen = daemon.stop();
+    assert!(seen.is_empty(), "{seen:?}");
+    assert_eq!(
+        out_lines(&lua)[0],
+        "pixtween: error: the sprite has 2 layers named \"body\": rename one of them (Aseprite's sheet export finds a layer by its name)"
+    );
+    assert!(dir_entries(&root.join("tmp")).is_empty());
+    let _ = std::fs::remove_dir_all(&root);
+}

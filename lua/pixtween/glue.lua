@@ -1209,7 +1209,8 @@ local function frame_of(f)
 end
 
 --- The image layers selected in the timeline (app.range.layers of a layer
---- or cel range); with no range, or a range of frames (which spans every
+--- or cel range; Aseprite lists them in creation order, so callers sort them
+--- with M.top_first); with no range, or a range of frames (which spans every
 --- layer), the active layer.
 function M.selected_layers()
   local out = {}
