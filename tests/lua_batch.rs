@@ -604,11 +604,7 @@ fn bad_parameters_are_refused_before_anything_is_exported() {
         // saved as .png a sprite of 3 frames is anim1.png..anim3.png and no
         // anim.png (transcript 14), and the tween layer would be flattened
         (
-            vec![
-                ("root", &r),
-                ("layer", "body"),
-                ("out", &anim),
-            ],
+            vec![("root", &r), ("layer", "body"), ("out", &anim)],
             "parameter out must be an .aseprite or .ase file, e.g. OUT.aseprite (got",
         ),
     ];

@@ -2420,7 +2420,9 @@ fn the_import_reads_result_json_through_the_userdata_json_decode() {
         assert_eq!(
             eval::<String>(
                 &lua,
-                &format!("local c = sprite.layers[2]:cel({k}); return c.position.x .. ',' .. c.position.y")
+                &format!(
+                    "local c = sprite.layers[2]:cel({k}); return c.position.x .. ',' .. c.position.y"
+                )
             ),
             "-2,-1",
             "frame {k}"
@@ -2510,7 +2512,10 @@ fn a_layer_in_a_group_gets_one_tween_layer_beside_it_replaced_on_a_rerun() {
         eval::<String>(&lua, "return tree()"),
         "grp[body|body tween|arm]|top"
     );
-    run(&lua, "app.params.pixtween_to = '4'; app.command.PixtweenTween()");
+    run(
+        &lua,
+        "app.params.pixtween_to = '4'; app.command.PixtweenTween()",
+    );
     let seen = daemon.stop();
     assert_eq!(seen.len(), 2, "{seen:?} {:?}", out_lines(&lua));
     assert_eq!(
@@ -2601,7 +2606,11 @@ fn an_indexed_tween_uses_only_the_source_layers_palette_entries() {
             ),
         );
         let want: Vec<String> = (1..=3).map(|x| format!("{},2=1", x + k - 1)).collect();
-        assert_eq!(got, want.join(" "), "frame {k}: only index 1 (the body's ink), 3 elsewhere");
+        assert_eq!(
+            got,
+            want.join(" "),
+            "frame {k}: only index 1 (the body's ink), 3 elsewhere"
+        );
     }
     let _ = std::fs::remove_dir_all(&root);
 }
@@ -2727,7 +2736,10 @@ fn a_user_who_allows_each_call_sees_nine_prompts_all_for_glue_lua_none_while_wai
             "write pixtween/glue.lua <job>"
         ]
     );
-    assert!(ticking.is_empty(), "no prompt while the Timer polls: {ticking:?}");
+    assert!(
+        ticking.is_empty(),
+        "no prompt while the Timer polls: {ticking:?}"
+    );
     assert_eq!(
         finish,
         [
@@ -2745,7 +2757,9 @@ fn a_user_who_allows_each_call_sees_nine_prompts_all_for_glue_lua_none_while_wai
     assert!(t2.is_empty());
     let alerts2: Vec<String> = eval(&lua, "return fake.alerts");
     assert!(
-        alerts2[alerts as usize..].iter().all(|a| !a.contains("Don't show this again")),
+        alerts2[alerts as usize..]
+            .iter()
+            .all(|a| !a.contains("Don't show this again")),
         "{alerts2:?}"
     );
     daemon.stop();
@@ -2759,7 +2773,9 @@ fn dont_show_again_means_one_read_and_one_write_question_and_full_trust_one() {
     let lua = setup_extension(&root, "RGB", true);
     let all = gui_tween_prompts(&lua, "always").concat();
     assert_eq!(
-        all.iter().map(|p| p.split(' ').take(2).collect::<Vec<_>>().join(" ")).collect::<Vec<_>>(),
+        all.iter()
+            .map(|p| p.split(' ').take(2).collect::<Vec<_>>().join(" "))
+            .collect::<Vec<_>>(),
         ["read pixtween/glue.lua", "write pixtween/glue.lua"],
         "{all:?}"
     );
@@ -2812,7 +2828,11 @@ fn a_refusal_says_which_permission_and_why_and_leaves_the_job_folder_clean() {
         );
         assert_eq!(eval::<i64>(&lua, "return #sprite.layers"), 1, "{rule}");
         assert_eq!(eval::<i64>(&lua, "return fake.running_timers()"), 0);
-        assert!(dir_entries(&root.join("tmp")).is_empty(), "{rule}: {:?}", dir_entries(&root.join("tmp")));
+        assert!(
+            dir_entries(&root.join("tmp")).is_empty(),
+            "{rule}: {:?}",
+            dir_entries(&root.join("tmp"))
+        );
         assert!(dir_entries(&root.join("new")).is_empty(), "{rule}");
     }
     let seen = daemon.stop();
@@ -2854,9 +2874,16 @@ fn a_job_nobody_picks_up_costs_one_heartbeat_read_and_says_so() {
     assert_eq!(later, ["read pixtween/glue.lua daemon.json"]);
     assert_eq!(
         eval::<String>(&lua, "return dlg:text('status')"),
-        format!("No daemon is running: start pixtween watch \"{}\"", root.to_string_lossy())
+        format!(
+            "No daemon is running: start pixtween watch \"{}\"",
+            root.to_string_lossy()
+        )
     );
-    assert_eq!(eval::<i64>(&lua, "return fake.running_timers()"), 1, "still waiting");
+    assert_eq!(
+        eval::<i64>(&lua, "return fake.running_timers()"),
+        1,
+        "still waiting"
+    );
     run(&lua, "dlg:press('cancel')");
     assert_eq!(eval::<i64>(&lua, "return fake.running_timers()"), 0);
     assert_eq!(dir_entries(&root.join("cancel")).len(), 1);

@@ -185,8 +185,20 @@ const API_FILES: [&str; 4] = [
 
 /// Names a pure module must not use: the Aseprite API and `json`.
 const API_NAMES: [&str; 14] = [
-    "app", "json", "Image", "Sprite", "Dialog", "Timer", "Color", "Point", "Rectangle", "Size",
-    "ImageSpec", "ColorMode", "RangeType", "SpriteSheetType",
+    "app",
+    "json",
+    "Image",
+    "Sprite",
+    "Dialog",
+    "Timer",
+    "Color",
+    "Point",
+    "Rectangle",
+    "Size",
+    "ImageSpec",
+    "ColorMode",
+    "RangeType",
+    "SpriteSheetType",
 ];
 
 /// Calls Aseprite guards with a permission prompt.
