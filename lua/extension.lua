@@ -4,7 +4,7 @@
 -- which tweens pixel art without breaking its outlines (Kuo, Yang, Chu 2016,
 -- "Feature-Aware Pixel Art Animation"). The extension exports the active layer
 -- with Aseprite's own sprite-sheet export (anchors are slices), drops a
--- `pixtween/1-aseprite` job into ROOT/new/<id>/, follows ROOT/cur/<id>/progress.json
+-- `pixtween/1-aseprite` job into ROOT/new/<id>/, follows it from folder to folder
 -- and imports ROOT/done/<id>/ as a new layer in one undo step. Those steps are
 -- pixtween/glue.lua, shared with batch.lua; the decisions live in pure modules
 -- under pixtween/ (tested under plain Lua). This file holds the commands and
@@ -65,7 +65,8 @@ local function explain_permissions(r)
       "and Aseprite asks before a script uses files. It will ask whether pixtween/glue.lua may:",
       "  - read files there (the daemon's heartbeat, the sprite sheet Aseprite exports, the frames",
       "    the daemon sends back), and",
-      "  - write files there (the job, and renaming the job's folder to hand it to the daemon).",
+      "  - write files there (the job, the frames you edited by hand, and renaming the job's",
+      "    folder to hand it to the daemon).",
       "Tick \"Don't show this again\" (or \"Give full trust\") before Allow: otherwise Aseprite",
       "asks again at every file. Your sprite is not touched until the frames come back.",
     },

@@ -249,7 +249,7 @@ function M.refusal_lines(refusal, root)
     lines = {
       "Aseprite did not let pixtween write " .. tostring(refusal.path) .. ".",
       "pixtween needs to write files in its job folder" .. where .. ": it hands the layer to the",
-      "daemon there (the sheet and job.json, then renaming the job's folder into new/).",
+      "daemon there (a folder in tmp/ with job.json, then renaming that folder into new/).",
     }
   end
   lines[#lines + 1] = "Nothing was changed in your sprite. Tween again and answer \"Allow\" (tick"
