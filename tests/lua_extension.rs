@@ -2841,8 +2841,9 @@ fn a_refusal_says_which_permission_and_why_and_leaves_the_job_folder_clean() {
 }
 
 /// A job nobody picks up: the quiet Timer reads the heartbeat once, after
-/// the job has waited QUIET_DAEMON_CHECK (10) seconds in new/, says that no
-/// daemon runs, and asks nothing more while it keeps waiting.
+/// the job has waited 10 s in new/ (QUIET_DAEMON_CHECK), says that no daemon
+/// runs, and asks nothing more while it keeps waiting; once more after 30 s
+/// in cur/ (a daemon that claimed the job and died).
 #[test]
 fn a_job_nobody_picks_up_costs_one_heartbeat_read_and_says_so() {
     let root = temp_dir("perm-nodaemon");
@@ -2883,6 +2884,29 @@ fn a_job_nobody_picks_up_costs_one_heartbeat_read_and_says_so() {
         eval::<i64>(&lua, "return fake.running_timers()"),
         1,
         "still waiting"
+    );
+    // a daemon claims the job and dies: one more read, 30 s into cur/
+    let id = dir_entries(&root.join("new")).remove(0);
+    std::fs::rename(root.join("new").join(&id), root.join("cur").join(&id)).unwrap();
+    run(&lua, "fake.tick()");
+    let status: String = eval(&lua, "return dlg:text('status')");
+    assert!(status.starts_with("The daemon is tweening… ("), "{status}");
+    let asked = prompts(&lua).len();
+    run(
+        &lua,
+        "local t = os.time; os.time = function(x) return x and t(x) or t() + 31 end
+         for _ = 1, 5 do fake.tick() end",
+    );
+    assert_eq!(
+        prompts(&lua)[asked..].to_vec(),
+        ["read pixtween/glue.lua daemon.json"]
+    );
+    assert_eq!(
+        eval::<String>(&lua, "return dlg:text('status')"),
+        format!(
+            "No daemon is running: start pixtween watch \"{}\"",
+            root.to_string_lossy()
+        )
     );
     run(&lua, "dlg:press('cancel')");
     assert_eq!(eval::<i64>(&lua, "return fake.running_timers()"), 0);

@@ -1036,8 +1036,9 @@ end
 ---------------------------------------------------------------------------
 -- Following a job
 
--- Seconds a job may wait in new/ before a quiet poll reads daemon.json (once).
-M.QUIET_DAEMON_CHECK = 10
+-- Seconds a job may wait in new/ (or be worked on in cur/) before a quiet
+-- poll reads daemon.json, once for each of the two.
+M.QUIET_DAEMON_CHECK = { queued = 10, running = 30 }
 
 local function job_io(reads)
   return {
@@ -1054,10 +1055,11 @@ end
 --- poll (the dialog's Timer, four times a second) looks at the folders
 --- only, with app.fs.isDirectory, which asks no permission: it never reads
 --- progress.json, reads error.json once when the job has failed, and reads
---- daemon.json at most once per job (when it has waited in new/ for
---- QUIET_DAEMON_CHECK s), so a user who lets each file access through one at
---- a time is not asked at every tick. Otherwise (batch mode, where Aseprite
---- never asks) it reads progress.json and daemon.json at every poll.
+--- daemon.json at most twice per job (once when it has waited in new/, once
+--- when it has been in cur/, for QUIET_DAEMON_CHECK s), so a user who lets
+--- each file access through one at a time is not asked at every tick.
+--- Otherwise (batch mode, where Aseprite never asks) it reads progress.json
+--- and daemon.json at every poll.
 function M.poll(ctx, quiet)
   if not sprite_is_open(ctx.sprite) then
     return { state = "closed" }
@@ -1083,10 +1085,16 @@ function M.poll(ctx, quiet)
     ctx.missing_since = nil
   end
   if quiet then
-    if st.state == "queued" then
-      ctx.queued_since = ctx.queued_since or os.time()
-      if not ctx.daemon_checked and os.time() - ctx.queued_since >= M.QUIET_DAEMON_CHECK then
-        ctx.daemon_checked = true
+    if st.state ~= ctx.last_state then
+      ctx.last_state, ctx.daemon_gone = st.state, nil
+    end
+    local wait = M.QUIET_DAEMON_CHECK[st.state]
+    if wait then
+      ctx.since = ctx.since or {}
+      ctx.checked = ctx.checked or {}
+      ctx.since[st.state] = ctx.since[st.state] or os.time()
+      if not ctx.checked[st.state] and os.time() - ctx.since[st.state] >= wait then
+        ctx.checked[st.state] = true
         ctx.daemon_gone = not M.daemon_alive(ctx.root) and not M.refusal
         M.refusal = nil
       end
