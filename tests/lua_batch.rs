@@ -219,10 +219,7 @@ impl Editor {
     fn run_batch(&self) -> i64 {
         eval(
             &self.lua,
-            &format!(
-                "local ok, code = pcall(fake.run_script, {:?}); return ok and code or 1",
-                batch_lua()
-            ),
+            &format!("return fake.run_script({:?})", batch_lua()),
         )
     }
 
@@ -611,6 +608,13 @@ fn bad_parameters_are_refused_before_anything_is_exported() {
     for (params, want) in &cases {
         let e = Editor::open(params);
         assert_eq!(e.run_batch(), 1, "{params:?}: {:?}", e.out());
+        // it ended with error(msg, 0), not with os.exit (which Aseprite removes)
+        let errors: Vec<String> = eval(&e.lua, "return fake.errors");
+        assert_eq!(
+            errors,
+            ["pixtween: the tween failed (see the error above)"],
+            "{params:?}"
+        );
         let lines = e.out();
         assert!(
             lines[0].starts_with("pixtween: error: ") && lines[0].contains(want),
