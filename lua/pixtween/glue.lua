@@ -646,10 +646,12 @@ end
 
 -- An empty image in the sprite's colour mode: every pixel transparent (for
 -- an indexed sprite its transparent index, which need not be 0, while
--- Image(w, h, INDEXED) starts at index 0).
+-- Image(w, h, INDEXED) starts at index 0). Its spec carries the sprite's
+-- transparent colour too (what Image:saveAs writes as transparent), and
+-- every pixel is set, whatever the image starts with.
 local function blank_image(sprite, w, h)
   local mode = sprite.colorMode
-  local img = Image(w, h, mode)
+  local img = Image(ImageSpec { width = w, height = h, colorMode = mode, transparentColor = sprite.transparentColor })
   if mode == ColorMode.INDEXED then
     local t = sprite.transparentColor
     for y = 0, h - 1 do
