@@ -2938,3 +2938,143 @@ fn two_layers_of_one_name_in_the_tree_are_refused_before_the_export() {
     assert!(dir_entries(&root.join("tmp")).is_empty());
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// The check the real editor will be held to, with the real daemon: the
+/// knight of `../shared/aseprite/` in indexed colour, its layer `body` inside
+/// a group, tweened twice by `app.command.PixtweenTween()` in batch mode. One
+/// "body tween" layer, inside the group right above `body`, replaced by the
+/// second run; every frame is the frame of the equivalent `twin.json`
+/// request, drawn only with palette entries `body` uses (and the sprite's
+/// transparent index, here not 0).
+#[test]
+fn the_indexed_knight_in_a_group_tweened_twice_gives_the_twin_requests_frames() {
+    let Some(shared) = shared_aseprite() else {
+        println!("skipped: ../shared/aseprite is absent");
+        return;
+    };
+    let twin = temp_dir("twin").join("frames");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_pixtween"))
+        .arg("tween")
+        .arg(shared.join("twin.json"))
+        .arg("--out")
+        .arg(&twin)
+        .stdout(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let root = temp_dir("e2e-knight-group");
+    let _daemon = RealDaemon::start(&root);
+    let lua = fake_lua();
+    build_knight(&lua, &shared, "INDEXED");
+    run(
+        &lua,
+        &format!(
+            r#"
+        sprite = knight
+        -- index 0 is a colour here: the transparent index is the last one
+        local pal = sprite.palettes[1]
+        local n = #pal
+        pal:resize(n + 1)
+        pal:setColor(n, Color(0, 0, 0, 0))
+        pal:setColor(0, Color(255, 0, 255, 255))
+        local body = sprite.layers[1]
+        local img = body:cel(1).image
+        for y = 0, img.height - 1 do for x = 0, img.width - 1 do
+          if img:getPixel(x, y) == 0 then img:drawPixel(x, y, n) end
+        end end
+        sprite.transparentColor = n
+        sprite:newCel(body, 1, img, Point(0, 0))
+        local g = sprite:newGroup()
+        g.name = "grp"
+        body.parent = g
+        app.layer = body
+        app.frame = 1
+        app.params = {{ pixtween_root = {root:?}, pixtween_easing = "linear", pixtween_timeout = "120" }}
+        fake.load_extension({dir:?})
+        app.command.PixtweenTween()
+        app.command.PixtweenTween()
+        function tree(layers)
+          local t = {{}}
+          for i, l in ipairs(layers or sprite.layers) do
+            t[i] = l.name .. (l.isGroup and ("[" .. tree(l.layers) .. "]") or "")
+          end
+          return table.concat(t, "|")
+        end
+        "#,
+            root = root.to_string_lossy(),
+            dir = lua_dir().to_string_lossy()
+        ),
+    );
+    let out = out_lines(&lua);
+    assert_eq!(out.len(), 2, "{out:?}");
+    assert!(
+        out.iter().all(|l| l
+            == "pixtween: done 7 frames -> layer \"body tween\" (not saved: no out parameter)"),
+        "{out:?}"
+    );
+    assert_eq!(
+        eval::<String>(&lua, "return tree()"),
+        "grp[body|body tween]"
+    );
+    // the palette entries body uses, and the transparent index
+    let used: Vec<i64> = eval(
+        &lua,
+        r#"local seen, t = {}, {}
+           local img = sprite.layers[1].layers[1]:cel(1).image
+           for y = 0, img.height - 1 do for x = 0, img.width - 1 do
+             local v = img:getPixel(x, y)
+             if not seen[v] then seen[v] = true; t[#t + 1] = v end
+           end end
+           return t"#,
+    );
+    let transparent: i64 = eval(&lua, "return sprite.transparentColor");
+    assert!(transparent != 0 && used.contains(&transparent));
+    for k in 0..7i64 {
+        let want = image::open(twin.join(format!("frame_{k:04}.png")))
+            .unwrap()
+            .to_rgba8();
+        // the cel on the canvas, each pixel as index and its palette colour
+        let got: Vec<(i64, i64, i64, i64, i64)> = eval::<Vec<Vec<i64>>>(
+            &lua,
+            &format!(
+                r#"local layer = sprite.layers[1].layers[2]
+                   local c = layer:cel({f})
+                   local pal, t, out = sprite.palettes[1], sprite.transparentColor, {{}}
+                   for y = 0, sprite.height - 1 do for x = 0, sprite.width - 1 do
+                     local ix, iy = x - c.position.x, y - c.position.y
+                     local v = t
+                     if ix >= 0 and iy >= 0 and ix < c.image.width and iy < c.image.height then
+                       v = c.image:getPixel(ix, iy)
+                     end
+                     local col = pal:getColor(v)
+                     out[#out + 1] = {{ v, col.red, col.green, col.blue, v == t and 0 or col.alpha }}
+                   end end
+                   return out"#,
+                f = k + 1
+            ),
+        )
+        .into_iter()
+        .map(|p| (p[0], p[1], p[2], p[3], p[4]))
+        .collect();
+        assert_eq!(got.len() as u32, want.width() * want.height());
+        for (i, (v, r, g, b, a)) in got.iter().enumerate() {
+            let (x, y) = (i as u32 % want.width(), i as u32 / want.width());
+            let w = want.get_pixel(x, y).0;
+            assert!(
+                used.contains(v),
+                "frame {k} ({x}, {y}): index {v} is not one body uses"
+            );
+            if w[3] == 0 {
+                assert_eq!(*a, 0, "frame {k} ({x}, {y}) must be transparent");
+            } else {
+                assert_eq!(
+                    [*r, *g, *b, *a],
+                    [w[0] as i64, w[1] as i64, w[2] as i64, w[3] as i64],
+                    "frame {k} ({x}, {y})"
+                );
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&root);
+    let _ = std::fs::remove_dir_all(twin.parent().unwrap());
+}
