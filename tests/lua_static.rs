@@ -28,6 +28,11 @@
 //!    `makeAllDirectories`, `removeDirectory`) is made from `glue.lua` only:
 //!    the question is asked per Lua file, so one file means one read and one
 //!    write question for the user.
+//!
+//! What it cannot see: an API object that `glue.lua` hands to a pure module
+//! which then tests it with `type(x) == "table"` (glue passes the pure modules
+//! names, numbers and tables it builds itself; the end-to-end tests under the
+//! fake, whose API objects are userdata, catch the rest).
 
 use std::path::{Path, PathBuf};
 
