@@ -249,6 +249,9 @@ local function tween_command()
   if not r then
     return tell("pixtween", "Set the job folder in pixtween: Settings.")
   end
+  if #sprite.slices == 0 then
+    return tell("pixtween", G.NO_ANCHORS)
+  end
   if not explain_permissions(r) then
     return
   end

@@ -3078,3 +3078,29 @@ fn the_indexed_knight_in_a_group_tweened_twice_gives_the_twin_requests_frames() 
     let _ = std::fs::remove_dir_all(&root);
     let _ = std::fs::remove_dir_all(twin.parent().unwrap());
 }
+
+/// A sprite without any slice is told so before any file is touched: no
+/// permission question for a tween that cannot run.
+#[test]
+fn no_anchors_is_said_before_any_permission_question() {
+    let root = temp_dir("perm-noanchors");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_extension(&root, "RGB", true);
+    run(
+        &lua,
+        "for _, s in ipairs(sprite.slices) do sprite:deleteSlice(s) end
+         fake.on_permission = function() return 'allow' end
+         app.command.PixtweenTween()",
+    );
+    assert!(prompts(&lua).is_empty(), "{:?}", prompts(&lua));
+    assert_eq!(
+        eval::<i64>(&lua, "return #fake.alerts"),
+        1,
+        "no notice either"
+    );
+    let alert: String = eval(&lua, "return fake.alerts[#fake.alerts]");
+    assert!(alert.starts_with("this sprite has no anchors"), "{alert}");
+    assert!(dir_entries(&root.join("tmp")).is_empty());
+    daemon.stop();
+    let _ = std::fs::remove_dir_all(&root);
+}

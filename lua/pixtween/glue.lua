@@ -441,6 +441,11 @@ function M.prepare(sprite, list, r)
         .. "\": rename one of them (Aseprite's sheet export finds a layer by its name)" }
     end
   end
+  -- no slice at all: said before any file is touched (the poses need the
+  -- sheet, but that there are no anchors the Lua API can tell)
+  if #sprite.slices == 0 then
+    return nil, M.NO_ANCHORS
+  end
   if not M.daemon_alive(r) then
     if M.refusal then
       return nil, file_failure(r)
