@@ -3104,3 +3104,31 @@ fn no_anchors_is_said_before_any_permission_question() {
     daemon.stop();
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// A layered tween asks about one sheet only (the anchors are in the first;
+/// the others are checked with app.fs.isFile, which asks nothing), then the
+/// job, the rename, result.json and each layer's frames.
+#[test]
+fn a_layered_tween_reads_one_sheet_and_each_layers_frames() {
+    let root = temp_dir("perm-layers");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_layered(&root, true);
+    run(
+        &lua,
+        "fake.on_permission = function() return 'allow' end
+         local l = sprite.layers; fake.select_layers({ l[1], l[3] })
+         app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]; dlg:press('ok')",
+    );
+    tick_until_done(&lua);
+    daemon.stop();
+    let asked = prompts(&lua);
+    let count = |w: &str| asked.iter().filter(|p| p.starts_with(w)).count();
+    assert_eq!(count("read pixtween/glue.lua layer_"), 1, "{asked:?}");
+    assert_eq!(count("read pixtween/glue.lua frame_"), 6, "{asked:?}");
+    assert_eq!(asked.len(), 3 + 2 + 1 + 6, "{asked:?}");
+    assert_eq!(
+        layer_names(&lua),
+        "flats|flats tween|shade|Line art|Line art tween"
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -466,7 +466,15 @@ function M.prepare(sprite, list, r)
       json_name, png_name = P.layers.sheet_files(i)
     end
     export_layer(l, ctx.paths.tmp, json_name, png_name)
-    local sheet = read_json(join(ctx.paths.tmp, json_name or P.job.SHEET_JSON))
+    -- the anchors are read from the first sheet (slices are sprite-wide); the
+    -- others need only be there (app.fs.isFile asks no permission)
+    local path = join(ctx.paths.tmp, json_name or P.job.SHEET_JSON)
+    local sheet
+    if first then
+      sheet = app.fs.isFile(path) and first or nil
+    else
+      sheet = read_json(path)
+    end
     if not sheet then
       local lines = file_failure(r, "Aseprite did not write the sprite sheet of layer \"" .. l.name .. "\" into "
         .. ctx.paths.tmp)
