@@ -868,7 +868,7 @@ pub(crate) fn write_output(
     let mut result_layers = Vec::with_capacity(layers.len());
     for layer in layers {
         let dir = staged.path().join(layer.name);
-        std::fs::create_dir(&dir).map_err(|e| Error::io(&dir, e))?;
+        std::fs::create_dir(&dir).map_err(|e| Error::output(&dir, e))?;
         let mut files = Vec::with_capacity(layer.frames.len());
         for (f, image) in tween.frames.iter().zip(layer.frames) {
             ask(done)?;

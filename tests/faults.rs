@@ -135,7 +135,11 @@ fn an_unwritable_done_is_reported_and_the_job_stays_recoverable() {
     let (state, dir) = wait_terminal(&root, "j1", TIMEOUT).expect("j1 never ended");
     assert_eq!(state, "failed", "done/ {how}");
     let e = error_of(&dir);
-    assert_eq!(e["kind"], "internal", "{e}");
+    assert_eq!(
+        e["kind"], "io",
+        "done/ unusable is the machine's fault: {e}"
+    );
+    assert_eq!(e["retry"], false, "{e}");
     assert!(e["message"].as_str().unwrap().contains("done/"), "{e}");
     assert_eq!(
         all_names(&dir),

@@ -368,6 +368,49 @@ fn result_file_snapshot() {
     check_golden("result-mask.json", &masked.to_json_string());
 }
 
+/// `failed/<id>/error.json` as the daemon writes it (pretty JSON and a
+/// newline, paths inside the job folder shown relative to it): a full disk
+/// while writing frames (`io`, `retry: true`), a machine failure that will
+/// not pass by itself (`io`, `retry: false`) and a bad request (`field`).
+#[cfg(target_os = "linux")]
+#[test]
+fn error_file_snapshot() {
+    let job = Path::new("/srv/pixtween/cur/walk-1");
+    let render = |e: &Error| {
+        let mut text = serde_json::to_string_pretty(&pixtween::daemon::error_json(e, job)).unwrap();
+        text.push('\n');
+        text
+    };
+    let full = Error::output(
+        &job.join(".pixtween/.out.tmp-4242-0/.frame_0095.png.tmp-4242-96"),
+        std::io::Error::from_raw_os_error(28),
+    );
+    assert_eq!((full.kind(), full.retry()), (ErrorKind::Io, true));
+    check_golden("error-io.json", &render(&full));
+    let eio = Error::output(
+        &job.join(".pixtween/out/frame_0001.png"),
+        std::io::Error::from_raw_os_error(5),
+    );
+    assert_eq!((eio.kind(), eio.retry()), (ErrorKind::Io, false));
+    check_golden("error-io-no-retry.json", &render(&eio));
+    let bad = Error::request(
+        &job.join("job.json"),
+        Some("keyframes[1].frame".to_string()),
+        "frames must increase: 3 comes after 5",
+    );
+    check_golden("error-bad_request.json", &render(&bad));
+    // A missing input stays the request's fault.
+    let missing = Error::io(
+        &job.join("sprite.png"),
+        std::io::Error::from_raw_os_error(2),
+    );
+    let v = pixtween::daemon::error_json(&missing, job);
+    assert_eq!(
+        (v["kind"].as_str(), v["retry"].as_bool()),
+        (Some("bad_request"), Some(false))
+    );
+}
+
 // ---------------------------------------------------------------------------
 // bad requests: each names the exact field
 
@@ -1066,8 +1109,13 @@ fn write_png_atomic_round_trips_and_leaves_no_temp_files() {
     // Into a missing folder: an error naming it, nothing left behind.
     let e = write_bytes_atomic(&dir.join("no/such/x.bin"), b"1").unwrap_err();
     assert!(
-        matches!(e, Error::Io { .. }) && e.to_string().contains("no/such"),
+        matches!(e, Error::Output { .. }) && e.to_string().contains("no/such"),
         "{e}"
+    );
+    assert_eq!(
+        e.kind(),
+        ErrorKind::Io,
+        "a failed write is the machine's fault: {e}"
     );
     assert_eq!(listing(&dir), ["frame_0000.png"]);
     write_bytes_atomic(&dir.join("b.bin"), b"bytes").unwrap();

@@ -1,6 +1,8 @@
 //! `pixtween submit JOB_DIR_OR_REQUEST [--root ROOT] [--wait]`: the reference
 //! client of the job protocol (see [`crate::daemon::client`]). Prints the id,
-//! or with `--wait` the result folder (exit 0) or the error (exit 1).
+//! or with `--wait` the result folder (exit 0) or the error (exit 1), saying
+//! when the machine is to blame rather than the request (kind `io`) and
+//! whether a retry may succeed (`retry` in `error.json`).
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -63,7 +65,11 @@ pub fn run(args: SubmitArgs) -> Result<i32> {
                 .get("message")
                 .and_then(|k| k.as_str())
                 .unwrap_or("(no error.json)");
-            eprintln!("pixtween submit: job {id} failed ({kind}): {msg}");
+            let retry = err.get("retry").and_then(|r| r.as_bool()) == Some(true);
+            eprintln!(
+                "pixtween submit: job {id} failed ({kind}): {msg}{}",
+                failure_hint(kind, retry)
+            );
             eprintln!("pixtween submit: see {}", dir.display());
             Ok(1)
         }
@@ -71,5 +77,17 @@ pub fn run(args: SubmitArgs) -> Result<i32> {
             eprintln!("pixtween submit: job {id} did not end in time");
             Ok(2)
         }
+    }
+}
+
+/// What `--wait` adds after an error's message: who is to blame and, for a
+/// transient machine failure (`"retry": true`), that a retry may succeed.
+pub fn failure_hint(kind: &str, retry: bool) -> &'static str {
+    match (kind, retry) {
+        (_, true) => " (the machine's fault, not the request's: retry later)",
+        ("io", false) => {
+            " (the machine's fault, not the request's: fix the machine, e.g. its disk or folder permissions, then submit again)"
+        }
+        _ => "",
     }
 }

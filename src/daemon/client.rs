@@ -208,7 +208,7 @@ pub fn submit(input: &Path, root: &Path, id: Option<&str>) -> Result<String> {
         }
     }
     let tmp = layout.tmp().join(&id);
-    fs::create_dir(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    fs::create_dir(&tmp).map_err(|e| Error::output(&tmp, e))?;
     let built = if input.is_dir() {
         if !input.join(JOB_FILE).is_file() {
             Err(Error::request(
@@ -227,7 +227,7 @@ pub fn submit(input: &Path, root: &Path, id: Option<&str>) -> Result<String> {
         return Err(e);
     }
     let new = layout.new_dir().join(&id);
-    fs::rename(&tmp, &new).map_err(|e| Error::io(&new, e))?;
+    fs::rename(&tmp, &new).map_err(|e| Error::output(&new, e))?;
     Ok(id)
 }
 

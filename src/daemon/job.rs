@@ -10,7 +10,10 @@
 //! run as it is; a `pixtween/1-aseprite` job is converted (see
 //! [`super::aseprite`]) into a `pixtween/1` request written into the job's
 //! private work folder. All of this happens before the engine runs, so these
-//! failures are decided by the daemon alone.
+//! failures are decided by the daemon alone. A job file that is missing or
+//! unreadable is the request's fault ([`Error::io`], unless the OS reports a
+//! disk error or a full disk); failing to write the work folder is the
+//! machine's ([`Error::output`], kind `io`).
 
 use std::fs;
 use std::os::unix::fs::MetadataExt;
@@ -186,12 +189,21 @@ fn write_layer_sources(work_dir: &Path, layers: &[(String, image::RgbaImage)]) -
     for (name, img) in layers {
         let path = work_dir.join(aseprite::layer_source_file(name));
         if let Some(parent) = path.parent() {
-            fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+            fs::create_dir_all(parent).map_err(|e| Error::output(parent, e))?;
         }
-        img.save_with_format(&path, image::ImageFormat::Png)
-            .map_err(|e| Error::Internal(format!("{}: {e}", path.display())))?;
+        save_png(img, &path)?;
     }
     Ok(())
+}
+
+/// Saves a converted image into the job's work folder: a failure to write
+/// is the machine's ([`Error::output`]), an encoding failure a bug.
+fn save_png(img: &image::RgbaImage, path: &Path) -> Result<()> {
+    img.save_with_format(path, image::ImageFormat::Png)
+        .map_err(|e| match e {
+            image::ImageError::IoError(io) => Error::output(path, io),
+            e => Error::Internal(format!("{}: {e}", path.display())),
+        })
 }
 
 /// Validates the job in `job_dir` and returns the request to run; an
@@ -304,12 +316,9 @@ pub fn prepare_limited(job_dir: &Path, work_dir: &Path, limits: &Limits) -> Resu
             let resolve =
                 |rel: &str, file: &Path, field: &str| resolve_inside(&root, rel, file, field);
             let conv = aseprite::convert_job_limited(&job_path, &text, &resolve, limits)?;
-            fs::create_dir_all(work_dir).map_err(|e| Error::io(work_dir, e))?;
+            fs::create_dir_all(work_dir).map_err(|e| Error::output(work_dir, e))?;
             if conv.layers.is_empty() {
-                let source = work_dir.join("source.png");
-                conv.source
-                    .save_with_format(&source, image::ImageFormat::Png)
-                    .map_err(|e| Error::Internal(format!("{}: {e}", source.display())))?;
+                save_png(&conv.source, &work_dir.join("source.png"))?;
             } else {
                 check_layer_dirs_free(
                     &root,
@@ -320,7 +329,7 @@ pub fn prepare_limited(job_dir: &Path, work_dir: &Path, limits: &Limits) -> Resu
             }
             if let Some(mask) = &conv.mask {
                 let to = work_dir.join("mask.png");
-                fs::copy(mask, &to).map_err(|e| Error::io(&to, e))?;
+                fs::copy(mask, &to).map_err(|e| Error::output(&to, e))?;
             }
             let request = work_dir.join("request.json");
             super::layout::write_json(&request, &conv.request, false)?;

@@ -1,6 +1,9 @@
 //! The job folder layout (`ROOT/tmp,new,cur,done,failed,cancel`), job ids,
 //! atomic writes and timestamps.
 //!
+//! Failing to create these folders or to write a file in them is the
+//! machine's fault ([`Error::output`], kind `io`), not the request's.
+//!
 //! Every file the daemon publishes is written Maildir-style: into a
 //! temporary name starting with `.` in the same folder, then renamed over
 //! the final name, so no reader ever sees half a file. Names starting with
@@ -72,38 +75,35 @@ impl Layout {
 
     /// Creates ROOT and its folders (existing ones are kept).
     pub fn create(&self) -> Result<()> {
-        for d in [
-            self.tmp(),
-            self.new_dir(),
-            self.cur(),
-            self.done(),
-            self.failed(),
-            self.cancel(),
-        ] {
-            fs::create_dir_all(&d).map_err(|e| Error::io(&d, e))?;
+        for d in self.folders() {
+            fs::create_dir_all(&d).map_err(|e| Error::output(&d, e))?;
         }
         Ok(())
     }
 }
 
-/// `dir` is a folder itself (not a symlink to one, not a file).
-pub fn check_real_dir(dir: &Path) -> Result<()> {
-    let meta = fs::symlink_metadata(dir).map_err(|e| Error::io(dir, e))?;
+/// `dir` is a folder itself (not a symlink to one, not a file); the
+/// problem as an I/O error otherwise.
+pub fn real_dir(dir: &Path) -> std::io::Result<()> {
+    let meta = fs::symlink_metadata(dir)?;
     if meta.file_type().is_symlink() {
-        return Err(Error::io(
-            dir,
-            std::io::Error::other(
-                "is a symlink; the daemon never follows a symlink in ROOT (make it a real folder)",
-            ),
+        return Err(std::io::Error::other(
+            "is a symlink; the daemon never follows a symlink in ROOT (make it a real folder)",
         ));
     }
     if !meta.is_dir() {
-        return Err(Error::io(
-            dir,
-            std::io::Error::new(std::io::ErrorKind::NotADirectory, "is not a folder"),
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::NotADirectory,
+            "is not a folder",
         ));
     }
     Ok(())
+}
+
+/// [`real_dir`] as a pixtween error: one of the daemon's own folders is
+/// unusable, the machine's fault ([`Error::output`]).
+pub fn check_real_dir(dir: &Path) -> Result<()> {
+    real_dir(dir).map_err(|e| Error::output(dir, e))
 }
 
 /// The default ROOT: `$PIXTWEEN_HOME`, else the platform's user data folder
@@ -151,7 +151,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8], sync: bool) -> Result<()> {
     })();
     if let Err(e) = res {
         let _ = fs::remove_file(&tmp);
-        return Err(Error::io(path, e));
+        return Err(Error::output(path, e));
     }
     Ok(())
 }
@@ -245,5 +245,25 @@ mod tests {
         assert_eq!(rfc3339(t), "2000-02-29T00:00:00.123Z");
         let t = UNIX_EPOCH + Duration::from_secs(1_735_689_599); // last second of 2024
         assert_eq!(rfc3339(t), "2024-12-31T23:59:59.000Z");
+    }
+
+    fn scratch(tag: &str) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("pixtween-layout-{tag}-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        dir
+    }
+
+    #[test]
+    fn an_unusable_folder_is_the_machines_fault() {
+        let dir = scratch("unusable");
+        fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("done");
+        fs::write(&file, b"not a folder").unwrap();
+        let e = check_real_dir(&file).unwrap_err();
+        assert_eq!((e.kind().as_str(), e.retry()), ("io", false), "{e}");
+        let e = Layout::new(dir.join("done/root")).create().unwrap_err();
+        assert_eq!(e.kind().as_str(), "io", "{e}");
+        let _ = fs::remove_dir_all(&dir);
     }
 }

@@ -26,4 +26,4 @@ pub mod owner;
 pub mod server;
 
 pub use layout::{Layout, default_root, valid_id};
-pub use server::{Config, Daemon, PipelineRunner, Runner};
+pub use server::{Config, Daemon, PipelineRunner, Runner, error_json};

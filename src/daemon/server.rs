@@ -8,7 +8,9 @@
 //! it is free to run it, so several daemons on one ROOT share the load and
 //! `rename(new/<id>, cur/<id>)` decides who runs it. Anything a job does —
 //! an error, a panic in the engine — ends that job in `failed/`; the daemon
-//! lives on. On stop (SIGTERM / Ctrl-C) running jobs are asked to cancel
+//! lives on. Its `error.json` ([`error_json`]) tells the request's faults
+//! from the machine's (kind `io`: a full disk, an unusable folder of ROOT,
+//! with `retry` when the cause may pass). On stop (SIGTERM / Ctrl-C) running jobs are asked to cancel
 //! through the progress callback and put back into `new/` unless they
 //! finish first.
 
@@ -185,14 +187,17 @@ fn strip_to(dir: &Path, keep: &[String]) {
     }
 }
 
-/// `error.json`; paths inside the job folder `dir` are shown relative to it
-/// (the folder moves from `cur/` to `failed/`).
-fn error_json(e: &Error, dir: &Path) -> Value {
+/// The content of `error.json` for `e`: `format`, `kind`, `message`,
+/// `retry` (always present: `true` only for a transient machine failure,
+/// see [`Error::retry`]) and `field` when one field is to blame. Paths
+/// inside the job folder `dir` are shown relative to it (the folder moves
+/// from `cur/` to `failed/`).
+pub fn error_json(e: &Error, dir: &Path) -> Value {
     let mut prefix = dir.display().to_string();
     prefix.push(std::path::MAIN_SEPARATOR);
     let message = e.to_string().replace(&prefix, "");
-    let mut v =
-        json!({"format": "pixtween/1-error", "kind": e.kind().as_str(), "message": message});
+    let mut v = json!({"format": "pixtween/1-error", "kind": e.kind().as_str(),
+                       "message": message, "retry": e.retry()});
     if let Some(f) = e.field() {
         v["field"] = json!(f);
     }
@@ -218,7 +223,8 @@ impl Daemon {
     pub fn run(self) -> Result<()> {
         let layout0 = Layout::new(&self.cfg.root);
         layout0.create()?;
-        let root = fs::canonicalize(&self.cfg.root).map_err(|e| Error::io(&self.cfg.root, e))?;
+        let root =
+            fs::canonicalize(&self.cfg.root).map_err(|e| Error::output(&self.cfg.root, e))?;
         Layout::new(&root).check_real_dirs()?;
         let shared = Arc::new(Shared {
             layout: Layout::new(root),
@@ -722,7 +728,7 @@ impl Shared {
         }
         let private = cur.join(PRIVATE_DIR);
         if let Err(e) = fs::create_dir(&private) {
-            self.fail(id, &files, &Error::io(&private, e), t0, "-");
+            self.fail(id, &files, &Error::output(&private, e), t0, "-");
             return;
         }
         let owner = serde_json::to_value(self.me.owner(files.clone())).unwrap_or(Value::Null);
@@ -855,7 +861,7 @@ impl Shared {
         let rd = fs::read_dir(&out)
             .map_err(|e| Error::Internal(format!("the engine wrote no output folder: {e}")))?;
         for entry in rd {
-            let entry = entry.map_err(|e| Error::io(&out, e))?;
+            let entry = entry.map_err(|e| Error::output(&out, e))?;
             let target = cur.join(entry.file_name());
             if exists(&target) {
                 return Err(Error::request(
@@ -864,26 +870,34 @@ impl Shared {
                     "the job folder holds a file with the name of a result; rename it",
                 ));
             }
-            fs::rename(entry.path(), &target).map_err(|e| Error::io(&target, e))?;
+            fs::rename(entry.path(), &target).map_err(|e| Error::output(&target, e))?;
         }
         if let Some(sidecar) = &prep.sidecar {
             layout::write_json(&cur.join(job::SIDECAR_FILE), sidecar, true)?;
         }
         remove_any(&cur.join(PRIVATE_DIR));
         remove_any(&cur.join("progress.json"));
-        let unpublishable = |why: String| {
-            Error::Internal(format!(
-                "the job ran but its results cannot be published into done/ ({why}); the job's own files are kept: resubmit it once done/ is usable"
-            ))
+        // done/ unusable is the machine's fault (kind `io`); the OS error's
+        // kind is kept so that a transient cause still says retry.
+        let unpublishable = |e: std::io::Error| {
+            Error::output(
+                &self.layout.done(),
+                std::io::Error::new(
+                    e.kind(),
+                    format!(
+                        "the job ran but its results cannot be published into done/ ({e}); the job's own files are kept: resubmit it once done/ is usable"
+                    ),
+                ),
+            )
         };
-        layout::check_real_dir(&self.layout.done()).map_err(|e| unpublishable(e.to_string()))?;
+        layout::real_dir(&self.layout.done()).map_err(unpublishable)?;
         let done = self.layout.done().join(id);
         if exists(&done) {
             return Err(Error::Internal(format!(
                 "done/{id} appeared while the job ran"
             )));
         }
-        fs::rename(cur, &done).map_err(|e| unpublishable(e.to_string()))
+        fs::rename(cur, &done).map_err(unpublishable)
     }
 
     /// Ends a claimed job in `failed/<id>/` with its own files and

@@ -10,7 +10,12 @@
 //!   no colour in pixel art.
 //! * [`write_png_atomic`] / [`write_bytes_atomic`] write a hidden temporary
 //!   file in the target's folder and rename it into place, so readers see
-//!   the old file or the complete new one, never a half-written one.
+//!   the old file or the complete new one, never a half-written one. A
+//!   failure to write (no space, quota, a disk error) is the machine's
+//!   ([`Error::output`], kind `io`), unlike a missing or broken input.
+//!   For tests, `PIXTWEEN_TEST_FAIL_WRITE=ERRNO@N` makes the N-th file this
+//!   process writes here fail with OS error ERRNO halfway through (see
+//!   [`write_bytes_atomic`]).
 //! * [`encode_gif`] makes the looping, nearest-neighbour-scaled preview.
 //! * [`StagedDir`] gives the same guarantee for a whole output folder.
 
@@ -138,26 +143,58 @@ fn temp_sibling(path: &Path) -> Result<PathBuf> {
     Ok(path.with_file_name(temp))
 }
 
+/// The environment variable of the write fault seam: `ERRNO@N`.
+pub const FAIL_WRITE_ENV: &str = "PIXTWEEN_TEST_FAIL_WRITE";
+
+/// Files written through [`write_bytes_atomic`] by this process so far.
+static WRITES: AtomicU64 = AtomicU64::new(0);
+
+/// The fault seam: `Some((errno, n))` from [`FAIL_WRITE_ENV`] (read once per
+/// process; an unset or malformed value means no fault).
+fn write_fault() -> Option<(i32, u64)> {
+    static FAULT: std::sync::OnceLock<Option<(i32, u64)>> = std::sync::OnceLock::new();
+    *FAULT.get_or_init(|| {
+        let v = std::env::var(FAIL_WRITE_ENV).ok()?;
+        let (errno, n) = v.trim().split_once('@')?;
+        Some((errno.parse().ok()?, n.parse().ok()?))
+    })
+}
+
 /// Writes `bytes` to `path` atomically: a hidden temporary file in the
 /// same folder is written, flushed to disk and renamed over `path`. On
-/// failure the temporary file is removed and `path` is untouched.
+/// failure the temporary file is removed and `path` is untouched; the
+/// error is [`Error::output`] (the machine's fault, kind `io`).
+///
+/// Fault seam for tests (no effect unless set): with
+/// `PIXTWEEN_TEST_FAIL_WRITE=ERRNO@N` in the environment, the N-th call
+/// (1-based) in this process writes half its bytes and then fails with the
+/// raw OS error ERRNO (e.g. `28@3`: no space on the third file), exactly as
+/// a full disk would; every other call is untouched.
 pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let temp = temp_sibling(path)?;
+    let nth = WRITES.fetch_add(1, Ordering::Relaxed) + 1;
+    let fault = write_fault()
+        .filter(|&(_, n)| n == nth)
+        .map(|(errno, _)| errno);
     let written = (|| {
         let mut f = fs::OpenOptions::new()
             .write(true)
             .create_new(true)
             .open(&temp)?;
+        if let Some(errno) = fault {
+            f.write_all(&bytes[..bytes.len() / 2])?;
+            return Err(std::io::Error::from_raw_os_error(errno));
+        }
         f.write_all(bytes)?;
         f.sync_all()
     })();
     if let Err(e) = written {
         let _ = fs::remove_file(&temp);
-        return Err(Error::io(&temp, e));
+        return Err(Error::output(&temp, e));
     }
     fs::rename(&temp, path).map_err(|e| {
         let _ = fs::remove_file(&temp);
-        Error::io(path, e)
+        Error::output(path, e)
     })
 }
 
@@ -239,7 +276,7 @@ impl StagedDir {
             return Err(already_exists(final_dir));
         }
         if let Some(parent) = final_dir.parent().filter(|p| !p.as_os_str().is_empty()) {
-            fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+            fs::create_dir_all(parent).map_err(|e| Error::output(parent, e))?;
         }
         let mut last_err = None;
         for _ in 0..16 {
@@ -255,12 +292,12 @@ impl StagedDir {
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
                     last_err = Some((temp, e))
                 }
-                Err(e) => return Err(Error::io(&temp, e)),
+                Err(e) => return Err(Error::output(&temp, e)),
             }
         }
         let (temp, e) =
             last_err.unwrap_or_else(|| (final_dir.to_path_buf(), std::io::Error::other("no name")));
-        Err(Error::io(&temp, e))
+        Err(Error::output(&temp, e))
     }
 
     /// The temporary folder to write into.
@@ -281,7 +318,7 @@ impl StagedDir {
         if fs::symlink_metadata(&self.final_dir).is_ok() {
             return Err(already_exists(&self.final_dir));
         }
-        fs::rename(&self.temp, &self.final_dir).map_err(|e| Error::io(&self.final_dir, e))?;
+        fs::rename(&self.temp, &self.final_dir).map_err(|e| Error::output(&self.final_dir, e))?;
         self.committed = true;
         Ok(self.final_dir.clone())
     }

@@ -199,7 +199,12 @@ pub struct Proc {
 impl Proc {
     /// Starts the daemon and waits until its `daemon.json` names it.
     pub fn start(root: &Root, args: &[&str]) -> Proc {
-        let p = Proc::spawn(root, args);
+        Proc::start_env(root, args, &[])
+    }
+
+    /// [`Proc::start`] with extra environment variables for the daemon.
+    pub fn start_env(root: &Root, args: &[&str], envs: &[(&str, &str)]) -> Proc {
+        let p = Proc::spawn_env(root, args, envs);
         let pid = p.child.id();
         let dj = root.p("daemon.json");
         assert!(
@@ -215,6 +220,11 @@ impl Proc {
 
     /// Starts the daemon without waiting for it.
     pub fn spawn(root: &Root, args: &[&str]) -> Proc {
+        Proc::spawn_env(root, args, &[])
+    }
+
+    /// [`Proc::spawn`] with extra environment variables for the daemon.
+    pub fn spawn_env(root: &Root, args: &[&str], envs: &[(&str, &str)]) -> Proc {
         let log = std::env::temp_dir().join(format!(
             "pixtween-hard-log-{}-{}.txt",
             std::process::id(),
@@ -225,6 +235,7 @@ impl Proc {
             .arg(&root.0)
             .args(["--rescan", "0.25"])
             .args(args)
+            .envs(envs.iter().copied())
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(fs::File::create(&log).unwrap())
