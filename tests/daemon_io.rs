@@ -1,20 +1,26 @@
-//! The machine's faults are not the request's: the
+//! The machine's faults are not the request's, and ROOT is private: the
 //! real binary (`pixtween watch`, `pixtween submit --wait`) on
 //!
 //! * a full disk: a 400 KiB tmpfs as ROOT (mounted where the machine allows
 //!   it: as root, e.g. on CI; the test prints that it skipped otherwise);
 //! * the writer's fault seam (`PIXTWEEN_TEST_FAIL_WRITE=ERRNO@N`, see
-//!   `pixtween::raster::io::write_bytes_atomic`), which runs everywhere.
+//!   `pixtween::raster::io::write_bytes_atomic`), which runs everywhere;
+//! * folder modes: a fresh ROOT is 0700, a shared 0777 ROOT is warned about
+//!   once.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::fs;
+use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use std::time::Duration;
 
 #[path = "support/harness.rs"]
 mod harness;
 use harness::{BIN, Proc, Root, TIMEOUT, all_names, drop_job, error_of, job_files, request};
+
+const WARNING: &str = "is writable by group or others";
 
 fn wait_terminal(root: &Root, id: &str) -> (&'static str, PathBuf) {
     harness::wait_terminal(root, id, TIMEOUT).unwrap_or_else(|| panic!("job {id} never ended"))
@@ -52,6 +58,10 @@ fn assert_cleanly_failed(root: &Root, dir: &Path) {
         "{:?}",
         all_names(&root.p("cur"))
     );
+}
+
+fn mode(p: &Path) -> u32 {
+    fs::symlink_metadata(p).unwrap().permissions().mode() & 0o777
 }
 
 // --------------------------------------------------------- a full disk
@@ -225,4 +235,69 @@ fn faults_in_the_writer_are_io_errors_with_retry_when_transient() {
         (Some("bad_image"), Some(false)),
         "{e}"
     );
+}
+
+// ------------------------------------------------------ folder modes
+
+#[test]
+fn a_fresh_root_and_its_folders_are_owner_only() {
+    let base = Root::new("fresh");
+    // The daemon creates ROOT (and a missing parent) itself.
+    let root = Root(base.p("parent/root"));
+    let d = Proc::start(&root, &["--jobs", "1"]);
+    for dir in ["", "tmp", "new", "cur", "done", "failed", "cancel"] {
+        assert_eq!(mode(&root.p(dir)), 0o700, "ROOT/{dir}");
+    }
+    assert!(!d.log_text().contains(WARNING), "{}", d.log_text());
+    // So does the client.
+    let src = Root::new("fresh-src");
+    let sroot = Root(base.p("by-submit"));
+    let out = Command::new(BIN)
+        .arg("submit")
+        .arg(&{
+            fs::write(src.p("r.json"), request("nearest", 4).to_string()).unwrap();
+            fs::write(src.p("sprite.png"), harness::png_bytes(&harness::sprite())).unwrap();
+            src.p("r.json")
+        })
+        .arg("--root")
+        .arg(&sroot.0)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    for dir in ["", "tmp", "new", "cur", "done", "failed", "cancel"] {
+        assert_eq!(mode(&sroot.p(dir)), 0o700, "submit's ROOT/{dir}");
+    }
+}
+
+#[test]
+fn a_shared_root_is_warned_about_once_and_still_served() {
+    let root = Root::new("shared");
+    harness::set_mode(&root.0, 0o777).unwrap();
+    fs::create_dir(root.p("new")).unwrap();
+    harness::set_mode(&root.p("new"), 0o777).unwrap();
+    let mut d = Proc::start(&root, &["--jobs", "1"]);
+    // Folders it creates itself are private even in a shared ROOT.
+    assert_eq!(mode(&root.p("done")), 0o700);
+    assert_eq!(
+        mode(&root.p("new")),
+        0o777,
+        "an existing folder is left as it is"
+    );
+    drop_job(&root, "j", &job_files(&request("nearest", 4)));
+    assert_eq!(wait_terminal(&root, "j").0, "done", "{}", d.log_text());
+    // Several rescans later (every 0.25 s), then a clean stop.
+    std::thread::sleep(Duration::from_millis(800));
+    d.signal("-TERM");
+    assert!(d.wait_exit(TIMEOUT).is_some_and(|s| s.success()));
+    let log = d.log_text();
+    let lines: Vec<&str> = log.lines().filter(|l| l.contains(WARNING)).collect();
+    assert_eq!(lines.len(), 1, "{log}");
+    let line = lines[0];
+    assert!(line.starts_with("pixtween watch: warning: "), "{line}");
+    assert!(
+        line.contains("ROOT 777") && line.contains("new/ 777"),
+        "{line}"
+    );
+    assert!(!line.contains("done/"), "{line}");
+    assert!(line.contains(root.0.to_str().unwrap()), "{line}");
 }

@@ -1,8 +1,12 @@
 //! The job folder layout (`ROOT/tmp,new,cur,done,failed,cancel`), job ids,
 //! atomic writes and timestamps.
 //!
-//! Failing to create these folders or to write a file in them is the
-//! machine's fault ([`Error::output`], kind `io`), not the request's.
+//! ROOT and its six folders are created private (mode 0700 on Unix: the
+//! owner only), since results in `done/` are unpublished art and anyone who
+//! can write `new/` can run jobs; [`Layout::writable_by_others`] finds an
+//! existing ROOT that is not (the daemon warns about it). Failing to create
+//! these folders or to write a file in them is the machine's fault
+//! ([`Error::output`], kind `io`), not the request's.
 //!
 //! Every file the daemon publishes is written Maildir-style: into a
 //! temporary name starting with `.` in the same folder, then renamed over
@@ -73,12 +77,57 @@ impl Layout {
         Ok(())
     }
 
-    /// Creates ROOT and its folders (existing ones are kept).
+    /// Creates ROOT and its folders, each private (0700 on Unix, see
+    /// [`create_private_dir`]); ROOT's missing parents get the default mode.
+    /// Existing folders are kept as they are (modes too).
     pub fn create(&self) -> Result<()> {
+        if let Some(parent) = self.root.parent().filter(|p| !p.as_os_str().is_empty()) {
+            fs::create_dir_all(parent).map_err(|e| Error::output(parent, e))?;
+        }
+        create_private_dir(&self.root)?;
         for d in self.folders() {
-            fs::create_dir_all(&d).map_err(|e| Error::output(&d, e))?;
+            create_private_dir(&d)?;
         }
         Ok(())
+    }
+
+    /// ROOT and those of its six folders that group or others may write
+    /// (Unix mode bits `0o022`), with their modes (`0o777` bits), in
+    /// protocol order after ROOT. Missing folders are skipped; always empty
+    /// on platforms without Unix modes.
+    pub fn writable_by_others(&self) -> Vec<(PathBuf, u32)> {
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            std::iter::once(self.root.clone())
+                .chain(self.folders())
+                .filter_map(|d| {
+                    let mode = fs::symlink_metadata(&d).ok()?.permissions().mode() & 0o777;
+                    (mode & 0o022 != 0).then_some((d, mode))
+                })
+                .collect()
+        }
+        #[cfg(not(unix))]
+        {
+            Vec::new()
+        }
+    }
+}
+
+/// Creates the folder `dir` (its parent must exist) for the owner only:
+/// mode 0700 on Unix (less the umask), the platform's default elsewhere. An
+/// existing folder is kept as it is.
+pub fn create_private_dir(dir: &Path) -> Result<()> {
+    let mut builder = fs::DirBuilder::new();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::DirBuilderExt;
+        builder.mode(0o700);
+    }
+    match builder.create(dir) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && dir.is_dir() => Ok(()),
+        Err(e) => Err(Error::output(dir, e)),
     }
 }
 
@@ -252,6 +301,29 @@ mod tests {
             std::env::temp_dir().join(format!("pixtween-layout-{tag}-{}", std::process::id()));
         let _ = fs::remove_dir_all(&dir);
         dir
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_fresh_root_and_its_folders_are_private() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = scratch("fresh");
+        let layout = Layout::new(dir.join("parent/root"));
+        layout.create().unwrap();
+        for d in std::iter::once(layout.root.clone()).chain(layout.folders()) {
+            let mode = fs::metadata(&d).unwrap().permissions().mode() & 0o777;
+            assert_eq!(mode, 0o700, "{}", d.display());
+        }
+        assert!(layout.writable_by_others().is_empty());
+        // Created again: kept, still private.
+        layout.create().unwrap();
+        fs::set_permissions(layout.done(), fs::Permissions::from_mode(0o775)).unwrap();
+        fs::set_permissions(&layout.root, fs::Permissions::from_mode(0o777)).unwrap();
+        assert_eq!(
+            layout.writable_by_others(),
+            vec![(layout.root.clone(), 0o777), (layout.done(), 0o775)]
+        );
+        let _ = fs::remove_dir_all(&dir);
     }
 
     #[test]

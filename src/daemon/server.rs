@@ -10,7 +10,10 @@
 //! an error, a panic in the engine — ends that job in `failed/`; the daemon
 //! lives on. Its `error.json` ([`error_json`]) tells the request's faults
 //! from the machine's (kind `io`: a full disk, an unusable folder of ROOT,
-//! with `retry` when the cause may pass). On stop (SIGTERM / Ctrl-C) running jobs are asked to cancel
+//! with `retry` when the cause may pass). At start the daemon creates ROOT
+//! private (0700, see [`Layout::create`]) and warns once, on one stderr
+//! line, when an existing ROOT or one of its folders is writable by group
+//! or others. On stop (SIGTERM / Ctrl-C) running jobs are asked to cancel
 //! through the progress callback and put back into `new/` unless they
 //! finish first.
 
@@ -226,6 +229,27 @@ impl Daemon {
         let root =
             fs::canonicalize(&self.cfg.root).map_err(|e| Error::output(&self.cfg.root, e))?;
         Layout::new(&root).check_real_dirs()?;
+        let loose = Layout::new(&root).writable_by_others();
+        if !loose.is_empty() {
+            let list: Vec<String> = loose
+                .iter()
+                .map(|(d, mode)| {
+                    let name = if *d == root {
+                        "ROOT".to_string()
+                    } else {
+                        d.file_name()
+                            .map_or_else(String::new, |n| format!("{}/", n.to_string_lossy()))
+                    };
+                    format!("{name} {mode:03o}")
+                })
+                .collect();
+            eprintln!(
+                "pixtween watch: warning: {} is writable by group or others ({}): other users can submit, cancel or alter jobs and results; make it private with `chmod -R go-rwx {}`",
+                root.display(),
+                list.join(", "),
+                root.display()
+            );
+        }
         let shared = Arc::new(Shared {
             layout: Layout::new(root),
             runner: self.runner.clone(),
