@@ -191,7 +191,15 @@ fn a_job_folder_deleted_while_it_runs_is_reported_and_the_daemon_keeps_serving()
     assert!(wait_until(TIMEOUT, || root
         .p("cur/gone/progress.json")
         .exists()));
-    fs::remove_dir_all(root.p("cur/gone")).unwrap();
+    // As `rm -rf` would: the daemon may write into the folder while it is
+    // being removed (then removing it fails with "not empty"): try again.
+    assert!(
+        wait_until(TIMEOUT, || {
+            let _ = fs::remove_dir_all(root.p("cur/gone"));
+            !root.p("cur/gone").exists()
+        }),
+        "cur/gone could not be removed"
+    );
     assert!(
         wait_until(TIMEOUT, || d.log_text().contains("job gone:")),
         "{}",

@@ -775,9 +775,7 @@ impl Shared {
         let cancel = self.layout.cancel().join(id);
         match outcome {
             Err((_, method)) | Ok((_, Prepared { method, .. })) if !exists(&cur) => {
-                eprintln!(
-                    "pixtween watch: job {id}: its folder cur/{id} was removed while it ran (method={method}); nothing to publish"
-                );
+                Self::log_removed(id, &method);
             }
             Ok((summary, prep)) => match self.publish(id, &cur, &prep, &files) {
                 Ok(()) => eprintln!(
@@ -798,6 +796,13 @@ impl Shared {
             Err((e, method)) => self.fail(id, &files, &e, t0, &method),
         }
         let _ = fs::remove_file(&cancel);
+    }
+
+    /// The job's folder `cur/<id>` was removed while it ran.
+    fn log_removed(id: &str, method: &str) {
+        eprintln!(
+            "pixtween watch: job {id}: its folder cur/{id} was removed while it ran (method={method}); nothing to publish"
+        );
     }
 
     fn write_progress(&self, cur: &Path, stage: &str, done: usize, total: usize) {
@@ -930,6 +935,12 @@ impl Shared {
         let cur = self.layout.cur().join(id);
         strip_to(&cur, files);
         if let Err(err) = layout::write_json(&cur.join("error.json"), &error_json(e, &cur), true) {
+            // A folder being removed (`rm -rf` takes a while) vanishes
+            // between the daemon's checks: say so once, not as a failure.
+            if !exists(&cur) {
+                Self::log_removed(id, method);
+                return;
+            }
             eprintln!("pixtween watch: job {id}: cannot write error.json: {err}");
         }
         let target = self.failed_target(id, true);
@@ -937,6 +948,10 @@ impl Shared {
             .map_err(|e| e.to_string())
             .and_then(|()| fs::rename(&cur, &target).map_err(|e| e.to_string()));
         if let Err(err) = moved {
+            if !exists(&cur) {
+                Self::log_removed(id, method);
+                return;
+            }
             // Nothing is lost: cur/<id> keeps the job's files and error.json,
             // and the next daemon on ROOT re-queues it at once (the owner
             // record, written again here, names a dead daemon by then).
