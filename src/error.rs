@@ -67,9 +67,10 @@ pub enum Error {
         message: String,
     },
 
-    /// Reading a file failed (an input: a file the request names, a job
-    /// folder, a request file). Its kind is [`ErrorKind::BadRequest`] unless
-    /// the OS error says the machine failed ([`io_is_machine_fault`]).
+    /// An input could not be used: reading a file the request names, a job
+    /// folder or a request file failed, or an output path the user chose
+    /// already exists. Its kind is [`ErrorKind::BadRequest`] unless the OS
+    /// error says the machine failed ([`io_is_machine_fault`]).
     #[error("{}: {source}", path.display())]
     Io {
         path: PathBuf,

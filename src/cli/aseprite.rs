@@ -160,9 +160,9 @@ fn extract_embedded() -> Result<TempDir> {
     for (name, bytes) in package::FILES {
         let path = dir.0.join(name);
         if let Some(parent) = path.parent() {
-            fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+            fs::create_dir_all(parent).map_err(|e| Error::output(parent, e))?;
         }
-        fs::write(&path, bytes).map_err(|e| Error::io(&path, e))?;
+        fs::write(&path, bytes).map_err(|e| Error::output(&path, e))?;
     }
     Ok(dir)
 }

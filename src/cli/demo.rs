@@ -55,7 +55,7 @@ pub fn run(args: &DemoArgs) -> Result<i32> {
             file_name(&args.out),
             std::process::id()
         ));
-        std::fs::rename(&args.out, &aside).map_err(|e| Error::io(&args.out, e))?;
+        std::fs::rename(&args.out, &aside).map_err(|e| Error::output(&args.out, e))?;
         old = Some(aside);
     }
     if let Err(e) = write_tween(&args.out, &input, &result, &no_progress) {

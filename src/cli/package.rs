@@ -81,7 +81,7 @@ pub fn run(args: PackageArgs) -> Result<i32> {
 
 /// Writes `out_dir/pixtween.aseprite-extension` and returns its path.
 pub fn package_extension(out_dir: &Path) -> Result<PathBuf> {
-    std::fs::create_dir_all(out_dir).map_err(|source| Error::Io {
+    std::fs::create_dir_all(out_dir).map_err(|source| Error::Output {
         path: out_dir.to_path_buf(),
         source,
     })?;
@@ -89,11 +89,11 @@ pub fn package_extension(out_dir: &Path) -> Result<PathBuf> {
     let bytes = stored_zip(FILES)?;
     // Write next to the target and rename, so the file appears complete or not at all.
     let tmp = out_dir.join(format!(".{EXTENSION_FILE}.tmp"));
-    std::fs::write(&tmp, &bytes).map_err(|source| Error::Io {
+    std::fs::write(&tmp, &bytes).map_err(|source| Error::Output {
         path: tmp.clone(),
         source,
     })?;
-    std::fs::rename(&tmp, &path).map_err(|source| Error::Io {
+    std::fs::rename(&tmp, &path).map_err(|source| Error::Output {
         path: path.clone(),
         source,
     })?;

@@ -63,7 +63,7 @@ pub fn make_id(stem: &str) -> String {
 /// symlink (the daemon decides whether it may be used: only if it stays
 /// inside the job folder), so a link to `.` cannot make the copy endless.
 fn copy_tree(from: &Path, to: &Path) -> Result<()> {
-    fs::create_dir_all(to).map_err(|e| Error::io(to, e))?;
+    fs::create_dir_all(to).map_err(|e| Error::output(to, e))?;
     let rd = fs::read_dir(from).map_err(|e| Error::io(from, e))?;
     for entry in rd {
         let entry = entry.map_err(|e| Error::io(from, e))?;
@@ -72,7 +72,7 @@ fn copy_tree(from: &Path, to: &Path) -> Result<()> {
         let meta = fs::symlink_metadata(&src).map_err(|e| Error::io(&src, e))?;
         if meta.file_type().is_symlink() {
             let target = fs::read_link(&src).map_err(|e| Error::io(&src, e))?;
-            std::os::unix::fs::symlink(&target, &dst).map_err(|e| Error::io(&dst, e))?;
+            std::os::unix::fs::symlink(&target, &dst).map_err(|e| Error::output(&dst, e))?;
         } else if meta.is_dir() {
             copy_tree(&src, &dst)?;
         } else {
@@ -97,7 +97,7 @@ fn copy_named(base: &Path, rel: &str, to: &Path, file: &Path, field: &str) -> Re
     }
     let dst = to.join(p);
     if let Some(parent) = dst.parent() {
-        fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+        fs::create_dir_all(parent).map_err(|e| Error::output(parent, e))?;
     }
     let src = base.join(p);
     fs::copy(&src, &dst).map_err(|e| Error::io(&src, e))?;
@@ -137,8 +137,8 @@ fn build_from_file(file: &Path, to: &Path) -> Result<()> {
     let text = fs::read_to_string(file).map_err(|e| Error::io(file, e))?;
     let v: Value = serde_json::from_str(&text)
         .map_err(|e| Error::request(file, None, format!("not valid JSON: {e}")))?;
-    fs::create_dir_all(to).map_err(|e| Error::io(to, e))?;
-    fs::write(to.join(JOB_FILE), &text).map_err(|e| Error::io(to, e))?;
+    fs::create_dir_all(to).map_err(|e| Error::output(to, e))?;
+    fs::write(to.join(JOB_FILE), &text).map_err(|e| Error::output(to, e))?;
     let mask = v
         .get("features")
         .and_then(|f| f.get("mask"))
