@@ -135,7 +135,11 @@ fn an_unwritable_done_is_reported_and_the_job_stays_recoverable() {
     let (state, dir) = wait_terminal(&root, "j1", TIMEOUT).expect("j1 never ended");
     assert_eq!(state, "failed", "done/ {how}");
     let e = error_of(&dir);
-    assert_eq!(e["kind"], "internal", "{e}");
+    assert_eq!(
+        e["kind"], "io",
+        "done/ unusable is the machine's fault: {e}"
+    );
+    assert_eq!(e["retry"], false, "{e}");
     assert!(e["message"].as_str().unwrap().contains("done/"), "{e}");
     assert_eq!(
         all_names(&dir),
@@ -187,7 +191,15 @@ fn a_job_folder_deleted_while_it_runs_is_reported_and_the_daemon_keeps_serving()
     assert!(wait_until(TIMEOUT, || root
         .p("cur/gone/progress.json")
         .exists()));
-    fs::remove_dir_all(root.p("cur/gone")).unwrap();
+    // As `rm -rf` would: the daemon may write into the folder while it is
+    // being removed (then removing it fails with "not empty"): try again.
+    assert!(
+        wait_until(TIMEOUT, || {
+            let _ = fs::remove_dir_all(root.p("cur/gone"));
+            !root.p("cur/gone").exists()
+        }),
+        "cur/gone could not be removed"
+    );
     assert!(
         wait_until(TIMEOUT, || d.log_text().contains("job gone:")),
         "{}",

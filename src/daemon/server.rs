@@ -8,7 +8,12 @@
 //! it is free to run it, so several daemons on one ROOT share the load and
 //! `rename(new/<id>, cur/<id>)` decides who runs it. Anything a job does —
 //! an error, a panic in the engine — ends that job in `failed/`; the daemon
-//! lives on. On stop (SIGTERM / Ctrl-C) running jobs are asked to cancel
+//! lives on. Its `error.json` ([`error_json`]) tells the request's faults
+//! from the machine's (kind `io`: a full disk, an unusable folder of ROOT,
+//! with `retry` when the cause may pass). At start the daemon creates ROOT
+//! private (0700, see [`Layout::create`]) and warns once, on one stderr
+//! line, when an existing ROOT or one of its folders is writable by group
+//! or others. On stop (SIGTERM / Ctrl-C) running jobs are asked to cancel
 //! through the progress callback and put back into `new/` unless they
 //! finish first.
 
@@ -185,14 +190,17 @@ fn strip_to(dir: &Path, keep: &[String]) {
     }
 }
 
-/// `error.json`; paths inside the job folder `dir` are shown relative to it
-/// (the folder moves from `cur/` to `failed/`).
-fn error_json(e: &Error, dir: &Path) -> Value {
+/// The content of `error.json` for `e`: `format`, `kind`, `message`,
+/// `retry` (always present: `true` only for a transient machine failure,
+/// see [`Error::retry`]) and `field` when one field is to blame. Paths
+/// inside the job folder `dir` are shown relative to it (the folder moves
+/// from `cur/` to `failed/`).
+pub fn error_json(e: &Error, dir: &Path) -> Value {
     let mut prefix = dir.display().to_string();
     prefix.push(std::path::MAIN_SEPARATOR);
     let message = e.to_string().replace(&prefix, "");
-    let mut v =
-        json!({"format": "pixtween/1-error", "kind": e.kind().as_str(), "message": message});
+    let mut v = json!({"format": "pixtween/1-error", "kind": e.kind().as_str(),
+                       "message": message, "retry": e.retry()});
     if let Some(f) = e.field() {
         v["field"] = json!(f);
     }
@@ -218,8 +226,30 @@ impl Daemon {
     pub fn run(self) -> Result<()> {
         let layout0 = Layout::new(&self.cfg.root);
         layout0.create()?;
-        let root = fs::canonicalize(&self.cfg.root).map_err(|e| Error::io(&self.cfg.root, e))?;
+        let root =
+            fs::canonicalize(&self.cfg.root).map_err(|e| Error::output(&self.cfg.root, e))?;
         Layout::new(&root).check_real_dirs()?;
+        let loose = Layout::new(&root).writable_by_others();
+        if !loose.is_empty() {
+            let list: Vec<String> = loose
+                .iter()
+                .map(|(d, mode)| {
+                    let name = if *d == root {
+                        "ROOT".to_string()
+                    } else {
+                        d.file_name()
+                            .map_or_else(String::new, |n| format!("{}/", n.to_string_lossy()))
+                    };
+                    format!("{name} {mode:03o}")
+                })
+                .collect();
+            eprintln!(
+                "pixtween watch: warning: {} is writable by group or others ({}): other users can submit, cancel or alter jobs and results; make it private with `chmod -R go-rwx {}`",
+                root.display(),
+                list.join(", "),
+                root.display()
+            );
+        }
         let shared = Arc::new(Shared {
             layout: Layout::new(root),
             runner: self.runner.clone(),
@@ -722,7 +752,7 @@ impl Shared {
         }
         let private = cur.join(PRIVATE_DIR);
         if let Err(e) = fs::create_dir(&private) {
-            self.fail(id, &files, &Error::io(&private, e), t0, "-");
+            self.fail(id, &files, &Error::output(&private, e), t0, "-");
             return;
         }
         let owner = serde_json::to_value(self.me.owner(files.clone())).unwrap_or(Value::Null);
@@ -745,9 +775,7 @@ impl Shared {
         let cancel = self.layout.cancel().join(id);
         match outcome {
             Err((_, method)) | Ok((_, Prepared { method, .. })) if !exists(&cur) => {
-                eprintln!(
-                    "pixtween watch: job {id}: its folder cur/{id} was removed while it ran (method={method}); nothing to publish"
-                );
+                Self::log_removed(id, &method);
             }
             Ok((summary, prep)) => match self.publish(id, &cur, &prep, &files) {
                 Ok(()) => eprintln!(
@@ -768,6 +796,13 @@ impl Shared {
             Err((e, method)) => self.fail(id, &files, &e, t0, &method),
         }
         let _ = fs::remove_file(&cancel);
+    }
+
+    /// The job's folder `cur/<id>` was removed while it ran.
+    fn log_removed(id: &str, method: &str) {
+        eprintln!(
+            "pixtween watch: job {id}: its folder cur/{id} was removed while it ran (method={method}); nothing to publish"
+        );
     }
 
     fn write_progress(&self, cur: &Path, stage: &str, done: usize, total: usize) {
@@ -855,7 +890,7 @@ impl Shared {
         let rd = fs::read_dir(&out)
             .map_err(|e| Error::Internal(format!("the engine wrote no output folder: {e}")))?;
         for entry in rd {
-            let entry = entry.map_err(|e| Error::io(&out, e))?;
+            let entry = entry.map_err(|e| Error::output(&out, e))?;
             let target = cur.join(entry.file_name());
             if exists(&target) {
                 return Err(Error::request(
@@ -864,26 +899,34 @@ impl Shared {
                     "the job folder holds a file with the name of a result; rename it",
                 ));
             }
-            fs::rename(entry.path(), &target).map_err(|e| Error::io(&target, e))?;
+            fs::rename(entry.path(), &target).map_err(|e| Error::output(&target, e))?;
         }
         if let Some(sidecar) = &prep.sidecar {
             layout::write_json(&cur.join(job::SIDECAR_FILE), sidecar, true)?;
         }
         remove_any(&cur.join(PRIVATE_DIR));
         remove_any(&cur.join("progress.json"));
-        let unpublishable = |why: String| {
-            Error::Internal(format!(
-                "the job ran but its results cannot be published into done/ ({why}); the job's own files are kept: resubmit it once done/ is usable"
-            ))
+        // done/ unusable is the machine's fault (kind `io`); the OS error's
+        // kind is kept so that a transient cause still says retry.
+        let unpublishable = |e: std::io::Error| {
+            Error::output(
+                &self.layout.done(),
+                std::io::Error::new(
+                    e.kind(),
+                    format!(
+                        "the job ran but its results cannot be published into done/ ({e}); the job's own files are kept: resubmit it once done/ is usable"
+                    ),
+                ),
+            )
         };
-        layout::check_real_dir(&self.layout.done()).map_err(|e| unpublishable(e.to_string()))?;
+        layout::real_dir(&self.layout.done()).map_err(unpublishable)?;
         let done = self.layout.done().join(id);
         if exists(&done) {
             return Err(Error::Internal(format!(
                 "done/{id} appeared while the job ran"
             )));
         }
-        fs::rename(cur, &done).map_err(|e| unpublishable(e.to_string()))
+        fs::rename(cur, &done).map_err(unpublishable)
     }
 
     /// Ends a claimed job in `failed/<id>/` with its own files and
@@ -892,6 +935,12 @@ impl Shared {
         let cur = self.layout.cur().join(id);
         strip_to(&cur, files);
         if let Err(err) = layout::write_json(&cur.join("error.json"), &error_json(e, &cur), true) {
+            // A folder being removed (`rm -rf` takes a while) vanishes
+            // between the daemon's checks: say so once, not as a failure.
+            if !exists(&cur) {
+                Self::log_removed(id, method);
+                return;
+            }
             eprintln!("pixtween watch: job {id}: cannot write error.json: {err}");
         }
         let target = self.failed_target(id, true);
@@ -899,6 +948,10 @@ impl Shared {
             .map_err(|e| e.to_string())
             .and_then(|()| fs::rename(&cur, &target).map_err(|e| e.to_string()));
         if let Err(err) = moved {
+            if !exists(&cur) {
+                Self::log_removed(id, method);
+                return;
+            }
             // Nothing is lost: cur/<id> keeps the job's files and error.json,
             // and the next daemon on ROOT re-queues it at once (the owner
             // record, written again here, names a dead daemon by then).
