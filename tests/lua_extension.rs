@@ -505,6 +505,10 @@ fn progress_module_reads_heartbeats_and_job_states() {
         files["R/failed/j/error.json"] = { format = "pixtween/1-error", kind = "bad_request", message = "no anchors", field = "keyframes[2].frame" }
         st = progress.job_state(io_, p)
         assert(st.state == "failed" and st.kind == "bad_request" and st.message == "no anchors" and st.field == "keyframes[2].frame")
+        assert(st.retry == false)
+        files["R/failed/j/error.json"] = { format = "pixtween/1-error", kind = "io", message = "no space", retry = true }
+        st = progress.job_state(io_, p)
+        assert(st.state == "failed" and st.kind == "io" and st.retry == true, "the machine's fault: retry")
         dirs["R/done/j"] = true
         assert(progress.job_state(io_, p).state == "done")
         "#,

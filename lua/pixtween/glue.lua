@@ -1144,6 +1144,9 @@ function M.finish(ctx, st)
     if st.field then
       lines[#lines + 1] = "(in " .. tostring(st.field) .. ")"
     end
+    if st.retry then
+      lines[#lines + 1] = "(the daemon's machine failed, not your sprite: free some disk space and tween again)"
+    end
     return nil, lines
   end
   return nil, { "the job folder " .. ctx.paths.new .. " disappeared" }

@@ -3,7 +3,7 @@
 -- The daemon (issue 4) moves a job new/<id> -> cur/<id> -> done/<id> or
 -- failed/<id>, keeps cur/<id>/progress.json up to date
 -- ({"state","stage","frames_done","frames_total","updated"}), writes
--- failed/<id>/error.json ({"format":"pixtween/1-error","kind","message","field"?})
+-- failed/<id>/error.json ({"format":"pixtween/1-error","kind","message","field"?,"retry"})
 -- and rewrites ROOT/daemon.json every second; a `beat` older than 5 s means no
 -- daemon is running. Pure: file access comes in as functions.
 local M = {}
@@ -108,6 +108,8 @@ function M.job_state(io, p)
       kind = err.kind or "internal",
       message = err.message or "the job failed and the daemon wrote no error.json",
       field = err.field,
+      -- the machine failed (no space, quota...), not the request: a retry may work
+      retry = err.retry == true,
     }
   end
   if io.is_dir(p.cur) then
