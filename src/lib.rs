@@ -8,9 +8,12 @@
 //! 2. [`mesh`]: constrained Delaunay mesh over the sprite (§3);
 //! 3. [`arap`]: as-rigid-as-possible keyframes (Igarashi 2005) and
 //!    interpolation (Alexa 2000);
-//! 4. [`raster`]: rasterize lines and fill colours (`nearest`, `bresenham`);
-//! 5. [`optimize`]: feature-aware optimization (§4);
-//! 6. [`pipeline`]: a request in, frames out; [`protocol`] and [`daemon`]
+//! 4. [`raster`]: rasterize every frame (`nearest`, `rotsprite`) or its
+//!    feature lines (`bresenham`, `downsample`);
+//! 5. [`optimize`]: feature-aware optimization of the lines (§4);
+//! 6. [`fill`]: colour the pixels between the lines (nearest-neighbour fill,
+//!    §3);
+//! 7. [`pipeline`]: a request in, frames out; [`protocol`] and [`daemon`]
 //!    are the file interfaces, [`cli`] the command line.
 //!
 //! Coordinates are documented once, in [`geom`].
@@ -20,6 +23,7 @@ pub mod cli;
 pub mod daemon;
 pub mod demo;
 pub mod error;
+pub mod fill;
 pub mod geom;
 pub mod lines;
 pub mod mesh;

@@ -13,6 +13,7 @@ use std::time::Instant;
 
 use crate::arap::{Deformer, Easing, Interpolator};
 use crate::error::{Error, Result};
+use crate::fill::{attachments, draw_attachments, draw_lines, fill_without_lines};
 use crate::geom::{Pixel, Point};
 use crate::lines::{FeatureSet, FeatureSource};
 use crate::mesh::{Bary, Mesh, MeshParams};
@@ -20,16 +21,13 @@ use crate::protocol::{
     FeatureSpec, FeatureStats, Limits, Request, ResultFile, ResultFrame, ResultLayer, ResultLocked,
     Timings as ProtocolTimings, frame_file_name,
 };
-use crate::raster::Sprite;
-use crate::raster::bresenham::{
-    RasterLine, attachments, draw_attachments, draw_lines, fill_without_lines,
-    polyline_path_indices, rasterize_lines,
-};
+use crate::raster::bresenham::{polyline_path_indices, rasterize_lines};
 use crate::raster::downsample::downsample_lines;
 use crate::raster::io::{StagedDir, encode_gif, read_png, write_bytes_atomic, write_png_atomic};
 use crate::raster::nearest::nearest;
 use crate::raster::rotsprite::rotsprite;
 use crate::raster::warp::{Canvas, inverse_map};
+use crate::raster::{FrameLines, LineSequence, Sprite};
 
 pub mod layers;
 pub mod locked;
@@ -463,7 +461,7 @@ pub(crate) fn tween_guided(
                     let mut img = fill_without_lines(&input.source, &features, map, &input.canvas);
                     draw_lines(&mut img, &f.lines);
                     if let Some(first) = initial.as_ref().and_then(|s| s.frames.get(n)) {
-                        crate::optimize::fill::settle_vacated(&mut img, &first.lines, &f.lines);
+                        crate::fill::settle_vacated(&mut img, &first.lines, &f.lines);
                     }
                     let targets = moved_pixels(&mesh, shape, &attached_barys, offset);
                     draw_attachments(&mut img, &input.source, &f.lines, &attached, &targets);
@@ -528,25 +526,6 @@ pub(crate) fn tween_guided(
         shapes: motion.shapes.into_iter().map(|(_, _, s)| s).collect(),
         locked: locked_reports,
     })
-}
-
-/// The feature lines of one frame, as the line rasterizers and the optimizer
-/// see them (canvas coordinates).
-#[derive(Clone, Debug, PartialEq)]
-pub struct FrameLines {
-    /// One rasterized line per feature line of the source, same order.
-    pub lines: Vec<RasterLine>,
-    /// The deformed, un-rasterized polyline of each line: the reference of
-    /// the paper's metrics (§4.1).
-    pub references: Vec<Vec<Point>>,
-    /// The pixel of each junction in this frame (shared by its lines).
-    pub junctions: Vec<Pixel>,
-}
-
-/// The feature lines of every frame of a tween, in frame order.
-#[derive(Clone, Debug, PartialEq)]
-pub struct LineSequence {
-    pub frames: Vec<FrameLines>,
 }
 
 /// The Bresenham lines of one frame with their references, built as the

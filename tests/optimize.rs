@@ -110,7 +110,7 @@ fn the_checker_catches_broken_thick_and_detached_lines() {
     assert!(check_invariants(&detached, &topo).is_err());
     // A 2×2 block, on an authored frame.
     use pixtween::optimize::topology::LineTopology;
-    use pixtween::pipeline::FrameLines;
+    use pixtween::raster::FrameLines;
     use pixtween::raster::bresenham::RasterLine;
     let one = Topology {
         lines: vec![LineTopology {
@@ -531,9 +531,9 @@ fn one_line_features(source: &[Pixel], reference: &[Point]) -> pixtween::lines::
 }
 
 /// One frame of that line: its raster `pixels` and its reference.
-fn one_line_frame(pixels: &[Pixel], reference: &[Point]) -> pixtween::pipeline::FrameLines {
+fn one_line_frame(pixels: &[Pixel], reference: &[Point]) -> pixtween::raster::FrameLines {
     use pixtween::raster::bresenham::RasterLine;
-    pixtween::pipeline::FrameLines {
+    pixtween::raster::FrameLines {
         lines: vec![RasterLine {
             pixels: pixels.to_vec(),
             colours: vec![[0, 0, 0, 255]; pixels.len()],
@@ -552,7 +552,7 @@ fn optimize_one(
     reference: &[Point],
 ) -> (Vec<Pixel>, pixtween::optimize::Trace) {
     let features = one_line_features(source, reference);
-    let seq = pixtween::pipeline::LineSequence {
+    let seq = pixtween::raster::LineSequence {
         frames: vec![one_line_frame(initial, reference)],
     };
     let (out, trace) =
@@ -666,7 +666,7 @@ fn fast_shape_metric_is_bit_identical() {
 /// with the outline.
 #[test]
 fn a_moved_outline_does_not_eat_the_dark_area_beside_it() {
-    use pixtween::optimize::fill::settle_vacated;
+    use pixtween::fill::settle_vacated;
     use pixtween::raster::Sprite;
     use pixtween::raster::bresenham::RasterLine;
     const K: [u8; 4] = [2, 2, 2, 255];
@@ -716,7 +716,7 @@ fn a_moved_outline_does_not_eat_the_dark_area_beside_it() {
 fn regression_a_transplant_stays_within_a_pixel_of_the_reference() {
     use pixtween::optimize::frame::TRANSPLANT_REACH;
     use pixtween::optimize::{Options, Weights};
-    use pixtween::pipeline::LineSequence;
+    use pixtween::raster::LineSequence;
     let straight: Vec<Pixel> = (2..=14).map(|x| Pixel::new(x, 5)).collect();
     let line_ref = vec![Point::new(2.0, 5.0), Point::new(14.0, 5.0)];
     // Frame 0 bumps up by `h` pixels over x = 7..=9.

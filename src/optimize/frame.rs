@@ -10,7 +10,7 @@ use super::metrics::{LineEnergy, LineReference, TemporalRef, Weights, jaggy, lin
 use super::operators::{Ctx, Grid, Op, OwnIndex, candidates, candidates_at};
 use super::topology::{LineState, Topology};
 use crate::geom::{Pixel, Point, distance_to_polyline};
-use crate::pipeline::FrameLines;
+use crate::raster::FrameLines;
 
 /// A decrease smaller than this is no decrease (floating-point noise).
 pub const MIN_DECREASE: f64 = 1e-12;

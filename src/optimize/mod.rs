@@ -137,9 +137,9 @@
 //! **Colours.** Each optimized line pixel takes the colour of the nearest
 //! pixel (Euclidean, ties to the first in path order) of the same line's
 //! initial raster, whose colours come from the source: the palette never
-//! grows. Pixels a line left take the fill of their own side ([`fill`]).
+//! grows. Pixels a line left take the fill of their own side (the fill
+//! stage, [`crate::fill::settle`]).
 
-pub mod fill;
 pub mod frame;
 pub mod metrics;
 pub mod operators;
@@ -150,9 +150,9 @@ use rayon::prelude::*;
 use crate::error::{Error, Result};
 use crate::geom::Pixel;
 use crate::lines::FeatureSet;
-use crate::pipeline::{FrameLines, LineSequence};
 use crate::raster::Rgba;
 use crate::raster::bresenham::RasterLine;
+use crate::raster::{FrameLines, LineSequence};
 
 pub use frame::FrameTrace;
 pub use metrics::Weights;

@@ -22,7 +22,7 @@ use std::collections::BTreeSet;
 
 use crate::geom::Pixel;
 use crate::lines::FeatureSet;
-use crate::pipeline::FrameLines;
+use crate::raster::FrameLines;
 
 /// The fixed structure of one feature line.
 #[derive(Clone, Debug, PartialEq)]

@@ -10,15 +10,10 @@
 //! once and shared by every line that meets there, so lines stay joined.
 //!
 //! Colours: a line pixel takes the colour of the source line pixel it came
-//! from (outlines may use several dark colours). Every other pixel is filled
-//! from the deformed image (paper: "a simple nearest neighbor color
-//! interpolation based on the warped pixel art image"), sampling the nearest
-//! source pixel that is *not* a feature-line pixel, so the old outline never
-//! leaks into the fill: outside the outline the fill is transparent, inside
-//! it is the interior colour.
+//! from (outlines may use several dark colours). The pixels between the
+//! lines are not coloured here: that is the fill stage ([`crate::fill`]).
 
-use super::image::{Rgba, Sprite, TRANSPARENT};
-use super::warp::Canvas;
+use super::image::{Rgba, Sprite};
 use crate::geom::{Pixel, Point};
 use crate::lines::FeatureSet;
 use crate::lines::bresenham::bresenham as bresenham_segment;
@@ -121,124 +116,4 @@ pub fn rasterize_lines(
         out.push(RasterLine { pixels, colours });
     }
     out
-}
-
-/// The fill: for each canvas pixel mapped to the source point `p`, the colour
-/// of the nearest source pixel (within the 5×5 block around `p`) that is not a
-/// feature-line pixel; transparent if that pixel is transparent or no such
-/// pixel is near. Ties go to the first in row-major order.
-pub fn fill_without_lines(
-    source: &Sprite,
-    features: &FeatureSet,
-    map: &[Option<Point>],
-    canvas: &Canvas,
-) -> Sprite {
-    let pixels = map
-        .iter()
-        .map(|m| {
-            let Some(p) = m else { return TRANSPARENT };
-            let c = p.to_pixel();
-            let mut best: Option<(f64, Pixel)> = None;
-            for r in 1..=2 {
-                for dy in -r..=r {
-                    for dx in -r..=r {
-                        let q = c.offset(dx, dy);
-                        if features.is_feature(q) {
-                            continue;
-                        }
-                        let d = (q.center() - *p).length_squared();
-                        if best.is_none_or(|(bd, _)| d < bd) {
-                            best = Some((d, q));
-                        }
-                    }
-                }
-                if best.is_some() {
-                    break;
-                }
-            }
-            best.map_or(TRANSPARENT, |(_, q)| source.get(q))
-        })
-        .collect();
-    Sprite::from_pixels(canvas.width, canvas.height, pixels)
-        .unwrap_or_else(|| Sprite::new(canvas.width, canvas.height))
-}
-
-/// Draws rasterized lines over a filled frame (canvas coordinates).
-pub fn draw_lines(frame: &mut Sprite, lines: &[RasterLine]) {
-    for line in lines {
-        for (p, c) in line.pixels.iter().zip(&line.colours) {
-            frame.set(*p, *c);
-        }
-    }
-}
-
-/// Where an open line end touches a non-line dark area in the source: the
-/// line (index), which end (`false` = first pixel, `true` = last) and the
-/// dark-area pixel it touches. Dark areas are moved by the fill, lines by
-/// the rasterizer; [`draw_attachments`] joins them again in every frame so
-/// an outline that runs into a dark area does not break away from it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Attachment {
-    pub line: usize,
-    pub at_end: bool,
-    pub area_pixel: Pixel,
-}
-
-/// Every attachment of `features`, in line order (first end, then last).
-pub fn attachments(features: &FeatureSet) -> Vec<Attachment> {
-    let mut out = Vec::new();
-    for (m, line) in features.lines.iter().enumerate() {
-        if line.closed || line.pixels.is_empty() {
-            continue;
-        }
-        let ends = [
-            (false, line.pixels[0], line.start_junction),
-            (true, line.pixels[line.pixels.len() - 1], line.end_junction),
-        ];
-        for (at_end, p, junction) in ends {
-            if junction.is_some() || (at_end && line.pixels.len() == 1) {
-                continue;
-            }
-            if let Some(q) = p
-                .neighbours8()
-                .into_iter()
-                .find(|q| features.is_dark_area(*q))
-            {
-                out.push(Attachment {
-                    line: m,
-                    at_end,
-                    area_pixel: q,
-                });
-            }
-        }
-    }
-    out
-}
-
-/// Draws, for each attachment, a Bresenham segment from the line's end pixel
-/// in this frame to `targets[i]` (the attachment's dark-area pixel moved into
-/// this frame, canvas coordinates), in that pixel's source colour. When the
-/// two already touch this only repaints the area pixel itself.
-pub fn draw_attachments(
-    frame: &mut Sprite,
-    source: &Sprite,
-    lines: &[RasterLine],
-    attachments: &[Attachment],
-    targets: &[Pixel],
-) {
-    for (a, target) in attachments.iter().zip(targets) {
-        let Some(line) = lines.get(a.line) else {
-            continue;
-        };
-        let end = if a.at_end {
-            line.pixels.last()
-        } else {
-            line.pixels.first()
-        };
-        let Some(&end) = end else { continue };
-        let colour = source.get(a.area_pixel);
-        for p in bresenham_segment(end, *target).into_iter().skip(1) {
-            frame.set(p, colour);
-        }
-    }
 }

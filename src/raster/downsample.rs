@@ -47,8 +47,7 @@
 //! Pixels are returned in a depth-first walk from the line's first terminal
 //! (for the usual result, a simple path, that is path order). The frame is
 //! then filled and drawn exactly as method `bresenham` does
-//! ([`super::bresenham::fill_without_lines`] and
-//! [`super::bresenham::draw_lines`]).
+//! (the fill stage, [`crate::fill`]).
 //!
 //! **Exactness.** Coverage, fixed pixels and tie rules move with an integer
 //! translation, so a translated frame is the rest frame translated. The rest

@@ -1,7 +1,8 @@
-//! Colours between the optimized lines (paper §3: "a simple nearest
-//! neighbor color interpolation based on the warped pixel art image").
+//! Method `optimized`: the pixels a moved line left take the colour of
+//! their own side (paper §3: "a simple nearest neighbor color interpolation
+//! based on the warped pixel art image", applied after the §4 optimization).
 //!
-//! The fill of a frame ([`crate::raster::bresenham::fill_without_lines`])
+//! The fill of a frame ([`super::sample::fill_without_lines`])
 //! samples the deformed image, and on its own it is consistent with the
 //! *initial* lines: the pixels under an initial line sit on the deformed
 //! outline itself, where the nearest non-outline source pixel may lie on

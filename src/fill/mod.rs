@@ -1,0 +1,109 @@
+//! The colour fill: how every method colours the pixels between the
+//! feature lines (paper §3, "Keyframe-based animation": "we also generate a
+//! deformed image of the input pixel art image, which will be used for
+//! mapping colors to the pixels in-between feature lines", by "a simple
+//! nearest neighbor color interpolation based on the warped pixel art
+//! image").
+//!
+//! The pipeline ([`crate::pipeline`]) runs this stage once, after the
+//! rasterizers ([`crate::raster`]) and the optimizer ([`crate::optimize`]):
+//! it gets each frame's inverse map (every canvas pixel centre mapped back
+//! to a rest-pose source point, [`crate::raster::warp::inverse_map`]) and,
+//! for the line methods, the frame's rasterized lines. No colour is ever
+//! blended: every pixel of a frame is a copy of a source pixel, so the
+//! palette of the result is the source's.
+//!
+//! Per method:
+//!
+//! * **`nearest`** and **`rotsprite`** have no lines of their own: their
+//!   rasterizer ([`crate::raster::nearest`], [`crate::raster::rotsprite`])
+//!   samples every pixel, outline and interior alike, through the inverse
+//!   map (the nearest source pixel; the nearest pixel of the Scale2x×3
+//!   enlargement). That sampling *is* their fill, and this stage passes
+//!   their frames through unchanged.
+//! * **`bresenham`**, the paper's initial sequence ([`Fill::frame`]):
+//!   1. **Nearest non-line sample** ([`sample::fill_without_lines`]): each
+//!      mapped pixel takes the colour of the nearest source pixel within the
+//!      5×5 block around its source point that is *not* a feature-line
+//!      pixel (ties to the first in row-major order; transparent where the
+//!      pixel is unmapped or no such pixel is near). The old outline thus
+//!      never leaks into the fill: outside the outline the fill is
+//!      transparent, inside it is the interior colour.
+//!   2. **Lines over it** ([`sample::draw_lines`]): the frame's rasterized
+//!      lines, each pixel in the colour of the source line pixel it came
+//!      from.
+//!   3. **Attachments** ([`attach`]): an open line end that touches a dark
+//!      area in the source (an eye, a visor) is joined again to that area's
+//!      moved pixel by a Bresenham segment in the area's colour, since the
+//!      fill moves the area and the rasterizer the line.
+//! * **`downsample`** (§5.1 (ii)): the same three steps with the thinned
+//!   lines of [`crate::raster::downsample`].
+//! * **`optimized`** (§4): the same three steps with the optimized lines,
+//!   and between steps 2 and 3 the pixels that the optimizer moved a line
+//!   off (or across) are **settled** ([`settle::settle_vacated`]): the
+//!   fill's sample there was taken on the *initial* outline, where the
+//!   nearest non-line source pixel may lie on either side, so each such
+//!   pixel takes the colour of the nearest pixel on its own side of the
+//!   optimized lines. A locked frame is filled with its initial lines
+//!   (nothing to settle); its image is replaced by the artist's afterwards.
+
+pub mod attach;
+pub mod sample;
+pub mod settle;
+
+pub use attach::{Attachment, attachments, draw_attachments};
+pub use sample::{draw_lines, fill_without_lines};
+pub use settle::settle_vacated;
+
+use crate::geom::{Pixel, Point};
+use crate::lines::FeatureSet;
+use crate::raster::Sprite;
+use crate::raster::bresenham::RasterLine;
+use crate::raster::warp::Canvas;
+
+/// What the fill of every frame of one tween shares: the source, its
+/// feature lines, the canvas and the attachments of the source's lines.
+#[derive(Clone, Copy, Debug)]
+pub struct Fill<'a> {
+    pub source: &'a Sprite,
+    pub features: &'a FeatureSet,
+    pub canvas: &'a Canvas,
+    /// From [`attachments`] of `features`.
+    pub attachments: &'a [Attachment],
+}
+
+/// One frame to fill (canvas coordinates).
+#[derive(Clone, Copy, Debug)]
+pub struct FrameFill<'a> {
+    /// The frame's inverse map ([`crate::raster::warp::inverse_map`]).
+    pub map: &'a [Option<Point>],
+    /// The frame's lines as they are drawn.
+    pub lines: &'a [RasterLine],
+    /// Method `optimized`: the frame's lines before optimization, whose
+    /// vacated pixels are settled ([`settle_vacated`]).
+    pub initial: Option<&'a [RasterLine]>,
+    /// Where each attachment's dark-area pixel lands in this frame, in the
+    /// order of [`Fill::attachments`].
+    pub attachment_targets: &'a [Pixel],
+}
+
+impl Fill<'_> {
+    /// The filled frame of a line method (module doc): the nearest
+    /// non-line sample, the lines over it, the vacated pixels settled (with
+    /// `initial` lines), the attachments drawn.
+    pub fn frame(&self, f: &FrameFill<'_>) -> Sprite {
+        let mut img = fill_without_lines(self.source, self.features, f.map, self.canvas);
+        draw_lines(&mut img, f.lines);
+        if let Some(initial) = f.initial {
+            settle_vacated(&mut img, initial, f.lines);
+        }
+        draw_attachments(
+            &mut img,
+            self.source,
+            f.lines,
+            self.attachments,
+            f.attachment_targets,
+        );
+        img
+    }
+}
