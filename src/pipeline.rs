@@ -1,36 +1,54 @@
 //! The whole pipeline: a validated tween description in, frames out.
 //!
-//! Paper §3 in order: feature lines are extracted once ([`crate::lines`]),
-//! the sprite is embedded in a mesh with the anchors as vertices
-//! ([`crate::mesh`]), each keyframe pose is solved by as-rigid-as-possible
-//! deformation and the frames between keyframes by as-rigid-as-possible
-//! interpolation ([`crate::arap`]), and every frame is rasterized by the
-//! chosen method ([`crate::raster`]).
+//! [`tween`] (and [`tween_locked`], and the layered run of [`layers`]) runs
+//! paper §3 as six named stages, the functions of the private `stages`
+//! module (`src/pipeline/stages.rs`), in this order:
+//!
+//! 1. **Prepare features and mesh** (`stages::prepare`): the feature lines
+//!    are extracted once ([`crate::lines`]), the sprite is embedded in a
+//!    mesh with the anchors as vertices ([`crate::mesh`]), and every line
+//!    point, junction and attachment gets its barycentric coordinates.
+//! 2. **Solve motion** (`stages::motion`): each keyframe pose by
+//!    as-rigid-as-possible deformation, the frames between keyframes by
+//!    as-rigid-as-possible interpolation ([`crate::arap`]); then
+//!    `stages::match_locked` matches the lines of the frames fixed by hand
+//!    to the source's ([`locked`]).
+//! 3. **Rasterize** (`stages::rasterize`): every frame by the chosen
+//!    method ([`crate::raster`]): whole frames for `nearest` and
+//!    `rotsprite`, the feature lines for `bresenham`, `optimized` and
+//!    `downsample`.
+//! 4. **Optimize** (`stages::optimize`): method `optimized` refines the
+//!    lines ([`crate::optimize`], §4), the locked frames' lines fixed.
+//! 5. **Fill** (`stages::fill`): the colours between the lines, one call of
+//!    the fill stage per frame ([`crate::fill`]).
+//! 6. **Assemble and lock** (`stages::assemble`): the frames in order, the
+//!    locked frames' lines put back; [`tween_locked`] then puts back their
+//!    images.
+//!
+//! Progress ([`ProgressReport`]) is reported between stages and frames.
+//! Below the tween: reading requests ([`load_request`]) and writing the
+//! frames, `result.json` and the preview ([`write_tween`]).
 
 use std::path::Path;
 use std::sync::Mutex;
 use std::time::Instant;
 
-use crate::arap::{Deformer, Easing, Interpolator};
+use crate::arap::Easing;
 use crate::error::{Error, Result};
-use crate::fill::{attachments, draw_attachments, draw_lines, fill_without_lines};
-use crate::geom::{Pixel, Point};
+use crate::geom::Point;
 use crate::lines::{FeatureSet, FeatureSource};
-use crate::mesh::{Bary, Mesh, MeshParams};
+use crate::mesh::Mesh;
 use crate::protocol::{
     FeatureSpec, FeatureStats, Limits, Request, ResultFile, ResultFrame, ResultLayer, ResultLocked,
     Timings as ProtocolTimings, frame_file_name,
 };
-use crate::raster::bresenham::{polyline_path_indices, rasterize_lines};
-use crate::raster::downsample::downsample_lines;
 use crate::raster::io::{StagedDir, encode_gif, read_png, write_bytes_atomic, write_png_atomic};
-use crate::raster::nearest::nearest;
-use crate::raster::rotsprite::rotsprite;
-use crate::raster::warp::{Canvas, inverse_map};
-use crate::raster::{FrameLines, LineSequence, Sprite};
+use crate::raster::warp::Canvas;
+use crate::raster::{LineSequence, Sprite};
 
 pub mod layers;
 pub mod locked;
+mod stages;
 
 pub use locked::{LockReport, LockedFrame};
 
@@ -164,34 +182,6 @@ pub fn no_progress(_: &ProgressReport) -> bool {
     true
 }
 
-fn ms(since: Instant) -> f64 {
-    since.elapsed().as_secs_f64() * 1000.0
-}
-
-/// The deformed mesh of every frame from the first keyframe to the last.
-struct Motion {
-    /// `(frame number, is keyframe, vertex positions)`.
-    shapes: Vec<(u32, bool, Vec<Point>)>,
-}
-
-fn solve_motion(mesh: &Mesh, anchor_vertices: &[usize], keys: &[KeyPose]) -> Result<Motion> {
-    let deformer = Deformer::new(mesh, anchor_vertices)?;
-    let key_shapes: Vec<Vec<Point>> = keys.iter().map(|k| deformer.deform(&k.pose)).collect();
-    let interp = Interpolator::new(mesh, &key_shapes, anchor_vertices)?;
-    let mut shapes = Vec::new();
-    for (k, key) in keys.iter().enumerate() {
-        shapes.push((key.frame, true, key_shapes[k].clone()));
-        if let Some(next) = keys.get(k + 1) {
-            let span = f64::from(next.frame - key.frame);
-            for f in key.frame + 1..next.frame {
-                let s = next.easing.apply(f64::from(f - key.frame) / span);
-                shapes.push((f, false, interp.at(k, s)));
-            }
-        }
-    }
-    Ok(Motion { shapes })
-}
-
 /// Runs a validated tween.
 pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
     tween_guided(input, &[], progress)
@@ -279,7 +269,8 @@ fn check_guides(input: &TweenInput, guides: &[Guide<'_>], first: u32, last: u32)
 
 /// [`tween`] with `guides`: the locked frames' lines are matched (reported
 /// in [`Tween::locked`]) and, for `optimized`, fixed in the optimizer. The
-/// frame images are not replaced here.
+/// frame images are not replaced here. The stages (module doc) are the
+/// functions of [`stages`], called in order.
 pub(crate) fn tween_guided(
     input: &TweenInput,
     guides: &[Guide<'_>],
@@ -294,293 +285,23 @@ pub(crate) fn tween_guided(
         }
         _ => return Err(Error::Internal("tween without keyframes".into())),
     };
-    let report = |stage, done| {
-        if progress(&ProgressReport {
-            stage,
-            frames_done: done,
-            frames_total,
-        }) {
-            Ok(())
-        } else {
-            Err(Error::Cancelled)
-        }
+    let report = stages::Reporter {
+        progress,
+        frames_total,
     };
-
-    report("extract", 0)?;
+    let prepared = stages::prepare(input, &report, &mut timings)?;
+    let motion = stages::motion(&prepared, &input.keyframes, &report, &mut timings)?;
+    let (fixed, locked) = stages::match_locked(input, &prepared, &motion, guides, first_frame)?;
     let t = Instant::now();
-    let features = crate::lines::extract(&input.source, &input.features)?;
-    timings.extract = ms(t);
-
-    report("mesh", 0)?;
-    let t = Instant::now();
-    let built = crate::mesh::build(&input.source, &input.anchors, &MeshParams::default())?;
-    let mesh = built.mesh;
-    let locator = mesh.locator();
-    let line_barys: Vec<Vec<Bary>> = features
-        .lines
-        .iter()
-        .map(|l| locator.locate_all(&l.polyline))
-        .collect::<Option<_>>()
-        .ok_or_else(|| Error::Internal("a feature line lies outside the mesh".into()))?;
-    let junction_points: Vec<Point> = features
-        .junctions
-        .iter()
-        .map(|j| j.pixel.center())
-        .collect();
-    let junction_barys = locator
-        .locate_all(&junction_points)
-        .ok_or_else(|| Error::Internal("a junction lies outside the mesh".into()))?;
-    let path_indices = polyline_path_indices(&features);
-    let attached = attachments(&features);
-    let attached_points: Vec<Point> = attached.iter().map(|a| a.area_pixel.center()).collect();
-    let attached_barys = locator
-        .locate_all(&attached_points)
-        .ok_or_else(|| Error::Internal("a dark area lies outside the mesh".into()))?;
-    timings.mesh = ms(t);
-
-    report("deform", 0)?;
-    let t = Instant::now();
-    let motion = solve_motion(&mesh, &built.required_vertices, &input.keyframes)?;
-    timings.deform = ms(t);
-
-    // Locked frames: their lines re-extracted and matched to the source's.
-    let offset = input.canvas.offset();
-    let closed: Vec<bool> = features.lines.iter().map(|l| l.closed).collect();
-    let mut fixed: Vec<Option<FrameLines>> = vec![None; motion.shapes.len()];
-    let mut locked_reports = Vec::with_capacity(guides.len());
-    for g in guides {
-        let n = (g.frame - first_frame) as usize;
-        let Some((_, _, shape)) = motion.shapes.get(n) else {
-            return Err(Error::Internal(format!(
-                "locked frame {} has no shape",
-                g.frame
-            )));
-        };
-        let (references, junctions) =
-            deformed_polylines(&mesh, shape, &line_barys, &junction_barys, offset);
-        let rule = match &g.features {
-            Some(f) => f.clone(),
-            None => locked::locked_feature_source(&input.source, &features, g.image),
-        };
-        let (mask, _) = crate::lines::extract::dark_mask(g.image, &rule)?;
-        let matched = locked::match_lines(
-            &mask,
-            g.image.width(),
-            g.image.height(),
-            &references,
-            &closed,
-        );
-        let (lines, unmatched_lines) = locked::locked_lines(g.image, matched);
-        fixed[n] = Some(FrameLines {
-            lines,
-            references,
-            junctions: junctions.iter().map(|p| p.to_pixel()).collect(),
-        });
-        locked_reports.push(LockReport {
-            frame: g.frame,
-            layer: g.layer.clone(),
-            unmatched_lines,
-        });
-    }
-
-    let t = Instant::now();
-    let mut lines: Option<LineSequence> = None;
-    let mut optimize_trace: Option<crate::optimize::Trace> = None;
-    let maps: Vec<Vec<Option<Point>>> = motion
-        .shapes
-        .iter()
-        .map(|(_, _, shape)| inverse_map(&mesh, shape, &input.canvas))
-        .collect();
-    let images: Vec<Sprite> = match input.method {
-        Method::Nearest => maps
-            .iter()
-            .map(|map| nearest(&input.source, map, &input.canvas))
-            .collect(),
-        Method::Bresenham | Method::Optimized => {
-            let mut sequence = LineSequence {
-                frames: Vec::with_capacity(motion.shapes.len()),
-            };
-            for (done, (_, _, shape)) in motion.shapes.iter().enumerate() {
-                report("raster", done)?;
-                let (polylines, junctions) =
-                    deformed_polylines(&mesh, shape, &line_barys, &junction_barys, offset);
-                let lines = rasterize_lines(
-                    &input.source,
-                    &features,
-                    &path_indices,
-                    &polylines,
-                    &junctions,
-                );
-                sequence.frames.push(FrameLines {
-                    lines,
-                    references: polylines,
-                    junctions: junctions.iter().map(|p| p.to_pixel()).collect(),
-                });
-            }
-            let mut initial: Option<LineSequence> = None;
-            if input.method == Method::Optimized {
-                report("optimize", 0)?;
-                let t = Instant::now();
-                let options = crate::optimize::Options {
-                    weights: input.weights,
-                    threads: None,
-                };
-                let frame_progress = |done: usize| {
-                    progress(&ProgressReport {
-                        stage: "optimize",
-                        frames_done: done,
-                        frames_total,
-                    })
-                };
-                let (optimized, trace) = crate::optimize::optimize_sequence_locked(
-                    &sequence,
-                    &features,
-                    &options,
-                    &fixed,
-                    &frame_progress,
-                )?;
-                initial = Some(std::mem::replace(&mut sequence, optimized));
-                optimize_trace = Some(trace);
-                timings.optimize = ms(t);
-            }
-            let images = sequence
-                .frames
-                .iter()
-                .zip(&maps)
-                .zip(&motion.shapes)
-                .enumerate()
-                .map(|(n, ((f, map), (_, _, shape)))| {
-                    // A locked frame's image is replaced by the caller; it
-                    // is drawn with its initial lines so that it only holds
-                    // source colours (a layered run decodes them).
-                    let initial_lines = initial.as_ref().and_then(|s| s.frames.get(n));
-                    let f = match (&fixed[n], initial_lines) {
-                        (Some(_), Some(first)) => first,
-                        _ => f,
-                    };
-                    let mut img = fill_without_lines(&input.source, &features, map, &input.canvas);
-                    draw_lines(&mut img, &f.lines);
-                    if let Some(first) = initial.as_ref().and_then(|s| s.frames.get(n)) {
-                        crate::fill::settle_vacated(&mut img, &first.lines, &f.lines);
-                    }
-                    let targets = moved_pixels(&mesh, shape, &attached_barys, offset);
-                    draw_attachments(&mut img, &input.source, &f.lines, &attached, &targets);
-                    img
-                })
-                .collect();
-            // A locked frame's lines are the ones found in it.
-            for (f, l) in sequence.frames.iter_mut().zip(&fixed) {
-                if let Some(l) = l {
-                    *f = l.clone();
-                }
-            }
-            lines = Some(sequence);
-            images
-        }
-        Method::Rotsprite => maps
-            .iter()
-            .map(|map| rotsprite(&input.source, map, &input.canvas))
-            .collect(),
-        Method::Downsample => {
-            let mut images = Vec::with_capacity(motion.shapes.len());
-            for (done, ((_, _, shape), map)) in motion.shapes.iter().zip(&maps).enumerate() {
-                report("raster", done)?;
-                let f = frame_lines(
-                    &input.source,
-                    &features,
-                    &path_indices,
-                    &mesh,
-                    shape,
-                    (&line_barys, &junction_barys),
-                    offset,
-                );
-                let lines = downsample_lines(&features, &f.references, &f.lines, &f.junctions);
-                let mut img = fill_without_lines(&input.source, &features, map, &input.canvas);
-                draw_lines(&mut img, &lines);
-                let targets = moved_pixels(&mesh, shape, &attached_barys, offset);
-                draw_attachments(&mut img, &input.source, &lines, &attached, &targets);
-                images.push(img);
-            }
-            images
-        }
-    };
-    let frames = motion
-        .shapes
-        .iter()
-        .zip(images)
-        .map(|((frame, keyframe, _), image)| Frame {
-            frame: *frame,
-            keyframe: *keyframe,
-            image,
-        })
-        .collect();
-    timings.raster = ms(t);
-    timings.total = ms(t_total);
-    Ok(Tween {
-        frames,
-        features,
-        mesh,
-        timings,
-        lines,
-        optimize_trace,
-        shapes: motion.shapes.into_iter().map(|(_, _, s)| s).collect(),
-        locked: locked_reports,
-    })
-}
-
-/// The Bresenham lines of one frame with their references, built as the
-/// `bresenham` arm of [`tween`] builds each frame of its [`LineSequence`]
-/// (used by the `downsample` method).
-fn frame_lines(
-    source: &Sprite,
-    features: &FeatureSet,
-    path_indices: &[Vec<usize>],
-    mesh: &Mesh,
-    shape: &[Point],
-    (line_barys, junction_barys): (&[Vec<Bary>], &[Bary]),
-    offset: crate::geom::Vector,
-) -> FrameLines {
-    let (polylines, junctions) =
-        deformed_polylines(mesh, shape, line_barys, junction_barys, offset);
-    let lines = rasterize_lines(source, features, path_indices, &polylines, &junctions);
-    FrameLines {
-        lines,
-        references: polylines,
-        junctions: junctions.iter().map(|p| p.to_pixel()).collect(),
-    }
-}
-
-/// The canvas pixels where embedded source points land in a frame.
-fn moved_pixels(
-    mesh: &Mesh,
-    shape: &[Point],
-    barys: &[Bary],
-    offset: crate::geom::Vector,
-) -> Vec<Pixel> {
-    barys
-        .iter()
-        .map(|b| (mesh.eval(shape, b) + offset).to_pixel())
-        .collect()
-}
-
-/// Deformed polylines of every line and deformed junction centres, in canvas
-/// coordinates.
-fn deformed_polylines(
-    mesh: &Mesh,
-    shape: &[Point],
-    line_barys: &[Vec<Bary>],
-    junction_barys: &[Bary],
-    offset: crate::geom::Vector,
-) -> (Vec<Vec<Point>>, Vec<Point>) {
-    let polylines = line_barys
-        .iter()
-        .map(|bs| bs.iter().map(|b| mesh.eval(shape, b) + offset).collect())
-        .collect();
-    let junctions = junction_barys
-        .iter()
-        .map(|b| mesh.eval(shape, b) + offset)
-        .collect();
-    (polylines, junctions)
+    let maps = stages::inverse_maps(&prepared.mesh, &motion, input);
+    let rasterized = stages::rasterize(input, &prepared, &motion, &maps, &report)?;
+    let rasterized = stages::optimize(input, &prepared, rasterized, &fixed, &report, &mut timings)?;
+    let filled = stages::fill(input, &prepared, &motion, &maps, rasterized, &fixed);
+    timings.raster = stages::ms(t);
+    timings.total = stages::ms(t_total);
+    Ok(stages::assemble(
+        prepared, motion, filled, fixed, locked, timings,
+    ))
 }
 
 /// What a finished run wrote.
