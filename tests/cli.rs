@@ -326,3 +326,41 @@ fn regression_a_closed_stdout_pipe_is_a_quiet_exit_not_a_panic() {
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert_eq!(out.status.code(), Some(0), "{stderr}");
 }
+
+/// `package-extension` twice: the same bytes (fixed dates and order), a
+/// zip the `zip` crate reads back with every file of the extension
+/// stored, `package.json` first and at the root.
+#[test]
+fn package_extension_is_reproducible_and_reads_back_with_the_zip_crate() {
+    use std::io::Read;
+    let d = Dir::new("package");
+    let mut written = Vec::new();
+    for run in ["a", "b"] {
+        let o = bin()
+            .args(["package-extension", "--out"])
+            .arg(d.p(run))
+            .output()
+            .expect("run");
+        assert!(o.status.success(), "{}", stderr(&o));
+        let path = d.p(run).join("pixtween.aseprite-extension");
+        assert_eq!(
+            String::from_utf8_lossy(&o.stdout).trim(),
+            path.display().to_string()
+        );
+        written.push(std::fs::read(&path).expect("read"));
+    }
+    assert!(written[0] == written[1], "two runs gave different bytes");
+    let mut zip = zip::ZipArchive::new(std::io::Cursor::new(&written[0])).expect("a zip");
+    let files = pixtween::cli::package::FILES;
+    assert_eq!(zip.len(), files.len());
+    for (i, (name, bytes)) in files.iter().enumerate() {
+        let mut entry = zip.by_index(i).expect("entry");
+        assert_eq!(entry.name_raw(), name.as_bytes());
+        assert_eq!(entry.compression(), zip::CompressionMethod::Stored);
+        assert_eq!(entry.last_modified(), Some(zip::DateTime::default()));
+        let mut got = Vec::new();
+        entry.read_to_end(&mut got).expect("contents");
+        assert!(got == *bytes, "{name} differs");
+    }
+    assert_eq!(files[0].0, "package.json");
+}

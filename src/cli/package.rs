@@ -6,12 +6,19 @@
 //! compiled into the binary, so an installed `pixtween` can write the
 //! extension that matches its own version and job protocol.
 //!
-//! The zip is written by hand with the "stored" method (no compression): the
-//! files are a few kilobytes, so deflate would save nothing worth a dependency,
-//! and a fixed timestamp makes the archive byte-for-byte reproducible.
+//! The zip is written by the `zip` crate with the "stored" method (no
+//! compression: the files are a few kilobytes, and any reader, Aseprite's
+//! included, takes stored entries), in the order of [`FILES`], every entry
+//! dated 1980-01-01 00:00 (the earliest zip date) with fixed permissions,
+//! so the archive is byte-for-byte reproducible.
+
+use std::io::{Cursor, Write};
+use std::path::{Path, PathBuf};
+
+use zip::write::SimpleFileOptions;
+use zip::{CompressionMethod, DateTime, ZipWriter};
 
 use crate::error::{Error, Result};
-use std::path::{Path, PathBuf};
 
 /// File name of the packaged extension.
 pub const EXTENSION_FILE: &str = "pixtween.aseprite-extension";
@@ -100,79 +107,28 @@ pub fn package_extension(out_dir: &Path) -> Result<PathBuf> {
     Ok(path)
 }
 
-/// CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320) as zip requires.
+/// CRC-32 (IEEE 802.3) as zip requires (the `crc32fast` crate that `zip`
+/// uses).
 pub fn crc32(data: &[u8]) -> u32 {
-    let mut crc = 0xFFFF_FFFFu32;
-    for &b in data {
-        crc ^= u32::from(b);
-        for _ in 0..8 {
-            let mask = (crc & 1).wrapping_neg();
-            crc = (crc >> 1) ^ (0xEDB8_8320 & mask);
-        }
-    }
-    !crc
+    crc32fast::hash(data)
 }
 
-fn too_large(what: &str) -> Error {
-    Error::Internal(format!("extension zip: {what} does not fit a plain zip"))
+fn zip_error(e: impl std::fmt::Display) -> Error {
+    Error::Internal(format!("extension zip: {e}"))
 }
 
-/// A zip archive of `files` with the stored method and a fixed 1980-01-01 date.
+/// A zip archive of `files`, in this order, with the stored method, a fixed
+/// 1980-01-01 date and mode 0644 on every entry: the same files give the
+/// same bytes.
 pub fn stored_zip(files: &[(&str, &[u8])]) -> Result<Vec<u8>> {
-    const DOS_TIME: u16 = 0;
-    const DOS_DATE: u16 = (1 << 5) | 1; // 1980-01-01
-    let mut out = Vec::new();
-    let mut central = Vec::new();
+    let options = SimpleFileOptions::default()
+        .compression_method(CompressionMethod::Stored)
+        .last_modified_time(DateTime::default())
+        .unix_permissions(0o644);
+    let mut zip = ZipWriter::new(Cursor::new(Vec::new()));
     for (name, data) in files {
-        let offset = u32::try_from(out.len()).map_err(|_| too_large("offset"))?;
-        let size = u32::try_from(data.len()).map_err(|_| too_large(name))?;
-        let name_len = u16::try_from(name.len()).map_err(|_| too_large(name))?;
-        let crc = crc32(data);
-        // Local file header.
-        out.extend_from_slice(&0x0403_4b50u32.to_le_bytes());
-        out.extend_from_slice(&20u16.to_le_bytes()); // version needed
-        out.extend_from_slice(&0u16.to_le_bytes()); // flags
-        out.extend_from_slice(&0u16.to_le_bytes()); // method: stored
-        out.extend_from_slice(&DOS_TIME.to_le_bytes());
-        out.extend_from_slice(&DOS_DATE.to_le_bytes());
-        out.extend_from_slice(&crc.to_le_bytes());
-        out.extend_from_slice(&size.to_le_bytes());
-        out.extend_from_slice(&size.to_le_bytes());
-        out.extend_from_slice(&name_len.to_le_bytes());
-        out.extend_from_slice(&0u16.to_le_bytes()); // extra length
-        out.extend_from_slice(name.as_bytes());
-        out.extend_from_slice(data);
-        // Central directory entry.
-        central.extend_from_slice(&0x0201_4b50u32.to_le_bytes());
-        central.extend_from_slice(&20u16.to_le_bytes()); // version made by
-        central.extend_from_slice(&20u16.to_le_bytes()); // version needed
-        central.extend_from_slice(&0u16.to_le_bytes());
-        central.extend_from_slice(&0u16.to_le_bytes());
-        central.extend_from_slice(&DOS_TIME.to_le_bytes());
-        central.extend_from_slice(&DOS_DATE.to_le_bytes());
-        central.extend_from_slice(&crc.to_le_bytes());
-        central.extend_from_slice(&size.to_le_bytes());
-        central.extend_from_slice(&size.to_le_bytes());
-        central.extend_from_slice(&name_len.to_le_bytes());
-        central.extend_from_slice(&0u16.to_le_bytes()); // extra
-        central.extend_from_slice(&0u16.to_le_bytes()); // comment
-        central.extend_from_slice(&0u16.to_le_bytes()); // disk
-        central.extend_from_slice(&0u16.to_le_bytes()); // internal attributes
-        central.extend_from_slice(&0u32.to_le_bytes()); // external attributes
-        central.extend_from_slice(&offset.to_le_bytes());
-        central.extend_from_slice(name.as_bytes());
+        zip.start_file(*name, options).map_err(zip_error)?;
+        zip.write_all(data).map_err(zip_error)?;
     }
-    let count = u16::try_from(files.len()).map_err(|_| too_large("file count"))?;
-    let cd_offset = u32::try_from(out.len()).map_err(|_| too_large("offset"))?;
-    let cd_size = u32::try_from(central.len()).map_err(|_| too_large("directory"))?;
-    out.extend_from_slice(&central);
-    out.extend_from_slice(&0x0605_4b50u32.to_le_bytes());
-    out.extend_from_slice(&0u16.to_le_bytes());
-    out.extend_from_slice(&0u16.to_le_bytes());
-    out.extend_from_slice(&count.to_le_bytes());
-    out.extend_from_slice(&count.to_le_bytes());
-    out.extend_from_slice(&cd_size.to_le_bytes());
-    out.extend_from_slice(&cd_offset.to_le_bytes());
-    out.extend_from_slice(&0u16.to_le_bytes());
-    Ok(out)
+    Ok(zip.finish().map_err(zip_error)?.into_inner())
 }
