@@ -127,6 +127,23 @@ fn tween_writes_frames_result_and_preview() {
     assert!(d.p("out/frame_0004.png").is_file());
 }
 
+/// Issue 18: the progress bar is drawn only when stderr is a terminal;
+/// with stderr a pipe (CI) a successful run writes nothing there, and
+/// stdout holds only the result line.
+#[test]
+fn progress_is_not_drawn_when_stderr_is_not_a_terminal() {
+    let d = setup("quiet", &request(""));
+    let o = tween(&d, &["--method", "optimized"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stderr(&o), "");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(stdout.lines().count(), 1, "{stdout}");
+    assert!(
+        stdout.starts_with("pixtween: 5 frames (optimized)"),
+        "{stdout}"
+    );
+}
+
 #[test]
 fn method_flag_overrides_the_request() {
     let d = setup("method", &request(""));

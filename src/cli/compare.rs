@@ -21,14 +21,18 @@
 //! **composite**, the counts taken against the composite source with the
 //! `lines` layer (if any) as the feature pixels; the title says so and
 //! names the layers.
+//!
+//! While the rows run, a progress bar on stderr names each row's tween
+//! when stderr is a terminal ([`super::progress`]).
 
 use std::path::{Path, PathBuf};
 
+use crate::cli::progress::Bar;
 use crate::error::{Error, Result};
 use crate::geom::Pixel;
 use crate::pipeline::layers::{Layer, LayerLock, LayeredInput, load_layered, tween_layers};
 use crate::pipeline::{
-    IMPLEMENTED_METHODS, LockedFrame, Method, TweenInput, load_locked, load_parsed, no_progress,
+    IMPLEMENTED_METHODS, LockedFrame, Method, ProgressReport, TweenInput, load_locked, load_parsed,
     tween_locked,
 };
 use crate::protocol::Limits;
@@ -762,15 +766,17 @@ enum Subject<'a> {
 fn row_for(
     input: &TweenInput,
     subject: Subject<'_>,
-    method: Method,
-    label: &str,
+    (method, label): (Method, &str),
     outline: &Outline,
+    shown: Shown<'_>,
 ) -> Result<Row> {
     let mut inp = input.clone();
     inp.method = method;
+    shown.bar.tween(shown.first + 1, shown.total, label);
+    let progress = |r: &ProgressReport| shown.bar.report(r);
     let (frames, locked): (Vec<Sprite>, Vec<bool>) = match subject {
         Subject::Single(locks) => {
-            let t = tween_locked(&inp, locks, &no_progress)?;
+            let t = tween_locked(&inp, locks, &progress)?;
             t.frames
                 .into_iter()
                 .map(|f| (f.image, locks.iter().any(|l| l.frame == f.frame)))
@@ -782,7 +788,7 @@ fn row_for(
                 base: inp.clone(),
                 locked: locked.to_vec(),
             };
-            let t = tween_layers(&layered, &no_progress)?;
+            let t = tween_layers(&layered, &progress)?;
             t.composite
                 .frames
                 .into_iter()
@@ -811,7 +817,7 @@ pub fn comparison_rows_locked(
     input: &TweenInput,
     locks: &[LockedFrame],
 ) -> Result<(Vec<Row>, Vec<Method>)> {
-    rows_of(input, Subject::Single(locks))
+    rows_of(input, Subject::Single(locks), Shown::hidden(&Bar::hidden()))
 }
 
 /// [`comparison_rows`] of a layered request: every row is the layered
@@ -823,15 +829,46 @@ pub fn comparison_rows_layered(input: &LayeredInput) -> Result<(Vec<Row>, Vec<Me
             layers: &input.layers,
             locked: &input.locked,
         },
+        Shown::hidden(&Bar::hidden()),
     )
 }
 
-fn rows_of(input: &TweenInput, subject: Subject<'_>) -> Result<(Vec<Row>, Vec<Method>)> {
+/// Where the progress bar is: the next row is number `first + 1` of
+/// `total` ([`super::progress`]).
+#[derive(Clone, Copy)]
+struct Shown<'a> {
+    bar: &'a Bar,
+    first: usize,
+    total: usize,
+}
+
+impl<'a> Shown<'a> {
+    fn hidden(bar: &'a Bar) -> Shown<'a> {
+        Shown {
+            bar,
+            first: 0,
+            total: 0,
+        }
+    }
+
+    /// The `k`-th row after `first`.
+    fn nth(self, k: usize) -> Shown<'a> {
+        Shown {
+            first: self.first + k,
+            ..self
+        }
+    }
+}
+
+fn rows_of(
+    input: &TweenInput,
+    subject: Subject<'_>,
+    shown: Shown<'_>,
+) -> Result<(Vec<Row>, Vec<Method>)> {
     let outline = Outline::of_source(&input.source, &input.features)?;
     let (methods, skipped) = available_methods();
-    let rows = methods
-        .iter()
-        .map(|m| row_for(input, subject, *m, m.as_str(), &outline))
+    let rows = (methods.iter().enumerate())
+        .map(|(k, m)| row_for(input, subject, (*m, m.as_str()), &outline, shown.nth(k)))
         .collect::<Result<Vec<_>>>()?;
     Ok((rows, skipped))
 }
@@ -850,7 +887,12 @@ pub fn ablation_unavailable() -> Option<&'static str> {
 /// The paper's Figure 16 settings as extra `optimized` rows: shape only
 /// (w_qs = w_qj = w_tc = 0), no temporal term (w_tc = 0), and the full model
 /// (the request's own weights).
-fn ablation_rows(input: &TweenInput, subject: Subject<'_>, outline: &Outline) -> Result<Vec<Row>> {
+fn ablation_rows(
+    input: &TweenInput,
+    subject: Subject<'_>,
+    outline: &Outline,
+    shown: Shown<'_>,
+) -> Result<Vec<Row>> {
     let full = input.weights;
     let shape_only = crate::optimize::Weights {
         qs: 0.0,
@@ -865,10 +907,17 @@ fn ablation_rows(input: &TweenInput, subject: Subject<'_>, outline: &Outline) ->
         ("optimized: full", full),
     ]
     .into_iter()
-    .map(|(label, w)| {
+    .enumerate()
+    .map(|(k, (label, w))| {
         let mut inp = input.clone();
         inp.weights = w;
-        row_for(&inp, subject, Method::Optimized, label, outline)
+        row_for(
+            &inp,
+            subject,
+            (Method::Optimized, label),
+            outline,
+            shown.nth(k),
+        )
     })
     .collect()
 }
@@ -880,6 +929,16 @@ pub fn write_comparison(
     out: &Path,
     ablation: bool,
     scale: Option<u32>,
+) -> Result<Vec<String>> {
+    write_comparison_with(request, out, (ablation, scale), &Bar::hidden())
+}
+
+/// [`write_comparison`], each row's tween shown on `bar`.
+pub fn write_comparison_with(
+    request: &Path,
+    out: &Path,
+    (ablation, scale): (bool, Option<u32>),
+    bar: &Bar,
 ) -> Result<Vec<String>> {
     let limits = Limits::default();
     // The request's own method does not matter: every method is run.
@@ -909,7 +968,18 @@ pub fn write_comparison(
         },
         other => other,
     };
-    let (mut rows, skipped) = rows_of(&input, subject).map_err(relabel)?;
+    let (methods, _) = available_methods();
+    let extra = if ablation && ablation_unavailable().is_none() {
+        3
+    } else {
+        0
+    };
+    let shown = Shown {
+        bar,
+        first: 0,
+        total: methods.len() + extra,
+    };
+    let (mut rows, skipped) = rows_of(&input, subject, shown).map_err(relabel)?;
     let mut notes: Vec<String> = skipped
         .iter()
         .map(|m| format!("skipped method `{m}`: not available in this build"))
@@ -920,7 +990,8 @@ pub fn write_comparison(
             None => {
                 let outline =
                     Outline::of_source(&input.source, &input.features).map_err(relabel)?;
-                rows.extend(ablation_rows(&input, subject, &outline).map_err(relabel)?);
+                let shown = shown.nth(rows.len());
+                rows.extend(ablation_rows(&input, subject, &outline, shown).map_err(relabel)?);
             }
         }
     }
@@ -957,7 +1028,9 @@ pub fn write_comparison(
 }
 
 pub fn run(args: &CompareArgs) -> Result<i32> {
-    let notes = write_comparison(&args.request, &args.out, args.ablation, args.scale)?;
+    let bar = Bar::stderr();
+    let notes = write_comparison_with(&args.request, &args.out, (args.ablation, args.scale), &bar)?;
+    drop(bar);
     for n in notes {
         outln!("pixtween compare: {n}");
     }

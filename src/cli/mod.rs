@@ -22,6 +22,7 @@ pub mod compare;
 mod demo;
 mod inspect;
 pub mod package;
+pub mod progress;
 pub mod quality;
 pub mod submit;
 mod tween;

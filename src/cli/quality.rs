@@ -11,14 +11,17 @@
 //! Each tween is counted with [`crate::quality::count_sequence`] (outline =
 //! the source's feature colours under its automatic threshold), and the
 //! result is printed as Markdown tables: a summary per method over all
-//! sprites, then one row per sprite.
+//! sprites, then one row per sprite. While it runs, a progress bar on
+//! stderr names each tween when stderr is a terminal
+//! ([`super::progress`]).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use crate::cli::progress::Bar;
 use crate::error::{Error, Result};
 use crate::lines::FeatureSource;
-use crate::pipeline::{Method, TweenInput, no_progress, tween};
+use crate::pipeline::{Method, TweenInput, tween};
 use crate::protocol::Limits;
 use crate::quality::{
     Outline, SequenceCounts, available_methods, count_sequence, nod_input, turn_input,
@@ -81,12 +84,40 @@ pub fn measure_sprite(
     frames: u32,
     methods: &[Method],
 ) -> Result<SpriteResult> {
+    let all = Batch {
+        bar: &Bar::hidden(),
+        done: 0,
+        total: methods.len(),
+    };
+    measure_sprite_with(name, sprite, (motion, angle_deg, frames), methods, all)
+}
+
+/// Where a run of many tweens is, for the progress bar: tweens `done`
+/// before this sprite, of `total`.
+#[derive(Clone, Copy)]
+struct Batch<'a> {
+    bar: &'a Bar,
+    done: usize,
+    total: usize,
+}
+
+/// [`measure_sprite`], each tween shown on `batch.bar`.
+fn measure_sprite_with(
+    name: &str,
+    sprite: &Sprite,
+    (motion, angle_deg, frames): (Motion, f64, u32),
+    methods: &[Method],
+    batch: Batch<'_>,
+) -> Result<SpriteResult> {
     let outline = Outline::of_source(sprite, &FeatureSource::Auto)?;
     let per_method = methods
         .iter()
-        .map(|&m| {
+        .enumerate()
+        .map(|(k, &m)| {
             let input = motion.input(sprite, angle_deg.to_radians(), frames, m);
-            let counted = tween(&input, &no_progress).and_then(|t| {
+            let what = format!("{name} {m}");
+            batch.bar.tween(batch.done + k + 1, batch.total, &what);
+            let counted = tween(&input, &|r| batch.bar.report(r)).and_then(|t| {
                 let imgs: Vec<Sprite> = t.frames.into_iter().map(|f| f.image).collect();
                 count_sequence(sprite, &imgs, &outline)
             });
@@ -186,6 +217,11 @@ pub fn sprite_files(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// The whole report for the sprites of `dir`.
 pub fn report(dir: &Path, frames: u32, angle_deg: f64) -> Result<String> {
+    report_with(dir, frames, angle_deg, &Bar::hidden())
+}
+
+/// [`report`], each tween shown on `bar`.
+pub fn report_with(dir: &Path, frames: u32, angle_deg: f64, bar: &Bar) -> Result<String> {
     let (methods, skipped) = available_methods();
     let files = sprite_files(dir)?;
     let limits = Limits::default();
@@ -219,12 +255,21 @@ pub fn report(dir: &Path, frames: u32, angle_deg: f64) -> Result<String> {
             }
         }
     }
-    for motion in [Motion::Turn, Motion::Nod] {
+    let motions = [Motion::Turn, Motion::Nod];
+    let total = motions.len() * sprites.len() * methods.len();
+    let mut done = 0;
+    for motion in motions {
         let mut results = Vec::new();
         for (name, sp) in &sprites {
-            results.push(measure_sprite(
-                name, sp, motion, angle_deg, frames, &methods,
+            let batch = Batch { bar, done, total };
+            results.push(measure_sprite_with(
+                name,
+                sp,
+                (motion, angle_deg, frames),
+                &methods,
+                batch,
             )?);
+            done += methods.len();
         }
         s.push('\n');
         s.push_str(&motion_tables(motion, &methods, &results));
@@ -240,7 +285,9 @@ pub fn run(args: &QualityArgs) -> Result<i32> {
             "a motion needs at least 2 frames",
         ));
     }
-    let text = report(&args.dir, args.frames, args.angle)?;
+    let bar = Bar::stderr();
+    let text = report_with(&args.dir, args.frames, args.angle, &bar)?;
+    drop(bar);
     out!("{text}");
     if let Some(out) = &args.out {
         write_bytes_atomic(out, text.as_bytes())?;

@@ -1,12 +1,14 @@
-//! `pixtween tween REQUEST.json --out DIR [--method M] [limits]`, and the
+//! `pixtween tween REQUEST.json --out DIR [--method M] [limits]` (a
+//! progress bar on stderr when it is a terminal: [`super::progress`]), and the
 //! limit options shared with `pixtween watch` ([`LimitArgs`]; every limit is
 //! described in `docs/limits.md`).
 
 use std::path::PathBuf;
 use std::time::Duration;
 
+use crate::cli::progress::Bar;
 use crate::error::Result;
-use crate::pipeline::{no_progress, run_request_file_limited};
+use crate::pipeline::run_request_file_limited;
 use crate::protocol::Limits;
 
 #[derive(Debug, clap::Args)]
@@ -108,13 +110,15 @@ impl LimitArgs {
 
 pub fn run(args: &TweenArgs) -> Result<i32> {
     let limits = args.limits.to_limits();
+    let bar = Bar::stderr();
     let summary = run_request_file_limited(
         &args.request,
         &args.out,
         args.method.as_deref(),
         &limits,
-        &no_progress,
+        &|r| bar.report(r),
     )?;
+    drop(bar);
     outln!(
         "pixtween: {} frames ({}) -> {}",
         summary.frames,
