@@ -1,21 +1,28 @@
-//! Property tests (issue 6, part 3), deterministic: fixed seeds, a few
-//! seconds in all.
+//! Property tests (issue 6, part 3), on `proptest` since issue 18: a
+//! failing case is shrunk to a minimal one before it is reported.
 //!
-//! * Random small sprites of every [`Kind`] (outlines, blobs, noise, fully
-//!   dark, single pixel, one row, strokes) with random keyframes go through
-//!   feature extraction, mesh building, ARAP deformation and interpolation
-//!   and every method of [`IMPLEMENTED_METHODS`]: nothing panics, the
-//!   [`FeatureSet`], [`Mesh`] and [`Tween`] invariant checkers hold (so the
-//!   palette stays within the source's and the frame count is right), and a
-//!   valid tween never ends in an `internal` error.
-//! * Random, truncated and damaged JSON and PNG bytes go into
-//!   [`parse_request_str`], [`read_png`] and the Aseprite sheet parser: an
-//!   error or a value, never a panic; a request that parses survives its
-//!   canonical JSON unchanged.
+//! * Small sprites drawn from a few outlined or plain rectangles and
+//!   ellipses plus single-pixel edits ([`tween_case`]), with random anchors,
+//!   keyframes (rotation, translation, jitter, easing), feature rule and
+//!   canvas, go through feature extraction, mesh building, ARAP deformation
+//!   and interpolation and every method of [`IMPLEMENTED_METHODS`]: nothing
+//!   panics, the [`FeatureSet`], [`Mesh`] and [`Tween`] invariant checkers
+//!   hold (so the palette stays within the source's and the frame count is
+//!   right), and a valid tween never ends in an `internal` error. Shrinking
+//!   removes shapes, edits and keyframes and moves sizes and motions
+//!   towards zero.
+//! * Arbitrary strings, and the valid request and sheet truncated and
+//!   edited, go into [`parse_request_str`] and the Aseprite sheet parser;
+//!   arbitrary bytes and edited PNGs into [`read_png`]: an error or a
+//!   value, never a panic; a request that parses survives its canonical
+//!   JSON unchanged.
 //!
-//! Every call runs under `catch_unwind`, and a failure prints the seed and
-//! the input. Failures found by these tests and by `tests/fuzz.rs` are kept
-//! below as named regression tests.
+//! The runs are deterministic: a fixed proptest seed and no failure files
+//! (`PROPTEST_RNG_SEED` and `PROPTEST_CASES` override both for a longer
+//! search). The hand-rolled seeded sweeps that came before (a few seconds
+//! in all) stay as named regression tests (`seeded_*`), beside the cases
+//! found by these tests and by `tests/fuzz.rs` (`regression_*`). Every call
+//! runs under `catch_unwind`.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -27,17 +34,308 @@ mod generate;
 use std::path::Path;
 
 use checks::{
-    TempDir, check_png_bytes, check_request_text, check_sheet_text, check_tween_case, seed_pngs,
+    TempDir, check_png_bytes, check_request_text, check_sheet_text, check_tween_case,
+    check_tween_input, seed_pngs,
 };
 use generate::{KINDS, Kind, Rng};
+use pixtween::arap::Easing;
 use pixtween::error::ErrorKind;
-use pixtween::pipeline::{IMPLEMENTED_METHODS, Method, TweenInput, no_progress, tween};
+use pixtween::geom::{Pixel, Point};
+use pixtween::lines::FeatureSource;
+use pixtween::pipeline::{IMPLEMENTED_METHODS, KeyPose, Method, TweenInput, no_progress, tween};
 use pixtween::protocol::{Limits, aseprite, parse_request_str};
 use pixtween::raster::Sprite;
 use pixtween::raster::io::read_png;
+use pixtween::raster::warp::Canvas;
+use proptest::prelude::*;
+use proptest::sample::Index;
+use proptest::test_runner::RngSeed;
 
+/// `cases` cases from a fixed seed, no failure files; `PROPTEST_CASES` and
+/// `PROPTEST_RNG_SEED` win when set.
+fn config(cases: u32) -> ProptestConfig {
+    let env = ProptestConfig::default();
+    ProptestConfig {
+        cases: if std::env::var_os("PROPTEST_CASES").is_some() {
+            env.cases
+        } else {
+            cases
+        },
+        rng_seed: if std::env::var_os("PROPTEST_RNG_SEED").is_some() {
+            env.rng_seed
+        } else {
+            RngSeed::Fixed(18)
+        },
+        failure_persistence: None,
+        ..env
+    }
+}
+
+// ------------------------------------------------------------- tweens
+
+/// A rectangle or ellipse painted on the sprite.
+#[derive(Clone, Debug)]
+struct Shape {
+    x: u32,
+    y: u32,
+    w: u32,
+    h: u32,
+    fill: usize,
+    outlined: bool,
+    round: bool,
+}
+
+fn shape(side: u32) -> impl Strategy<Value = Shape> {
+    (
+        0..side,
+        0..side,
+        1..=side,
+        1..=side,
+        0..generate::FILLS.len(),
+        any::<bool>(),
+        any::<bool>(),
+    )
+        .prop_map(|(x, y, w, h, fill, outlined, round)| Shape {
+            x,
+            y,
+            w,
+            h,
+            fill,
+            outlined,
+            round,
+        })
+}
+
+fn inside(s: &Shape, x: i64, y: i64) -> bool {
+    let (x0, y0, w, h) = (s.x as i64, s.y as i64, s.w as i64, s.h as i64);
+    if x < x0 || y < y0 || x >= x0 + w || y >= y0 + h {
+        return false;
+    }
+    if !s.round {
+        return true;
+    }
+    // Ellipse through the pixel centres of the box.
+    let (cx, cy) = (
+        x0 as f64 + (w - 1) as f64 / 2.0,
+        y0 as f64 + (h - 1) as f64 / 2.0,
+    );
+    let (rx, ry) = (w as f64 / 2.0, h as f64 / 2.0);
+    let (dx, dy) = ((x as f64 - cx) / rx, (y as f64 - cy) / ry);
+    dx * dx + dy * dy <= 1.0
+}
+
+/// The shapes painted in order (an outlined shape's border pixels dark),
+/// then the edits: colour 0 transparent, 1 dark, 2.. a fill.
+fn paint(w: u32, h: u32, shapes: &[Shape], edits: &[(Index, u8)]) -> Sprite {
+    let mut sprite = Sprite::new(w, h);
+    for s in shapes {
+        for p in sprite.positions().collect::<Vec<_>>() {
+            let (x, y) = (p.x as i64, p.y as i64);
+            if !inside(s, x, y) {
+                continue;
+            }
+            let border = [(1, 0), (-1, 0), (0, 1), (0, -1)]
+                .iter()
+                .any(|(dx, dy)| !inside(s, x + dx, y + dy));
+            let colour = if s.outlined && border {
+                generate::DARK
+            } else {
+                generate::FILLS[s.fill]
+            };
+            sprite.set(p, colour);
+        }
+    }
+    let positions: Vec<Pixel> = sprite.positions().collect();
+    for (at, colour) in edits {
+        let c = match *colour as usize {
+            0 => [0, 0, 0, 0],
+            1 => generate::DARK,
+            k => generate::FILLS[(k - 2) % generate::FILLS.len()],
+        };
+        sprite.set(*at.get(&positions), c);
+    }
+    sprite
+}
+
+/// One keyframe after the previous: `gap` frames later, the previous pose
+/// turned by `angle` about its centroid, moved by `(dx, dy)`, each anchor
+/// nudged by its `jitter`.
+#[derive(Clone, Debug)]
+struct Key {
+    gap: u32,
+    angle: f64,
+    dx: i32,
+    dy: i32,
+    jitter: Vec<(i8, i8)>,
+    easing: usize,
+}
+
+fn key() -> impl Strategy<Value = Key> {
+    (
+        1..=5u32,
+        -3.2..3.2f64,
+        -20..=20i32,
+        -20..=20i32,
+        proptest::collection::vec((-2..=2i8, -2..=2i8), 3),
+        0..Easing::ALL.len(),
+    )
+        .prop_map(|(gap, angle, dx, dy, jitter, easing)| Key {
+            gap,
+            angle,
+            dx,
+            dy,
+            jitter,
+            easing,
+        })
+}
+
+fn pose_after(prev: &[Point], k: &Key) -> Vec<Point> {
+    let n = prev.len() as f64;
+    let cx = prev.iter().map(|p| p.x).sum::<f64>() / n;
+    let cy = prev.iter().map(|p| p.y).sum::<f64>() / n;
+    let (s, c) = k.angle.sin_cos();
+    prev.iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let (x, y) = (p.x - cx, p.y - cy);
+            let (jx, jy) = k.jitter.get(i).copied().unwrap_or((0, 0));
+            Point::new(
+                cx + c * x - s * y + f64::from(k.dx) + f64::from(jx),
+                cy + s * x + c * y + f64::from(k.dy) + f64::from(jy),
+            )
+        })
+        .collect()
+}
+
+/// The feature rule: automatic, a threshold, or a mask of the listed
+/// pixels.
+#[derive(Clone, Debug)]
+enum Rule {
+    Auto,
+    Threshold(u8),
+    Mask(Vec<Index>),
+}
+
+fn rule() -> impl Strategy<Value = Rule> {
+    prop_oneof![
+        2 => Just(Rule::Auto),
+        1 => any::<u8>().prop_map(Rule::Threshold),
+        1 => proptest::collection::vec(any::<Index>(), 0..40).prop_map(Rule::Mask),
+    ]
+}
+
+/// A whole tween case; `None` for a sprite with nothing opaque (the
+/// loader refuses it before the engine).
+fn tween_case() -> impl Strategy<Value = Option<TweenInput>> {
+    (1..=14u32, 1..=14u32)
+        .prop_flat_map(|(w, h)| {
+            (
+                Just((w, h)),
+                proptest::collection::vec(shape(w.max(h)), 0..=3),
+                proptest::collection::vec((any::<Index>(), 0..7u8), 0..=6),
+                proptest::collection::vec(any::<Index>(), 1..=3),
+                proptest::collection::vec(key(), 0..=2),
+                rule(),
+                (0..=5u32, 0..=5i32, 0..=5i32),
+            )
+        })
+        .prop_map(|((w, h), shapes, edits, anchors, keys, rule, canvas)| {
+            let source = paint(w, h, &shapes, &edits);
+            build_input(source, &anchors, &keys, &rule, canvas)
+        })
+}
+
+fn build_input(
+    source: Sprite,
+    anchor_picks: &[Index],
+    keys: &[Key],
+    rule: &Rule,
+    (pad, ox, oy): (u32, i32, i32),
+) -> Option<TweenInput> {
+    let opaque: Vec<Pixel> = source
+        .positions()
+        .filter(|&p| source.is_opaque_at(p))
+        .collect();
+    if opaque.is_empty() {
+        return None;
+    }
+    let mut anchors: Vec<Point> = Vec::new();
+    for i in anchor_picks {
+        let p = i.get(&opaque).center();
+        if !anchors.contains(&p) {
+            anchors.push(p);
+        }
+    }
+    let mut keyframes = vec![KeyPose {
+        frame: 0,
+        pose: anchors.clone(),
+        easing: Easing::Linear,
+    }];
+    for k in keys {
+        let prev = keyframes[keyframes.len() - 1].clone();
+        keyframes.push(KeyPose {
+            frame: prev.frame + k.gap,
+            pose: pose_after(&prev.pose, k),
+            easing: Easing::ALL[k.easing],
+        });
+    }
+    let positions: Vec<Pixel> = source.positions().collect();
+    let features = match rule {
+        Rule::Auto => FeatureSource::Auto,
+        Rule::Threshold(t) => FeatureSource::Threshold(*t),
+        Rule::Mask(picks) => {
+            let mut mask = Sprite::new(source.width(), source.height());
+            for i in picks {
+                mask.set(*i.get(&positions), [255, 255, 255, 255]);
+            }
+            FeatureSource::Mask(mask)
+        }
+    };
+    let canvas = Canvas {
+        width: source.width() + 2 * pad,
+        height: source.height() + 2 * pad,
+        offset_x: ox.min(pad as i32),
+        offset_y: oy.min(pad as i32),
+    };
+    Some(TweenInput {
+        source,
+        anchors,
+        keyframes,
+        method: Method::Nearest,
+        features,
+        canvas,
+        weights: Default::default(),
+    })
+}
+
+/// Every tween case holds every invariant (module doc); a failure is
+/// shrunk and reported with the minimal input. The generator must mostly
+/// make tweens the engine accepts, or this would test nothing.
 #[test]
-fn random_sprites_and_keyframes_through_every_stage_and_method() {
+fn tweens_hold_every_invariant_through_every_stage_and_method() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let (tweens, ok) = (AtomicUsize::new(0), AtomicUsize::new(0));
+    let mut runner = proptest::test_runner::TestRunner::new(config(256));
+    let result = runner.run(&tween_case(), |case| {
+        let Some(input) = case else { return Ok(()) };
+        tweens.fetch_add(IMPLEMENTED_METHODS.len(), Ordering::Relaxed);
+        let checked = check_tween_input(&input, "proptest case");
+        prop_assert!(checked.is_ok(), "{}", checked.unwrap_err());
+        ok.fetch_add(checked.unwrap_or(0), Ordering::Relaxed);
+        Ok(())
+    });
+    if let Err(e) = result {
+        panic!("{e}");
+    }
+    let (tweens, ok) = (tweens.into_inner(), ok.into_inner());
+    eprintln!("{ok} of {tweens} generated tweens succeeded (the rest were refused)");
+    assert!(ok * 2 > tweens, "only {ok} of {tweens} tweens succeeded");
+}
+
+/// The seeded sweep that came before proptest (issue 6): 700 seeds over
+/// every [`Kind`] of `tests/support/generate.rs`, kept as a regression.
+#[test]
+fn seeded_random_sprites_and_keyframes_through_every_stage_and_method() {
     let mut failures = Vec::new();
     let (mut tweens, mut ok) = (0, 0);
     for seed in 0..700u64 {
@@ -71,7 +369,7 @@ fn random_sprites_and_keyframes_through_every_stage_and_method() {
 // ------------------------------------------------------------ parsers
 
 #[test]
-fn random_and_damaged_request_json_is_an_error_never_a_panic() {
+fn seeded_random_and_damaged_request_json_is_an_error_never_a_panic() {
     let limits = Limits::default();
     let mut r = Rng::new(6);
     let valid = generate::VALID_REQUEST;
@@ -106,7 +404,7 @@ fn random_and_damaged_request_json_is_an_error_never_a_panic() {
 }
 
 #[test]
-fn random_and_damaged_png_bytes_are_an_error_never_a_panic() {
+fn seeded_random_and_damaged_png_bytes_are_an_error_never_a_panic() {
     let limits = Limits {
         max_side: 64,
         max_pixels: 64 * 64,
@@ -146,7 +444,7 @@ fn random_and_damaged_png_bytes_are_an_error_never_a_panic() {
 }
 
 #[test]
-fn random_and_damaged_aseprite_sheets_are_an_error_never_a_panic() {
+fn seeded_random_and_damaged_aseprite_sheets_are_an_error_never_a_panic() {
     let mut r = Rng::new(8);
     let valid = generate::valid_sheet(3);
     let file = Path::new("s.json");
@@ -182,6 +480,95 @@ fn random_and_damaged_aseprite_sheets_are_an_error_never_a_panic() {
         failures.len(),
         failures[0]
     );
+}
+
+// ------------------------------------------------- parsers (proptest)
+
+/// Text edits: cut at `cut` (`None`: keep it whole), then insert `insert`
+/// at `at`.
+fn edited(text: &str, cut: Option<Index>, at: Index, insert: &str) -> String {
+    let bounds: Vec<usize> = (0..=text.len())
+        .filter(|&i| text.is_char_boundary(i))
+        .collect();
+    let end = cut.map_or(text.len(), |c| *c.get(&bounds));
+    let kept = &text[..end];
+    let bounds: Vec<usize> = (0..=kept.len())
+        .filter(|&i| kept.is_char_boundary(i))
+        .collect();
+    let at = *at.get(&bounds);
+    format!("{}{insert}{}", &kept[..at], &kept[at..])
+}
+
+/// Bytes JSON is made of, and a few that break it.
+const JSON_BITS: &str = r#"(\{|\}|\[|\]|:|,|"|\\|-|0|1|e|\.|true|null|"format"|"pixtween/1"|"frame"|"x"| |\n|é|\u{0}){0,12}"#;
+
+proptest! {
+    #![proptest_config(config(256))]
+
+    #[test]
+    fn any_request_text_is_an_error_or_a_request_never_a_panic(text in ".{0,120}") {
+        let checked = check_request_text(&text, &Limits::default());
+        prop_assert!(checked.is_ok(), "{}", checked.unwrap_err());
+    }
+
+    #[test]
+    fn edited_request_json_is_an_error_or_a_request_never_a_panic(
+        cut in any::<Index>(),
+        at in any::<Index>(),
+        insert in JSON_BITS,
+        whole in any::<bool>(),
+    ) {
+        let valid = generate::VALID_REQUEST;
+        let text = edited(valid, (!whole).then_some(cut), at, &insert);
+        let checked = check_request_text(&text, &Limits::default());
+        prop_assert!(checked.is_ok(), "{}", checked.unwrap_err());
+    }
+
+    #[test]
+    fn edited_aseprite_sheets_are_an_error_or_a_sheet_never_a_panic(
+        cut in any::<Index>(),
+        at in any::<Index>(),
+        insert in JSON_BITS,
+        whole in any::<bool>(),
+    ) {
+        let valid = generate::valid_sheet(3);
+        let checked = check_sheet_text(&edited(&valid, (!whole).then_some(cut), at, &insert));
+        prop_assert!(checked.is_ok(), "{}", checked.unwrap_err());
+    }
+
+    #[test]
+    fn edited_and_arbitrary_png_bytes_are_an_error_or_an_image_never_a_panic(
+        seed in any::<Index>(),
+        cut in any::<Index>(),
+        edits in proptest::collection::vec((any::<Index>(), any::<u8>()), 0..6),
+        fix_crcs in any::<bool>(),
+        arbitrary in proptest::option::weighted(0.05, proptest::collection::vec(any::<u8>(), 0..80)),
+    ) {
+        let limits = Limits {
+            max_side: 64,
+            max_pixels: 64 * 64,
+            ..Limits::default()
+        };
+        let dir = TempDir::new("png-prop");
+        let bytes = match arbitrary {
+            Some(bytes) => bytes,
+            None => {
+                let seeds = seed_pngs();
+                let png = seed.get(&seeds);
+                let mut bytes = png[..=cut.index(png.len())].to_vec();
+                for (at, b) in &edits {
+                    let i = at.index(bytes.len());
+                    bytes[i] = *b;
+                }
+                if fix_crcs {
+                    generate::fix_crcs(&mut bytes);
+                }
+                bytes
+            }
+        };
+        let checked = check_png_bytes(&dir.0, &bytes, &limits);
+        prop_assert!(checked.is_ok(), "{}", checked.unwrap_err());
+    }
 }
 
 // ------------------------------------------------ decompression bombs

@@ -69,7 +69,13 @@ pub fn check_tween_case(
     let Some(base) = generate::tween_input(&mut r, source, Method::Nearest, max_gap) else {
         return Ok(0); // nothing opaque: the loader refuses it before the engine
     };
-    let ctx = || format!("seed {seed} kind {kind:?}\n{}", describe(&base));
+    check_tween_input(&base, &format!("seed {seed} kind {kind:?}"))
+}
+
+/// [`check_tween_case`] on a given input (any method: every method of
+/// [`IMPLEMENTED_METHODS`] is run); `what` names the case in a failure.
+pub fn check_tween_input(base: &TweenInput, what: &str) -> Result<usize, String> {
+    let ctx = || format!("{what}\n{}", describe(base));
 
     let features = catch_unwind(AssertUnwindSafe(|| {
         pixtween::lines::extract(&base.source, &base.features)
