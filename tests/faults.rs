@@ -187,7 +187,18 @@ fn a_job_folder_deleted_while_it_runs_is_reported_and_the_daemon_keeps_serving()
     assert!(wait_until(TIMEOUT, || root
         .p("cur/gone/progress.json")
         .exists()));
-    fs::remove_dir_all(root.p("cur/gone")).unwrap();
+    // The daemon may write progress.json into the folder while it is being
+    // removed (remove_dir_all then fails with "directory not empty"): as a
+    // user would, try again until the folder is gone.
+    let mut tries = 0;
+    while let Err(e) = fs::remove_dir_all(root.p("cur/gone")) {
+        tries += 1;
+        assert!(
+            e.kind() == std::io::ErrorKind::DirectoryNotEmpty && tries < 100,
+            "removing cur/gone: {e} (try {tries})"
+        );
+        thread::sleep(Duration::from_millis(10));
+    }
     assert!(
         wait_until(TIMEOUT, || d.log_text().contains("job gone:")),
         "{}",
