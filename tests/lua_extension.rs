@@ -2229,33 +2229,20 @@ fn hand_edits_survive_a_rerun_with_the_real_daemon() {
 // Packaging.
 
 /// Reads a stored zip back: (name, data) per entry, checking each CRC.
+/// The entries of an extension archive, read back with the `zip` crate
+/// (which checks each entry's CRC-32 as it reads); every entry stored.
 fn read_stored_zip(bytes: &[u8]) -> Vec<(String, Vec<u8>)> {
-    let u16_at = |i: usize| u16::from_le_bytes([bytes[i], bytes[i + 1]]) as usize;
-    let u32_at =
-        |i: usize| u32::from_le_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
+    use std::io::Read;
+    let mut zip = zip::ZipArchive::new(std::io::Cursor::new(bytes)).unwrap();
     let mut out = Vec::new();
-    let mut i = 0;
-    while u32_at(i) == 0x0403_4b50 {
-        assert_eq!(u16_at(i + 8), 0, "stored method");
-        let crc = u32_at(i + 14);
-        let size = u32_at(i + 18) as usize;
-        let name_len = u16_at(i + 26);
-        let extra = u16_at(i + 28);
-        let name = String::from_utf8(bytes[i + 30..i + 30 + name_len].to_vec()).unwrap();
-        let start = i + 30 + name_len + extra;
-        let data = bytes[start..start + size].to_vec();
-        assert_eq!(package::crc32(&data), crc, "crc of {name}");
+    for i in 0..zip.len() {
+        let mut f = zip.by_index(i).unwrap();
+        let name = f.name().unwrap().to_string();
+        assert_eq!(f.compression(), zip::CompressionMethod::Stored, "{name}");
+        let mut data = Vec::new();
+        f.read_to_end(&mut data).unwrap();
         out.push((name, data));
-        i = start + size;
     }
-    assert_eq!(
-        u32_at(i),
-        0x0201_4b50,
-        "central directory follows the entries"
-    );
-    let end = bytes.len() - 22;
-    assert_eq!(u32_at(end), 0x0605_4b50, "end of central directory");
-    assert_eq!(u16_at(end + 10), out.len());
     out
 }
 
