@@ -275,6 +275,7 @@ pub fn input(method: crate::pipeline::Method) -> crate::pipeline::TweenInput {
             offset_y: 6,
         },
         weights: crate::optimize::Weights::default(),
+        deformation: crate::arap::Deformation::Rigid,
     }
 }
 

@@ -33,6 +33,7 @@ use std::path::Path;
 use std::sync::Mutex;
 use std::time::Instant;
 
+pub use crate::arap::Deformation;
 use crate::arap::Easing;
 use crate::error::{Error, Result};
 use crate::geom::Point;
@@ -79,6 +80,10 @@ pub struct TweenInput {
     /// Weights of the optimizer's objective (eq. 6), used by
     /// [`Method::Optimized`].
     pub weights: Weights,
+    /// How keyframes may deform the sprite: as rigid as possible (the
+    /// default), or with the scale, squash and stretch the anchors ask for
+    /// ([`crate::arap::stretch`]).
+    pub deformation: Deformation,
 }
 
 /// One produced frame.
@@ -290,7 +295,13 @@ pub(crate) fn tween_guided(
         frames_total,
     };
     let prepared = stages::prepare(input, &report, &mut timings)?;
-    let motion = stages::motion(&prepared, &input.keyframes, &report, &mut timings)?;
+    let motion = stages::motion(
+        &prepared,
+        &input.keyframes,
+        input.deformation,
+        &report,
+        &mut timings,
+    )?;
     let (fixed, locked) = stages::match_locked(input, &prepared, &motion, guides, first_frame)?;
     let t = Instant::now();
     let maps = stages::inverse_maps(&prepared.mesh, &motion, input);
@@ -475,6 +486,7 @@ pub(crate) fn input_for_source(
         features,
         canvas,
         weights: req.weights,
+        deformation: req.deformation,
         source,
     };
     Ok(input)

@@ -16,12 +16,18 @@
 //!   jaggy metric `E_qj` counts them (eq. 4, Figure 8:
 //!   [`crate::optimize::metrics::jaggy::nonmonotonic_triplets`]).
 //! - [`flicker`]: outline pixels that blink for one frame.
+//! - [`dark_blocks`]: 2×2 blocks of outline pixels (a line grown two
+//!   pixels thick); compared with the source's own.
+//! - [`size_error`]: for the scale motions (issue 17), how far the last
+//!   frame's opaque box is from the source's box scaled as asked.
 //!
 //! [`count_sequence`] gathers them for a whole tween, and
 //! [`turn_input`] / [`nod_input`] build the two test motions of the
 //! quality report (issue 2 and 3, "Quality to report"): a rigid turn about
 //! the sprite centre and a nod, with anchors picked automatically
-//! ([`auto_anchors`]).
+//! ([`auto_anchors`]); [`scale_input`] builds the two scale motions of
+//! issue 17 (grow 1.5× and squash 1.3× wide, 0.7× high, both about the
+//! bottom centre, with `"deformation": "stretch"`).
 
 use crate::arap::Easing;
 use crate::error::Result;
@@ -90,6 +96,46 @@ pub fn l_corners(img: &Sprite, is_dark: impl Fn(Rgba) -> bool) -> usize {
                 })
         })
         .count()
+}
+
+/// Number of 2×2 blocks of outline pixels (each block counted once by its
+/// top-left pixel): a line doubled into a two-pixel-thick stair.
+pub fn dark_blocks(img: &Sprite, is_dark: impl Fn(Rgba) -> bool) -> usize {
+    let mask = dark_mask(img, &is_dark);
+    img.positions()
+        .filter(|p| {
+            at(&mask, img, *p)
+                && at(&mask, img, p.offset(1, 0))
+                && at(&mask, img, p.offset(0, 1))
+                && at(&mask, img, p.offset(1, 1))
+        })
+        .count()
+}
+
+/// The opaque pixels' box `(left, top, right, bottom)`, inclusive; `None`
+/// for a fully transparent image.
+pub fn opaque_box(img: &Sprite) -> Option<(i32, i32, i32, i32)> {
+    img.positions()
+        .filter(|p| img.is_opaque_at(*p))
+        .fold(None, |b, p| {
+            Some(match b {
+                None => (p.x, p.y, p.x, p.y),
+                Some((l, t, r, bo)) => (l.min(p.x), t.min(p.y), r.max(p.x), bo.max(p.y)),
+            })
+        })
+}
+
+/// How far `frame`'s opaque box is from `source`'s scaled by `sx`, `sy`:
+/// the larger of the width and height differences, in pixels (the target
+/// width of a box of `w` pixels is `sx·w`). `None` when either is empty.
+pub fn size_error(source: &Sprite, frame: &Sprite, sx: f64, sy: f64) -> Option<f64> {
+    let (l, t, r, b) = opaque_box(source)?;
+    let (fl, ft, fr, fb) = opaque_box(frame)?;
+    let want_w = sx * f64::from(r - l + 1);
+    let want_h = sy * f64::from(b - t + 1);
+    let dw = (f64::from(fr - fl + 1) - want_w).abs();
+    let dh = (f64::from(fb - ft + 1) - want_h).abs();
+    Some(dw.max(dh))
 }
 
 /// Outline flicker over a sequence: pixels whose outline state differs from
@@ -176,7 +222,7 @@ pub fn jaggies(img: &Sprite, outline: &Outline) -> Result<usize> {
 }
 
 /// The artefact counts of one tween (module doc).
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct SequenceCounts {
     /// Outline components of the source.
     pub source_components: usize,
@@ -193,6 +239,12 @@ pub struct SequenceCounts {
     pub flicker: usize,
     /// True when no frame has a colour the source lacks.
     pub palette_ok: bool,
+    /// 2×2 outline blocks of the source, and per frame.
+    pub source_blocks: usize,
+    pub blocks: Vec<usize>,
+    /// For a scale motion: [`size_error`] of the last frame (set by the
+    /// caller, which knows the target).
+    pub size_error: Option<f64>,
 }
 
 impl SequenceCounts {
@@ -212,6 +264,15 @@ impl SequenceCounts {
 
     pub fn total_jaggies(&self) -> usize {
         self.jaggies.iter().sum()
+    }
+
+    /// The most 2×2 outline blocks in one frame beyond the source's.
+    pub fn worst_extra_blocks(&self) -> usize {
+        self.blocks
+            .iter()
+            .map(|b| b.saturating_sub(self.source_blocks))
+            .max()
+            .unwrap_or(0)
     }
 }
 
@@ -233,12 +294,16 @@ pub fn count_sequence(
         jaggies: Vec::with_capacity(frames.len()),
         flicker: flicker(frames, dark),
         palette_ok: true,
+        source_blocks: dark_blocks(source, dark),
+        blocks: Vec::with_capacity(frames.len()),
+        size_error: None,
     };
     for f in frames {
         out.extra_components
             .push(dark_components(f, dark).saturating_sub(source_components));
         out.l_corners.push(l_corners(f, dark));
         out.jaggies.push(jaggies(f, outline)?);
+        out.blocks.push(dark_blocks(f, dark));
         if f.pixels()
             .iter()
             .any(|c| is_opaque(*c) && palette.binary_search(c).is_err())
@@ -358,6 +423,7 @@ fn report_input(
         features: FeatureSource::Auto,
         canvas: turn_canvas(sprite, 3),
         weights: Default::default(),
+        deformation: Default::default(),
     }
 }
 
@@ -371,6 +437,79 @@ pub fn nod_input(sprite: &Sprite, angle: f64, frames: u32, method: Method) -> Tw
         *top = centre + (*top - centre).rotate(angle);
     }
     report_input(sprite, anchors, pose, frames, method)
+}
+
+/// Anchors for the scale motions: [`auto_anchors`] plus the opaque pixels
+/// nearest to the middle of the silhouette's left and right edges (at the
+/// centroid's height), so that the anchors span the plane and a squash is
+/// a non-uniform fit ([`crate::arap::stretch`]: anchors on one line only
+/// ever give a uniform scale).
+pub fn spread_anchors(sprite: &Sprite) -> Vec<Point> {
+    let mut anchors = auto_anchors(sprite);
+    let Some((l, _, r, _)) = opaque_box(sprite) else {
+        return anchors;
+    };
+    let cy = anchors.first().map_or(0.0, |c| c.y);
+    for target in [Point::new(f64::from(l), cy), Point::new(f64::from(r), cy)] {
+        let best = sprite
+            .positions()
+            .filter(|p| sprite.is_opaque_at(*p))
+            .map(|p| p.center())
+            .min_by(|a, b| {
+                (*a - target)
+                    .length_squared()
+                    .total_cmp(&(*b - target).length_squared())
+            });
+        if let Some(p) = best
+            && !anchors.contains(&p)
+        {
+            anchors.push(p);
+        }
+    }
+    anchors
+}
+
+/// The bottom centre of the silhouette's box (the feet): the pivot of the
+/// scale motions.
+pub fn bottom_centre(sprite: &Sprite) -> Point {
+    let (l, _, r, b) = opaque_box(sprite).unwrap_or((0, 0, 0, 0));
+    Point::new(f64::from(l + r) / 2.0, f64::from(b))
+}
+
+/// A canvas holding the sprite both at rest and scaled by `sx`, `sy`
+/// about `pivot`, plus `margin` pixels each side.
+pub fn scale_canvas(sprite: &Sprite, sx: f64, sy: f64, pivot: Point, margin: u32) -> Canvas {
+    let span = |len: u32, s: f64, p: f64| {
+        let (lo, hi) = (-0.5, f64::from(len) - 0.5);
+        let (a, b) = (p + s * (lo - p), p + s * (hi - p));
+        (lo.min(a).min(b), hi.max(a).max(b))
+    };
+    let (x0, x1) = span(sprite.width(), sx, pivot.x);
+    let (y0, y1) = span(sprite.height(), sy, pivot.y);
+    let m = f64::from(margin);
+    Canvas {
+        width: (x1 - x0 + 2.0 * m).ceil() as u32,
+        height: (y1 - y0 + 2.0 * m).ceil() as u32,
+        offset_x: (m - x0 - 0.5).ceil() as i32,
+        offset_y: (m - y0 - 0.5).ceil() as i32,
+    }
+}
+
+/// A scale motion of the quality report (issue 17): the [`spread_anchors`]
+/// scaled by `sx` across and `sy` down about the [`bottom_centre`], rest
+/// pose at frame 0 to the scaled pose at `frames − 1`, linear, with
+/// `"deformation": "stretch"`, on a [`scale_canvas`] with a margin of 3.
+pub fn scale_input(sprite: &Sprite, sx: f64, sy: f64, frames: u32, method: Method) -> TweenInput {
+    let anchors = spread_anchors(sprite);
+    let feet = bottom_centre(sprite);
+    let pose = anchors
+        .iter()
+        .map(|p| Point::new(feet.x + sx * (p.x - feet.x), feet.y + sy * (p.y - feet.y)))
+        .collect();
+    let mut input = report_input(sprite, anchors, pose, frames, method);
+    input.canvas = scale_canvas(sprite, sx, sy, feet, 3);
+    input.deformation = crate::arap::Deformation::Stretch;
+    input
 }
 
 /// The methods of a comparison, in the order of the paper's discussion:

@@ -353,6 +353,7 @@ fn outlines_running_into_dark_blocks_stay_attached() {
                     offset_y: 3,
                 },
                 weights: Default::default(),
+                deformation: Default::default(),
             };
             let t = tween(&input, &no_progress).expect("tween");
             let parts = pixtween::quality::dark_components(&t.frames[1].image, dark);
@@ -413,6 +414,7 @@ fn regression_lilwiz_outline_stays_attached_to_its_dark_blocks() {
                 offset_y: 6,
             },
             weights: Default::default(),
+            deformation: Default::default(),
         };
         let t = tween(&input, &no_progress).expect("tween");
         let after = pixtween::quality::dark_components(&t.frames[1].image, dark);

@@ -83,6 +83,7 @@ fn sprite_input(sprite: &Sprite, method: Method) -> TweenInput {
         features: FeatureSource::Auto,
         canvas: Canvas::of_source(sprite.width(), sprite.height()),
         weights: Default::default(),
+        deformation: Default::default(),
     }
 }
 

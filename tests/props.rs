@@ -274,6 +274,7 @@ fn regression_mask_over_transparent_pixels_is_ignored_there() {
         canvas: pixtween::raster::warp::Canvas::of_source(6, 5),
         source,
         weights: Default::default(),
+        deformation: Default::default(),
     };
     for method in IMPLEMENTED_METHODS {
         let mut i = input.clone();

@@ -1288,3 +1288,52 @@ fn bad_locked_frames() {
     .unwrap();
     assert_eq!(again.locked.len(), 2);
 }
+
+// ---------------------------------------------------------------------------
+// deformation (issue 17)
+
+#[test]
+fn deformation_defaults_to_rigid_and_takes_stretch() {
+    use pixtween::arap::Deformation;
+    let r = parse(&with_keyframes(r#"[{"frame": 0}]"#)).unwrap();
+    assert_eq!(r.deformation, Deformation::Rigid);
+    let v: serde_json::Value = serde_json::from_str(&r.to_canonical_json()).unwrap();
+    assert_eq!(v["deformation"], "rigid", "the default is spelled out");
+    let r = parse(&minimal(
+        r#", "keyframes": [{"frame": 0}], "deformation": "stretch""#,
+    ))
+    .unwrap();
+    assert_eq!(r.deformation, Deformation::Stretch);
+    let canonical = r.to_canonical_json();
+    check_golden("stretch.canonical.json", &canonical);
+    let again = parse_request_str(&canonical, Path::new("here.json"), &Limits::default()).unwrap();
+    assert_eq!(again.deformation, Deformation::Stretch);
+}
+
+#[test]
+fn unknown_deformation_is_a_typed_error_naming_the_field() {
+    expect_err(
+        parse(&minimal(
+            r#", "keyframes": [{"frame": 0}], "deformation": "squash""#,
+        )),
+        BR,
+        Some("deformation"),
+        "expected one of rigid, stretch, found string \"squash\"",
+    );
+    expect_err(
+        parse(&minimal(
+            r#", "keyframes": [{"frame": 0}], "deformation": 2"#,
+        )),
+        BR,
+        Some("deformation"),
+        "expected one of rigid, stretch",
+    );
+    expect_err(
+        parse(&minimal(
+            r#", "keyframes": [{"frame": 0}], "deformaton": "stretch""#,
+        )),
+        BR,
+        Some("deformaton"),
+        "did you mean \"deformation\"?",
+    );
+}

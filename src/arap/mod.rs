@@ -18,6 +18,9 @@
 //!   keyframes, then a vertex least squares with a once-factored matrix, and
 //!   placement by a screw motion of the anchors' centroid.
 //! * [`easing`]: the timing curves.
+//! * [`stretch`]: `"deformation": "stretch"` (issue 17): the global affine
+//!   map the anchors ask for (scale, squash) around the rigid solve, and
+//!   its in-betweens with the stretch interpolated in log space.
 //! * `sparse`: the factor-once sparse Cholesky (faer).
 //!
 //! Coordinates are pixels, y down (see [`crate::geom`]); triangles are
@@ -27,10 +30,12 @@ pub mod deform;
 pub mod easing;
 pub mod interpolate;
 mod sparse;
+pub mod stretch;
 
 pub use deform::Deformer;
 pub use easing::Easing;
 pub use interpolate::Interpolator;
+pub use stretch::{Affine, AffinePath, Deformation};
 
 use std::path::Path;
 

@@ -7,7 +7,12 @@
 //! anchors ([`crate::quality::auto_anchors`]: nearest the silhouette's
 //! centroid, top and bottom) turned rigidly about the sprite centre on a
 //! canvas large enough for any turn; and a nod, the top anchor swung
-//! sideways by the same angle about the centre anchor, the others fixed.
+//! sideways by the same angle about the centre anchor, the others fixed;
+//! and the two scale motions of issue 17 with `"deformation": "stretch"`
+//! ([`crate::quality::scale_input`]): a grow to 1.5× and a squash to 1.3×
+//! wide and 0.7× high, both about the bottom centre (the feet), whose
+//! tables add the 2×2 outline blocks beyond the source's and the last
+//! frame's size error ([`crate::quality::size_error`]).
 //! Each tween is counted with [`crate::quality::count_sequence`] (outline =
 //! the source's feature colours under its automatic threshold), and the
 //! result is printed as Markdown tables: a summary per method over all
@@ -21,7 +26,8 @@ use crate::lines::FeatureSource;
 use crate::pipeline::{Method, TweenInput, no_progress, tween};
 use crate::protocol::Limits;
 use crate::quality::{
-    Outline, SequenceCounts, available_methods, count_sequence, nod_input, turn_input,
+    Outline, SequenceCounts, available_methods, count_sequence, nod_input, scale_input, size_error,
+    turn_input,
 };
 use crate::raster::io::{read_png, write_bytes_atomic};
 use crate::raster::{Sprite, is_opaque};
@@ -46,6 +52,10 @@ pub struct QualityArgs {
 pub enum Motion {
     Turn,
     Nod,
+    /// Grow 1.5× about the feet (stretch).
+    Grow,
+    /// Squash 1.3× wide and 0.7× high about the feet (stretch).
+    Squash,
 }
 
 impl Motion {
@@ -53,13 +63,33 @@ impl Motion {
         match self {
             Motion::Turn => "Rigid turn",
             Motion::Nod => "Nod (top anchor swung sideways, the others fixed)",
+            Motion::Grow => "Grow 1.5× about the bottom centre (deformation stretch)",
+            Motion::Squash => {
+                "Squash 1.3× wide, 0.7× high about the bottom centre (deformation stretch)"
+            }
         }
     }
+
+    /// The scale of a scale motion, `None` for the turn and the nod.
+    pub fn scale(self) -> Option<(f64, f64)> {
+        match self {
+            Motion::Turn | Motion::Nod => None,
+            Motion::Grow => Some((1.5, 1.5)),
+            Motion::Squash => Some((1.3, 0.7)),
+        }
+    }
+
+    /// Every motion of the report, in order.
+    pub const ALL: [Motion; 4] = [Motion::Turn, Motion::Nod, Motion::Grow, Motion::Squash];
 
     fn input(self, sprite: &Sprite, angle: f64, frames: u32, method: Method) -> TweenInput {
         match self {
             Motion::Turn => turn_input(sprite, angle, frames, method),
             Motion::Nod => nod_input(sprite, angle, frames, method),
+            Motion::Grow | Motion::Squash => {
+                let (sx, sy) = self.scale().unwrap_or((1.0, 1.0));
+                scale_input(sprite, sx, sy, frames, method)
+            }
         }
     }
 }
@@ -88,7 +118,11 @@ pub fn measure_sprite(
             let input = motion.input(sprite, angle_deg.to_radians(), frames, m);
             let counted = tween(&input, &no_progress).and_then(|t| {
                 let imgs: Vec<Sprite> = t.frames.into_iter().map(|f| f.image).collect();
-                count_sequence(sprite, &imgs, &outline)
+                let mut c = count_sequence(sprite, &imgs, &outline)?;
+                if let (Some((sx, sy)), Some(last)) = (motion.scale(), imgs.last()) {
+                    c.size_error = size_error(sprite, last, sx, sy);
+                }
+                Ok(c)
             });
             (m, counted.map_err(|e| e.to_string()))
         })
@@ -101,8 +135,12 @@ pub fn measure_sprite(
 }
 
 fn cell(c: &SequenceCounts) -> String {
+    let scale = match c.size_error {
+        Some(e) => format!(" / +{} blk / {e:.1} px", c.worst_extra_blocks()),
+        None => String::new(),
+    };
     format!(
-        "{} ({}) / {} / {} / {}{}",
+        "{} ({}) / {} / {} / {}{scale}{}",
         c.broken(),
         c.worst_broken(),
         c.total_l_corners(),
@@ -117,14 +155,25 @@ fn cell(c: &SequenceCounts) -> String {
 pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult]) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "## {}\n", motion.title());
+    let scaled = motion.scale().is_some();
     let _ = writeln!(
         s,
-        "| method | sprites with a broken outline | broken Σ | worst frame | L corners Σ | jaggies Σ | flicker Σ | palette ok | errors |"
+        "| method | sprites with a broken outline | broken Σ | worst frame | L corners Σ | jaggies Σ | flicker Σ | palette ok | errors |{}",
+        if scaled {
+            " sprites with extra 2×2 blocks | extra 2×2 blocks, worst frame Σ | size error max (px) | sprites over 1.5 px |"
+        } else {
+            ""
+        }
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        s,
+        "|---|---|---|---|---|---|---|---|---|{}",
+        if scaled { "---|---|---|---|" } else { "" }
+    );
     for (k, m) in methods.iter().enumerate() {
         let (mut sprites_broken, mut broken, mut worst, mut l, mut j, mut f) = (0, 0, 0, 0, 0, 0);
         let (mut ok, mut n, mut errors) = (0, 0, 0);
+        let (mut blocky, mut blocks, mut size_max, mut size_over) = (0, 0, 0.0f64, 0);
         for r in results {
             match r.per_method.get(k).map(|(_, c)| c) {
                 Some(Ok(c)) => {
@@ -136,18 +185,34 @@ pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult
                     j += c.total_jaggies();
                     f += c.flicker;
                     ok += usize::from(c.palette_ok);
+                    blocky += usize::from(c.worst_extra_blocks() > 0);
+                    blocks += c.worst_extra_blocks();
+                    if let Some(e) = c.size_error {
+                        size_max = size_max.max(e);
+                        size_over += usize::from(e > 1.5);
+                    }
                 }
                 _ => errors += 1,
             }
         }
+        let extra = if scaled {
+            format!(" {blocky} of {n} | {blocks} | {size_max:.1} | {size_over} of {n} |")
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             s,
-            "| {m} | {sprites_broken} of {n} | {broken} | {worst} | {l} | {j} | {f} | {ok} of {n} | {errors} |"
+            "| {m} | {sprites_broken} of {n} | {broken} | {worst} | {l} | {j} | {f} | {ok} of {n} | {errors} |{extra}"
         );
     }
     let _ = writeln!(
         s,
-        "\nPer sprite: broken Σ (worst frame) / L corners Σ / jaggies Σ / flicker; the source's own L corners and jaggies per frame in brackets after the name.\n"
+        "\nPer sprite: broken Σ (worst frame) / L corners Σ / jaggies Σ / flicker{}; the source's own L corners and jaggies per frame in brackets after the name.\n",
+        if scaled {
+            " / extra 2×2 blocks in the worst frame / size error of the last frame"
+        } else {
+            ""
+        }
     );
     let header: Vec<&str> = methods.iter().map(|m| m.as_str()).collect();
     let _ = writeln!(s, "| sprite | {} |", header.join(" | "));
@@ -219,7 +284,7 @@ pub fn report(dir: &Path, frames: u32, angle_deg: f64) -> Result<String> {
             }
         }
     }
-    for motion in [Motion::Turn, Motion::Nod] {
+    for motion in Motion::ALL {
         let mut results = Vec::new();
         for (name, sp) in &sprites {
             results.push(measure_sprite(

@@ -21,13 +21,15 @@ use super::{
     Frame, Guide, KeyPose, LockReport, Method, Progress, ProgressReport, Timings, Tween,
     TweenInput, locked,
 };
-use crate::arap::{Deformer, Interpolator};
+use crate::arap::{Affine, AffinePath, Deformation, Deformer, Interpolator};
 use crate::error::{Error, Result};
 use crate::fill::{Attachment, Fill, FrameFill, attachments};
 use crate::geom::{Pixel, Point};
 use crate::lines::FeatureSet;
 use crate::mesh::{Bary, Mesh, MeshParams};
-use crate::raster::bresenham::{RasterLine, polyline_path_indices, rasterize_lines};
+use crate::raster::bresenham::{
+    RasterLine, collapse_folds, polyline_path_indices, rasterize_lines,
+};
 use crate::raster::downsample::downsample_lines;
 use crate::raster::nearest::nearest;
 use crate::raster::rotsprite::rotsprite;
@@ -142,15 +144,22 @@ pub(super) struct Motion {
 
 /// Stage 2: each keyframe pose by ARAP deformation, the frames between by
 /// ARAP interpolation ([`crate::arap`]).
+///
+/// With [`Deformation::Stretch`] the keyframes and in-betweens are those of
+/// [`stretch_motion`]; [`Deformation::Rigid`] runs the rigid solver alone.
 pub(super) fn motion(
     prepared: &Prepared,
     keys: &[KeyPose],
+    deformation: Deformation,
     report: &Reporter<'_>,
     timings: &mut Timings,
 ) -> Result<Motion> {
     report.report("deform", 0)?;
     let t = Instant::now();
-    let motion = solve_motion(&prepared.mesh, &prepared.anchor_vertices, keys)?;
+    let motion = match deformation {
+        Deformation::Rigid => solve_motion(&prepared.mesh, &prepared.anchor_vertices, keys)?,
+        Deformation::Stretch => stretch_motion(&prepared.mesh, &prepared.anchor_vertices, keys)?,
+    };
     timings.deform = ms(t);
     Ok(motion)
 }
@@ -167,6 +176,48 @@ fn solve_motion(mesh: &Mesh, anchor_vertices: &[usize], keys: &[KeyPose]) -> Res
             for f in key.frame + 1..next.frame {
                 let s = next.easing.apply(f64::from(f - key.frame) / span);
                 shapes.push((f, false, interp.at(k, s)));
+            }
+        }
+    }
+    Ok(Motion { shapes })
+}
+
+/// Stage 2 with `"deformation": "stretch"` ([`crate::arap::stretch`]):
+/// each keyframe's global affine map `M_k` is fitted to its anchors, the
+/// targets are pulled back by `M_k⁻¹` and solved rigidly, and `M_k` is
+/// applied to the result; the pulled-back keyframes are interpolated
+/// rigidly and the maps by [`AffinePath`] (log-space stretch), frame by
+/// frame at the same eased fraction.
+fn stretch_motion(mesh: &Mesh, anchor_vertices: &[usize], keys: &[KeyPose]) -> Result<Motion> {
+    let deformer = Deformer::new(mesh, anchor_vertices)?;
+    let rest: Vec<Point> = anchor_vertices
+        .iter()
+        .filter_map(|&v| mesh.vertices.get(v).copied())
+        .collect();
+    let maps: Vec<Affine> = keys.iter().map(|k| Affine::fit(&rest, &k.pose)).collect();
+    let pulled: Vec<Vec<Point>> = keys
+        .iter()
+        .zip(&maps)
+        .map(|(k, m)| {
+            let back = m.inverse().unwrap_or(Affine::IDENTITY);
+            let targets: Vec<Point> = k.pose.iter().map(|p| back.apply(*p)).collect();
+            deformer.deform(&targets)
+        })
+        .collect();
+    let interp = Interpolator::new(mesh, &pulled, anchor_vertices)?;
+    let centre = crate::geom::centroid(&rest).unwrap_or(Point::ORIGIN);
+    let path = AffinePath::new(&maps, centre);
+    let mut shapes = Vec::new();
+    for (k, key) in keys.iter().enumerate() {
+        let shape = pulled[k].iter().map(|p| maps[k].apply(*p)).collect();
+        shapes.push((key.frame, true, shape));
+        if let Some(next) = keys.get(k + 1) {
+            let span = f64::from(next.frame - key.frame);
+            for f in key.frame + 1..next.frame {
+                let s = next.easing.apply(f64::from(f - key.frame) / span);
+                let map = path.at(k, s);
+                let shape = interp.at(k, s).into_iter().map(|p| map.apply(p)).collect();
+                shapes.push((f, false, shape));
             }
         }
     }
@@ -471,7 +522,9 @@ pub(super) fn assemble(
 }
 
 /// The Bresenham lines of one frame with their references (methods
-/// `bresenham`, `optimized`, and `downsample` before thinning).
+/// `bresenham`, `optimized`, and `downsample` before thinning). With
+/// `"deformation": "stretch"` the folds a shrink or squash made are
+/// dropped ([`collapse_folds`]).
 fn frame_lines(input: &TweenInput, prepared: &Prepared, shape: &[Point]) -> FrameLines {
     let (polylines, junctions) = deformed_polylines(
         &prepared.mesh,
@@ -480,17 +533,21 @@ fn frame_lines(input: &TweenInput, prepared: &Prepared, shape: &[Point]) -> Fram
         &prepared.junction_barys,
         input.canvas.offset(),
     );
-    let lines = rasterize_lines(
+    let mut lines = rasterize_lines(
         &input.source,
         &prepared.features,
         &prepared.path_indices,
         &polylines,
         &junctions,
     );
+    let junctions: Vec<Pixel> = junctions.iter().map(|p| p.to_pixel()).collect();
+    if input.deformation == Deformation::Stretch {
+        collapse_folds(&mut lines, &prepared.features, &junctions);
+    }
     FrameLines {
         lines,
         references: polylines,
-        junctions: junctions.iter().map(|p| p.to_pixel()).collect(),
+        junctions,
     }
 }
 

@@ -80,6 +80,10 @@ pub struct AsepriteJob {
     /// Easing of every keyframe segment.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub easing: Option<String>,
+    /// `"rigid"` or `"stretch"` (issue 17: squash and stretch), passed to
+    /// the request as is (and checked there).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deformation: Option<String>,
     /// Passed to the request as is (`{"threshold": "auto" | N}` or
     /// `{"mask": "file.png"}`, the mask relative to the job folder).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -618,6 +622,9 @@ pub fn convert_limited(
     req.insert("keyframes".into(), Value::Array(keyframes));
     if let Some(m) = &job.method {
         req.insert("method".into(), json!(m));
+    }
+    if let Some(d) = &job.deformation {
+        req.insert("deformation".into(), json!(d));
     }
     if let Some(features) = &job.features {
         let mut features = features.clone();
@@ -1347,6 +1354,7 @@ mod tests {
             frames: Some(FrameRange { from: 0, to: 4 }),
             method: Some("nearest".into()),
             easing: Some("ease-in".into()),
+            deformation: Some("stretch".into()),
             features: None,
             locked: Vec::new(),
         };
@@ -1365,7 +1373,7 @@ mod tests {
             "keyframes": [{"frame": 0},
                           {"frame": 2, "anchors": {"a": {"x": 2.0, "y": 1.0}}, "easing": "ease-in"},
                           {"frame": 4, "easing": "ease-in"}],
-            "method": "nearest"});
+            "method": "nearest", "deformation": "stretch"});
         assert_eq!(c.request, want);
         let d: Vec<u64> = c.sidecar["frames"]
             .as_array()
@@ -1394,6 +1402,7 @@ mod tests {
             frames: None,
             method: None,
             easing: None,
+            deformation: None,
             features: None,
             locked: Vec::new(),
         };

@@ -89,7 +89,7 @@ impl<'de> serde::Deserialize<'de> for Method {
     }
 }
 
-pub use crate::arap::Easing;
+pub use crate::arap::{Deformation, Easing};
 
 /// Which pixels are feature (outline) pixels (paper §3 "Preprocessing").
 #[derive(Clone, Debug, PartialEq, Eq, Default)]
@@ -194,6 +194,9 @@ pub struct Request {
     /// `None`: the sprite's size, no offset (see [`Request::canvas_for`]).
     pub canvas: Option<Canvas>,
     pub weights: Weights,
+    /// `rigid` (default) or `stretch`: whether keyframes may scale,
+    /// squash and stretch the sprite ([`crate::arap::stretch`]).
+    pub deformation: Deformation,
     /// Frames fixed by hand, in request order; `(frame, layer)` unique.
     pub locked: Vec<LockSpec>,
 }
@@ -363,7 +366,7 @@ impl Serialize for Weights {
 
 impl Serialize for Request {
     fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
-        let n = 7 + usize::from(self.canvas.is_some()) + usize::from(!self.locked.is_empty());
+        let n = 8 + usize::from(self.canvas.is_some()) + usize::from(!self.locked.is_empty());
         let mut st = s.serialize_struct("Request", n)?;
         st.serialize_field("format", REQUEST_FORMAT)?;
         if self.layers.is_empty() {
@@ -397,6 +400,7 @@ impl Serialize for Request {
             .collect();
         st.serialize_field("keyframes", &keyframes)?;
         st.serialize_field("method", &self.method)?;
+        st.serialize_field("deformation", self.deformation.as_str())?;
         // A `lines` layer gives the features; the field is refused then.
         if !self.layers.iter().any(|l| l.role == LayerRole::Lines) {
             st.serialize_field("features", &self.features)?;
@@ -637,6 +641,7 @@ impl Parser<'_> {
             "features",
             "canvas",
             "weights",
+            "deformation",
             "locked",
         ];
         let obj = self.object(
@@ -681,6 +686,15 @@ impl Parser<'_> {
                 Method::parse(s).ok_or_else(|| self.type_err("method", &what, v))?
             }
         };
+        let deformation = match obj.get("deformation") {
+            None => Deformation::default(),
+            Some(v) => {
+                let names: Vec<&str> = Deformation::ALL.iter().map(|d| d.as_str()).collect();
+                let what = format!("one of {}", names.join(", "));
+                let s = self.string("deformation", v, &what)?;
+                Deformation::parse(s).ok_or_else(|| self.type_err("deformation", &what, v))?
+            }
+        };
         let features = match obj.get("features") {
             None => FeatureSpec::Auto,
             Some(v) => self.features(v)?,
@@ -709,6 +723,7 @@ impl Parser<'_> {
             features,
             canvas,
             weights,
+            deformation,
             locked,
         })
     }

@@ -117,3 +117,52 @@ pub fn rasterize_lines(
     }
     out
 }
+
+/// Drops the folds of lines that a shrink or squash (issue 17,
+/// `"deformation": "stretch"`) collapsed onto themselves.
+///
+/// Scaled down, two polyline points of one line that were a pixel or two
+/// apart can round to pixels that make the Bresenham path go out and come
+/// back over the same pixel (a spike whose tip is thinner than a pixel: `…
+/// A, B, A …`), or run through a pixel twice across a narrow bay. Such a
+/// line is no longer a line (the paper's lines never repeat a pixel, and
+/// the optimizer's invariants refuse it), and drawing it shows a blob. The
+/// fold is dropped deliberately: for a pixel that the path visits twice,
+/// the loop between the two visits is cut out (the path goes on from the
+/// first visit), when that loop holds no junction pixel, is at most half
+/// the line, and leaves the line at least 2 (open) or 3 (closed) pixels
+/// long. Folds that fail these tests are left as they are. Junction pixels
+/// may repeat (a closed line through its own junction). Distinct lines that
+/// land on the same pixels are not changed: each keeps its own path and
+/// junctions, drawn over each other (merged on screen).
+///
+/// A no-op for lines without repeated pixels, so rigid tweens never call it
+/// (they stay as they were byte for byte).
+pub fn collapse_folds(lines: &mut [RasterLine], features: &FeatureSet, junctions: &[Pixel]) {
+    for (line, feature) in lines.iter_mut().zip(&features.lines) {
+        let min_len = if feature.closed { 3 } else { 2 };
+        // Each cut shortens the line, so this ends.
+        'again: loop {
+            let p = &line.pixels;
+            for j in 1..p.len() {
+                if junctions.contains(&p[j]) {
+                    continue;
+                }
+                let Some(i) = p[..j].iter().position(|q| *q == p[j]) else {
+                    continue;
+                };
+                let cut = j - i;
+                if cut * 2 > p.len()
+                    || p.len() - cut < min_len
+                    || p[i + 1..=j].iter().any(|q| junctions.contains(q))
+                {
+                    continue;
+                }
+                line.pixels.drain(i + 1..=j);
+                line.colours.drain(i + 1..=j);
+                continue 'again;
+            }
+            break;
+        }
+    }
+}

@@ -366,6 +366,7 @@ pub fn tween_input(
         features,
         canvas,
         weights: Default::default(),
+        deformation: Default::default(),
     })
 }
 

@@ -1,0 +1,259 @@
+//! Squash, stretch and scale (issue 17, `"deformation": "stretch"`), on
+//! fixtures drawn in code: a small outlined blob with an inner line and the
+//! demo creature. Uniform 2× and 1.5× grows and a 0.7× shrink, and a
+//! squash → stretch → rest cycle, each checked for what the paper promises
+//! of its lines (one pixel wide, connected: the optimizer's
+//! `check_invariants` on every frame's lines, and no more outline pieces
+//! than the source), the palette kept (`Tween::check_invariants`) and the
+//! final size within one pixel of the target.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use pixtween::arap::{Deformation, Easing};
+use pixtween::geom::Point;
+use pixtween::optimize::{Topology, check_invariants};
+use pixtween::pipeline::{KeyPose, Method, Tween, TweenInput, no_progress, tween};
+use pixtween::quality::{
+    Outline, bottom_centre, dark_components, opaque_box, scale_canvas, size_error, spread_anchors,
+};
+use pixtween::raster::Sprite;
+
+const K: [u8; 4] = [20, 18, 30, 255];
+const O: [u8; 4] = [200, 120, 60, 255];
+const W: [u8; 4] = [240, 240, 230, 255];
+
+/// An outlined blob with white eyes and a dark line across its belly (a
+/// second, open feature line).
+fn blob() -> Sprite {
+    Sprite::from_ascii(
+        &[
+            "......####......",
+            "....##oooo##....",
+            "...#oooooooo#...",
+            "..#oowoooowoo#..",
+            ".#oooooooooooo#.",
+            ".#oooooooooooo#.",
+            "#oooooooooooooo#",
+            "#oooo######oooo#",
+            "#oooooooooooooo#",
+            ".#oooooooooooo#.",
+            "..##oooooooo##..",
+            "....########....",
+        ],
+        &[('#', K), ('o', O), ('w', W)],
+    )
+}
+
+fn fixtures() -> Vec<(&'static str, Sprite)> {
+    vec![("blob", blob()), ("demo", pixtween::demo::sprite())]
+}
+
+fn scaled(p: Point, pivot: Point, sx: f64, sy: f64) -> Point {
+    Point::new(
+        pivot.x + sx * (p.x - pivot.x),
+        pivot.y + sy * (p.y - pivot.y),
+    )
+}
+
+/// A stretch tween of `sprite` through `keys` = (frame, sx, sy) about the
+/// bottom centre, the anchors spread over the sprite.
+fn scale_tween(sprite: &Sprite, keys: &[(u32, f64, f64)], method: Method) -> TweenInput {
+    let anchors = spread_anchors(sprite);
+    let feet = bottom_centre(sprite);
+    let (mut big_x, mut big_y) = (1.0f64, 1.0f64);
+    for &(_, sx, sy) in keys {
+        big_x = big_x.max(sx);
+        big_y = big_y.max(sy);
+    }
+    TweenInput {
+        source: sprite.clone(),
+        keyframes: keys
+            .iter()
+            .map(|&(frame, sx, sy)| KeyPose {
+                frame,
+                pose: anchors.iter().map(|p| scaled(*p, feet, sx, sy)).collect(),
+                easing: Easing::EaseInOut,
+            })
+            .collect(),
+        anchors,
+        method,
+        features: pixtween::lines::FeatureSource::Auto,
+        canvas: scale_canvas(sprite, big_x, big_y, feet, 3),
+        weights: Default::default(),
+        deformation: Deformation::Stretch,
+    }
+}
+
+/// Every check of the module doc on one tween; `targets` = (frame, sx, sy).
+/// The last frame must be within 1 px of its size, earlier keyframes
+/// within 1.5 px (the issue's goal: the optimizer may move an outline one
+/// pixel out where its position term allows it).
+fn check(name: &str, input: &TweenInput, t: &Tween, targets: &[(u32, f64, f64)]) {
+    let ctx = format!("{name} {} {targets:?}", input.method);
+    t.check_invariants(input)
+        .unwrap_or_else(|e| panic!("{ctx}: {e}"));
+    let outline = Outline::of_source(&input.source, &input.features).unwrap();
+    let dark = |c| outline.is_dark(c);
+    let source_pieces = dark_components(&input.source, dark);
+    let topology = Topology::new(&t.features);
+    for (n, f) in t.frames.iter().enumerate() {
+        let pieces = dark_components(&f.image, dark);
+        assert!(
+            pieces <= source_pieces,
+            "{ctx}: frame {} has {pieces} outline pieces, the source {source_pieces}",
+            f.frame
+        );
+        if let Some(lines) = &t.lines {
+            if input.method == Method::Optimized {
+                check_invariants(&lines.frames[n], &topology)
+                    .unwrap_or_else(|e| panic!("{ctx}: frame {} lines: {e}", f.frame));
+            } else {
+                for (m, line) in lines.frames[n].lines.iter().enumerate() {
+                    for w in line.pixels.windows(2) {
+                        assert!(
+                            w[0].is_8_neighbour(w[1]),
+                            "{ctx}: frame {} line {m} breaks",
+                            f.frame
+                        );
+                    }
+                }
+            }
+        }
+    }
+    for &(frame, sx, sy) in targets {
+        let f = t.frames.iter().find(|f| f.frame == frame).unwrap();
+        let err = size_error(&input.source, &f.image, sx, sy).unwrap();
+        let last = t.frames.last().is_some_and(|l| l.frame == frame);
+        let tolerance = if last { 1.0 } else { 1.5 };
+        assert!(
+            err <= tolerance,
+            "{ctx}: frame {frame} is {err} px off the {sx}×{sy} size"
+        );
+    }
+}
+
+#[test]
+fn uniform_grow_and_shrink_keep_one_pixel_connected_outlines() {
+    for (name, sprite) in fixtures() {
+        for s in [2.0, 1.5, 0.7] {
+            for method in [Method::Bresenham, Method::Optimized] {
+                let keys = [(0, 1.0, 1.0), (4, s, s)];
+                let input = scale_tween(&sprite, &keys, method);
+                let t = tween(&input, &no_progress).expect("tween");
+                check(name, &input, &t, &keys);
+            }
+        }
+    }
+}
+
+#[test]
+fn squash_stretch_rest_cycle_keeps_the_feet_on_the_ground() {
+    for (name, sprite) in fixtures() {
+        let keys = [(0, 1.0, 1.0), (3, 1.3, 0.7), (6, 0.8, 1.25), (9, 1.0, 1.0)];
+        for method in [Method::Bresenham, Method::Optimized] {
+            let input = scale_tween(&sprite, &keys, method);
+            let t = tween(&input, &no_progress).expect("tween");
+            check(name, &input, &t, &keys);
+            let (_, _, _, rest_bottom) = opaque_box(&t.frames[0].image).unwrap();
+            for f in &t.frames {
+                let (_, _, _, bottom) = opaque_box(&f.image).unwrap();
+                assert!(
+                    (bottom - rest_bottom).abs() <= 1,
+                    "{name} {method}: frame {} bottom row {bottom}, rest {rest_bottom}",
+                    f.frame
+                );
+            }
+            // The last keyframe is the rest pose again, exactly (the
+            // optimizer may keep a line where the frame before had it).
+            if method == Method::Bresenham {
+                assert_eq!(
+                    t.frames.last().unwrap().image,
+                    t.frames[0].image,
+                    "{name} {method}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn in_betweens_scale_geometrically() {
+    // From 1× to 2× in 4 linear frames: frame 2 is √2×, frame 1 2^¼×.
+    let sprite = blob();
+    let mut input = scale_tween(&sprite, &[(0, 1.0, 1.0), (4, 2.0, 2.0)], Method::Nearest);
+    for k in &mut input.keyframes {
+        k.easing = Easing::Linear;
+    }
+    let t = tween(&input, &no_progress).expect("tween");
+    let feet = bottom_centre(&sprite);
+    let width = |shape: &[Point]| {
+        let xs = shape.iter().map(|p| p.x);
+        xs.clone().fold(f64::MIN, f64::max) - xs.fold(f64::MAX, f64::min)
+    };
+    let rest = width(&t.shapes[0]);
+    for (n, shape) in t.shapes.iter().enumerate() {
+        let want = 2f64.powf(n as f64 / 4.0);
+        let got = width(shape) / rest;
+        assert!(
+            (got - want).abs() < 1e-9,
+            "frame {n}: {got}× instead of {want}×"
+        );
+        // The feet (the pivot) stay where they are: the mesh's bottom
+        // edge, below them, scales about them.
+        let bottom = |shape: &[Point]| shape.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+        let below = bottom(shape) - feet.y;
+        let rest_below = bottom(&t.shapes[0]) - feet.y;
+        assert!(
+            (below - want * rest_below).abs() < 1e-9,
+            "frame {n}: {below} vs {rest_below}"
+        );
+    }
+}
+
+#[test]
+fn stretch_at_rest_and_on_a_translation_is_the_sprite_itself() {
+    for (name, sprite) in fixtures() {
+        let mut input = scale_tween(&sprite, &[(0, 1.0, 1.0), (3, 1.0, 1.0)], Method::Optimized);
+        input.keyframes[1].pose = input
+            .anchors
+            .iter()
+            .map(|p| *p + pixtween::geom::Vector::new(2.0, -1.0))
+            .collect();
+        let t = tween(&input, &no_progress).expect("tween");
+        let mut rigid = input.clone();
+        rigid.deformation = Deformation::Rigid;
+        let r = tween(&rigid, &no_progress).expect("tween");
+        for (a, b) in t.frames.iter().zip(&r.frames) {
+            assert_eq!(a.image, b.image, "{name} frame {}", a.frame);
+        }
+    }
+}
+
+#[test]
+fn a_fold_thinner_than_a_pixel_is_cut_out_of_its_line() {
+    use pixtween::geom::Pixel;
+    use pixtween::raster::bresenham::{RasterLine, collapse_folds};
+    let sprite = Sprite::from_ascii(&["#####"], &[('#', K)]);
+    let features =
+        pixtween::lines::extract(&sprite, &pixtween::lines::FeatureSource::Auto).unwrap();
+    assert_eq!(features.lines.len(), 1);
+    let px = |x: i32, y: i32| Pixel::new(x, y);
+    // A spike folded flat: … (2,0) (1,0) (2,0) (3,0) …: the tip is dropped.
+    let mut lines = vec![RasterLine {
+        pixels: vec![px(0, 0), px(1, 0), px(2, 0), px(1, 0), px(2, 0), px(3, 0)],
+        colours: vec![K; 6],
+    }];
+    collapse_folds(&mut lines, &features, &[]);
+    assert_eq!(
+        lines[0].pixels,
+        vec![px(0, 0), px(1, 0), px(2, 0), px(3, 0)]
+    );
+    assert_eq!(lines[0].colours.len(), 4);
+    // A repeated junction pixel is kept.
+    let mut kept = vec![RasterLine {
+        pixels: vec![px(0, 0), px(1, 0), px(2, 0), px(1, 0), px(2, 0), px(3, 0)],
+        colours: vec![K; 6],
+    }];
+    collapse_folds(&mut kept, &features, &[px(1, 0), px(2, 0)]);
+    assert_eq!(kept[0].pixels.len(), 6);
+}
