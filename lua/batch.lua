@@ -3,6 +3,7 @@
 --   aseprite -b IN.aseprite --script-param layer=body --script-param out=OUT.aseprite \
 --     [--script-param root=ROOT --script-param from=1 --script-param to=7 \
 --      --script-param method=optimized --script-param easing=linear \
+--      --script-param deformation=stretch \
 --      --script-param timeout=120] --script PATH/TO/EXTENSION/batch.lua
 --
 -- The same tween as the menu command "Tween with pixtween…" (Kuo, Yang, Chu

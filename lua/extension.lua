@@ -95,6 +95,7 @@ local function show_tween_dialog(ctx, o, info, note, edits)
   dlg:combobox { id = "method", label = "Method:", option = o.method, options = P.job.METHODS }
   dlg:combobox { id = "easing", label = "Easing:", option = o.easing, options = P.job.EASINGS }
   dlg:entry { id = "threshold", label = "Outline threshold:", text = tostring(o.threshold) }
+  dlg:check { id = "stretch", text = "Allow squash and stretch", selected = o.deformation == "stretch" }
   if ctx.layered then
     local names = {}
     for i, l in ipairs(ctx.sources) do
@@ -125,6 +126,7 @@ local function show_tween_dialog(ctx, o, info, note, edits)
       local d = dlg.data
       o.source_frame, o.from, o.to = d.source, d.from, d.to
       o.method, o.easing, o.threshold = d.method, d.easing, d.threshold
+      o.deformation = d.stretch and "stretch" or "rigid"
       if ctx.layered then
         o.lines = d.lines
       else

@@ -810,6 +810,7 @@ fn cli_args(input: &Path, out: &Path, exe: &Path) -> aseprite::AsepriteArgs {
         method: None,
         easing: None,
         threshold: None,
+        deformation: None,
         target: None,
         timeout: None,
     }
@@ -1062,4 +1063,54 @@ fn params_module_reads_plain_and_prefixed_names_and_names_the_bad_one() {
         bad({ out = "dir.d/OUT" }, {}, "parameter out must name a file with an extension")
         "#,
     );
+}
+
+#[test]
+fn params_module_reads_the_deformation() {
+    let lua = Lua::new();
+    let path = format!("{}/?.lua", lua_dir().display());
+    run(
+        &lua,
+        &format!("package.path = {path:?} .. ';' .. package.path"),
+    );
+    run(
+        &lua,
+        r#"
+        local params = require "pixtween.params"
+        local opts = { strict = true, deformations = { "rigid", "stretch" } }
+        assert(params.read({ deformation = "stretch" }, opts).deformation == "stretch")
+        assert(params.read({ pixtween_deformation = "rigid" }, opts).deformation == "rigid")
+        assert(params.read({}, opts).deformation == nil)
+        local r, err = params.read({ deformation = "squash" }, opts)
+        assert(r == nil and err:find("parameter deformation must be one of rigid, stretch (got \"squash\")", 1, true), tostring(err))
+        "#,
+    );
+}
+
+#[test]
+fn batch_deformation_stretch_is_carried_in_the_job() {
+    let root = Tmp::new("stretch");
+    let _daemon = Watch::start(&root.0);
+    let out = root.s("OUT.aseprite");
+    let e = Editor::open(&[
+        ("root", &root.0.to_string_lossy()),
+        ("out", &out),
+        ("method", "bresenham"),
+        ("deformation", "stretch"),
+    ]);
+    run(
+        &e.lua,
+        &format!(
+            "fake.load_extension({:?}); app.command.PixtweenTween()",
+            lua_dir().to_string_lossy()
+        ),
+    );
+    let lines = e.out();
+    assert_eq!(
+        lines.last().unwrap(),
+        &format!("pixtween: done 3 frames -> {out}"),
+        "{lines:?}"
+    );
+    let job = done_job(&root.0);
+    assert_eq!(job["deformation"], "stretch");
 }

@@ -735,6 +735,9 @@ struct AseJob {
     frames: AseFrames,
     method: String,
     easing: String,
+    /// `"stretch"` when the dialog's "Allow squash and stretch" is ticked
+    /// (issue 17); absent for the default, rigid.
+    deformation: Option<String>,
     features: Option<serde_json::Value>,
     locked: Option<Vec<AseLocked>>,
 }
@@ -2817,5 +2820,49 @@ fn a_refusal_says_which_permission_and_why_and_leaves_the_job_folder_clean() {
     }
     let seen = daemon.stop();
     assert!(seen.is_empty(), "no job reached the daemon: {seen:?}");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn job_module_carries_squash_and_stretch_only_when_asked() {
+    let lua = pure_lua();
+    run(
+        &lua,
+        r#"
+        local job = require "pixtween.job"
+        local base = { layer = "body", source_frame = 1, from = 1, to = 7, frame_count = 7 }
+        local function with(k, v) local t = {} for a, b in pairs(base) do t[a] = b end t[k] = v return t end
+        assert(assert(job.build(base)).deformation == nil, "rigid is the daemon's default: left out")
+        assert(assert(job.build(with("deformation", "rigid"))).deformation == nil)
+        assert(assert(job.build(with("deformation", "stretch"))).deformation == "stretch")
+        local r, err = job.build(with("deformation", "squash"))
+        assert(r == nil and err:find("unknown deformation squash", 1, true), tostring(err))
+        "#,
+    );
+}
+
+#[test]
+fn dialog_check_allow_squash_and_stretch_goes_into_the_job() {
+    let root = temp_dir("e2e-stretch-ui");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_extension(&root, "RGB", true);
+    run(
+        &lua,
+        "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]",
+    );
+    assert!(
+        !eval::<bool>(&lua, "return dlg.data.stretch"),
+        "off by default: rigid"
+    );
+    run(&lua, "dlg:set('stretch', true); dlg:press('ok')");
+    tick_until_done(&lua);
+    let seen = daemon.stop();
+    assert_eq!(seen.len(), 1, "{seen:?}");
+    let done = dir_entries(&root.join("done"));
+    let job: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root.join("done").join(&done[0]).join("job.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(job["deformation"], "stretch");
     let _ = std::fs::remove_dir_all(&root);
 }

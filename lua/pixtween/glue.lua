@@ -496,6 +496,7 @@ function M.job_options(sprite, layer, info, src, given, defaults)
     method = given.method or defaults.method or M.DEFAULTS.method,
     easing = given.easing or defaults.easing or M.DEFAULTS.easing,
     threshold = given.threshold or defaults.threshold or M.DEFAULTS.threshold,
+    deformation = given.deformation or defaults.deformation or "rigid",
     target = given.target or P.import.default_layer_name(layer.name),
   }
   return o, (from == nil) and to_or_err or nil
@@ -1270,6 +1271,7 @@ function M.batch(params, opts)
     required = opts.required,
     methods = P.job.METHODS,
     easings = P.job.EASINGS,
+    deformations = P.job.DEFORMATIONS,
   })
   if not o then
     return nil, { perr }
@@ -1326,6 +1328,7 @@ function M.batch(params, opts)
   local src = o.source or o.from or frame_of(app.frame) or 1
   local job_o, no_range = M.job_options(sprite, layer, info, src, {
     from = o.from, to = o.to, method = o.method, easing = o.easing, threshold = threshold, target = o.target,
+    deformation = o.deformation,
   }, defaults)
   if job_o.to == nil then
     M.discard(ctx)

@@ -21,6 +21,9 @@ M.SHEET_JSON = "sheet.json"
 M.SHEET_PNG = "sheet.png"
 M.METHODS = { "optimized", "bresenham", "nearest" }
 M.EASINGS = { "linear", "ease-in", "ease-out", "ease-in-out" }
+-- "stretch" lets the anchors scale, squash and stretch the art (issue 17);
+-- "rigid" (the daemon's default) is left out of job.json.
+M.DEFORMATIONS = { "rigid", "stretch" }
 
 local function member(list, v)
   for _, x in ipairs(list) do
@@ -66,6 +69,7 @@ end
 
 --- Builds job.json's table from the dialog's values (1-based frames):
 --- { layer, source_frame, from, to, frame_count, method, easing, threshold,
+---   deformation = nil | "rigid" | "stretch",
 ---   layers = nil | {{name, sheet, role}}, locked = nil | {{frame, file, layer?}} }.
 --- Returns the table, or nil and a message a user understands.
 function M.build(o)
@@ -92,6 +96,10 @@ function M.build(o)
   if not member(M.EASINGS, easing) then
     return nil, "unknown easing " .. tostring(easing)
   end
+  local deformation = o.deformation or "rigid"
+  if not member(M.DEFORMATIONS, deformation) then
+    return nil, "unknown deformation " .. tostring(deformation) .. " (rigid or stretch)"
+  end
   local threshold, err = M.parse_threshold(o.threshold)
   if threshold == nil then
     return nil, err
@@ -104,6 +112,9 @@ function M.build(o)
     easing = easing,
     features = { threshold = threshold },
   }
+  if deformation ~= "rigid" then
+    job.deformation = deformation
+  end
   if layered then
     local lines, names = 0, {}
     job.layers = {}

@@ -23,6 +23,7 @@ M.OPTIONS = {
   { name = "method", what = "optimized, bresenham or nearest" },
   { name = "easing", what = "linear, ease-in, ease-out or ease-in-out" },
   { name = "threshold", what = "the outline threshold: auto or 0..255" },
+  { name = "deformation", what = "rigid, or stretch to let the anchors squash, stretch and scale the art" },
   { name = "target", what = "the name of the new layer (default: \"<layer> tween\")" },
   { name = "timeout", what = "seconds to wait for the daemon (default 300)", seconds = true },
   -- Where batch.lua lives, for an Aseprite whose Lua cannot say it.
@@ -72,7 +73,7 @@ local function frame_number(text)
 end
 
 --- Reads the options. `opts` = { strict = bool (unknown names are errors),
---- required = {names}, methods = {...}, easings = {...} }.
+--- required = {names}, methods = {...}, easings = {...}, deformations = {...} }.
 --- Returns a table { root, layer, out, source, from, to, method, easing,
 --- threshold, target, timeout, extension, layers, lines, unlock } (absent
 --- options are nil; frames and timeout
@@ -130,6 +131,10 @@ function M.read(params, opts)
   if o.easing and opts.easings and not member(opts.easings, o.easing) then
     return nil, "parameter easing must be one of " .. table.concat(opts.easings, ", ")
       .. " (got \"" .. o.easing .. "\")"
+  end
+  if o.deformation and opts.deformations and not member(opts.deformations, o.deformation) then
+    return nil, "parameter deformation must be one of " .. table.concat(opts.deformations, ", ")
+      .. " (got \"" .. o.deformation .. "\")"
   end
   if o.from and o.to and o.to <= o.from then
     return nil, "parameter to (" .. o.to .. ") must be after from (" .. o.from .. ")"

@@ -70,6 +70,9 @@ pub struct AsepriteArgs {
     /// Outline threshold: auto or 0..255 (default: auto).
     #[arg(long)]
     pub threshold: Option<String>,
+    /// rigid or stretch (squash, stretch and scale; default: rigid).
+    #[arg(long)]
+    pub deformation: Option<String>,
     /// Name of the new layer (default: the source layer's name and " tween").
     #[arg(long, value_name = "NAME")]
     pub target: Option<String>,
@@ -281,6 +284,7 @@ pub fn script_params(args: &AsepriteArgs, root: &Path, out: &Path) -> Vec<(Strin
     opt("method", args.method.clone());
     opt("easing", args.easing.clone());
     opt("threshold", args.threshold.clone());
+    opt("deformation", args.deformation.clone());
     opt("target", args.target.clone());
     opt("timeout", args.timeout.map(|t| t.to_string()));
     p
