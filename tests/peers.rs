@@ -635,15 +635,18 @@ fn quality_report_covers_every_sprite_and_method() {
     let text = pixtween::cli::quality::report(&sprites.0, 4, 30.0).unwrap();
     let (methods, _) = pixtween::quality::available_methods();
     assert!(text.contains("## Rigid turn") && text.contains("## Nod"));
+    // The scale motions of issue 17, with their 2×2-block and size columns.
+    assert!(text.contains("## Grow 1.5×") && text.contains("## Squash 1.3× wide, 0.7× high"));
+    assert_eq!(text.matches("| size error max (px) |").count(), 2);
     for m in &methods {
         let rows = text
             .lines()
             .filter(|l| l.starts_with(&format!("| {m} | ")))
             .count();
-        assert_eq!(rows, 2, "{m}");
+        assert_eq!(rows, 4, "{m}");
     }
     for (name, _) in fixture_sprites() {
-        assert_eq!(text.matches(&format!("| {name} (")).count(), 2, "{name}");
+        assert_eq!(text.matches(&format!("| {name} (")).count(), 4, "{name}");
     }
     assert!(!text.contains("error:"));
 }

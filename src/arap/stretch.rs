@@ -41,6 +41,28 @@
 //! turns and scales about it. Easing is applied to `t` before, as for the
 //! rigid motion. With `"deformation": "rigid"` (the default) none of this
 //! runs: the pipeline calls the rigid solver and interpolator directly.
+//!
+//! **Lines stay lines at any size** (issue 17, item 2). Nothing in the
+//! line pipeline knows the scale: every feature polyline point, junction
+//! and attachment is embedded in the mesh by barycentric coordinates
+//! (`pipeline::stages::prepare`), so the scaled mesh carries them to their
+//! scaled places, and each frame's lines are drawn again by Bresenham
+//! between them (paper §3), one pixel wide and 8-connected at 2× as at 1×.
+//! The optimizer's references (`FrameLines::references`, the targets of
+//! its shape and position terms, paper eq. 1–2) are those deformed
+//! polylines, so they scale with the mesh too. Shrunk or squashed, points
+//! a pixel apart may round onto one pixel: consecutive duplicates are
+//! dropped as always, and a line whose path comes back over a pixel (a
+//! spike thinner than a pixel, a narrow bay) has that fold cut out
+//! ([`crate::raster::bresenham::collapse_folds`]); two distinct lines that
+//! land on the same pixels are drawn over each other, each keeping its own
+//! path and junctions (merged on screen, never scattered). The fill
+//! ([`crate::fill`]) samples the nearest source pixel that is not an
+//! outline pixel through the same mesh, so flat regions stay flat at any
+//! scale and dark areas (eyes, visors) grow or shrink as areas, re-attached
+//! to their lines; a one-pixel detail that is not an outline can still be
+//! missed by a shrink below 1× (nearest sampling), which `pixtween quality`
+//! does not count.
 
 use glam::{DMat2, DVec2};
 use serde::{Deserialize, Serialize};
