@@ -770,11 +770,14 @@ impl Shared {
             return;
         }
         lock(&self.running).insert(id.to_string());
+        let had_job_file = exists(&cur.join(job::JOB_FILE));
         let outcome = self.execute(id, &cur);
         lock(&self.running).remove(id);
         let cancel = self.layout.cancel().join(id);
         match outcome {
-            Err((_, method)) | Ok((_, Prepared { method, .. })) if !exists(&cur) => {
+            Err((_, method)) | Ok((_, Prepared { method, .. }))
+                if Self::removed(&cur, had_job_file) =>
+            {
                 Self::log_removed(id, &method);
             }
             Ok((summary, prep)) => match self.publish(id, &cur, &prep, &files) {
@@ -796,6 +799,25 @@ impl Shared {
             Err((e, method)) => self.fail(id, &files, &e, t0, &method),
         }
         let _ = fs::remove_file(&cancel);
+    }
+
+    /// Was the job's folder `cur/<id>` removed while it ran? Also when the
+    /// folder is there without the `job.json` it had when the job started
+    /// (the daemon never removes it): the job's own writes (staging the output under
+    /// `.pixtween/`) can make the folder again just after a client removed
+    /// it. What the daemon made there is removed again, and the folder if
+    /// nothing else is in it (regression: a job deleted while it ran came
+    /// back in `failed/`).
+    fn removed(cur: &Path, had_job_file: bool) -> bool {
+        if !exists(cur) {
+            return true;
+        }
+        if !had_job_file || exists(&cur.join(job::JOB_FILE)) {
+            return false;
+        }
+        remove_any(&cur.join(PRIVATE_DIR));
+        let _ = fs::remove_dir(cur);
+        true
     }
 
     /// The job's folder `cur/<id>` was removed while it ran.
