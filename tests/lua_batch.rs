@@ -1029,12 +1029,7 @@ fn plan_root_starts_a_daemon_only_where_none_is_alive() {
 
 #[test]
 fn params_module_reads_plain_and_prefixed_names_and_names_the_bad_one() {
-    let lua = Lua::new();
-    let path = format!("{}/?.lua", lua_dir().display());
-    run(
-        &lua,
-        &format!("package.path = {path:?} .. ';' .. package.path"),
-    );
+    let lua = native::pure_lua();
     run(
         &lua,
         r#"
@@ -1067,12 +1062,7 @@ fn params_module_reads_plain_and_prefixed_names_and_names_the_bad_one() {
 
 #[test]
 fn params_module_reads_the_deformation() {
-    let lua = Lua::new();
-    let path = format!("{}/?.lua", lua_dir().display());
-    run(
-        &lua,
-        &format!("package.path = {path:?} .. ';' .. package.path"),
-    );
+    let lua = native::pure_lua();
     run(
         &lua,
         r#"

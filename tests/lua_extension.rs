@@ -22,7 +22,7 @@ use pixtween::cli::package;
 
 #[path = "lua_fake/native.rs"]
 mod native;
-use native::fake_lua;
+use native::{fake_lua, pure_lua};
 
 fn manifest_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -63,16 +63,6 @@ fn temp_dir(tag: &str) -> PathBuf {
 
 // ---------------------------------------------------------------------------
 // Native helpers the fake needs (PNG, JSON with float numbers, folders).
-
-/// Plain Lua 5.4 with `require "pixtween.x"` finding lua/pixtween/x.lua.
-fn pure_lua() -> Lua {
-    let lua = Lua::new();
-    let path = format!("{}/?.lua", lua_dir().display());
-    lua.load(format!("package.path = {:?} .. ';' .. package.path", path))
-        .exec()
-        .unwrap();
-    lua
-}
 
 fn run(lua: &Lua, code: &str) {
     if let Err(e) = lua.load(code).exec() {

@@ -71,7 +71,9 @@ fn dont_show_again_remembers_one_mode_for_one_file() {
     let a = script(
         &dir,
         "a.lua",
-        &format!("{READ_TWICE}\nlocal w = io.open(DIR .. '/out.txt', 'wb') w:close() os.remove(DIR .. '/out.txt')"),
+        &format!(
+            "{READ_TWICE}\nlocal w = io.open(DIR .. '/out.txt', 'wb') w:close() os.remove(DIR .. '/out.txt')"
+        ),
     );
     let b = script(&dir, "b.lua", READ_TWICE);
     exec(&lua, &format!("dofile({a:?}); dofile({b:?})"));
@@ -127,7 +129,13 @@ fn a_refusal_is_an_error_or_eacces_and_looking_asks_nothing() {
     );
     assert_eq!(
         prompts(&lua),
-        ["read:a.lua", "read:a.lua", "write:a.lua", "write:a.lua", "write:a.lua"]
+        [
+            "read:a.lua",
+            "read:a.lua",
+            "write:a.lua",
+            "write:a.lua",
+            "write:a.lua"
+        ]
     );
 }
 
@@ -148,7 +156,10 @@ fn decoded_json_cannot_be_assigned_into_and_saving_unknown_formats_is_refused() 
         &lua,
         "return (pcall(function() local v = json.decode('{\"a\": 1}'); v.a = 2 end))",
     );
-    assert!(!ok, "assigning into decoded JSON is not pinned: the fake refuses it");
+    assert!(
+        !ok,
+        "assigning into decoded JSON is not pinned: the fake refuses it"
+    );
     let dir = temp_dir("save");
     let ok: bool = eval(
         &lua,

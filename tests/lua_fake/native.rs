@@ -15,7 +15,9 @@
 //!   `next` and the table library refuse it.
 #![allow(dead_code)]
 
-use mlua::{AnyUserData, Function, Lua, MetaMethod, MultiValue, Table, UserData, UserDataMethods, Value};
+use mlua::{
+    AnyUserData, Function, Lua, MetaMethod, MultiValue, Table, UserData, UserDataMethods, Value,
+};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
@@ -66,7 +68,9 @@ impl UserData for Proxy {
             let (state, class) = Proxy::parts(&ud)?;
             match class.get::<Option<Function>>("len")? {
                 Some(f) => f.call::<Value>(state),
-                None => Err(mlua::Error::runtime("attempt to get length of a userdata value")),
+                None => Err(mlua::Error::runtime(
+                    "attempt to get length of a userdata value",
+                )),
             }
         });
         m.add_meta_function(MetaMethod::ToString, |_, ud: AnyUserData| {
@@ -97,7 +101,9 @@ impl J {
             serde_json::Value::String(s) => J::Str(Rc::from(s.as_str())),
             serde_json::Value::Array(a) => J::Arr(Rc::new(a.iter().map(J::from_serde).collect())),
             serde_json::Value::Object(o) => J::Obj(Rc::new(
-                o.iter().map(|(k, x)| (k.clone(), J::from_serde(x))).collect(),
+                o.iter()
+                    .map(|(k, x)| (k.clone(), J::from_serde(x)))
+                    .collect(),
             )),
         }
     }
@@ -148,7 +154,11 @@ pub fn fmt_g17(x: f64) -> String {
         return "null".into();
     }
     if x == 0.0 {
-        return if x.is_sign_negative() { "-0".into() } else { "0".into() };
+        return if x.is_sign_negative() {
+            "-0".into()
+        } else {
+            "0".into()
+        };
     }
     let sci = format!("{x:.16e}");
     let (mant, exp) = sci.split_once('e').unwrap_or((&sci, "0"));
@@ -161,7 +171,12 @@ pub fn fmt_g17(x: f64) -> String {
         }
     };
     if !(-4..17).contains(&exp) {
-        format!("{}e{}{:02}", strip(mant), if exp < 0 { '-' } else { '+' }, exp.abs())
+        format!(
+            "{}e{}{:02}",
+            strip(mant),
+            if exp < 0 { '-' } else { '+' },
+            exp.abs()
+        )
     } else {
         strip(&format!("{:.*}", (16 - exp) as usize, x))
     }
@@ -276,15 +291,23 @@ impl UserData for JsonObj {
                     None => Ok(MultiValue::new()),
                 }
             })?;
-            Ok(MultiValue::from_vec(vec![Value::Function(next), Value::Nil, Value::Nil]))
+            Ok(MultiValue::from_vec(vec![
+                Value::Function(next),
+                Value::Nil,
+                Value::Nil,
+            ]))
         });
         m.add_meta_method(MetaMethod::ToString, |_, this, ()| Ok(this.0.to_text()));
-        m.add_meta_function(MetaMethod::Eq, |_, (a, b): (AnyUserData, AnyUserData)| {
-            match (a.borrow::<JsonObj>(), b.borrow::<JsonObj>()) {
+        m.add_meta_function(
+            MetaMethod::Eq,
+            |_, (a, b): (AnyUserData, AnyUserData)| match (
+                a.borrow::<JsonObj>(),
+                b.borrow::<JsonObj>(),
+            ) {
                 (Ok(x), Ok(y)) => Ok(x.0 == y.0),
                 _ => Ok(false),
-            }
-        });
+            },
+        );
     }
 }
 
@@ -551,4 +574,17 @@ pub fn eval<T: mlua::FromLua>(lua: &Lua, code: &str) -> T {
         Ok(v) => v,
         Err(e) => panic!("Lua error in {code}: {e}"),
     }
+}
+
+/// Plain Lua 5.4 (no fake) with `require "pixtween.x"` finding lua/pixtween/x.lua:
+/// the pure modules under test.
+pub fn pure_lua() -> Lua {
+    let lua = Lua::new();
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("lua");
+    let path = format!("{}/?.lua", dir.display());
+    exec(
+        &lua,
+        &format!("package.path = {path:?} .. ';' .. package.path"),
+    );
+    lua
 }
