@@ -770,14 +770,11 @@ impl Shared {
             return;
         }
         lock(&self.running).insert(id.to_string());
-        let had_job_file = exists(&cur.join(job::JOB_FILE));
         let outcome = self.execute(id, &cur);
         lock(&self.running).remove(id);
         let cancel = self.layout.cancel().join(id);
         match outcome {
-            Err((_, method)) | Ok((_, Prepared { method, .. }))
-                if Self::removed(&cur, had_job_file) =>
-            {
+            Err((_, method)) | Ok((_, Prepared { method, .. })) if Self::removed(&cur, &files) => {
                 Self::log_removed(id, &method);
             }
             Ok((summary, prep)) => match self.publish(id, &cur, &prep, &files) {
@@ -801,22 +798,27 @@ impl Shared {
         let _ = fs::remove_file(&cancel);
     }
 
-    /// Was the job's folder `cur/<id>` removed while it ran? Also when the
-    /// folder is there without the `job.json` it had when the job started
-    /// (the daemon never removes it): the job's own writes (staging the output under
-    /// `.pixtween/`) can make the folder again just after a client removed
-    /// it. What the daemon made there is removed again, and the folder if
-    /// nothing else is in it (regression: a job deleted while it ran came
-    /// back in `failed/`).
-    fn removed(cur: &Path, had_job_file: bool) -> bool {
+    /// Is the job's folder `cur/<id>` gone, or being removed by a client
+    /// (`rm -rf` takes a while)? Then nothing may be published from it: the
+    /// daemon never removes `.pixtween/` (made at the claim) nor a file the
+    /// job came with while the job runs, so one of them missing means a
+    /// client is removing the folder. When every file the job came with is
+    /// gone but the folder is there, the job's own writes (staging its output
+    /// under `.pixtween/`) made it again: what the daemon made goes too.
+    /// (Regression: a job deleted while it ran came back in `failed/`.)
+    fn removed(cur: &Path, files: &[String]) -> bool {
         if !exists(cur) {
             return true;
         }
-        if !had_job_file || exists(&cur.join(job::JOB_FILE)) {
+        let gone = |n: &str| fs::symlink_metadata(cur.join(n)).is_err();
+        let missing = files.iter().filter(|n| gone(n)).count();
+        if missing == 0 && !gone(PRIVATE_DIR) {
             return false;
         }
-        remove_any(&cur.join(PRIVATE_DIR));
-        let _ = fs::remove_dir(cur);
+        if missing == files.len() {
+            remove_any(&cur.join(PRIVATE_DIR));
+            let _ = fs::remove_dir(cur);
+        }
         true
     }
 
