@@ -34,6 +34,8 @@
 //! names, numbers and tables it builds itself; the end-to-end tests under the
 //! fake, whose API objects are userdata, catch the rest).
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a test: unwrap is the assertion
+
 use std::path::{Path, PathBuf};
 
 fn lua_dir() -> PathBuf {

@@ -311,9 +311,12 @@ impl UserData for JsonObj {
     }
 }
 
-/// A PNG as the fake's Image{fromFile=} reads it: RGBA bytes, and for an
-/// 8-bit palette PNG also its indices and palette (RGBA per entry).
-fn png_read(path: &str) -> Result<(u32, u32, Vec<u8>, Option<(Vec<u8>, Vec<u8>)>), String> {
+/// A decoded PNG: width, height, RGBA bytes, and for an 8-bit palette PNG
+/// its indices and palette (RGBA per entry).
+type DecodedPng = (u32, u32, Vec<u8>, Option<(Vec<u8>, Vec<u8>)>);
+
+/// A PNG as the fake's Image{fromFile=} reads it.
+fn png_read(path: &str) -> Result<DecodedPng, String> {
     let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
     let mut dec = png::Decoder::new(std::io::Cursor::new(&bytes));
     dec.set_transformations(png::Transformations::IDENTITY);
