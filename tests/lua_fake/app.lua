@@ -135,7 +135,6 @@ local function ask_access(path, mode)
   end
   error("fake.on_permission answered " .. tostring(answer) .. " (allow, always, trust or deny)", 0)
 end
-fake.ask_access = ask_access
 
 -- os and io as Aseprite replaces them ------------------------------------------
 local function unsupported(name)
@@ -282,9 +281,9 @@ local function is(obj, cls)
   return N.class(obj) == cls
 end
 
-local function int(v)
-  return math.tointeger(v) or math.tointeger(math.floor(v + 0.5))
-end
+-- A number as the real editor's lua_tointeger takes it: floats floor (13;
+-- math.tointeger is wrapped above to do so).
+local int = math.tointeger
 
 local function index_of(list, x)
   for i, v in ipairs(list) do

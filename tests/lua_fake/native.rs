@@ -503,12 +503,6 @@ pub fn install_native(lua: &Lua) -> mlua::Result<()> {
         "mkdirs",
         lua.create_function(|_, p: String| Ok(std::fs::create_dir_all(&p).is_ok()))?,
     )?;
-    n.set(
-        "rmdir",
-        lua.create_function(|_, p: String| {
-            Ok(std::fs::remove_dir(&p).is_ok() || !Path::new(&p).exists())
-        })?,
-    )?;
     // debug.getinfo(level, "S"): Aseprite opens Lua's debug library, mlua's
     // safe mode does not; the stack's source names are all batch.lua needs.
     n.set(
