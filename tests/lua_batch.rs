@@ -214,6 +214,18 @@ impl Editor {
         app.set("params", t).unwrap();
     }
 
+    /// Loads the extension and runs its menu command from a batch script
+    /// (`app.command.PixtweenTween()`, the same path as batch.lua).
+    fn run_menu_command(&self) {
+        run(
+            &self.lua,
+            &format!(
+                "fake.load_extension({:?}); app.command.PixtweenTween()",
+                lua_dir().to_string_lossy()
+            ),
+        );
+    }
+
     /// Runs batch.lua as `aseprite -b ... --script batch.lua`; its exit code
     /// (a script that ends with a Lua error makes `aseprite -b` exit non-zero).
     fn run_batch(&self) -> i64 {
@@ -417,13 +429,7 @@ fn app_command_from_a_batch_script_takes_the_same_path() {
         ("easing", "linear"),
         ("target", "body moved"),
     ]);
-    run(
-        &e.lua,
-        &format!(
-            "fake.load_extension({:?}); app.command.PixtweenTween()",
-            lua_dir().to_string_lossy()
-        ),
-    );
+    e.run_menu_command();
     let lines = e.out();
     assert_eq!(
         lines.last().unwrap(),
@@ -1088,13 +1094,7 @@ fn batch_deformation_stretch_is_carried_in_the_job() {
         ("method", "bresenham"),
         ("deformation", "stretch"),
     ]);
-    run(
-        &e.lua,
-        &format!(
-            "fake.load_extension({:?}); app.command.PixtweenTween()",
-            lua_dir().to_string_lossy()
-        ),
-    );
+    e.run_menu_command();
     let lines = e.out();
     assert_eq!(
         lines.last().unwrap(),
