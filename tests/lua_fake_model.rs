@@ -62,6 +62,7 @@ fn allow_alone_asks_again_at_every_call() {
     let a = script(&dir, "a.lua", READ_TWICE);
     exec(&lua, &format!("dofile({a:?})"));
     assert_eq!(prompts(&lua), ["read:a.lua", "read:a.lua"]);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -80,6 +81,7 @@ fn dont_show_again_remembers_one_mode_for_one_file() {
     // a.lua: one read question, one write question (io.open "wb" and os.remove
     // are both writes); b.lua is another file and is asked again.
     assert_eq!(prompts(&lua), ["read:a.lua", "write:a.lua", "read:b.lua"]);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -96,6 +98,7 @@ fn full_trust_stops_every_question_from_that_file() {
     exec(&lua, &format!("dofile({a:?})"));
     assert_eq!(prompts(&lua), ["read:a.lua"]);
     assert!(dir.join("sub2/dir").is_dir());
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -137,6 +140,7 @@ fn a_refusal_is_an_error_or_eacces_and_looking_asks_nothing() {
             "write:a.lua"
         ]
     );
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -147,6 +151,7 @@ fn batch_mode_never_asks() {
     let a = script(&dir, "a.lua", READ_TWICE);
     exec(&lua, &format!("dofile({a:?})"));
     assert!(prompts(&lua).is_empty());
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -169,4 +174,5 @@ fn decoded_json_cannot_be_assigned_into_and_saving_unknown_formats_is_refused() 
         ),
     );
     assert!(!ok);
+    let _ = std::fs::remove_dir_all(&dir);
 }
