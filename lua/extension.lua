@@ -232,7 +232,7 @@ local function tween_command()
     local ok, res = G.batch(app.params, {
       layer_from_ui = true,
       defaults = { root = prefs().root, method = pref("method"), easing = pref("easing"),
-        threshold = pref("threshold") },
+        threshold = pref("threshold"), deformation = pref("deformation") },
     })
     G.report(ok, res)
     return ok
@@ -264,6 +264,7 @@ local function tween_command()
   local src = frame and frame.frameNumber or 1
   local o, no_range = G.job_options(sprite, ctx.layer, info, src, {}, {
     method = pref("method"), easing = pref("easing"), threshold = pref("threshold"),
+    deformation = pref("deformation"),
   })
   o.to = o.to or src
   G.active[ctx.id] = { ctx = ctx }
@@ -313,6 +314,7 @@ local function settings_command()
   dlg:combobox { id = "method", label = "Method:", option = pref("method"), options = P.job.METHODS }
   dlg:combobox { id = "easing", label = "Easing:", option = pref("easing"), options = P.job.EASINGS }
   dlg:entry { id = "threshold", label = "Outline threshold:", text = tostring(pref("threshold")) }
+  dlg:check { id = "stretch", text = "Allow squash and stretch", selected = pref("deformation") == "stretch" }
   dlg:label { id = "status", text = "" }
   dlg:button {
     id = "ok",
@@ -328,6 +330,7 @@ local function settings_command()
       prefs().method = d.method
       prefs().easing = d.easing
       prefs().threshold = t
+      prefs().deformation = d.stretch and "stretch" or "rigid"
       dlg:close()
     end,
   }

@@ -3160,3 +3160,51 @@ fn dialog_check_allow_squash_and_stretch_goes_into_the_job() {
     assert_eq!(job["deformation"], "stretch");
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// The Settings dialog's "Allow squash and stretch" is the tween dialog's
+/// default from then on, and it is kept in `plugin.preferences` (a table
+/// that persists between sessions: aseprite-facts.md), so an editor started
+/// later with those preferences ticks it too.
+#[test]
+fn settings_remember_squash_and_stretch_for_the_tween_dialog() {
+    let root = temp_dir("e2e-stretch-settings");
+    let daemon = FakeDaemon::start(&root, Duration::from_millis(1));
+    let lua = setup_extension(&root, "RGB", true);
+    run(
+        &lua,
+        "app.command.PixtweenSettings(); s = fake.dialogs[#fake.dialogs]",
+    );
+    assert!(!eval::<bool>(&lua, "return s.data.stretch"), "rigid by default");
+    run(&lua, "s:set('stretch', true); s:press('ok')");
+    let kept: String = eval(&lua, "return fake.plugin.preferences.deformation");
+    assert_eq!(kept, "stretch");
+    run(
+        &lua,
+        "app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]",
+    );
+    assert!(eval::<bool>(&lua, "return dlg.data.stretch"));
+
+    // A later session: the editor hands the stored preferences back.
+    let later = fake_lua();
+    run(&later, &SMALL_SPRITE.replace("MODE", "RGB"));
+    run(
+        &later,
+        &format!(
+            "app.params.pixtween_root = {:?}; app.isUIAvailable = true;
+             fake.load_extension({:?}, {{ deformation = 'stretch' }})
+             app.command.PixtweenTween(); dlg = fake.dialogs[#fake.dialogs]",
+            root.to_string_lossy(),
+            lua_dir().to_string_lossy()
+        ),
+    );
+    assert!(eval::<bool>(&later, "return dlg.data.stretch"));
+    run(
+        &later,
+        "app.command.PixtweenSettings(); s = fake.dialogs[#fake.dialogs]
+         s:set('stretch', false); s:press('ok')",
+    );
+    let kept: String = eval(&later, "return fake.plugin.preferences.deformation");
+    assert_eq!(kept, "rigid");
+    daemon.stop();
+    let _ = std::fs::remove_dir_all(&root);
+}

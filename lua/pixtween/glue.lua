@@ -17,7 +17,8 @@ local P = ...
 local M = {}
 
 M.active = {} -- jobs in flight, by id: { ctx, timer }
-M.DEFAULTS = { method = "optimized", easing = "ease-in-out", threshold = "auto", timeout = 300 }
+M.DEFAULTS = { method = "optimized", easing = "ease-in-out", threshold = "auto", deformation = "rigid",
+  timeout = 300 }
 
 local function join(...)
   return app.fs.joinPath(...)
@@ -509,7 +510,7 @@ function M.job_options(sprite, layer, info, src, given, defaults)
     method = given.method or defaults.method or M.DEFAULTS.method,
     easing = given.easing or defaults.easing or M.DEFAULTS.easing,
     threshold = given.threshold or defaults.threshold or M.DEFAULTS.threshold,
-    deformation = given.deformation or defaults.deformation or "rigid",
+    deformation = given.deformation or defaults.deformation or M.DEFAULTS.deformation,
     target = given.target or P.import.default_layer_name(layer.name),
   }
   return o, (from == nil) and to_or_err or nil
@@ -1288,7 +1289,7 @@ end
 
 --- A whole tween without a dialog: options from `params` (see params.lua),
 --- `opts` = { strict, required = {names}, layer_from_ui = bool,
---- defaults = { root, method, easing, threshold } }.
+--- defaults = { root, method, easing, threshold, deformation } }.
 --- Returns true and the line to print, or nil and the lines to print.
 function M.batch(params, opts)
   opts = opts or {}
