@@ -754,7 +754,7 @@ fn regression_a_transplant_stays_within_a_pixel_of_the_reference() {
                 tc: 60.0,
                 ..Weights::default()
             },
-            threads: None,
+            ..Options::default()
         };
         let (out, trace) =
             pixtween::optimize::optimize_sequence(&seq, &features, &options, &|_| true).unwrap();

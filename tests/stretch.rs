@@ -257,3 +257,45 @@ fn a_fold_thinner_than_a_pixel_is_cut_out_of_its_line() {
     collapse_folds(&mut kept, &features, &[px(1, 0), px(2, 0)]);
     assert_eq!(kept[0].pixels.len(), 6);
 }
+
+/// A leaf with a long, sharp point to the right, and a stalk below.
+fn leaf() -> Sprite {
+    Sprite::from_ascii(
+        &[
+            "....####..............",
+            "...#gggg###...........",
+            "..#gggggggg###........",
+            ".#ggggggggggggg##.....",
+            "#ggggggggggggggggg###.",
+            ".#ggggggggggggggg##...",
+            "..#ggggggggggg###.....",
+            "...##ggggggg##........",
+            ".....##ggg##..........",
+            ".......###............",
+            "........#.............",
+            "........#.............",
+        ],
+        &[('#', K), ('g', [90, 170, 70, 255])],
+    )
+}
+
+/// Regression (issue 17): under a squash the optimizer cut sharp points
+/// (a wing's tip, a hat's brim) a pixel at a time — the metrics read a
+/// tip as a spike and as a pixel that covers little — so the art ended up
+/// to 2.7 px narrower than its anchors asked on the shared sprites. Tips
+/// of the reference, and under stretch the outermost vertices, are now
+/// fixed like line ends (`optimize::LineState::pin_tips`).
+#[test]
+fn a_squash_keeps_the_sharp_point_of_a_leaf() {
+    // Without the pins: leaf 2.4 px off at 1.4×0.6 and 1.2 px at 1.2×0.8,
+    // blob 2.4 and 1.2 px; with them 0.8, 0.4, 0.8 and 0.8 px.
+    for (name, sprite) in [("leaf", leaf()), ("blob", blob())] {
+        for (sx, sy) in [(1.4, 0.6), (1.2, 0.8)] {
+            let keys = [(0, 1.0, 1.0), (6, sx, sy)];
+            let input = scale_tween(&sprite, &keys, Method::Optimized);
+            let t = tween(&input, &no_progress).expect("tween");
+            // the last frame within 1 px of its size, and every other check
+            check(name, &input, &t, &keys);
+        }
+    }
+}

@@ -541,9 +541,9 @@ pub fn optimize_frame(
     refs: &[LineReference],
     topology: &Topology,
     previous: Option<&FrameLines>,
-    weights: &Weights,
+    options: &super::Options,
 ) -> (Vec<LineState>, Vec<Pixel>, FrameTrace) {
-    refine_frame(frame, refs, frame, topology, previous, None, weights)
+    refine_frame(frame, refs, frame, topology, previous, None, options)
 }
 
 /// The references of every line of `frame` (built once per frame and
@@ -569,16 +569,29 @@ pub fn refine_frame(
     topology: &Topology,
     previous: Option<&FrameLines>,
     next: Option<&FrameLines>,
-    weights: &Weights,
+    options: &super::Options,
 ) -> (Vec<LineState>, Vec<Pixel>, FrameTrace) {
+    let weights = &options.weights;
     let m_count = frame
         .lines
         .len()
         .min(start.lines.len())
         .min(refs.len())
         .min(topology.lines.len());
+    let reach = if options.keep_reach {
+        super::topology::reach(&frame.references)
+    } else {
+        None
+    };
     let mut states: Vec<LineState> = (0..m_count)
-        .map(|m| LineState::new(&topology.lines[m], &start.lines[m].pixels, &start.junctions))
+        .map(|m| {
+            let mut state =
+                LineState::new(&topology.lines[m], &start.lines[m].pixels, &start.junctions);
+            if let Some(reference) = frame.references.get(m) {
+                state.pin_tips(reference, reach);
+            }
+            state
+        })
         .collect();
     let mut junctions = start.junctions.clone();
     let temporal: Vec<Option<TemporalRef>> = (0..m_count)

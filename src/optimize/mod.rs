@@ -67,7 +67,19 @@
 //!
 //! **Which pixels may move.** Junction pixels move only in the junction
 //! pass. Free line ends (a line tip without a junction) never move: the
-//! rounded deformed end point is where the line ends. A line whose initial
+//! rounded deformed end point is where the line ends. Nor does the pixel of
+//! a *tip* of a line's reference, a vertex where the deformed polyline
+//! turns by more than [`topology::TIP_TURN`] (a wing's point, an ear's
+//! corner): `E_qs` reads such a point as a spike and `E_sc` as a pixel that
+//! covers little, and cutting it one pixel at a time would shorten the
+//! wing ([`LineState::pin_tips`]). Under `"deformation": "stretch"`
+//! ([`Options::keep_reach`]) the pixels at the frame's outermost reference
+//! vertices (within half a pixel of the box of all references) are fixed
+//! too, so the art ends as wide and as tall as its anchors ask. Measured on
+//! the 23 shared sprites (`pixtween quality`): the worst final size error of
+//! a squash went from 2.7 px to 1.4 px and of a grow from 1.5 to 1.0 px,
+//! while pinning the outermost pixels in rigid motions too would have cost
+//! 15–24 % more outline flicker there, so rigid motions pin only tips. A line whose initial
 //! raster is an exact integer translation of its source pixels is left
 //! untouched (*frozen*), and junctions on a frozen line do not move: such a
 //! raster is the artist's own drawing of that line, so there is nothing the
@@ -164,6 +176,11 @@ pub struct Options {
     pub weights: Weights,
     /// Threads of a private pool; `None` uses the current rayon pool.
     pub threads: Option<usize>,
+    /// Also fix, in every frame, the line pixels at the outermost vertices
+    /// of the frame's references (module doc, "Which pixels may move"): the
+    /// pipeline sets it for `"deformation": "stretch"`, where the size of
+    /// the art is what the anchors ask for.
+    pub keep_reach: bool,
 }
 
 /// What each frame's optimization did, in frame order.
@@ -204,16 +221,16 @@ pub fn optimize_sequence_locked(
                 .num_threads(n.max(1))
                 .build()
                 .map_err(|e| Error::Internal(format!("thread pool: {e}")))?;
-            pool.install(|| run(sequence, features, &options.weights, locked, progress))
+            pool.install(|| run(sequence, features, options, locked, progress))
         }
-        None => run(sequence, features, &options.weights, locked, progress),
+        None => run(sequence, features, options, locked, progress),
     }
 }
 
 fn run(
     sequence: &LineSequence,
     features: &FeatureSet,
-    weights: &Weights,
+    options: &Options,
     locked: &[Option<FrameLines>],
     progress: &(dyn Fn(usize) -> bool + Sync),
 ) -> Result<(LineSequence, Trace)> {
@@ -243,8 +260,13 @@ fn run(
             trace.frames.push(FrameTrace::default());
             continue;
         }
-        let (states, junctions, t) =
-            frame::optimize_frame(frame, &refs[n], &topology, out.frames.last(), weights);
+        let (states, junctions, t) = frame::optimize_frame(
+            frame,
+            &refs[n],
+            &topology,
+            out.frames.last(),
+            options,
+        );
         let lines = states
             .into_iter()
             .zip(&frame.lines)
@@ -271,7 +293,7 @@ fn run(
             &topology,
             out.frames.get(n - 1),
             out.frames.get(n + 1),
-            weights,
+            options,
         );
         let lines = states
             .into_iter()

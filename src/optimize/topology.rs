@@ -20,7 +20,7 @@
 
 use std::collections::BTreeSet;
 
-use crate::geom::Pixel;
+use crate::geom::{Pixel, Point};
 use crate::lines::FeatureSet;
 use crate::raster::FrameLines;
 
@@ -146,6 +146,61 @@ impl LineState {
     }
 }
 
+/// A vertex of a line's reference where the polyline turns by more than
+/// this (radians) is a *tip*: a wing's point, a tail's end, the corner of an
+/// ear. See [`LineState::pin_tips`].
+pub const TIP_TURN: f64 = 100.0 * std::f64::consts::PI / 180.0;
+
+/// The box `(left, top, right, bottom)` of every vertex of a frame's
+/// references: how far the lines reach. `None` without vertices.
+pub fn reach(references: &[Vec<Point>]) -> Option<(f64, f64, f64, f64)> {
+    references.iter().flatten().fold(None, |b, p| {
+        let (l, t, r, bo) = b.unwrap_or((p.x, p.y, p.x, p.y));
+        Some((l.min(p.x), t.min(p.y), r.max(p.x), bo.max(p.y)))
+    })
+}
+
+impl LineState {
+    /// Fixes the pixel of every *tip* of `reference` (a vertex where the
+    /// deformed polyline turns by more than [`TIP_TURN`]) that the path
+    /// holds, as a free line end is fixed. The metrics of eq. 6 read a sharp
+    /// point as a spike to cut (`E_qs`) or a pixel that covers little of the
+    /// line (`E_sc` divides by the pixel count), and trimming it one pixel at
+    /// a time shortens a wing or a tail: the sprite comes out smaller than
+    /// its anchors say (issue 17: up to 2.7 px under a squash).
+    pub fn pin_tips(&mut self, reference: &[Point], reach: Option<(f64, f64, f64, f64)>) {
+        if self.frozen {
+            return;
+        }
+        let n = reference.len();
+        if n < 3 {
+            return;
+        }
+        let closed = self.closed && n >= 4 && reference[0] == reference[n - 1];
+        let (first, last) = if closed { (0, n - 1) } else { (1, n - 1) };
+        for i in first..last {
+            let prev = if i == 0 { reference[n - 2] } else { reference[i - 1] };
+            let next = reference[i + 1];
+            let (a, b) = (reference[i] - prev, next - reference[i]);
+            if a.length() < 1e-9 || b.length() < 1e-9 {
+                continue;
+            }
+            let turn = a.cross(b).atan2(a.dot(b)).abs();
+            let v = reference[i];
+            let outermost = reach.is_some_and(|(l, t, r, b)| {
+                v.x - l < 0.5 || r - v.x < 0.5 || v.y - t < 0.5 || b - v.y < 0.5
+            });
+            if turn <= TIP_TURN && !outermost {
+                continue;
+            }
+            let tip = v.to_pixel();
+            if let Some(k) = self.pixels.iter().position(|&p| p == tip) {
+                self.fixed[k] = true;
+            }
+        }
+    }
+}
+
 /// Checks an optimized frame against the source's line structure (module
 /// doc). Returns the first violation.
 pub fn check_invariants(frame: &FrameLines, topology: &Topology) -> Result<(), String> {
@@ -232,4 +287,101 @@ pub fn check_invariants(frame: &FrameLines, topology: &Topology) -> Result<(), S
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An open line along a "V": down-right from (0, 0) to the tip (4, 4),
+    /// then up-right to (8, 0), rasterized on the diagonals.
+    fn vee() -> (LineState, Vec<Point>) {
+        let pixels: Vec<Pixel> = (0..=8)
+            .map(|x| Pixel::new(x, if x <= 4 { x } else { 8 - x }))
+            .collect();
+        let n = pixels.len();
+        let mut fixed = vec![false; n];
+        fixed[0] = true;
+        fixed[n - 1] = true;
+        let state = LineState {
+            pixels,
+            fixed,
+            closed: false,
+            junction_pixels: Vec::new(),
+            frozen: false,
+        };
+        let reference = vec![
+            Point::new(0.0, 0.0),
+            Point::new(2.0, 2.1),
+            Point::new(4.0, 4.0),
+            Point::new(8.0, 0.0),
+        ];
+        (state, reference)
+    }
+
+    /// A narrow "V" whose reference turns by about 127° at (2, 4).
+    fn sharp_vee() -> (LineState, Vec<Point>) {
+        let pixels: Vec<Pixel> = [(0, 0), (1, 1), (1, 2), (2, 3), (2, 4), (3, 3), (3, 2), (4, 1), (4, 0)]
+            .iter()
+            .map(|&(x, y)| Pixel::new(x, y))
+            .collect();
+        let mut fixed = vec![false; pixels.len()];
+        fixed[0] = true;
+        fixed[8] = true;
+        let state = LineState {
+            pixels,
+            fixed,
+            closed: false,
+            junction_pixels: Vec::new(),
+            frozen: false,
+        };
+        let reference = vec![Point::new(0.0, 0.0), Point::new(2.0, 4.0), Point::new(4.0, 0.0)];
+        (state, reference)
+    }
+
+    fn pinned(state: &LineState) -> Vec<usize> {
+        (0..state.fixed.len()).filter(|&i| state.fixed[i]).collect()
+    }
+
+    #[test]
+    fn a_sharp_turn_of_the_reference_pins_its_pixel_and_a_gentle_one_does_not() {
+        let (mut state, reference) = sharp_vee();
+        state.pin_tips(&reference, None);
+        assert_eq!(pinned(&state), vec![0, 4, 8]);
+        // the wide V turns by 90°, under TIP_TURN: only its ends are fixed
+        let (mut state, reference) = vee();
+        state.pin_tips(&reference, None);
+        assert_eq!(pinned(&state), vec![0, 8]);
+    }
+
+    #[test]
+    fn with_a_reach_the_outermost_vertex_is_pinned_too() {
+        let (mut state, reference) = vee();
+        // the box of all lines of the frame: this line's tip is its bottom
+        state.pin_tips(&reference, Some((-3.0, -2.0, 12.0, 4.2)));
+        assert_eq!(pinned(&state), vec![0, 4, 8]);
+        // a box that reaches further: nothing of this line is outermost
+        let (mut state, reference) = vee();
+        state.pin_tips(&reference, Some((-3.0, -2.0, 12.0, 6.0)));
+        assert_eq!(state.fixed.iter().filter(|f| **f).count(), 2);
+    }
+
+    #[test]
+    fn a_frozen_line_is_left_alone() {
+        let (mut state, reference) = sharp_vee();
+        state.frozen = true;
+        state.pin_tips(&reference, Some((0.0, 0.0, 8.0, 4.0)));
+        assert_eq!(state.fixed.iter().filter(|f| **f).count(), 2);
+    }
+
+    #[test]
+    fn the_reach_is_the_box_of_every_vertex() {
+        let refs = vec![
+            vec![Point::new(1.0, 2.0), Point::new(-1.5, 3.0)],
+            vec![],
+            vec![Point::new(4.0, -2.0)],
+        ];
+        assert_eq!(reach(&refs), Some((-1.5, -2.0, 4.0, 3.0)));
+        assert_eq!(reach(&[]), None);
+    }
 }

@@ -377,6 +377,7 @@ pub(super) fn optimize(
     let options = crate::optimize::Options {
         weights: input.weights,
         threads: None,
+        keep_reach: input.deformation == crate::arap::Deformation::Stretch,
     };
     let frame_progress = |done: usize| report.ask("optimize", done);
     let (optimized, trace) = crate::optimize::optimize_sequence_locked(
