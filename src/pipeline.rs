@@ -43,7 +43,8 @@ use crate::protocol::{
     FeatureSpec, FeatureStats, Limits, Request, ResultFile, ResultFrame, ResultLayer, ResultLocked,
     Timings as ProtocolTimings, frame_file_name,
 };
-use crate::raster::io::{StagedDir, encode_gif, read_png, write_bytes_atomic, write_png_atomic};
+use crate::protocol::sealed::{Files, Folder};
+use crate::raster::io::{StagedDir, encode_gif, encode_png, read_png_in, write_bytes_in};
 use crate::raster::warp::Canvas;
 use crate::raster::{LineSequence, Sprite};
 
@@ -345,8 +346,28 @@ pub fn load_request(
     Ok((req, input))
 }
 
+/// Where [`write_output`] puts its folder.
+#[derive(Clone, Copy, Debug)]
+pub enum Out<'a> {
+    /// A path the user named (its missing parents are created).
+    Path(&'a Path),
+    /// The folder `name` inside an open folder (nothing is created above).
+    In(&'a Folder, &'a str),
+}
+
 /// [`load_request`] for a request already parsed from `request_path`.
 pub fn load_parsed(
+    request_path: &Path,
+    req: &Request,
+    method: Option<&str>,
+    limits: &Limits,
+) -> Result<TweenInput> {
+    load_parsed_in(Files::Ambient, request_path, req, method, limits)
+}
+
+/// [`load_parsed`] reading the request's files through `files`.
+pub fn load_parsed_in(
+    files: Files<'_>,
     request_path: &Path,
     req: &Request,
     method: Option<&str>,
@@ -360,8 +381,8 @@ pub fn load_parsed(
         ));
     }
     let method = request_method(request_path, req, method)?;
-    let source = read_png(&req.source, limits)?;
-    input_for_source(request_path, req, method, source, &req.source, limits)
+    let source = read_png_in(files, &req.source, limits)?;
+    input_for_source(files, request_path, req, method, source, &req.source, limits)
 }
 
 /// The method to run: `method` (a command-line override) or the request's,
@@ -403,6 +424,7 @@ pub(crate) fn request_method(
 /// `source_path`, named in errors) already loaded: anchors checked against
 /// the sprite, the mask read, the canvas and output size checked.
 pub(crate) fn input_for_source(
+    files: Files<'_>,
     request_path: &Path,
     req: &Request,
     method: Method,
@@ -439,7 +461,7 @@ pub(crate) fn input_for_source(
         FeatureSpec::Auto => FeatureSource::Auto,
         FeatureSpec::Threshold(t) => FeatureSource::Threshold(*t),
         FeatureSpec::Mask(path) => {
-            let mask = read_png(path, limits)?;
+            let mask = read_png_in(files, path, limits)?;
             if (mask.width(), mask.height()) != (source.width(), source.height()) {
                 return Err(Error::image(
                     path,
@@ -525,7 +547,7 @@ pub fn write_tween(
     tween: &Tween,
     progress: Progress<'_>,
 ) -> Result<()> {
-    write_output(out_dir, &input.canvas, input.method, tween, &[], progress)
+    write_output(Out::Path(out_dir), &input.canvas, input.method, tween, &[], progress)
 }
 
 /// One layer's frames for [`write_output`], in the tween's frame order.
@@ -543,7 +565,7 @@ pub(crate) struct LayerFrames<'a> {
 /// anything is created (a daemon whose job folder vanished cancels there,
 /// so the folder is not re-created) and before each file.
 pub(crate) fn write_output(
-    out_dir: &Path,
+    out: Out<'_>,
     canvas: &Canvas,
     method: Method,
     tween: &Tween,
@@ -563,13 +585,20 @@ pub(crate) fn write_output(
         }
     };
     ask(0)?;
-    let staged = StagedDir::new(out_dir)?;
+    let staged = match out {
+        Out::Path(p) => StagedDir::new(p)?,
+        Out::In(parent, name) => StagedDir::new_in(
+            parent.try_clone().map_err(|e| Error::output(parent.path(), e))?,
+            name,
+        )?,
+    };
+    let dir = staged.folder();
     let mut done = 0;
     let mut listed = Vec::with_capacity(tween.frames.len());
     for f in &tween.frames {
         ask(done)?;
         let name = frame_file_name(f.frame);
-        write_png_atomic(&staged.path().join(&name), &f.image)?;
+        write_bytes_in(dir, &name, &encode_png(&f.image)?)?;
         listed.push(ResultFrame {
             frame: f.frame,
             file: name,
@@ -579,13 +608,17 @@ pub(crate) fn write_output(
     }
     let mut result_layers = Vec::with_capacity(layers.len());
     for layer in layers {
-        let dir = staged.path().join(layer.name);
-        std::fs::create_dir(&dir).map_err(|e| Error::output(&dir, e))?;
+        let layer_path = staged.path().join(layer.name);
+        dir.create_dir(layer.name, 0o777)
+            .map_err(|e| Error::output(&layer_path, e))?;
+        let layer_dir = dir
+            .open_dir(Path::new(layer.name))
+            .map_err(|e| e.into_output_error(&layer_path))?;
         let mut files = Vec::with_capacity(layer.frames.len());
         for (f, image) in tween.frames.iter().zip(layer.frames) {
             ask(done)?;
             let name = frame_file_name(f.frame);
-            write_png_atomic(&dir.join(&name), image)?;
+            write_bytes_in(&layer_dir, &name, &encode_png(image)?)?;
             files.push(format!("{}/{name}", layer.name));
             done += 1;
         }
@@ -597,7 +630,7 @@ pub(crate) fn write_output(
     }
     let images: Vec<Sprite> = tween.frames.iter().map(|f| f.image.clone()).collect();
     let gif = encode_gif(&images, preview_scale(canvas), 100)?;
-    write_bytes_atomic(&staged.path().join("preview.gif"), &gif)?;
+    write_bytes_in(dir, "preview.gif", &gif)?;
     let t = &tween.timings;
     let mut result = ResultFile::new(
         method,
@@ -626,10 +659,7 @@ pub(crate) fn write_output(
             unmatched_lines: l.unmatched_lines.clone(),
         })
         .collect();
-    write_bytes_atomic(
-        &staged.path().join("result.json"),
-        result.to_json_string().as_bytes(),
-    )?;
+    write_bytes_in(dir, "result.json", result.to_json_string().as_bytes())?;
     staged.commit()?;
     Ok(())
 }
@@ -643,13 +673,24 @@ pub fn load_locked(
     canvas: &Canvas,
     limits: &Limits,
 ) -> Result<Vec<LockedFrame>> {
+    load_locked_in(Files::Ambient, request_path, req, canvas, limits)
+}
+
+/// [`load_locked`] reading the frames through `files`.
+pub fn load_locked_in(
+    files: Files<'_>,
+    request_path: &Path,
+    req: &Request,
+    canvas: &Canvas,
+    limits: &Limits,
+) -> Result<Vec<LockedFrame>> {
     req.locked
         .iter()
         .enumerate()
         .map(|(i, l)| {
             Ok(LockedFrame {
                 frame: l.frame,
-                image: read_locked_png(request_path, i, &l.file, canvas, limits)?,
+                image: read_locked_png(files, request_path, i, &l.file, canvas, limits)?,
             })
         })
         .collect()
@@ -657,6 +698,7 @@ pub fn load_locked(
 
 /// Locked frame `i`'s PNG, which must be the canvas size.
 pub(crate) fn read_locked_png(
+    files: Files<'_>,
     request_path: &Path,
     i: usize,
     file: &Path,
@@ -664,7 +706,7 @@ pub(crate) fn read_locked_png(
     limits: &Limits,
 ) -> Result<Sprite> {
     let field = format!("locked[{i}].file");
-    let image = read_png(file, limits).map_err(|e| match e {
+    let image = read_png_in(files, file, limits).map_err(|e| match e {
         Error::TooLarge { file, message, .. } => Error::TooLarge {
             file,
             field: Some(field.clone()),
@@ -729,6 +771,21 @@ pub fn run_request_file_limited(
             ),
         ));
     }
+    run_request_in(Files::Ambient, request, Out::Path(out_dir), method, limits, progress)
+}
+
+/// [`run_request_file_limited`] with every file the request names opened
+/// through `files` and the output written to `out`: the daemon runs a job
+/// with both beneath the job folder's handle
+/// ([`crate::protocol::sealed`]).
+pub fn run_request_in(
+    files: Files<'_>,
+    request: &Path,
+    out: Out<'_>,
+    method: Option<&str>,
+    limits: &Limits,
+    progress: Progress<'_>,
+) -> Result<RunSummary> {
     let started = Instant::now();
     // The stage where the budget ran out, once it has.
     let over_budget: Mutex<Option<ProgressReport>> = Mutex::new(None);
@@ -741,20 +798,20 @@ pub fn run_request_file_limited(
         progress(r)
     };
     let run = || -> Result<RunSummary> {
-        let req = crate::protocol::parse_request(request, limits)?;
+        let req = crate::protocol::parse_request_in(files, request, limits)?;
         if !req.layers.is_empty() {
-            let input = layers::load_layered(request, &req, method, limits)?;
+            let input = layers::load_layered_in(files, request, &req, method, limits)?;
             let tween = layers::tween_layers(&input, &budgeted).map_err(|e| relabel(e, request))?;
-            layers::write_layered(out_dir, &input, &tween, &budgeted)?;
+            layers::write_layered(out, &input, &tween, &budgeted)?;
             return Ok(RunSummary {
                 frames: tween.composite.frames.len(),
                 method: input.base.method,
             });
         }
-        let input = load_parsed(request, &req, method, limits)?;
-        let locks = load_locked(request, &req, &input.canvas, limits)?;
+        let input = load_parsed_in(files, request, &req, method, limits)?;
+        let locks = load_locked_in(files, request, &req, &input.canvas, limits)?;
         let tween = tween_locked(&input, &locks, &budgeted).map_err(|e| relabel(e, request))?;
-        write_tween(out_dir, &input, &tween, &budgeted)?;
+        write_output(out, &input.canvas, input.method, &tween, &[], &budgeted)?;
         Ok(RunSummary {
             frames: tween.frames.len(),
             method: input.method,

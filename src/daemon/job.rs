@@ -1,10 +1,14 @@
 //! Checking a claimed job folder and turning it into a request file.
 //!
-//! A job folder holds `job.json` and the files it names. Every path named
-//! in it must resolve inside the job folder: no absolute paths, no `..`, no
-//! symlink leading out (checked on the canonical path), and no hard link (a
-//! regular file with more than one name could be a second name of a file
-//! outside the folder, which no path check can tell apart). The whole folder
+//! A job folder holds `job.json` and the files it names. The folder is
+//! opened once ([`Folder`]) and every file is opened beneath that handle
+//! ([`crate::protocol::sealed`]): no absolute paths, no `..` leaving the
+//! folder, no symlink at all (refused by the kernel in the call that opens
+//! the file, so swapping a name for a symlink between two calls gains
+//! nothing), and no hard link (a regular file with more than one name could
+//! be a second name of a file outside the folder; checked on the handle).
+//! What is read is read from those handles; the engine opens the same
+//! names beneath the same folder again when it runs. The whole folder
 //! must also fit [`Limits::max_job_bytes`] and [`Limits::max_job_entries`]
 //! (counted without following anything). A `pixtween/1` job is
 //! run as it is; a `pixtween/1-aseprite` job is converted (see
@@ -15,15 +19,15 @@
 //! disk error or a full disk); failing to write the work folder is the
 //! machine's ([`Error::output`], kind `io`).
 
-use std::fs;
-use std::os::unix::fs::MetadataExt;
-use std::path::{Component, Path, PathBuf};
+use std::io::Read;
+use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 
-use super::aseprite;
+use super::aseprite::{self, Resolved};
 use crate::error::{Error, Result};
 use crate::protocol::Limits;
+use crate::protocol::sealed::{Folder, OpenError};
 
 /// The job file's name.
 pub const JOB_FILE: &str = "job.json";
@@ -59,73 +63,47 @@ fn image_field(field: &str) -> bool {
         || (field.starts_with("layers[") && field.ends_with("].source"))
 }
 
-/// Resolves `rel` (relative to the job folder `root`, which must be
-/// canonical) to an existing regular file inside it. `file` and `field`
-/// name the place that mentions the path, for the error.
-pub fn resolve_inside(root: &Path, rel: &str, file: &Path, field: &str) -> Result<PathBuf> {
+/// Opens `rel` beneath the job folder `root` (see the module doc): an
+/// existing regular file of the job's own. `file` and `field` name the
+/// place that mentions the path, for the error.
+pub fn open_inside(root: &Folder, rel: &str, file: &Path, field: &str) -> Result<Resolved> {
     let bad = |msg: String| Error::request(file, Some(field.to_string()), msg);
     if rel.is_empty() {
         return Err(bad("empty path".into()));
     }
-    let p = Path::new(rel);
-    for c in p.components() {
-        match c {
-            Component::Normal(_) | Component::CurDir => {}
-            Component::ParentDir => {
-                return Err(bad(format!("`{rel}`: `..` may not leave the job folder")));
-            }
-            Component::RootDir | Component::Prefix(_) => {
-                return Err(bad(format!(
-                    "`{rel}`: absolute paths are refused; name a file inside the job folder"
-                )));
-            }
-        }
-    }
-    let joined = root.join(p);
-    let canon = match fs::canonicalize(&joined) {
-        Ok(c) => c,
-        Err(e) => {
-            if fs::symlink_metadata(&joined).is_ok() {
-                return Err(bad(format!("`{rel}` is a symlink that leads nowhere")));
-            }
+    let joined = root.path().join(rel);
+    match root.open_own(Path::new(rel)) {
+        Ok(f) => Ok(Resolved {
+            file: f,
+            path: joined,
+        }),
+        Err(OpenError::Refused(m)) => Err(bad(m)),
+        Err(OpenError::Io(e)) if e.kind() == std::io::ErrorKind::NotFound => {
             let msg = format!("`{rel}` does not exist in the job folder ({e})");
-            return Err(if image_field(field) {
+            Err(if image_field(field) {
                 Error::image(&joined, msg)
             } else {
                 bad(msg)
-            });
+            })
         }
-    };
-    if !canon.starts_with(root) {
-        return Err(bad(format!(
-            "`{rel}` leads outside the job folder (symlink)"
-        )));
-    }
-    match fs::metadata(&canon) {
-        Ok(m) if m.is_file() && m.nlink() > 1 => Err(bad(format!(
-            "`{rel}` is a hard link (the file has {} names); a job's files must be its own: copy it instead of linking it",
-            m.nlink()
-        ))),
-        Ok(m) if m.is_file() => Ok(canon),
-        _ => Err(bad(format!("`{rel}` is not a file"))),
+        Err(OpenError::Io(e)) => Err(Error::io(&joined, e)),
     }
 }
 
 /// Checks that the folder `root` holds at most `limits.max_job_entries`
 /// entries of at most `limits.max_job_bytes` in all. Nothing is followed
-/// (a symlink counts as itself); the walk stops as soon as a limit is
-/// passed, so a huge folder costs little.
-pub fn check_folder_size(root: &Path, limits: &Limits) -> Result<()> {
-    let mut stack = vec![root.to_path_buf()];
+/// (a symlink counts as itself; folders are walked through handles); the
+/// walk stops as soon as a limit is passed, so a huge folder costs little.
+pub fn check_folder_size(root: &Folder, limits: &Limits) -> Result<()> {
+    let mut stack = vec![root.try_clone().map_err(|e| Error::io(root.path(), e))?];
     let (mut bytes, mut entries) = (0u64, 0usize);
     while let Some(dir) = stack.pop() {
-        let rd = fs::read_dir(&dir).map_err(|e| Error::io(&dir, e))?;
-        for entry in rd {
-            let entry = entry.map_err(|e| Error::io(&dir, e))?;
+        let names = dir.names().map_err(|e| Error::io(dir.path(), e))?;
+        for name in names {
             entries += 1;
             if entries > limits.max_job_entries {
                 return Err(Error::too_large(
-                    root,
+                    root.path(),
                     None,
                     format!(
                         "the job folder holds more than {} files and folders",
@@ -133,15 +111,19 @@ pub fn check_folder_size(root: &Path, limits: &Limits) -> Result<()> {
                     ),
                 ));
             }
-            let meta =
-                fs::symlink_metadata(entry.path()).map_err(|e| Error::io(&entry.path(), e))?;
-            if meta.is_dir() {
-                stack.push(entry.path());
+            let (is_dir, len) = dir
+                .entry(&name)
+                .map_err(|e| Error::io(&dir.path().join(&name), e))?;
+            if is_dir {
+                let sub = dir
+                    .open_dir(Path::new(&name))
+                    .map_err(|e| e.into_error(&dir.path().join(&name), None))?;
+                stack.push(sub);
             } else {
-                bytes = bytes.saturating_add(meta.len());
+                bytes = bytes.saturating_add(len);
                 if bytes > limits.max_job_bytes {
                     return Err(Error::too_large(
-                        root,
+                        root.path(),
                         None,
                         format!(
                             "the job folder holds more than {} bytes",
@@ -160,7 +142,7 @@ pub fn check_folder_size(root: &Path, limits: &Limits) -> Result<()> {
 /// results, so it is refused before it runs (`bad_request`,
 /// `layers[i].name`).
 fn check_layer_dirs_free<'a>(
-    root: &Path,
+    root: &Folder,
     job_path: &Path,
     names: impl IntoIterator<Item = (usize, &'a str)>,
 ) -> Result<()> {
@@ -170,7 +152,7 @@ fn check_layer_dirs_free<'a>(
             && name
                 .chars()
                 .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
-        if safe && fs::symlink_metadata(root.join(name)).is_ok() {
+        if safe && root.exists(name) {
             return Err(Error::request(
                 job_path,
                 Some(format!("layers[{i}].name")),
@@ -185,30 +167,48 @@ fn check_layer_dirs_free<'a>(
 
 /// Writes a layered Aseprite job's layer images next to the request
 /// (`layers/<name>.png`, see [`aseprite::layer_source_file`]).
-fn write_layer_sources(work_dir: &Path, layers: &[(String, image::RgbaImage)]) -> Result<()> {
+fn write_layer_sources(work: &Folder, layers: &[(String, image::RgbaImage)]) -> Result<()> {
+    let dir = sub_folder(work, "layers")?;
     for (name, img) in layers {
-        let path = work_dir.join(aseprite::layer_source_file(name));
-        if let Some(parent) = path.parent() {
-            fs::create_dir_all(parent).map_err(|e| Error::output(parent, e))?;
-        }
-        save_png(img, &path)?;
+        save_png(img, &dir, &format!("{name}.png"))?;
     }
     Ok(())
 }
 
+/// The folder `name` in `parent`, made if missing (the machine's fault if
+/// that fails).
+fn sub_folder(parent: &Folder, name: &str) -> Result<Folder> {
+    let path = parent.path().join(name);
+    match parent.create_dir(name, 0o700) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(Error::output(&path, e)),
+    }
+    parent
+        .open_dir(Path::new(name))
+        .map_err(|e| e.into_output_error(&path))
+}
+
 /// Saves a converted image into the job's work folder: a failure to write
 /// is the machine's ([`Error::output`]), an encoding failure a bug.
-fn save_png(img: &image::RgbaImage, path: &Path) -> Result<()> {
-    img.save_with_format(path, image::ImageFormat::Png)
-        .map_err(|e| match e {
-            image::ImageError::IoError(io) => Error::output(path, io),
-            e => Error::Internal(format!("{}: {e}", path.display())),
-        })
+fn save_png(img: &image::RgbaImage, dir: &Folder, name: &str) -> Result<()> {
+    use image::ImageEncoder;
+    let mut bytes = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut bytes)
+        .write_image(
+            img.as_raw(),
+            img.width(),
+            img.height(),
+            image::ExtendedColorType::Rgba8,
+        )
+        .map_err(|e| Error::Internal(format!("{}: {e}", dir.path().join(name).display())))?;
+    dir.write_atomic(name, &bytes, false)
+        .map_err(|e| Error::output(&dir.path().join(name), e))
 }
 
 /// Validates the job in `job_dir` and returns the request to run; an
-/// Aseprite job's request is written into `work_dir` (created here).
-/// Uses the default [`Limits`].
+/// Aseprite job's request is written into `work_dir` (inside `job_dir`,
+/// created here). Uses the default [`Limits`].
 pub fn prepare(job_dir: &Path, work_dir: &Path) -> Result<Prepared> {
     prepare_limited(job_dir, work_dir, &Limits::default())
 }
@@ -216,18 +216,32 @@ pub fn prepare(job_dir: &Path, work_dir: &Path) -> Result<Prepared> {
 /// [`prepare`] with explicit [`Limits`]: folder size, JSON sizes, sheet
 /// and frame sizes.
 pub fn prepare_limited(job_dir: &Path, work_dir: &Path, limits: &Limits) -> Result<Prepared> {
-    let root = fs::canonicalize(job_dir).map_err(|e| Error::io(job_dir, e))?;
-    check_folder_size(&root, limits)?;
-    let job_path = root.join(JOB_FILE);
-    if fs::symlink_metadata(&job_path).is_err() {
+    let root = Folder::open(job_dir).map_err(|e| Error::io(job_dir, e))?;
+    let work = work_dir.strip_prefix(job_dir).map_err(|_| {
+        Error::Internal(format!(
+            "the work folder {} is not inside the job folder {}",
+            work_dir.display(),
+            job_dir.display()
+        ))
+    })?;
+    prepare_in(&root, work, limits)
+}
+
+/// [`prepare_limited`] for the job folder open as `root`; `work` (relative
+/// to it; its parent must exist) is the daemon's private work folder.
+/// Every file is opened beneath `root`.
+pub fn prepare_in(root: &Folder, work: &Path, limits: &Limits) -> Result<Prepared> {
+    check_folder_size(root, limits)?;
+    let job_path = root.path().join(JOB_FILE);
+    if !root.exists(JOB_FILE) {
         return Err(Error::request(
             &job_path,
             None,
             "the job folder has no job.json",
         ));
     }
-    let job_file = resolve_inside(&root, JOB_FILE, &job_path, "job.json")?;
-    let text = aseprite::read_text_limited(&job_file, limits.max_json_bytes)?;
+    let job = open_inside(root, JOB_FILE, &job_path, "job.json")?;
+    let text = aseprite::read_text_file(job.file, &job_path, limits.max_json_bytes)?;
     let value: Value = serde_json::from_str(&text)
         .map_err(|e| Error::request(&job_path, None, format!("not valid JSON: {e}")))?;
     let Some(obj) = value.as_object() else {
@@ -248,7 +262,7 @@ pub fn prepare_limited(job_dir: &Path, work_dir: &Path, limits: &Limits) -> Resu
         REQUEST_FORMAT => {
             match obj.get("source") {
                 Some(Value::String(s)) => {
-                    resolve_inside(&root, s, &job_path, "source")?;
+                    open_inside(root, s, &job_path, "source")?;
                 }
                 Some(_) => {
                     return Err(Error::request(
@@ -261,7 +275,7 @@ pub fn prepare_limited(job_dir: &Path, work_dir: &Path, limits: &Limits) -> Resu
                     // A layered request: every layer's image is checked.
                     Some(Value::Array(layers)) => {
                         check_layer_dirs_free(
-                            &root,
+                            root,
                             &job_path,
                             layers.iter().enumerate().filter_map(|(i, l)| {
                                 l.get("name").and_then(Value::as_str).map(|n| (i, n))
@@ -271,7 +285,7 @@ pub fn prepare_limited(job_dir: &Path, work_dir: &Path, limits: &Limits) -> Resu
                             let field = format!("layers[{i}].source");
                             match layer.get("source") {
                                 Some(Value::String(s)) => {
-                                    resolve_inside(&root, s, &job_path, &field)?;
+                                    open_inside(root, s, &job_path, &field)?;
                                 }
                                 _ => {
                                     return Err(Error::request(
@@ -289,7 +303,7 @@ pub fn prepare_limited(job_dir: &Path, work_dir: &Path, limits: &Limits) -> Resu
             if let Some(m) = obj.get("features").and_then(|f| f.get("mask")) {
                 match m {
                     Value::String(s) => {
-                        resolve_inside(&root, s, &job_path, "features.mask")?;
+                        open_inside(root, s, &job_path, "features.mask")?;
                     }
                     _ => {
                         return Err(Error::request(
@@ -300,39 +314,70 @@ pub fn prepare_limited(job_dir: &Path, work_dir: &Path, limits: &Limits) -> Resu
                     }
                 }
             }
-            check_locked_files(&root, obj.get("locked"), &job_path)?;
+            check_locked_files(root, obj.get("locked"), &job_path)?;
             let method = obj
                 .get("method")
                 .and_then(Value::as_str)
                 .unwrap_or("default")
                 .to_string();
             Ok(Prepared {
-                request: job_file,
+                request: job_path,
                 method,
                 sidecar: None,
             })
         }
         aseprite::JOB_FORMAT => {
-            let resolve =
-                |rel: &str, file: &Path, field: &str| resolve_inside(&root, rel, file, field);
+            let resolve = |rel: &str, file: &Path, field: &str| open_inside(root, rel, file, field);
             let conv = aseprite::convert_job_limited(&job_path, &text, &resolve, limits)?;
-            fs::create_dir_all(work_dir).map_err(|e| Error::output(work_dir, e))?;
+            let work_path = root.path().join(work);
+            let work_dir = match (work.parent(), work.file_name().and_then(|n| n.to_str())) {
+                (Some(parent), Some(name)) => {
+                    let parent = if parent.as_os_str().is_empty() {
+                        root.try_clone().map_err(|e| Error::output(root.path(), e))?
+                    } else {
+                        root.open_dir(parent)
+                            .map_err(|e| e.into_output_error(&root.path().join(parent)))?
+                    };
+                    sub_folder(&parent, name)?
+                }
+                _ => {
+                    return Err(Error::Internal(format!(
+                        "bad work folder {}",
+                        work.display()
+                    )));
+                }
+            };
             if conv.layers.is_empty() {
-                save_png(&conv.source, &work_dir.join("source.png"))?;
+                save_png(&conv.source, &work_dir, "source.png")?;
             } else {
                 check_layer_dirs_free(
-                    &root,
+                    root,
                     &job_path,
                     conv.layers.iter().map(|(n, _)| n.as_str()).enumerate(),
                 )?;
-                write_layer_sources(work_dir, &conv.layers)?;
+                write_layer_sources(&work_dir, &conv.layers)?;
             }
             if let Some(mask) = &conv.mask {
-                let to = work_dir.join("mask.png");
-                fs::copy(mask, &to).map_err(|e| Error::output(&to, e))?;
+                // Copied from the handle it was checked on, within the
+                // folder's byte limit.
+                let rel = mask.strip_prefix(root.path()).unwrap_or(mask);
+                let mut bytes = Vec::new();
+                open_inside(root, &rel.to_string_lossy(), &job_path, "features.mask")?
+                    .file
+                    .take(limits.max_job_bytes)
+                    .read_to_end(&mut bytes)
+                    .map_err(|e| Error::io(mask, e))?;
+                work_dir
+                    .write_atomic("mask.png", &bytes, false)
+                    .map_err(|e| Error::output(&work_path.join("mask.png"), e))?;
             }
-            let request = work_dir.join("request.json");
-            super::layout::write_json(&request, &conv.request, false)?;
+            let request = work_path.join("request.json");
+            let mut text = serde_json::to_vec_pretty(&conv.request)
+                .map_err(|e| Error::Internal(format!("json: {e}")))?;
+            text.push(b'\n');
+            work_dir
+                .write_atomic("request.json", &text, false)
+                .map_err(|e| Error::output(&request, e))?;
             let method = conv
                 .request
                 .get("method")
@@ -359,13 +404,13 @@ pub fn prepare_limited(job_dir: &Path, work_dir: &Path, limits: &Limits) -> Resu
 /// Every `locked[i].file` of a `pixtween/1` job must be a file inside the
 /// job folder (same rules as `source`); other mistakes in `locked` are
 /// left to the request parser, which names them.
-fn check_locked_files(root: &Path, locked: Option<&Value>, job_path: &Path) -> Result<()> {
+fn check_locked_files(root: &Folder, locked: Option<&Value>, job_path: &Path) -> Result<()> {
     let Some(Value::Array(items)) = locked else {
         return Ok(());
     };
     for (i, item) in items.iter().enumerate() {
         if let Some(Value::String(file)) = item.get("file") {
-            resolve_inside(root, file, job_path, &format!("locked[{i}].file"))?;
+            open_inside(root, file, job_path, &format!("locked[{i}].file"))?;
         }
     }
     Ok(())
@@ -396,40 +441,31 @@ mod tests {
     #[test]
     fn paths_must_stay_inside() {
         let dir = std::env::temp_dir().join(format!("pixtween-resolve-{}", std::process::id()));
-        let _ = fs::remove_dir_all(&dir);
-        fs::create_dir_all(dir.join("job/sub")).unwrap();
-        fs::write(dir.join("job/a.png"), b"x").unwrap();
-        fs::write(dir.join("job/sub/b.png"), b"x").unwrap();
-        fs::write(dir.join("outside.png"), b"x").unwrap();
-        let root = fs::canonicalize(dir.join("job")).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("job/sub")).unwrap();
+        std::fs::write(dir.join("job/a.png"), b"x").unwrap();
+        std::fs::write(dir.join("job/sub/b.png"), b"x").unwrap();
+        std::fs::write(dir.join("outside.png"), b"x").unwrap();
+        let root = Folder::open(&dir.join("job")).unwrap();
         let f = Path::new("job.json");
-        assert!(resolve_inside(&root, "a.png", f, "source").is_ok());
-        assert!(resolve_inside(&root, "./sub/b.png", f, "source").is_ok());
-        let e = resolve_inside(&root, "../outside.png", f, "source").unwrap_err();
-        assert_eq!(
-            (e.kind().as_str(), e.field()),
-            ("bad_request", Some("source"))
-        );
+        let kind = |rel: &str| {
+            open_inside(&root, rel, f, "source")
+                .map(|_| ())
+                .map_err(|e| (e.kind().as_str(), e.field().map(str::to_string)))
+        };
+        assert!(kind("a.png").is_ok());
+        assert!(kind("./sub/b.png").is_ok());
+        let src = Some("source".to_string());
+        assert_eq!(kind("../outside.png"), Err(("bad_request", src.clone())));
         let abs = dir.join("outside.png");
-        let e = resolve_inside(&root, abs.to_str().unwrap(), f, "source").unwrap_err();
-        assert_eq!(e.kind().as_str(), "bad_request");
-        let e = resolve_inside(&root, "missing.png", f, "source").unwrap_err();
-        assert_eq!(e.kind().as_str(), "bad_image");
-        assert_eq!(
-            resolve_inside(&root, "sub", f, "source")
-                .unwrap_err()
-                .kind()
-                .as_str(),
-            "bad_request"
-        );
-        #[cfg(unix)]
-        {
-            std::os::unix::fs::symlink(dir.join("outside.png"), dir.join("job/link.png")).unwrap();
-            std::os::unix::fs::symlink(dir.join("job/a.png"), dir.join("job/inner.png")).unwrap();
-            let e = resolve_inside(&root, "link.png", f, "source").unwrap_err();
-            assert_eq!(e.kind().as_str(), "bad_request");
-            assert!(resolve_inside(&root, "inner.png", f, "source").is_ok());
-        }
-        let _ = fs::remove_dir_all(&dir);
+        assert_eq!(kind(abs.to_str().unwrap()), Err(("bad_request", src.clone())));
+        assert_eq!(kind("missing.png").unwrap_err().0, "bad_image");
+        assert_eq!(kind("sub").unwrap_err().0, "bad_request");
+        std::os::unix::fs::symlink(dir.join("outside.png"), dir.join("job/link.png")).unwrap();
+        std::os::unix::fs::symlink(dir.join("job/a.png"), dir.join("job/inner.png")).unwrap();
+        assert_eq!(kind("link.png"), Err(("bad_request", src.clone())));
+        // No symlink is followed, even one that stays inside.
+        assert_eq!(kind("inner.png"), Err(("bad_request", src)));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

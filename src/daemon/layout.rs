@@ -15,12 +15,12 @@
 //! cannot collide with jobs.
 
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use crate::error::{Error, Result};
+use crate::protocol::sealed::Folder;
 
 /// The version of the folder protocol, written into `daemon.json`.
 pub const PROTOCOL: &str = "pixtween/1";
@@ -180,29 +180,17 @@ pub fn temp_name(hint: &str) -> String {
     format!(".{hint}.{}.{n}.tmp", std::process::id())
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder
-/// (created exclusively, so never through a planted symlink), then a rename.
+/// Writes `bytes` to `path` atomically: the folder is opened without
+/// following a symlink in its last name, then a temporary file in it
+/// (created exclusively, so never through a planted symlink) is renamed
+/// over the name, all through the folder's handle
+/// ([`Folder::write_atomic`]).
 pub fn write_atomic(path: &Path, bytes: &[u8], sync: bool) -> Result<()> {
-    let dir = path.parent().unwrap_or(Path::new("."));
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
-    let tmp = dir.join(temp_name(name));
-    let res = (|| -> std::io::Result<()> {
-        let mut f = fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)?;
-        f.write_all(bytes)?;
-        if sync {
-            f.sync_all()?;
-        }
-        drop(f);
-        fs::rename(&tmp, path)
-    })();
-    if let Err(e) = res {
-        let _ = fs::remove_file(&tmp);
-        return Err(Error::output(path, e));
-    }
-    Ok(())
+    Folder::open(dir)
+        .and_then(|f| f.write_atomic(name, bytes, sync))
+        .map_err(|e| Error::output(path, e))
 }
 
 /// Writes pretty JSON atomically.

@@ -37,12 +37,38 @@ use super::owner::{self, Me, Owner};
 use crate::error::{Error, ErrorKind, Result};
 use crate::pipeline::{self, Progress, ProgressReport, RunSummary};
 use crate::protocol::Limits;
+use crate::protocol::sealed::{Files, Folder};
 
 /// Runs one `pixtween/1` request into `out_dir` (which must not exist and
 /// must appear complete by one rename). The daemon uses the real pipeline;
 /// tests inject fakes.
 pub trait Runner: Send + Sync {
     fn run(&self, request: &Path, out_dir: &Path, progress: Progress<'_>) -> Result<RunSummary>;
+
+    /// Runs a claimed job whose files are all opened beneath `job.folder`
+    /// and whose output is written into `job.out_parent` as
+    /// `job.out_name` ([`crate::protocol::sealed`]). The default runs
+    /// [`Runner::run`] by path (for fakes in tests).
+    fn run_sealed(&self, job: &SealedJob<'_>, progress: Progress<'_>) -> Result<RunSummary> {
+        self.run(
+            job.request,
+            &job.out_parent.path().join(job.out_name),
+            progress,
+        )
+    }
+}
+
+/// A claimed job as [`Runner::run_sealed`] sees it.
+#[derive(Debug)]
+pub struct SealedJob<'a> {
+    /// The request file, under `folder`'s path.
+    pub request: &'a Path,
+    /// The job folder: every name the request holds is opened beneath it.
+    pub folder: &'a Folder,
+    /// The daemon's private folder inside the job, and the name of the
+    /// output folder to create in it.
+    pub out_parent: &'a Folder,
+    pub out_name: &'a str,
 }
 
 /// The engine: [`pipeline::run_request_file_limited`] within `limits`.
@@ -54,6 +80,17 @@ pub struct PipelineRunner {
 impl Runner for PipelineRunner {
     fn run(&self, request: &Path, out_dir: &Path, progress: Progress<'_>) -> Result<RunSummary> {
         pipeline::run_request_file_limited(request, out_dir, None, &self.limits, progress)
+    }
+
+    fn run_sealed(&self, job: &SealedJob<'_>, progress: Progress<'_>) -> Result<RunSummary> {
+        pipeline::run_request_in(
+            Files::Sealed(job.folder),
+            job.request,
+            pipeline::Out::In(job.out_parent, job.out_name),
+            None,
+            &self.limits,
+            progress,
+        )
     }
 }
 
@@ -168,24 +205,30 @@ fn names(dir: &Path) -> Vec<String> {
     v
 }
 
+/// Removes `p` (a folder with everything in it), through a handle on its
+/// parent folder: nothing is followed, neither `p` nor its parent's name.
 fn remove_any(p: &Path) {
-    match fs::symlink_metadata(p) {
-        Ok(m) if m.is_dir() => {
-            let _ = fs::remove_dir_all(p);
-        }
-        Ok(_) => {
-            let _ = fs::remove_file(p);
-        }
-        Err(_) => {}
+    let (Some(parent), Some(name)) = (p.parent(), p.file_name().and_then(|n| n.to_str())) else {
+        return;
+    };
+    if let Ok(f) = Folder::open(parent) {
+        let _ = f.remove_tree(name);
     }
 }
 
 /// Removes every top-level entry of `dir` that is not in `keep` (what the
 /// daemon added: results, progress, its private folder).
 fn strip_to(dir: &Path, keep: &[String]) {
-    for n in names(dir) {
+    if let Ok(f) = Folder::open(dir) {
+        strip_folder(&f, keep);
+    }
+}
+
+/// [`strip_to`] on an open folder.
+fn strip_folder(f: &Folder, keep: &[String]) {
+    for n in f.names().unwrap_or_default() {
         if !keep.contains(&n) {
-            remove_any(&dir.join(n));
+            let _ = f.remove_tree(&n);
         }
     }
 }
@@ -724,11 +767,10 @@ impl Shared {
         }
         let t0 = Instant::now();
         self.vlog(format_args!("{id}: claimed"));
-        // From here on cur/<id> is ours. Check what was claimed, not before.
-        let is_dir = fs::symlink_metadata(&cur)
-            .map(|m| m.is_dir())
-            .unwrap_or(false);
-        if !is_dir {
+        // From here on cur/<id> is ours. Check what was claimed, not before:
+        // it is opened once (a symlink is not followed) and everything of
+        // the job goes through this handle.
+        let Ok(folder) = Folder::open(&cur) else {
             self.refuse(
                 &cur,
                 id,
@@ -739,8 +781,8 @@ impl Shared {
                 ),
             );
             return;
-        }
-        let files = names(&cur);
+        };
+        let files = folder.names().unwrap_or_default();
         if files.iter().any(|n| n == PRIVATE_DIR || n == "error.json") {
             let e = Error::request(
                 &cur,
@@ -750,14 +792,24 @@ impl Shared {
             self.refuse(&cur, id, &e);
             return;
         }
-        let private = cur.join(PRIVATE_DIR);
-        if let Err(e) = fs::create_dir(&private) {
-            self.fail(id, &files, &Error::output(&private, e), t0, "-");
-            return;
-        }
-        let owner = serde_json::to_value(self.me.owner(files.clone())).unwrap_or(Value::Null);
-        if let Err(e) = layout::write_json(&private.join("owner.json"), &owner, true) {
-            self.fail(id, &files, &e, t0, "-");
+        let private_path = cur.join(PRIVATE_DIR);
+        let private = match folder
+            .create_dir(PRIVATE_DIR, 0o700)
+            .map_err(|e| Error::output(&private_path, e))
+            .and_then(|()| {
+                folder
+                    .open_dir(Path::new(PRIVATE_DIR))
+                    .map_err(|e| e.into_output_error(&private_path))
+            }) {
+            Ok(p) => p,
+            Err(e) => {
+                self.fail(id, &files, &e, t0, "-");
+                return;
+            }
+        };
+        let owner = serde_json::to_vec_pretty(&self.me.owner(files.clone())).unwrap_or_default();
+        if let Err(e) = private.write_atomic("owner.json", &owner, true) {
+            self.fail(id, &files, &Error::output(&private_path.join("owner.json"), e), t0, "-");
             return;
         }
         if let Some(bad) = files.iter().find(|n| job::is_reserved(n)) {
@@ -770,14 +822,14 @@ impl Shared {
             return;
         }
         lock(&self.running).insert(id.to_string());
-        let outcome = self.execute(id, &cur);
+        let outcome = self.execute(id, &folder, &private);
         lock(&self.running).remove(id);
         let cancel = self.layout.cancel().join(id);
         match outcome {
             Err((_, method)) | Ok((_, Prepared { method, .. })) if Self::removed(&cur, &files) => {
                 Self::log_removed(id, &method);
             }
-            Ok((summary, prep)) => match self.publish(id, &cur, &prep, &files) {
+            Ok((summary, prep)) => match self.publish(id, &folder, &private, &prep, &files) {
                 Ok(()) => eprintln!(
                     "pixtween watch: job {id}: done frames={} method={} {} ms",
                     summary.frames,
@@ -829,10 +881,12 @@ impl Shared {
         );
     }
 
-    fn write_progress(&self, cur: &Path, stage: &str, done: usize, total: usize) {
+    fn write_progress(&self, folder: &Folder, stage: &str, done: usize, total: usize) {
         let v = json!({"state": "running", "stage": stage, "frames_done": done, "frames_total": total,
                        "updated": layout::rfc3339(SystemTime::now())});
-        if let Err(e) = layout::write_json(&cur.join("progress.json"), &v, false) {
+        let mut text = serde_json::to_vec_pretty(&v).unwrap_or_default();
+        text.push(b'\n');
+        if let Err(e) = folder.write_atomic("progress.json", &text, false) {
             self.vlog(format_args!("progress: {e}"));
         }
     }
@@ -841,10 +895,12 @@ impl Shared {
     fn execute(
         &self,
         id: &str,
-        cur: &Path,
+        folder: &Folder,
+        private_dir: &Folder,
     ) -> std::result::Result<(RunSummary, Prepared), (Error, String)> {
         let cancel = self.layout.cancel().join(id);
-        self.write_progress(cur, "prepare", 0, 0);
+        let cur = folder.path();
+        self.write_progress(folder, "prepare", 0, 0);
         if exists(&cancel) {
             return Err((Error::Cancelled, "-".into()));
         }
@@ -853,7 +909,7 @@ impl Shared {
         }
         let private = cur.join(PRIVATE_DIR);
         let prep = match catch_unwind(AssertUnwindSafe(|| {
-            job::prepare_limited(cur, &private.join("work"), &self.limits)
+            job::prepare_in(folder, &Path::new(PRIVATE_DIR).join("work"), &self.limits)
         })) {
             Ok(Ok(p)) => p,
             Ok(Err(e)) => return Err((e, "-".into())),
@@ -875,15 +931,18 @@ impl Shared {
             };
             if due {
                 *l = Some((Instant::now(), r.stage));
-                self.write_progress(cur, r.stage, r.frames_done, r.frames_total);
+                self.write_progress(folder, r.stage, r.frames_done, r.frames_total);
             }
             // A job folder removed while it runs: stop (the daemon reports it).
             !(self.stop.load(Ordering::SeqCst) || exists(&cancel) || !exists(&private))
         };
-        let out = private.join("out");
-        let res = catch_unwind(AssertUnwindSafe(|| {
-            self.runner.run(&prep.request, &out, &progress)
-        }));
+        let job = SealedJob {
+            request: &prep.request,
+            folder,
+            out_parent: private_dir,
+            out_name: "out",
+        };
+        let res = catch_unwind(AssertUnwindSafe(|| self.runner.run_sealed(&job, &progress)));
         match res {
             Ok(Ok(s)) => Ok((s, prep)),
             Ok(Err(e)) => Err((e, prep.method)),
@@ -894,14 +953,22 @@ impl Shared {
         }
     }
 
-    /// Moves the results next to the job's files and renames the folder
-    /// into `done/`.
-    fn publish(&self, id: &str, cur: &Path, prep: &Prepared, files: &[String]) -> Result<()> {
-        // A job folder emptied while it ran (the engine re-creates its
-        // output folder) must not be published as done.
+    /// Moves the results next to the job's files (through the handles of
+    /// the job folder and its private folder) and renames the folder into
+    /// `done/`.
+    fn publish(
+        &self,
+        id: &str,
+        folder: &Folder,
+        private_dir: &Folder,
+        prep: &Prepared,
+        files: &[String],
+    ) -> Result<()> {
+        let cur = folder.path();
+        // A job folder emptied while it ran must not be published as done.
         let missing: Vec<&str> = files
             .iter()
-            .filter(|n| !exists(&cur.join(n)))
+            .filter(|n| !folder.exists(n))
             .map(String::as_str)
             .collect();
         if !missing.is_empty() {
@@ -910,26 +977,31 @@ impl Shared {
                 missing.join(", ")
             )));
         }
-        let out = cur.join(PRIVATE_DIR).join("out");
-        let rd = fs::read_dir(&out)
+        let out = private_dir
+            .open_dir(Path::new("out"))
             .map_err(|e| Error::Internal(format!("the engine wrote no output folder: {e}")))?;
-        for entry in rd {
-            let entry = entry.map_err(|e| Error::output(&out, e))?;
-            let target = cur.join(entry.file_name());
-            if exists(&target) {
+        for name in out.names().map_err(|e| Error::output(out.path(), e))? {
+            let target = cur.join(&name);
+            if folder.exists(&name) {
                 return Err(Error::request(
                     &target,
                     None,
                     "the job folder holds a file with the name of a result; rename it",
                 ));
             }
-            fs::rename(entry.path(), &target).map_err(|e| Error::output(&target, e))?;
+            out.rename_to(&name, folder, &name, false)
+                .map_err(|e| Error::output(&target, e))?;
         }
         if let Some(sidecar) = &prep.sidecar {
-            layout::write_json(&cur.join(job::SIDECAR_FILE), sidecar, true)?;
+            let mut text = serde_json::to_vec_pretty(sidecar)
+                .map_err(|e| Error::Internal(format!("json: {e}")))?;
+            text.push(b'\n');
+            folder
+                .write_atomic(job::SIDECAR_FILE, &text, true)
+                .map_err(|e| Error::output(&cur.join(job::SIDECAR_FILE), e))?;
         }
-        remove_any(&cur.join(PRIVATE_DIR));
-        remove_any(&cur.join("progress.json"));
+        let _ = folder.remove_tree(PRIVATE_DIR);
+        let _ = folder.remove_tree("progress.json");
         // done/ unusable is the machine's fault (kind `io`); the OS error's
         // kind is kept so that a transient cause still says retry.
         let unpublishable = |e: std::io::Error| {

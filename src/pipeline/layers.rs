@@ -65,7 +65,8 @@ use crate::protocol::{LayerRole, Limits, Request};
 use crate::raster::Sprite;
 use crate::raster::bresenham::RasterLine;
 use crate::raster::image::{Rgba, TRANSPARENT, is_opaque};
-use crate::raster::io::read_png;
+use crate::protocol::sealed::Files;
+use crate::raster::io::read_png_in;
 use crate::raster::warp::{Canvas, inverse_map};
 
 use super::{
@@ -166,10 +167,21 @@ pub fn load_layered(
     method: Option<&str>,
     limits: &Limits,
 ) -> Result<LayeredInput> {
+    load_layered_in(Files::Ambient, request_path, req, method, limits)
+}
+
+/// [`load_layered`] reading the layers and locked frames through `files`.
+pub fn load_layered_in(
+    files: Files<'_>,
+    request_path: &Path,
+    req: &Request,
+    method: Option<&str>,
+    limits: &Limits,
+) -> Result<LayeredInput> {
     let method = request_method(request_path, req, method)?;
     let mut layers: Vec<Layer> = Vec::with_capacity(req.layers.len());
     for spec in &req.layers {
-        let image = read_png(&spec.source, limits)?;
+        let image = read_png_in(files, &spec.source, limits)?;
         if let Some(first) = layers.first()
             && (image.width(), image.height()) != (first.image.width(), first.image.height())
         {
@@ -204,7 +216,7 @@ pub fn load_layered(
         canvas.height,
         layers.len() + 1,
     )?;
-    let base = input_for_source(request_path, req, method, source, request_path, limits)?;
+    let base = input_for_source(files, request_path, req, method, source, request_path, limits)?;
     let mut input = layered_input(layers, base)?;
     for (i, l) in req.locked.iter().enumerate() {
         let layer = l.layer.clone().ok_or_else(|| {
@@ -214,7 +226,7 @@ pub fn load_layered(
                 "missing required field; expected a layer name",
             )
         })?;
-        let image = read_locked_png(request_path, i, &l.file, &input.base.canvas, limits)?;
+        let image = read_locked_png(files, request_path, i, &l.file, &input.base.canvas, limits)?;
         input.locked.push(LayerLock {
             layer,
             frame: l.frame,
@@ -470,7 +482,7 @@ fn tween_layers_guided(
 /// the composite as `frame_NNNN.png` and `preview.gif`, each layer's
 /// frames as `<layer>/frame_NNNN.png`, and `result.json` listing both.
 pub fn write_layered(
-    out_dir: &Path,
+    out: super::Out<'_>,
     input: &LayeredInput,
     tween: &LayeredTween,
     progress: Progress<'_>,
@@ -486,7 +498,7 @@ pub fn write_layered(
         })
         .collect();
     write_output(
-        out_dir,
+        out,
         &input.base.canvas,
         input.base.method,
         &tween.composite,

@@ -779,8 +779,23 @@ pub fn load_png(path: &Path) -> Result<image::RgbaImage> {
 /// Decodes a sheet PNG after checking the size in its header against
 /// `limits.max_sheet_pixels` (nothing is allocated for a bigger one).
 pub fn load_png_limited(path: &Path, limits: &Limits) -> Result<image::RgbaImage> {
-    let reader = image::ImageReader::open(path)
-        .map_err(|e| Error::image(path, format!("cannot open: {e}")))?
+    let file =
+        std::fs::File::open(path).map_err(|e| Error::image(path, format!("cannot open: {e}")))?;
+    load_png_file(file, path, limits)
+}
+
+/// [`load_png_limited`] from an opened `file` (`path` names it): the size
+/// is read from the header and the pixels decoded from the same handle.
+pub fn load_png_file(
+    mut file: std::fs::File,
+    path: &Path,
+    limits: &Limits,
+) -> Result<image::RgbaImage> {
+    use std::io::{BufReader, Seek, SeekFrom};
+    let header = file
+        .try_clone()
+        .map_err(|e| Error::image(path, format!("cannot read: {e}")))?;
+    let reader = image::ImageReader::new(BufReader::new(header))
         .with_guessed_format()
         .map_err(|e| Error::image(path, format!("cannot read: {e}")))?;
     if reader.format() != Some(image::ImageFormat::Png) {
@@ -799,10 +814,9 @@ pub fn load_png_limited(path: &Path, limits: &Limits) -> Result<image::RgbaImage
             ),
         ));
     }
-    let img = image::ImageReader::open(path)
-        .map_err(|e| Error::image(path, format!("cannot open: {e}")))?
-        .with_guessed_format()
-        .map_err(|e| Error::image(path, format!("cannot read: {e}")))?
+    file.seek(SeekFrom::Start(0))
+        .map_err(|e| Error::image(path, format!("cannot read: {e}")))?;
+    let img = image::ImageReader::with_format(BufReader::new(file), image::ImageFormat::Png)
         .decode()
         .map_err(|e| Error::image(path, format!("not a readable PNG: {e}")))?;
     Ok(img.to_rgba8())
@@ -811,8 +825,13 @@ pub fn load_png_limited(path: &Path, limits: &Limits) -> Result<image::RgbaImage
 /// Reads a UTF-8 text file of at most `max` bytes; reading stops past
 /// `max` even if the file grows while it is read (or is not a regular file).
 pub fn read_text_limited(path: &Path, max: u64) -> Result<String> {
-    use std::io::Read;
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    read_text_file(file, path, max)
+}
+
+/// [`read_text_limited`] from an opened `file` (`path` names it).
+pub fn read_text_file(file: std::fs::File, path: &Path, max: u64) -> Result<String> {
+    use std::io::Read;
     let mut bytes = Vec::new();
     file.take(max.saturating_add(1))
         .read_to_end(&mut bytes)
@@ -827,9 +846,19 @@ pub fn read_text_limited(path: &Path, max: u64) -> Result<String> {
     String::from_utf8(bytes).map_err(|_| Error::request(path, None, "not UTF-8 text"))
 }
 
-/// Resolves a path named by a job file to a readable file inside the job
-/// folder; supplied by the caller (the daemon checks containment).
-pub type Resolve<'a> = &'a dyn Fn(&str, &Path, &str) -> Result<PathBuf>;
+/// A file a job names, opened: the handle to read, and its path for
+/// messages (and for the request, where a path is written).
+#[derive(Debug)]
+pub struct Resolved {
+    pub file: std::fs::File,
+    pub path: PathBuf,
+}
+
+/// Opens a file named by a job file inside the job folder; supplied by the
+/// caller (the daemon opens it beneath the job folder's handle,
+/// [`crate::protocol::sealed`]). Everything read from the file is read
+/// from the returned handle.
+pub type Resolve<'a> = &'a dyn Fn(&str, &Path, &str) -> Result<Resolved>;
 
 /// Reads an Aseprite job file and everything it names and converts it.
 /// `resolve(relative_path, file_naming_it, field)` must refuse anything
@@ -890,8 +919,12 @@ fn resolve_locked(
     };
     for (i, (lock, entry)) in job.locked.iter().zip(entries.iter_mut()).enumerate() {
         let field = format!("locked[{i}].file");
-        let path = resolve(&lock.file, job_file, &field)?;
-        let size = image::image_dimensions(&path).map_err(|e| {
+        let Resolved { file, path } = resolve(&lock.file, job_file, &field)?;
+        let size = image::ImageReader::new(std::io::BufReader::new(file))
+            .with_guessed_format()
+            .map_err(image::ImageError::IoError)
+            .and_then(|r| r.into_dimensions())
+            .map_err(|e| {
             Error::request(
                 job_file,
                 Some(field.clone()),
@@ -1048,7 +1081,7 @@ fn resolve_mask(
     resolve: Resolve<'_>,
 ) -> Result<Option<PathBuf>> {
     match job.features.as_ref().and_then(|f| f.get("mask")) {
-        Some(Value::String(m)) => Ok(Some(resolve(m, job_file, "features.mask")?)),
+        Some(Value::String(m)) => Ok(Some(resolve(m, job_file, "features.mask")?.path)),
         Some(_) => Err(Error::request(
             job_file,
             Some("features.mask".to_string()),
@@ -1066,8 +1099,12 @@ fn load_sheet(
     resolve: Resolve<'_>,
     limits: &Limits,
 ) -> Result<(Sheet, PathBuf)> {
-    let sheet_file = resolve(rel, file, field)?;
-    let len = std::fs::metadata(&sheet_file)
+    let Resolved {
+        file: handle,
+        path: sheet_file,
+    } = resolve(rel, file, field)?;
+    let len = handle
+        .metadata()
         .map_err(|e| Error::io(&sheet_file, e))?
         .len();
     if len > limits.max_json_bytes {
@@ -1077,7 +1114,7 @@ fn load_sheet(
             format!("larger than {} bytes", limits.max_json_bytes),
         ));
     }
-    let text = read_text_limited(&sheet_file, limits.max_json_bytes)?;
+    let text = read_text_file(handle, &sheet_file, limits.max_json_bytes)?;
     let sheet = parse_sheet(&text, &sheet_file)?;
     Ok((sheet, sheet_file))
 }
@@ -1093,8 +1130,8 @@ fn load_sheet_image(
     let image_name = sheet_image_name(sheet, rel);
     let sheet_dir = Path::new(rel).parent().unwrap_or(Path::new(""));
     let image_rel = sheet_dir.join(&image_name);
-    let image_file = resolve(&image_rel.to_string_lossy(), sheet_file, "meta.image")?;
-    load_png_limited(&image_file, limits)
+    let Resolved { file, path } = resolve(&image_rel.to_string_lossy(), sheet_file, "meta.image")?;
+    load_png_file(file, &path, limits)
 }
 
 /// Why sheet `other` cannot be a layer of the same sprite as `first`

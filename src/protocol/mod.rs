@@ -24,12 +24,13 @@ use crate::error::{Error, Result};
 
 pub mod aseprite;
 mod json;
+pub mod sealed;
 mod request;
 mod result;
 
 pub use request::{
     Canvas, Easing, FeatureSpec, Keyframe, LayerRole, LayerSpec, LockSpec, MAX_LAYER_NAME_CHARS,
-    Method, REQUEST_FORMAT, Request, Weights, parse_request, parse_request_str,
+    Method, REQUEST_FORMAT, Request, Weights, parse_request, parse_request_in, parse_request_str,
 };
 pub use result::{
     FeatureStats, RESULT_FORMAT, ResultFile, ResultFrame, ResultLayer, ResultLocked, Timings,

@@ -438,7 +438,17 @@ impl Serialize for LockJson<'_> {
 /// Reads and validates the request file at `path`. Relative paths inside
 /// are resolved against the file's folder.
 pub fn parse_request(path: &Path, limits: &Limits) -> Result<Request> {
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    parse_request_in(super::sealed::Files::Ambient, path, limits)
+}
+
+/// [`parse_request`] opening the request through `files` (beneath a job
+/// folder's handle for the daemon); its size is checked on that handle.
+pub fn parse_request_in(
+    files: super::sealed::Files<'_>,
+    path: &Path,
+    limits: &Limits,
+) -> Result<Request> {
+    let file = files.open(path).map_err(|e| e.into_error(path, None))?;
     let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
     if len > limits.max_json_bytes {
         return Err(too_big_json(path, len, limits));

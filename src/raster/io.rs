@@ -31,6 +31,7 @@ use image::{Delay, DynamicImage, ExtendedColorType, Frame, ImageEncoder, RgbaIma
 use super::image::{Rgba, Sprite, TRANSPARENT};
 use crate::error::{Error, Result};
 use crate::protocol::Limits;
+use crate::protocol::sealed::{Files, Folder};
 
 /// The 8-byte signature every PNG file starts with.
 pub const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A];
@@ -66,7 +67,19 @@ pub fn size_within(width: u32, height: u32, limits: &Limits) -> bool {
 /// decoding them ([`Error::TooLarge`]). A file that is not a PNG, or is
 /// truncated or corrupt, is an [`Error::Image`] naming the file.
 pub fn read_png(path: &Path, limits: &Limits) -> Result<Sprite> {
-    let mut file = fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    read_png_in(Files::Ambient, path, limits)
+}
+
+/// [`read_png`] opening `path` through `files` (beneath a job folder's
+/// handle for the daemon): the file is opened once and everything, the
+/// header's size check included, is read from that handle.
+pub fn read_png_in(files: Files<'_>, path: &Path, limits: &Limits) -> Result<Sprite> {
+    let file = files.open(path).map_err(|e| e.into_error(path, None))?;
+    read_png_file(file, path, limits)
+}
+
+/// [`read_png`] from an opened `file` (`path` names it in errors).
+pub fn read_png_file(mut file: fs::File, path: &Path, limits: &Limits) -> Result<Sprite> {
     let mut head = Vec::with_capacity(33);
     Read::by_ref(&mut file)
         .take(33)
@@ -127,22 +140,6 @@ pub fn write_png_atomic(path: &Path, sprite: &Sprite) -> Result<()> {
 /// Distinguishes temporary names made by this process.
 static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 
-/// A hidden sibling name for `path`: `.<name>.tmp-<pid>-<n>`.
-fn temp_sibling(path: &Path) -> Result<PathBuf> {
-    let name = path.file_name().ok_or_else(|| {
-        Error::io(
-            path,
-            std::io::Error::new(
-                std::io::ErrorKind::InvalidInput,
-                "the path has no file name",
-            ),
-        )
-    })?;
-    let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
-    let temp = format!(".{}.tmp-{}-{n}", name.to_string_lossy(), std::process::id());
-    Ok(path.with_file_name(temp))
-}
-
 /// The environment variable of the write fault seam: `ERRNO@N`.
 pub const FAIL_WRITE_ENV: &str = "PIXTWEEN_TEST_FAIL_WRITE";
 
@@ -163,24 +160,42 @@ fn write_fault() -> Option<(i32, u64)> {
 /// Writes `bytes` to `path` atomically: a hidden temporary file in the
 /// same folder is written, flushed to disk and renamed over `path`. On
 /// failure the temporary file is removed and `path` is untouched; the
-/// error is [`Error::output`] (the machine's fault, kind `io`).
+/// error is [`Error::output`] (the machine's fault, kind `io`). The folder
+/// is opened once and the file written through its handle
+/// ([`write_bytes_in`]).
+pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let name = path.file_name().and_then(|n| n.to_str()).ok_or_else(|| {
+        Error::output(
+            path,
+            std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "the path has no UTF-8 file name",
+            ),
+        )
+    })?;
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let folder = Folder::open(dir).map_err(|e| Error::output(dir, e))?;
+    write_bytes_in(&folder, name, bytes)
+}
+
+/// Writes `bytes` as the file `name` in the open folder `dir`, atomically
+/// (a hidden temporary file made with `O_EXCL | O_NOFOLLOW`, flushed,
+/// renamed over `name` within the folder's handle).
 ///
 /// Fault seam for tests (no effect unless set): with
 /// `PIXTWEEN_TEST_FAIL_WRITE=ERRNO@N` in the environment, the N-th call
 /// (1-based) in this process writes half its bytes and then fails with the
 /// raw OS error ERRNO (e.g. `28@3`: no space on the third file), exactly as
 /// a full disk would; every other call is untouched.
-pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let temp = temp_sibling(path)?;
+pub fn write_bytes_in(dir: &Folder, name: &str, bytes: &[u8]) -> Result<()> {
+    let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
+    let temp = format!(".{name}.tmp-{}-{n}", std::process::id());
     let nth = WRITES.fetch_add(1, Ordering::Relaxed) + 1;
     let fault = write_fault()
         .filter(|&(_, n)| n == nth)
         .map(|(errno, _)| errno);
     let written = (|| {
-        let mut f = fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&temp)?;
+        let mut f = dir.create_new(&temp)?;
         if let Some(errno) = fault {
             f.write_all(&bytes[..bytes.len() / 2])?;
             return Err(std::io::Error::from_raw_os_error(errno));
@@ -189,12 +204,12 @@ pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         f.sync_all()
     })();
     if let Err(e) = written {
-        let _ = fs::remove_file(&temp);
-        return Err(Error::output(&temp, e));
+        let _ = dir.remove_file(&temp);
+        return Err(Error::output(&dir.path().join(&temp), e));
     }
-    fs::rename(&temp, path).map_err(|e| {
-        let _ = fs::remove_file(&temp);
-        Error::output(path, e)
+    dir.rename_to(&temp, dir, name, true).map_err(|e| {
+        let _ = dir.remove_file(&temp);
+        Error::output(&dir.path().join(name), e)
     })
 }
 
@@ -248,12 +263,18 @@ fn gif_err(e: image::ImageError) -> Error {
 ///
 /// [`StagedDir::new`] creates a hidden temporary sibling
 /// `.<name>.tmp-<pid>-<n>` of the final folder; write everything into
-/// [`StagedDir::path`], then [`StagedDir::commit`] renames it to the final
-/// name. Dropping it uncommitted (an error, a cancel) removes the temporary
-/// folder. An existing final folder is never replaced.
+/// [`StagedDir::folder`] (its handle; [`StagedDir::path`] names it), then
+/// [`StagedDir::commit`] renames it to the final name within the parent's
+/// handle. Dropping it uncommitted (an error, a cancel) removes the
+/// temporary folder (nothing followed). An existing final folder is never
+/// replaced.
 #[derive(Debug)]
 pub struct StagedDir {
-    temp: PathBuf,
+    parent: Folder,
+    folder: Folder,
+    temp: String,
+    name: String,
+    temp_path: PathBuf,
     final_dir: PathBuf,
     committed: bool,
 }
@@ -270,39 +291,76 @@ fn already_exists(dir: &Path) -> Error {
 
 impl StagedDir {
     /// Starts staging `final_dir`, which must not exist. Its parent folder
-    /// is created if missing.
+    /// is created if missing (a folder the user named on the command line).
     pub fn new(final_dir: &Path) -> Result<StagedDir> {
         if fs::symlink_metadata(final_dir).is_ok() {
             return Err(already_exists(final_dir));
         }
-        if let Some(parent) = final_dir.parent().filter(|p| !p.as_os_str().is_empty()) {
-            fs::create_dir_all(parent).map_err(|e| Error::output(parent, e))?;
+        let parent = final_dir
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        fs::create_dir_all(parent).map_err(|e| Error::output(parent, e))?;
+        let name = final_dir.file_name().and_then(|n| n.to_str()).ok_or_else(|| {
+            Error::output(
+                final_dir,
+                std::io::Error::new(
+                    std::io::ErrorKind::InvalidInput,
+                    "the output folder needs a UTF-8 name",
+                ),
+            )
+        })?;
+        let folder = Folder::open(parent).map_err(|e| Error::output(parent, e))?;
+        StagedDir::new_in(folder, name)
+    }
+
+    /// Starts staging the folder `name` inside the open folder `parent`
+    /// (nothing is created above it: the daemon stages inside a job folder
+    /// it holds, and a job folder removed meanwhile is not made again).
+    pub fn new_in(parent: Folder, name: &str) -> Result<StagedDir> {
+        let final_dir = parent.path().join(name);
+        if parent.exists(name) {
+            return Err(already_exists(&final_dir));
         }
         let mut last_err = None;
         for _ in 0..16 {
-            let temp = temp_sibling(final_dir)?;
-            match fs::create_dir(&temp) {
+            let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
+            let temp = format!(".{name}.tmp-{}-{n}", std::process::id());
+            let temp_path = parent.path().join(&temp);
+            match parent.create_dir(&temp, 0o777) {
                 Ok(()) => {
+                    let folder = parent
+                        .open_dir(Path::new(&temp))
+                        .map_err(|e| e.into_output_error(&temp_path))?;
                     return Ok(StagedDir {
+                        parent,
+                        folder,
                         temp,
-                        final_dir: final_dir.to_path_buf(),
+                        name: name.to_string(),
+                        temp_path,
+                        final_dir,
                         committed: false,
                     });
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    last_err = Some((temp, e))
+                    last_err = Some((temp_path, e))
                 }
-                Err(e) => return Err(Error::output(&temp, e)),
+                Err(e) => return Err(Error::output(&temp_path, e)),
             }
         }
         let (temp, e) =
-            last_err.unwrap_or_else(|| (final_dir.to_path_buf(), std::io::Error::other("no name")));
+            last_err.unwrap_or_else(|| (final_dir.clone(), std::io::Error::other("no name")));
         Err(Error::output(&temp, e))
     }
 
-    /// The temporary folder to write into.
+    /// The temporary folder's path (for messages and path-based readers).
     pub fn path(&self) -> &Path {
-        &self.temp
+        &self.temp_path
+    }
+
+    /// The temporary folder's handle: write through it.
+    pub fn folder(&self) -> &Folder {
+        &self.folder
     }
 
     /// The folder that [`StagedDir::commit`] will create.
@@ -313,12 +371,16 @@ impl StagedDir {
     /// Renames the temporary folder to the final name. Fails (and cleans up)
     /// if the final folder appeared in the meantime.
     pub fn commit(mut self) -> Result<PathBuf> {
-        // A rename onto an existing *empty* folder would succeed on Unix;
-        // check first so a folder the user just made is not replaced.
-        if fs::symlink_metadata(&self.final_dir).is_ok() {
-            return Err(already_exists(&self.final_dir));
-        }
-        fs::rename(&self.temp, &self.final_dir).map_err(|e| Error::output(&self.final_dir, e))?;
+        // A plain rename onto an existing *empty* folder would succeed on
+        // Unix; `rename_to` without replace refuses it.
+        self.parent
+            .rename_to(&self.temp, &self.parent, &self.name, false)
+            .map_err(|e| match e.kind() {
+                std::io::ErrorKind::AlreadyExists | std::io::ErrorKind::DirectoryNotEmpty => {
+                    already_exists(&self.final_dir)
+                }
+                _ => Error::output(&self.final_dir, e),
+            })?;
         self.committed = true;
         Ok(self.final_dir.clone())
     }
@@ -327,7 +389,7 @@ impl StagedDir {
 impl Drop for StagedDir {
     fn drop(&mut self) {
         if !self.committed {
-            let _ = fs::remove_dir_all(&self.temp);
+            let _ = self.parent.remove_tree(&self.temp);
         }
     }
 }
