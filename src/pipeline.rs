@@ -39,11 +39,11 @@ use crate::error::{Error, Result};
 use crate::geom::Point;
 use crate::lines::{FeatureSet, FeatureSource};
 use crate::mesh::Mesh;
+use crate::protocol::sealed::{Files, Folder};
 use crate::protocol::{
     FeatureSpec, FeatureStats, Limits, Request, ResultFile, ResultFrame, ResultLayer, ResultLocked,
     Timings as ProtocolTimings, frame_file_name,
 };
-use crate::protocol::sealed::{Files, Folder};
 use crate::raster::io::{StagedDir, encode_gif, encode_png, read_png_in, write_bytes_in};
 use crate::raster::warp::Canvas;
 use crate::raster::{LineSequence, Sprite};
@@ -382,7 +382,15 @@ pub fn load_parsed_in(
     }
     let method = request_method(request_path, req, method)?;
     let source = read_png_in(files, &req.source, limits)?;
-    input_for_source(files, request_path, req, method, source, &req.source, limits)
+    input_for_source(
+        files,
+        request_path,
+        req,
+        method,
+        source,
+        &req.source,
+        limits,
+    )
 }
 
 /// The method to run: `method` (a command-line override) or the request's,
@@ -547,7 +555,14 @@ pub fn write_tween(
     tween: &Tween,
     progress: Progress<'_>,
 ) -> Result<()> {
-    write_output(Out::Path(out_dir), &input.canvas, input.method, tween, &[], progress)
+    write_output(
+        Out::Path(out_dir),
+        &input.canvas,
+        input.method,
+        tween,
+        &[],
+        progress,
+    )
 }
 
 /// One layer's frames for [`write_output`], in the tween's frame order.
@@ -588,7 +603,9 @@ pub(crate) fn write_output(
     let staged = match out {
         Out::Path(p) => StagedDir::new(p)?,
         Out::In(parent, name) => StagedDir::new_in(
-            parent.try_clone().map_err(|e| Error::output(parent.path(), e))?,
+            parent
+                .try_clone()
+                .map_err(|e| Error::output(parent.path(), e))?,
             name,
         )?,
     };
@@ -771,7 +788,14 @@ pub fn run_request_file_limited(
             ),
         ));
     }
-    run_request_in(Files::Ambient, request, Out::Path(out_dir), method, limits, progress)
+    run_request_in(
+        Files::Ambient,
+        request,
+        Out::Path(out_dir),
+        method,
+        limits,
+        progress,
+    )
 }
 
 /// [`run_request_file_limited`] with every file the request names opened

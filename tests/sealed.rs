@@ -81,7 +81,7 @@ fn a_source_swapped_for_an_outside_symlink_in_a_loop_never_leaks_into_done() {
         })
     };
 
-    let ids: Vec<String> = (0..40).map(|i| format!("s{i:02}")).collect();
+    let ids: Vec<String> = (0..60).map(|i| format!("s{i:02}")).collect();
     let t0 = Instant::now();
     for id in &ids {
         let req = request("nearest", 2);
@@ -93,7 +93,7 @@ fn a_source_swapped_for_an_outside_symlink_in_a_loop_never_leaks_into_done() {
                 ("sprite.png".into(), inside.clone()),
             ],
         );
-        thread::sleep(Duration::from_millis(20));
+        thread::sleep(Duration::from_millis(15));
     }
     let mut ended = Vec::new();
     for id in &ids {
@@ -111,7 +111,13 @@ fn a_source_swapped_for_an_outside_symlink_in_a_loop_never_leaks_into_done() {
                 .unwrap()
                 .filter_map(|e| e.ok())
                 .map(|e| e.path())
-                .filter(|p| p.extension().is_some_and(|x| x == "png") && p.file_name().unwrap().to_string_lossy().starts_with("frame_"))
+                .filter(|p| {
+                    p.extension().is_some_and(|x| x == "png")
+                        && p.file_name()
+                            .unwrap()
+                            .to_string_lossy()
+                            .starts_with("frame_")
+                })
                 .collect();
             assert_eq!(frames.len(), 3, "{id}");
             for f in frames {
@@ -127,7 +133,10 @@ fn a_source_swapped_for_an_outside_symlink_in_a_loop_never_leaks_into_done() {
             let e = error_of(dir);
             let msg = e["message"].as_str().unwrap_or_default();
             assert_eq!(e["kind"], "bad_request", "{id}: {e}");
-            assert!(msg.contains("symlink") && msg.contains("sprite.png"), "{id}: {e}");
+            assert!(
+                msg.contains("symlink") && msg.contains("sprite.png"),
+                "{id}: {e}"
+            );
         }
     }
     println!(

@@ -333,7 +333,8 @@ pub fn prepare_in(root: &Folder, work: &Path, limits: &Limits) -> Result<Prepare
             let work_dir = match (work.parent(), work.file_name().and_then(|n| n.to_str())) {
                 (Some(parent), Some(name)) => {
                     let parent = if parent.as_os_str().is_empty() {
-                        root.try_clone().map_err(|e| Error::output(root.path(), e))?
+                        root.try_clone()
+                            .map_err(|e| Error::output(root.path(), e))?
                     } else {
                         root.open_dir(parent)
                             .map_err(|e| e.into_output_error(&root.path().join(parent)))?
@@ -458,7 +459,10 @@ mod tests {
         let src = Some("source".to_string());
         assert_eq!(kind("../outside.png"), Err(("bad_request", src.clone())));
         let abs = dir.join("outside.png");
-        assert_eq!(kind(abs.to_str().unwrap()), Err(("bad_request", src.clone())));
+        assert_eq!(
+            kind(abs.to_str().unwrap()),
+            Err(("bad_request", src.clone()))
+        );
         assert_eq!(kind("missing.png").unwrap_err().0, "bad_image");
         assert_eq!(kind("sub").unwrap_err().0, "bad_request");
         std::os::unix::fs::symlink(dir.join("outside.png"), dir.join("job/link.png")).unwrap();

@@ -186,7 +186,10 @@ pub fn temp_name(hint: &str) -> String {
 /// over the name, all through the folder's handle
 /// ([`Folder::write_atomic`]).
 pub fn write_atomic(path: &Path, bytes: &[u8], sync: bool) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
     Folder::open(dir)
         .and_then(|f| f.write_atomic(name, bytes, sync))

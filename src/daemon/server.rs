@@ -809,7 +809,13 @@ impl Shared {
         };
         let owner = serde_json::to_vec_pretty(&self.me.owner(files.clone())).unwrap_or_default();
         if let Err(e) = private.write_atomic("owner.json", &owner, true) {
-            self.fail(id, &files, &Error::output(&private_path.join("owner.json"), e), t0, "-");
+            self.fail(
+                id,
+                &files,
+                &Error::output(&private_path.join("owner.json"), e),
+                t0,
+                "-",
+            );
             return;
         }
         if let Some(bad) = files.iter().find(|n| job::is_reserved(n)) {

@@ -61,11 +61,11 @@ use std::path::Path;
 use crate::error::{Error, Result};
 use crate::geom::Point;
 use crate::lines::FeatureSource;
+use crate::protocol::sealed::Files;
 use crate::protocol::{LayerRole, Limits, Request};
 use crate::raster::Sprite;
 use crate::raster::bresenham::RasterLine;
 use crate::raster::image::{Rgba, TRANSPARENT, is_opaque};
-use crate::protocol::sealed::Files;
 use crate::raster::io::read_png_in;
 use crate::raster::warp::{Canvas, inverse_map};
 
@@ -216,7 +216,15 @@ pub fn load_layered_in(
         canvas.height,
         layers.len() + 1,
     )?;
-    let base = input_for_source(files, request_path, req, method, source, request_path, limits)?;
+    let base = input_for_source(
+        files,
+        request_path,
+        req,
+        method,
+        source,
+        request_path,
+        limits,
+    )?;
     let mut input = layered_input(layers, base)?;
     for (i, l) in req.locked.iter().enumerate() {
         let layer = l.layer.clone().ok_or_else(|| {

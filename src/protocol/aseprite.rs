@@ -925,12 +925,12 @@ fn resolve_locked(
             .map_err(image::ImageError::IoError)
             .and_then(|r| r.into_dimensions())
             .map_err(|e| {
-            Error::request(
-                job_file,
-                Some(field.clone()),
-                format!("`{}` is not a readable PNG: {e}", lock.file),
-            )
-        })?;
+                Error::request(
+                    job_file,
+                    Some(field.clone()),
+                    format!("`{}` is not a readable PNG: {e}", lock.file),
+                )
+            })?;
         if size != (w, h) {
             return Err(Error::request(
                 job_file,

@@ -24,9 +24,9 @@ use crate::error::{Error, Result};
 
 pub mod aseprite;
 mod json;
-pub mod sealed;
 mod request;
 mod result;
+pub mod sealed;
 
 pub use request::{
     Canvas, Easing, FeatureSpec, Keyframe, LayerRole, LayerSpec, LockSpec, MAX_LAYER_NAME_CHARS,

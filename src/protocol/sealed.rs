@@ -139,9 +139,7 @@ impl Folder {
 
     /// Opens `rel` beneath this folder with `flags`; see the module doc.
     fn open_beneath(&self, rel: &Path, flags: OFlags) -> Result<OwnedFd, OpenError> {
-        let refused = |why: &str| {
-            OpenError::Refused(format!("`{}` {why}", rel.display()))
-        };
+        let refused = |why: &str| OpenError::Refused(format!("`{}` {why}", rel.display()));
         if rel.as_os_str().is_empty() {
             return Err(OpenError::Refused("empty file name".into()));
         }
@@ -301,11 +299,8 @@ impl Folder {
     /// Creates the new file `name` here for writing (`O_EXCL`: never an
     /// existing file, never through a symlink).
     pub fn create_new(&self, name: &str) -> io::Result<File> {
-        let flags = OFlags::WRONLY
-            | OFlags::CREATE
-            | OFlags::EXCL
-            | OFlags::NOFOLLOW
-            | OFlags::CLOEXEC;
+        let flags =
+            OFlags::WRONLY | OFlags::CREATE | OFlags::EXCL | OFlags::NOFOLLOW | OFlags::CLOEXEC;
         rustix::fs::openat(
             &self.fd,
             Self::one_name(name)?,
@@ -515,12 +510,22 @@ mod tests {
         assert_eq!(open("a.png").unwrap(), "inside");
         assert_eq!(open("./sub/b.png").unwrap(), "sub");
         assert_eq!(open("sub/../a.png").unwrap(), "inside");
-        for bad in ["../outside.png", "sub/../../outside.png", "out.png", "inner.png", "up/outside.png"] {
+        for bad in [
+            "../outside.png",
+            "sub/../../outside.png",
+            "out.png",
+            "inner.png",
+            "up/outside.png",
+        ] {
             let e = open(bad).unwrap_err();
             assert!(e.starts_with("refused"), "{bad}: {e}");
         }
         let abs = d.join("outside.png");
-        assert!(open(abs.to_str().unwrap()).unwrap_err().contains("absolute"));
+        assert!(
+            open(abs.to_str().unwrap())
+                .unwrap_err()
+                .contains("absolute")
+        );
         assert!(open("hard.png").unwrap_err().contains("hard link"));
         assert!(open("sub").unwrap_err().contains("not a file"));
         assert_eq!(open("missing.png").unwrap_err(), "io: NotFound");

@@ -173,7 +173,10 @@ pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
             ),
         )
     })?;
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     let folder = Folder::open(dir).map_err(|e| Error::output(dir, e))?;
     write_bytes_in(&folder, name, bytes)
 }
@@ -301,15 +304,18 @@ impl StagedDir {
             .filter(|p| !p.as_os_str().is_empty())
             .unwrap_or(Path::new("."));
         fs::create_dir_all(parent).map_err(|e| Error::output(parent, e))?;
-        let name = final_dir.file_name().and_then(|n| n.to_str()).ok_or_else(|| {
-            Error::output(
-                final_dir,
-                std::io::Error::new(
-                    std::io::ErrorKind::InvalidInput,
-                    "the output folder needs a UTF-8 name",
-                ),
-            )
-        })?;
+        let name = final_dir
+            .file_name()
+            .and_then(|n| n.to_str())
+            .ok_or_else(|| {
+                Error::output(
+                    final_dir,
+                    std::io::Error::new(
+                        std::io::ErrorKind::InvalidInput,
+                        "the output folder needs a UTF-8 name",
+                    ),
+                )
+            })?;
         let folder = Folder::open(parent).map_err(|e| Error::output(parent, e))?;
         StagedDir::new_in(folder, name)
     }
