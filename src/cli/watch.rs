@@ -29,6 +29,11 @@ pub struct WatchArgs {
     /// (for tests; default 10).
     #[arg(long, hide = true)]
     pub orphan_grace: Option<f64>,
+    /// Seconds between renewals of a running job's lease (default 1); a
+    /// daemon of another machine takes a job over after 10 periods without
+    /// one (for tests; see docs/protocol.md).
+    #[arg(long, hide = true)]
+    pub lease: Option<f64>,
 }
 
 /// Runs the daemon; returns the exit code (0 after a clean stop).
@@ -50,6 +55,9 @@ pub fn run(args: WatchArgs) -> Result<i32> {
     cfg.limits = args.limits.to_limits();
     if let Some(g) = args.orphan_grace {
         cfg.orphan_grace = Duration::from_secs_f64(g.clamp(0.0, 3600.0));
+    }
+    if let Some(l) = args.lease {
+        cfg.lease_renew = Duration::from_secs_f64(l.clamp(0.01, 3600.0));
     }
     let runner = PipelineRunner { limits: cfg.limits };
     let d = Daemon::new(cfg, Arc::new(runner));

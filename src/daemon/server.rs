@@ -109,6 +109,10 @@ pub struct Config {
     /// How long a job in `cur/` without an owner record waits before it is
     /// re-queued (default [`ORPHAN_GRACE`]).
     pub orphan_grace: Duration,
+    /// How often the leases of running jobs are renewed (default
+    /// [`owner::RENEW`]); another machine's daemon takes a job over after
+    /// [`owner::LEASE_PERIODS`] periods without a renewal.
+    pub lease_renew: Duration,
 }
 
 impl Config {
@@ -123,6 +127,7 @@ impl Config {
             rescan: Duration::from_secs(2),
             limits: Limits::default(),
             orphan_grace: ORPHAN_GRACE,
+            lease_renew: owner::RENEW,
         }
     }
 }
@@ -152,7 +157,16 @@ struct Shared {
     running: Mutex<BTreeSet<String>>,
     limits: Limits,
     orphan_grace: Duration,
+    /// The private folders (`cur/<id>/.pixtween`) of the jobs this daemon
+    /// runs, whose leases the heartbeat renews, with the renewal count.
+    leases: Mutex<BTreeMap<String, (Folder, u64)>>,
+    /// Leases of other realms' jobs as last seen: the text, and when (on
+    /// this daemon's clock) it was first seen so.
+    seen: Mutex<BTreeMap<String, (String, Instant)>>,
 }
+
+/// The lease file in a job's private folder.
+const LEASE_FILE: &str = "lease";
 
 /// The folder-watch daemon.
 pub struct Daemon {
@@ -297,13 +311,15 @@ impl Daemon {
             layout: Layout::new(root),
             runner: self.runner.clone(),
             stop: self.stop.clone(),
-            me: Me::current(),
+            me: Me::with_renew(self.cfg.lease_renew.max(Duration::from_millis(10))),
             verbose: self.cfg.verbose,
             queue: Mutex::new(Queue::default()),
             wake: Condvar::new(),
             running: Mutex::new(BTreeSet::new()),
             limits: self.cfg.limits,
             orphan_grace: self.cfg.orphan_grace,
+            leases: Mutex::new(BTreeMap::new()),
+            seen: Mutex::new(BTreeMap::new()),
         });
         let jobs = self.cfg.jobs.max(1);
         let started = SystemTime::now();
@@ -336,9 +352,11 @@ impl Daemon {
         };
 
         eprintln!(
-            "pixtween watch: serving {} with {jobs} worker(s), pid {}",
+            "pixtween watch: serving {} with {jobs} worker(s), pid {} on {} (leases renewed every {} ms)",
             shared.layout.root.display(),
-            shared.me.pid
+            shared.me.pid,
+            shared.me.host,
+            shared.me.renew.as_millis()
         );
         shared.finish_stale_requeues();
         let mut orphans: BTreeMap<String, Instant> = BTreeMap::new();
@@ -455,11 +473,33 @@ impl Shared {
 
     fn heartbeat(&self, started: SystemTime, jobs: usize, stop: &AtomicBool) {
         let mut next = Instant::now() + Duration::from_secs(1);
+        let mut next_lease = Instant::now() + self.me.renew;
         while !stop.load(Ordering::SeqCst) {
-            thread::sleep(Duration::from_millis(50));
+            thread::sleep(Duration::from_millis(10).min(self.me.renew / 4));
+            if Instant::now() >= next_lease {
+                self.renew_leases();
+                next_lease = Instant::now() + self.me.renew;
+            }
             if Instant::now() >= next {
                 self.write_daemon_json(started, jobs);
                 next += Duration::from_secs(1);
+            }
+        }
+    }
+
+    /// Writes the lease of a running job (renewal `seq`).
+    fn write_lease(&self, private: &Folder, seq: u64) -> std::io::Result<()> {
+        let text = serde_json::to_vec(&self.me.lease(seq)).unwrap_or_default();
+        private.write_atomic(LEASE_FILE, &text, false)
+    }
+
+    /// Renews the lease of every job this daemon runs.
+    fn renew_leases(&self) {
+        let mut leases = lock(&self.leases);
+        for (id, (private, seq)) in leases.iter_mut() {
+            *seq += 1;
+            if let Err(e) = self.write_lease(private, *seq) {
+                eprintln!("pixtween watch: job {id}: cannot renew its lease: {e}");
             }
         }
     }
@@ -541,34 +581,87 @@ impl Shared {
         let cur = self.layout.cur();
         let listed = names(&cur);
         orphans.retain(|k, _| listed.contains(k));
+        lock(&self.seen).retain(|k, _| listed.contains(k));
         for name in listed {
             if name.starts_with('.') || lock(&self.running).contains(&name) {
                 continue;
             }
             let dir = cur.join(&name);
             match Self::read_owner(&dir) {
+                Some(o) if !self.me.same_realm(o.realm.as_deref()) => {
+                    if let Some(lease) = self.lease_expired(&name, &dir, &o) {
+                        self.take_over(&name, Some(&o.files), &lease.1, Some(&lease.0));
+                    }
+                }
                 Some(o) if owner::is_alive(&o, &self.me) => {}
                 Some(o) => {
                     self.take_over(
                         &name,
                         Some(&o.files),
                         &format!("its daemon (pid {}) is gone", o.pid),
+                        None,
                     );
                 }
                 None => {
                     let first = *orphans.entry(name.clone()).or_insert_with(Instant::now);
                     if first.elapsed() >= self.orphan_grace {
                         orphans.remove(&name);
-                        self.take_over(&name, None, "it has no owner");
+                        self.take_over(&name, None, "it has no owner", None);
                     }
                 }
             }
         }
     }
 
+    /// The lease text of `dir` (empty when there is none).
+    fn read_lease(dir: &Path) -> String {
+        fs::read_to_string(dir.join(PRIVATE_DIR).join(LEASE_FILE)).unwrap_or_default()
+    }
+
+    /// For a job owned in another realm: `Some((lease text, why))` once its
+    /// lease has not changed for [`owner::LEASE_PERIODS`] of the owner's
+    /// renew periods, as measured on this daemon's clock since it first
+    /// saw the lease so (see [`owner`]).
+    fn lease_expired(&self, name: &str, dir: &Path, o: &Owner) -> Option<(String, String)> {
+        let text = Self::read_lease(dir);
+        let renew_ms = serde_json::from_str::<owner::Lease>(&text)
+            .map(|l| l.renew_ms)
+            .ok()
+            .or(o.renew_ms)
+            .unwrap_or(owner::RENEW.as_millis() as u64)
+            .max(1);
+        let bound = Duration::from_millis(renew_ms) * owner::LEASE_PERIODS;
+        let mut seen = lock(&self.seen);
+        let now = Instant::now();
+        let entry = seen
+            .entry(name.to_string())
+            .or_insert_with(|| (text.clone(), now));
+        if entry.0 != text {
+            *entry = (text, now);
+            return None;
+        }
+        let quiet = entry.1.elapsed();
+        if quiet < bound {
+            return None;
+        }
+        seen.remove(name);
+        Some((
+            text,
+            format!(
+                "its lease expired: the daemon pid {} on {} has not renewed it for {:.1} s (bound {:.1} s)",
+                o.pid,
+                o.host.as_deref().unwrap_or("another machine"),
+                quiet.as_secs_f64(),
+                bound.as_secs_f64()
+            ),
+        ))
+    }
+
     /// Moves `cur/<name>` of a dead daemon back to `new/`, stripped of what
     /// that daemon added. The first rename makes one daemon the taker.
-    fn take_over(&self, name: &str, files: Option<&[String]>, why: &str) {
+    /// `lease`: the expired lease of another realm's owner, checked again
+    /// after the rename (a renewal since gives the job back).
+    fn take_over(&self, name: &str, files: Option<&[String]>, why: &str, lease: Option<&str>) {
         let from = self.layout.cur().join(name);
         let stage = self
             .layout
@@ -578,9 +671,16 @@ impl Shared {
             return;
         }
         // Re-check inside our staging name: a live owner gets its job back.
-        if let Some(o) = Self::read_owner(&stage)
-            && owner::is_alive(&o, &self.me)
-        {
+        let alive = match (Self::read_owner(&stage), lease) {
+            (Some(o), Some(text)) => {
+                !self.me.same_realm(o.realm.as_deref()) && Self::read_lease(&stage) != text
+            }
+            (Some(o), None) => {
+                self.me.same_realm(o.realm.as_deref()) && owner::is_alive(&o, &self.me)
+            }
+            (None, _) => false,
+        };
+        if alive {
             let _ = fs::rename(&stage, &from);
             return;
         }
@@ -628,11 +728,25 @@ impl Shared {
             if token == self.me.token || !layout::valid_id(id) {
                 continue;
             }
-            let pid: Option<u32> = token.split('-').next().and_then(|p| p.parse().ok());
-            if pid.is_some_and(|p| p != self.me.pid && owner::proc_start_time(p).is_some()) {
-                continue; // that daemon is still working on it
-            }
             let stage = self.layout.cur().join(&n);
+            let mine = owner::realm_tag(&self.me.realm);
+            if token.split('-').nth(2).is_some_and(|tag| tag != mine) {
+                // Another realm's daemon: its pid means nothing here; leave
+                // it a lease bound to finish.
+                let age = fs::symlink_metadata(&stage)
+                    .and_then(|m| m.modified())
+                    .ok()
+                    .and_then(|t| t.elapsed().ok())
+                    .unwrap_or_default();
+                if age < self.me.renew * owner::LEASE_PERIODS {
+                    continue;
+                }
+            } else {
+                let pid: Option<u32> = token.split('-').next().and_then(|p| p.parse().ok());
+                if pid.is_some_and(|p| p != self.me.pid && owner::proc_start_time(p).is_some()) {
+                    continue; // that daemon is still working on it
+                }
+            }
             remove_any(&stage.join(PRIVATE_DIR));
             remove_any(&stage.join("progress.json"));
             self.finish_requeue(&stage, id, "an earlier re-queue was interrupted");
@@ -818,6 +932,16 @@ impl Shared {
             );
             return;
         }
+        if let Err(e) = self.write_lease(&private, 0) {
+            self.fail(
+                id,
+                &files,
+                &Error::output(&private_path.join(LEASE_FILE), e),
+                t0,
+                "-",
+            );
+            return;
+        }
         if let Some(bad) = files.iter().find(|n| job::is_reserved(n)) {
             let e = Error::request(
                 &cur.join(bad),
@@ -828,8 +952,22 @@ impl Shared {
             return;
         }
         lock(&self.running).insert(id.to_string());
+        if let Ok(p) = private.try_clone() {
+            lock(&self.leases).insert(id.to_string(), (p, 0));
+        }
         let outcome = self.execute(id, &folder, &private);
+        lock(&self.leases).remove(id);
         lock(&self.running).remove(id);
+        let taken = || {
+            exists(&self.layout.new_dir().join(id))
+                || Self::read_owner(&cur).is_some_and(|o| o.token != self.me.token)
+        };
+        if !self.still_ours(&folder, &private) && taken() {
+            eprintln!(
+                "pixtween watch: job {id}: taken over by another daemon while it ran (its lease expired); this run's results are dropped"
+            );
+            return;
+        }
         let cancel = self.layout.cancel().join(id);
         match outcome {
             Err((_, method)) | Ok((_, Prepared { method, .. })) if Self::removed(&cur, &files) => {
@@ -854,6 +992,23 @@ impl Shared {
             Err((e, method)) => self.fail(id, &files, &e, t0, &method),
         }
         let _ = fs::remove_file(&cancel);
+    }
+
+    /// Does this daemon still own the job it ran in `folder`? Not when
+    /// another daemon took it over (a lease that expired while this one
+    /// stalled): then the owner record in our private folder is gone (the
+    /// taker removed it) or `cur/<id>` is another folder.
+    fn still_ours(&self, folder: &Folder, private: &Folder) -> bool {
+        let mine = private
+            .open_file(Path::new("owner.json"))
+            .ok()
+            .and_then(|f| serde_json::from_reader::<_, Owner>(std::io::BufReader::new(f)).ok())
+            .is_some_and(|o| o.token == self.me.token);
+        let here = Folder::open(folder.path()).is_ok_and(|f| f.same_as(folder))
+            && folder
+                .open_dir(Path::new(PRIVATE_DIR))
+                .is_ok_and(|p| p.same_as(private));
+        mine && here
     }
 
     /// Is the job's folder `cur/<id>` gone, or being removed by a client

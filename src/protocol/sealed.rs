@@ -428,6 +428,14 @@ impl Folder {
         }
     }
 
+    /// Is `other` a handle on the same folder (device and inode)?
+    pub fn same_as(&self, other: &Folder) -> bool {
+        match (rustix::fs::fstat(&self.fd), rustix::fs::fstat(&other.fd)) {
+            (Ok(a), Ok(b)) => (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino),
+            _ => false,
+        }
+    }
+
     /// Flushes this folder's entries to disk (after renames into it).
     pub fn sync(&self) -> io::Result<()> {
         rustix::fs::fsync(&self.fd).map_err(errno_io)
