@@ -1385,3 +1385,32 @@ fn unknown_deformation_is_a_typed_error_naming_the_field() {
         "did you mean \"deformation\"?",
     );
 }
+
+/// `cur/<id>/.pixtween/owner.json` and `lease` (issue 19: the owner names
+/// its pid realm and holds a lease; docs/protocol.md, *Owners and leases*).
+#[test]
+fn owner_and_lease_snapshot() {
+    use pixtween::daemon::owner::{Lease, Owner};
+    let owner = Owner {
+        pid: 4242,
+        token: "4242-1766052000000-1f3a9c0e".into(),
+        proc_start: Some(123_456),
+        claimed: "2026-12-18T11:20:00.000Z".into(),
+        files: vec!["job.json".into(), "sprite.png".into()],
+        host: Some("render-2".into()),
+        realm: Some("0123456789abcdef/boot-id/pid:[4026531836]".into()),
+        renew_ms: Some(1000),
+    };
+    let text = serde_json::to_string_pretty(&owner).unwrap() + "\n";
+    check_golden("owner.json", &text);
+    assert_eq!(serde_json::from_str::<Owner>(&text).unwrap(), owner);
+    let lease = Lease {
+        token: owner.token.clone(),
+        seq: 17,
+        renewed: "2026-12-18T11:20:17.003Z".into(),
+        renew_ms: 1000,
+    };
+    let text = serde_json::to_string_pretty(&lease).unwrap() + "\n";
+    check_golden("lease.json", &text);
+    assert_eq!(serde_json::from_str::<Lease>(&text).unwrap(), lease);
+}

@@ -9,9 +9,11 @@
 //!
 //! * [`layout`] — folders, ids, atomic writes, timestamps;
 //! * [`debounce`] — the pure event debouncer;
-//! * [`job`] — path checks and request preparation;
+//! * [`job`] — opening a job beneath its folder's handle and request
+//!   preparation ([`crate::protocol::sealed`]);
 //! * [`aseprite`] — Aseprite sheet jobs → `pixtween/1` requests;
-//! * [`owner`] — who runs a claimed job and whether it is alive;
+//! * [`owner`] — who runs a claimed job, its pid realm and lease, and
+//!   whether it is alive;
 //! * [`server`] — the daemon itself; [`client`] — the `submit` client.
 
 // The Aseprite converter lives with the protocol; it is registered here until

@@ -475,7 +475,7 @@ impl Shared {
         let mut next = Instant::now() + Duration::from_secs(1);
         let mut next_lease = Instant::now() + self.me.renew;
         while !stop.load(Ordering::SeqCst) {
-            thread::sleep(Duration::from_millis(10).min(self.me.renew / 4));
+            thread::sleep(Duration::from_millis(50).min(self.me.renew / 4));
             if Instant::now() >= next_lease {
                 self.renew_leases();
                 next_lease = Instant::now() + self.me.renew;
