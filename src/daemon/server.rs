@@ -37,12 +37,38 @@ use super::owner::{self, Me, Owner};
 use crate::error::{Error, ErrorKind, Result};
 use crate::pipeline::{self, Progress, ProgressReport, RunSummary};
 use crate::protocol::Limits;
+use crate::protocol::sealed::{Files, Folder};
 
 /// Runs one `pixtween/1` request into `out_dir` (which must not exist and
 /// must appear complete by one rename). The daemon uses the real pipeline;
 /// tests inject fakes.
 pub trait Runner: Send + Sync {
     fn run(&self, request: &Path, out_dir: &Path, progress: Progress<'_>) -> Result<RunSummary>;
+
+    /// Runs a claimed job whose files are all opened beneath `job.folder`
+    /// and whose output is written into `job.out_parent` as
+    /// `job.out_name` ([`crate::protocol::sealed`]). The default runs
+    /// [`Runner::run`] by path (for fakes in tests).
+    fn run_sealed(&self, job: &SealedJob<'_>, progress: Progress<'_>) -> Result<RunSummary> {
+        self.run(
+            job.request,
+            &job.out_parent.path().join(job.out_name),
+            progress,
+        )
+    }
+}
+
+/// A claimed job as [`Runner::run_sealed`] sees it.
+#[derive(Debug)]
+pub struct SealedJob<'a> {
+    /// The request file, under `folder`'s path.
+    pub request: &'a Path,
+    /// The job folder: every name the request holds is opened beneath it.
+    pub folder: &'a Folder,
+    /// The daemon's private folder inside the job, and the name of the
+    /// output folder to create in it.
+    pub out_parent: &'a Folder,
+    pub out_name: &'a str,
 }
 
 /// The engine: [`pipeline::run_request_file_limited`] within `limits`.
@@ -54,6 +80,17 @@ pub struct PipelineRunner {
 impl Runner for PipelineRunner {
     fn run(&self, request: &Path, out_dir: &Path, progress: Progress<'_>) -> Result<RunSummary> {
         pipeline::run_request_file_limited(request, out_dir, None, &self.limits, progress)
+    }
+
+    fn run_sealed(&self, job: &SealedJob<'_>, progress: Progress<'_>) -> Result<RunSummary> {
+        pipeline::run_request_in(
+            Files::Sealed(job.folder),
+            job.request,
+            pipeline::Out::In(job.out_parent, job.out_name),
+            None,
+            &self.limits,
+            progress,
+        )
     }
 }
 
@@ -72,6 +109,10 @@ pub struct Config {
     /// How long a job in `cur/` without an owner record waits before it is
     /// re-queued (default [`ORPHAN_GRACE`]).
     pub orphan_grace: Duration,
+    /// How often the leases of running jobs are renewed (default
+    /// [`owner::RENEW`]); another machine's daemon takes a job over after
+    /// [`owner::LEASE_PERIODS`] periods without a renewal.
+    pub lease_renew: Duration,
 }
 
 impl Config {
@@ -86,6 +127,7 @@ impl Config {
             rescan: Duration::from_secs(2),
             limits: Limits::default(),
             orphan_grace: ORPHAN_GRACE,
+            lease_renew: owner::RENEW,
         }
     }
 }
@@ -115,7 +157,16 @@ struct Shared {
     running: Mutex<BTreeSet<String>>,
     limits: Limits,
     orphan_grace: Duration,
+    /// The private folders (`cur/<id>/.pixtween`) of the jobs this daemon
+    /// runs, whose leases the heartbeat renews, with the renewal count.
+    leases: Mutex<BTreeMap<String, (Folder, u64)>>,
+    /// Leases of other realms' jobs as last seen: the text, and when (on
+    /// this daemon's clock) it was first seen so.
+    seen: Mutex<BTreeMap<String, (String, Instant)>>,
 }
+
+/// The lease file in a job's private folder.
+const LEASE_FILE: &str = "lease";
 
 /// The folder-watch daemon.
 pub struct Daemon {
@@ -168,24 +219,30 @@ fn names(dir: &Path) -> Vec<String> {
     v
 }
 
+/// Removes `p` (a folder with everything in it), through a handle on its
+/// parent folder: nothing is followed, neither `p` nor its parent's name.
 fn remove_any(p: &Path) {
-    match fs::symlink_metadata(p) {
-        Ok(m) if m.is_dir() => {
-            let _ = fs::remove_dir_all(p);
-        }
-        Ok(_) => {
-            let _ = fs::remove_file(p);
-        }
-        Err(_) => {}
+    let (Some(parent), Some(name)) = (p.parent(), p.file_name().and_then(|n| n.to_str())) else {
+        return;
+    };
+    if let Ok(f) = Folder::open(parent) {
+        let _ = f.remove_tree(name);
     }
 }
 
 /// Removes every top-level entry of `dir` that is not in `keep` (what the
 /// daemon added: results, progress, its private folder).
 fn strip_to(dir: &Path, keep: &[String]) {
-    for n in names(dir) {
+    if let Ok(f) = Folder::open(dir) {
+        strip_folder(&f, keep);
+    }
+}
+
+/// [`strip_to`] on an open folder.
+fn strip_folder(f: &Folder, keep: &[String]) {
+    for n in f.names().unwrap_or_default() {
         if !keep.contains(&n) {
-            remove_any(&dir.join(n));
+            let _ = f.remove_tree(&n);
         }
     }
 }
@@ -254,13 +311,15 @@ impl Daemon {
             layout: Layout::new(root),
             runner: self.runner.clone(),
             stop: self.stop.clone(),
-            me: Me::current(),
+            me: Me::with_renew(self.cfg.lease_renew.max(Duration::from_millis(10))),
             verbose: self.cfg.verbose,
             queue: Mutex::new(Queue::default()),
             wake: Condvar::new(),
             running: Mutex::new(BTreeSet::new()),
             limits: self.cfg.limits,
             orphan_grace: self.cfg.orphan_grace,
+            leases: Mutex::new(BTreeMap::new()),
+            seen: Mutex::new(BTreeMap::new()),
         });
         let jobs = self.cfg.jobs.max(1);
         let started = SystemTime::now();
@@ -293,9 +352,11 @@ impl Daemon {
         };
 
         eprintln!(
-            "pixtween watch: serving {} with {jobs} worker(s), pid {}",
+            "pixtween watch: serving {} with {jobs} worker(s), pid {} on {} (leases renewed every {} ms)",
             shared.layout.root.display(),
-            shared.me.pid
+            shared.me.pid,
+            shared.me.host,
+            shared.me.renew.as_millis()
         );
         shared.finish_stale_requeues();
         let mut orphans: BTreeMap<String, Instant> = BTreeMap::new();
@@ -412,11 +473,33 @@ impl Shared {
 
     fn heartbeat(&self, started: SystemTime, jobs: usize, stop: &AtomicBool) {
         let mut next = Instant::now() + Duration::from_secs(1);
+        let mut next_lease = Instant::now() + self.me.renew;
         while !stop.load(Ordering::SeqCst) {
-            thread::sleep(Duration::from_millis(50));
+            thread::sleep(Duration::from_millis(50).min(self.me.renew / 4));
+            if Instant::now() >= next_lease {
+                self.renew_leases();
+                next_lease = Instant::now() + self.me.renew;
+            }
             if Instant::now() >= next {
                 self.write_daemon_json(started, jobs);
                 next += Duration::from_secs(1);
+            }
+        }
+    }
+
+    /// Writes the lease of a running job (renewal `seq`).
+    fn write_lease(&self, private: &Folder, seq: u64) -> std::io::Result<()> {
+        let text = serde_json::to_vec(&self.me.lease(seq)).unwrap_or_default();
+        private.write_atomic(LEASE_FILE, &text, false)
+    }
+
+    /// Renews the lease of every job this daemon runs.
+    fn renew_leases(&self) {
+        let mut leases = lock(&self.leases);
+        for (id, (private, seq)) in leases.iter_mut() {
+            *seq += 1;
+            if let Err(e) = self.write_lease(private, *seq) {
+                eprintln!("pixtween watch: job {id}: cannot renew its lease: {e}");
             }
         }
     }
@@ -498,34 +581,87 @@ impl Shared {
         let cur = self.layout.cur();
         let listed = names(&cur);
         orphans.retain(|k, _| listed.contains(k));
+        lock(&self.seen).retain(|k, _| listed.contains(k));
         for name in listed {
             if name.starts_with('.') || lock(&self.running).contains(&name) {
                 continue;
             }
             let dir = cur.join(&name);
             match Self::read_owner(&dir) {
+                Some(o) if !self.me.same_realm(o.realm.as_deref()) => {
+                    if let Some(lease) = self.lease_expired(&name, &dir, &o) {
+                        self.take_over(&name, Some(&o.files), &lease.1, Some(&lease.0));
+                    }
+                }
                 Some(o) if owner::is_alive(&o, &self.me) => {}
                 Some(o) => {
                     self.take_over(
                         &name,
                         Some(&o.files),
                         &format!("its daemon (pid {}) is gone", o.pid),
+                        None,
                     );
                 }
                 None => {
                     let first = *orphans.entry(name.clone()).or_insert_with(Instant::now);
                     if first.elapsed() >= self.orphan_grace {
                         orphans.remove(&name);
-                        self.take_over(&name, None, "it has no owner");
+                        self.take_over(&name, None, "it has no owner", None);
                     }
                 }
             }
         }
     }
 
+    /// The lease text of `dir` (empty when there is none).
+    fn read_lease(dir: &Path) -> String {
+        fs::read_to_string(dir.join(PRIVATE_DIR).join(LEASE_FILE)).unwrap_or_default()
+    }
+
+    /// For a job owned in another realm: `Some((lease text, why))` once its
+    /// lease has not changed for [`owner::LEASE_PERIODS`] of the owner's
+    /// renew periods, as measured on this daemon's clock since it first
+    /// saw the lease so (see [`owner`]).
+    fn lease_expired(&self, name: &str, dir: &Path, o: &Owner) -> Option<(String, String)> {
+        let text = Self::read_lease(dir);
+        let renew_ms = serde_json::from_str::<owner::Lease>(&text)
+            .map(|l| l.renew_ms)
+            .ok()
+            .or(o.renew_ms)
+            .unwrap_or(owner::RENEW.as_millis() as u64)
+            .max(1);
+        let bound = Duration::from_millis(renew_ms) * owner::LEASE_PERIODS;
+        let mut seen = lock(&self.seen);
+        let now = Instant::now();
+        let entry = seen
+            .entry(name.to_string())
+            .or_insert_with(|| (text.clone(), now));
+        if entry.0 != text {
+            *entry = (text, now);
+            return None;
+        }
+        let quiet = entry.1.elapsed();
+        if quiet < bound {
+            return None;
+        }
+        seen.remove(name);
+        Some((
+            text,
+            format!(
+                "its lease expired: the daemon pid {} on {} has not renewed it for {:.1} s (bound {:.1} s)",
+                o.pid,
+                o.host.as_deref().unwrap_or("another machine"),
+                quiet.as_secs_f64(),
+                bound.as_secs_f64()
+            ),
+        ))
+    }
+
     /// Moves `cur/<name>` of a dead daemon back to `new/`, stripped of what
     /// that daemon added. The first rename makes one daemon the taker.
-    fn take_over(&self, name: &str, files: Option<&[String]>, why: &str) {
+    /// `lease`: the expired lease of another realm's owner, checked again
+    /// after the rename (a renewal since gives the job back).
+    fn take_over(&self, name: &str, files: Option<&[String]>, why: &str, lease: Option<&str>) {
         let from = self.layout.cur().join(name);
         let stage = self
             .layout
@@ -535,9 +671,16 @@ impl Shared {
             return;
         }
         // Re-check inside our staging name: a live owner gets its job back.
-        if let Some(o) = Self::read_owner(&stage)
-            && owner::is_alive(&o, &self.me)
-        {
+        let alive = match (Self::read_owner(&stage), lease) {
+            (Some(o), Some(text)) => {
+                !self.me.same_realm(o.realm.as_deref()) && Self::read_lease(&stage) != text
+            }
+            (Some(o), None) => {
+                self.me.same_realm(o.realm.as_deref()) && owner::is_alive(&o, &self.me)
+            }
+            (None, _) => false,
+        };
+        if alive {
             let _ = fs::rename(&stage, &from);
             return;
         }
@@ -585,11 +728,25 @@ impl Shared {
             if token == self.me.token || !layout::valid_id(id) {
                 continue;
             }
-            let pid: Option<u32> = token.split('-').next().and_then(|p| p.parse().ok());
-            if pid.is_some_and(|p| p != self.me.pid && owner::proc_start_time(p).is_some()) {
-                continue; // that daemon is still working on it
-            }
             let stage = self.layout.cur().join(&n);
+            let mine = owner::realm_tag(&self.me.realm);
+            if token.split('-').nth(2).is_some_and(|tag| tag != mine) {
+                // Another realm's daemon: its pid means nothing here; leave
+                // it a lease bound to finish.
+                let age = fs::symlink_metadata(&stage)
+                    .and_then(|m| m.modified())
+                    .ok()
+                    .and_then(|t| t.elapsed().ok())
+                    .unwrap_or_default();
+                if age < self.me.renew * owner::LEASE_PERIODS {
+                    continue;
+                }
+            } else {
+                let pid: Option<u32> = token.split('-').next().and_then(|p| p.parse().ok());
+                if pid.is_some_and(|p| p != self.me.pid && owner::proc_start_time(p).is_some()) {
+                    continue; // that daemon is still working on it
+                }
+            }
             remove_any(&stage.join(PRIVATE_DIR));
             remove_any(&stage.join("progress.json"));
             self.finish_requeue(&stage, id, "an earlier re-queue was interrupted");
@@ -724,11 +881,10 @@ impl Shared {
         }
         let t0 = Instant::now();
         self.vlog(format_args!("{id}: claimed"));
-        // From here on cur/<id> is ours. Check what was claimed, not before.
-        let is_dir = fs::symlink_metadata(&cur)
-            .map(|m| m.is_dir())
-            .unwrap_or(false);
-        if !is_dir {
+        // From here on cur/<id> is ours. Check what was claimed, not before:
+        // it is opened once (a symlink is not followed) and everything of
+        // the job goes through this handle.
+        let Ok(folder) = Folder::open(&cur) else {
             self.refuse(
                 &cur,
                 id,
@@ -739,8 +895,8 @@ impl Shared {
                 ),
             );
             return;
-        }
-        let files = names(&cur);
+        };
+        let files = folder.names().unwrap_or_default();
         if files.iter().any(|n| n == PRIVATE_DIR || n == "error.json") {
             let e = Error::request(
                 &cur,
@@ -750,14 +906,40 @@ impl Shared {
             self.refuse(&cur, id, &e);
             return;
         }
-        let private = cur.join(PRIVATE_DIR);
-        if let Err(e) = fs::create_dir(&private) {
-            self.fail(id, &files, &Error::output(&private, e), t0, "-");
+        let private_path = cur.join(PRIVATE_DIR);
+        let private = match folder
+            .create_dir(PRIVATE_DIR, 0o700)
+            .map_err(|e| Error::output(&private_path, e))
+            .and_then(|()| {
+                folder
+                    .open_dir(Path::new(PRIVATE_DIR))
+                    .map_err(|e| e.into_output_error(&private_path))
+            }) {
+            Ok(p) => p,
+            Err(e) => {
+                self.fail(id, &files, &e, t0, "-");
+                return;
+            }
+        };
+        let owner = serde_json::to_vec_pretty(&self.me.owner(files.clone())).unwrap_or_default();
+        if let Err(e) = private.write_atomic("owner.json", &owner, true) {
+            self.fail(
+                id,
+                &files,
+                &Error::output(&private_path.join("owner.json"), e),
+                t0,
+                "-",
+            );
             return;
         }
-        let owner = serde_json::to_value(self.me.owner(files.clone())).unwrap_or(Value::Null);
-        if let Err(e) = layout::write_json(&private.join("owner.json"), &owner, true) {
-            self.fail(id, &files, &e, t0, "-");
+        if let Err(e) = self.write_lease(&private, 0) {
+            self.fail(
+                id,
+                &files,
+                &Error::output(&private_path.join(LEASE_FILE), e),
+                t0,
+                "-",
+            );
             return;
         }
         if let Some(bad) = files.iter().find(|n| job::is_reserved(n)) {
@@ -770,14 +952,28 @@ impl Shared {
             return;
         }
         lock(&self.running).insert(id.to_string());
-        let outcome = self.execute(id, &cur);
+        if let Ok(p) = private.try_clone() {
+            lock(&self.leases).insert(id.to_string(), (p, 0));
+        }
+        let outcome = self.execute(id, &folder, &private);
+        lock(&self.leases).remove(id);
         lock(&self.running).remove(id);
+        let taken = || {
+            exists(&self.layout.new_dir().join(id))
+                || Self::read_owner(&cur).is_some_and(|o| o.token != self.me.token)
+        };
+        if !self.still_ours(&folder, &private) && taken() {
+            eprintln!(
+                "pixtween watch: job {id}: taken over by another daemon while it ran (its lease expired); this run's results are dropped"
+            );
+            return;
+        }
         let cancel = self.layout.cancel().join(id);
         match outcome {
             Err((_, method)) | Ok((_, Prepared { method, .. })) if Self::removed(&cur, &files) => {
                 Self::log_removed(id, &method);
             }
-            Ok((summary, prep)) => match self.publish(id, &cur, &prep, &files) {
+            Ok((summary, prep)) => match self.publish(id, &folder, &private, &prep, &files) {
                 Ok(()) => eprintln!(
                     "pixtween watch: job {id}: done frames={} method={} {} ms",
                     summary.frames,
@@ -796,6 +992,23 @@ impl Shared {
             Err((e, method)) => self.fail(id, &files, &e, t0, &method),
         }
         let _ = fs::remove_file(&cancel);
+    }
+
+    /// Does this daemon still own the job it ran in `folder`? Not when
+    /// another daemon took it over (a lease that expired while this one
+    /// stalled): then the owner record in our private folder is gone (the
+    /// taker removed it) or `cur/<id>` is another folder.
+    fn still_ours(&self, folder: &Folder, private: &Folder) -> bool {
+        let mine = private
+            .open_file(Path::new("owner.json"))
+            .ok()
+            .and_then(|f| serde_json::from_reader::<_, Owner>(std::io::BufReader::new(f)).ok())
+            .is_some_and(|o| o.token == self.me.token);
+        let here = Folder::open(folder.path()).is_ok_and(|f| f.same_as(folder))
+            && folder
+                .open_dir(Path::new(PRIVATE_DIR))
+                .is_ok_and(|p| p.same_as(private));
+        mine && here
     }
 
     /// Is the job's folder `cur/<id>` gone, or being removed by a client
@@ -829,10 +1042,12 @@ impl Shared {
         );
     }
 
-    fn write_progress(&self, cur: &Path, stage: &str, done: usize, total: usize) {
+    fn write_progress(&self, folder: &Folder, stage: &str, done: usize, total: usize) {
         let v = json!({"state": "running", "stage": stage, "frames_done": done, "frames_total": total,
                        "updated": layout::rfc3339(SystemTime::now())});
-        if let Err(e) = layout::write_json(&cur.join("progress.json"), &v, false) {
+        let mut text = serde_json::to_vec_pretty(&v).unwrap_or_default();
+        text.push(b'\n');
+        if let Err(e) = folder.write_atomic("progress.json", &text, false) {
             self.vlog(format_args!("progress: {e}"));
         }
     }
@@ -841,10 +1056,12 @@ impl Shared {
     fn execute(
         &self,
         id: &str,
-        cur: &Path,
+        folder: &Folder,
+        private_dir: &Folder,
     ) -> std::result::Result<(RunSummary, Prepared), (Error, String)> {
         let cancel = self.layout.cancel().join(id);
-        self.write_progress(cur, "prepare", 0, 0);
+        let cur = folder.path();
+        self.write_progress(folder, "prepare", 0, 0);
         if exists(&cancel) {
             return Err((Error::Cancelled, "-".into()));
         }
@@ -853,7 +1070,7 @@ impl Shared {
         }
         let private = cur.join(PRIVATE_DIR);
         let prep = match catch_unwind(AssertUnwindSafe(|| {
-            job::prepare_limited(cur, &private.join("work"), &self.limits)
+            job::prepare_in(folder, &Path::new(PRIVATE_DIR).join("work"), &self.limits)
         })) {
             Ok(Ok(p)) => p,
             Ok(Err(e)) => return Err((e, "-".into())),
@@ -875,15 +1092,18 @@ impl Shared {
             };
             if due {
                 *l = Some((Instant::now(), r.stage));
-                self.write_progress(cur, r.stage, r.frames_done, r.frames_total);
+                self.write_progress(folder, r.stage, r.frames_done, r.frames_total);
             }
             // A job folder removed while it runs: stop (the daemon reports it).
             !(self.stop.load(Ordering::SeqCst) || exists(&cancel) || !exists(&private))
         };
-        let out = private.join("out");
-        let res = catch_unwind(AssertUnwindSafe(|| {
-            self.runner.run(&prep.request, &out, &progress)
-        }));
+        let job = SealedJob {
+            request: &prep.request,
+            folder,
+            out_parent: private_dir,
+            out_name: "out",
+        };
+        let res = catch_unwind(AssertUnwindSafe(|| self.runner.run_sealed(&job, &progress)));
         match res {
             Ok(Ok(s)) => Ok((s, prep)),
             Ok(Err(e)) => Err((e, prep.method)),
@@ -894,14 +1114,22 @@ impl Shared {
         }
     }
 
-    /// Moves the results next to the job's files and renames the folder
-    /// into `done/`.
-    fn publish(&self, id: &str, cur: &Path, prep: &Prepared, files: &[String]) -> Result<()> {
-        // A job folder emptied while it ran (the engine re-creates its
-        // output folder) must not be published as done.
+    /// Moves the results next to the job's files (through the handles of
+    /// the job folder and its private folder) and renames the folder into
+    /// `done/`.
+    fn publish(
+        &self,
+        id: &str,
+        folder: &Folder,
+        private_dir: &Folder,
+        prep: &Prepared,
+        files: &[String],
+    ) -> Result<()> {
+        let cur = folder.path();
+        // A job folder emptied while it ran must not be published as done.
         let missing: Vec<&str> = files
             .iter()
-            .filter(|n| !exists(&cur.join(n)))
+            .filter(|n| !folder.exists(n))
             .map(String::as_str)
             .collect();
         if !missing.is_empty() {
@@ -910,26 +1138,31 @@ impl Shared {
                 missing.join(", ")
             )));
         }
-        let out = cur.join(PRIVATE_DIR).join("out");
-        let rd = fs::read_dir(&out)
+        let out = private_dir
+            .open_dir(Path::new("out"))
             .map_err(|e| Error::Internal(format!("the engine wrote no output folder: {e}")))?;
-        for entry in rd {
-            let entry = entry.map_err(|e| Error::output(&out, e))?;
-            let target = cur.join(entry.file_name());
-            if exists(&target) {
+        for name in out.names().map_err(|e| Error::output(out.path(), e))? {
+            let target = cur.join(&name);
+            if folder.exists(&name) {
                 return Err(Error::request(
                     &target,
                     None,
                     "the job folder holds a file with the name of a result; rename it",
                 ));
             }
-            fs::rename(entry.path(), &target).map_err(|e| Error::output(&target, e))?;
+            out.rename_to(&name, folder, &name, false)
+                .map_err(|e| Error::output(&target, e))?;
         }
         if let Some(sidecar) = &prep.sidecar {
-            layout::write_json(&cur.join(job::SIDECAR_FILE), sidecar, true)?;
+            let mut text = serde_json::to_vec_pretty(sidecar)
+                .map_err(|e| Error::Internal(format!("json: {e}")))?;
+            text.push(b'\n');
+            folder
+                .write_atomic(job::SIDECAR_FILE, &text, true)
+                .map_err(|e| Error::output(&cur.join(job::SIDECAR_FILE), e))?;
         }
-        remove_any(&cur.join(PRIVATE_DIR));
-        remove_any(&cur.join("progress.json"));
+        let _ = folder.remove_tree(PRIVATE_DIR);
+        let _ = folder.remove_tree("progress.json");
         // done/ unusable is the machine's fault (kind `io`); the OS error's
         // kind is kept so that a transient cause still says retry.
         let unpublishable = |e: std::io::Error| {

@@ -26,10 +26,11 @@ pub mod aseprite;
 mod json;
 mod request;
 mod result;
+pub mod sealed;
 
 pub use request::{
     Canvas, Easing, FeatureSpec, Keyframe, LayerRole, LayerSpec, LockSpec, MAX_LAYER_NAME_CHARS,
-    Method, REQUEST_FORMAT, Request, Weights, parse_request, parse_request_str,
+    Method, REQUEST_FORMAT, Request, Weights, parse_request, parse_request_in, parse_request_str,
 };
 pub use result::{
     FeatureStats, RESULT_FORMAT, ResultFile, ResultFrame, ResultLayer, ResultLocked, Timings,
