@@ -16,6 +16,12 @@
 //!   jaggy metric `E_qj` counts them (eq. 4, Figure 8:
 //!   [`crate::optimize::metrics::jaggy::nonmonotonic_triplets`]).
 //! - [`flicker`]: outline pixels that blink for one frame.
+//! - [`shimmer`]: pixels of any colour that blink for one frame (issue
+//!   15): the whole-sprite counterpart of [`flicker`], compared on the
+//!   RGBA value (every fully transparent pixel counts as one value).
+//!   [`per_inbetween`] and [`shimmer_rate`] turn both counts into the
+//!   issue's units: per in-between frame, and for shimmer also per 100
+//!   opaque pixels of the source, so sprites of every size weigh alike.
 //! - [`dark_blocks`]: 2×2 blocks of outline pixels (a line grown two
 //!   pixels thick); compared with the source's own.
 //! - [`size_error`]: for the scale motions (issue 17), how far the last
@@ -153,6 +159,52 @@ pub fn flicker(frames: &[Sprite], is_dark: impl Fn(Rgba) -> bool) -> usize {
         .sum()
 }
 
+/// Whole-sprite shimmer over a sequence: pixels whose RGBA value differs
+/// from both neighbouring frames while those two agree (a one-frame blink
+/// of any colour), summed over every inner frame. Fully transparent pixels
+/// all count as one value, whatever their RGB.
+pub fn shimmer(frames: &[Sprite]) -> usize {
+    let value = |c: Rgba| {
+        if is_opaque(c) {
+            c
+        } else {
+            crate::raster::TRANSPARENT
+        }
+    };
+    frames
+        .windows(3)
+        .map(|w| {
+            let (a, b, c) = (w[0].pixels(), w[1].pixels(), w[2].pixels());
+            (0..a.len().min(b.len()).min(c.len()))
+                .filter(|&i| {
+                    let (x, y, z) = (value(a[i]), value(b[i]), value(c[i]));
+                    x == z && y != x
+                })
+                .count()
+        })
+        .sum()
+}
+
+/// A count over a sequence of `frames` frames per in-between frame (the
+/// `frames − 2` frames that have both neighbours); 0 for fewer than 3.
+pub fn per_inbetween(count: usize, frames: usize) -> f64 {
+    if frames < 3 {
+        0.0
+    } else {
+        count as f64 / (frames - 2) as f64
+    }
+}
+
+/// [`shimmer`] in the issue's unit: blinks per in-between frame per 100
+/// opaque pixels of the source; 0 for a transparent source.
+pub fn shimmer_rate(blinks: usize, frames: usize, source_opaque: usize) -> f64 {
+    if source_opaque == 0 {
+        0.0
+    } else {
+        per_inbetween(blinks, frames) * 100.0 / source_opaque as f64
+    }
+}
+
 /// Which colours count as outline when counting artefacts: the source's
 /// feature colours.
 #[derive(Clone, Debug, PartialEq)]
@@ -245,6 +297,11 @@ pub struct SequenceCounts {
     /// For a scale motion: [`size_error`] of the last frame (set by the
     /// caller, which knows the target).
     pub size_error: Option<f64>,
+    /// One-frame blinks of any pixel's value over the whole sequence
+    /// ([`shimmer`]), the number of frames, and the source's opaque pixels.
+    pub shimmer: usize,
+    pub frames: usize,
+    pub source_opaque: usize,
 }
 
 impl SequenceCounts {
@@ -264,6 +321,17 @@ impl SequenceCounts {
 
     pub fn total_jaggies(&self) -> usize {
         self.jaggies.iter().sum()
+    }
+
+    /// Outline flicker per in-between frame ([`per_inbetween`]).
+    pub fn flicker_per_frame(&self) -> f64 {
+        per_inbetween(self.flicker, self.frames)
+    }
+
+    /// Whole-sprite shimmer per in-between frame per 100 opaque source
+    /// pixels ([`shimmer_rate`]).
+    pub fn shimmer_per_frame(&self) -> f64 {
+        shimmer_rate(self.shimmer, self.frames, self.source_opaque)
     }
 
     /// The most 2×2 outline blocks in one frame beyond the source's.
@@ -297,6 +365,9 @@ pub fn count_sequence(
         source_blocks: dark_blocks(source, dark),
         blocks: Vec::with_capacity(frames.len()),
         size_error: None,
+        shimmer: shimmer(frames),
+        frames: frames.len(),
+        source_opaque: source.pixels().iter().filter(|c| is_opaque(**c)).count(),
     };
     for f in frames {
         out.extra_components
@@ -532,6 +603,7 @@ pub fn available_methods() -> (Vec<Method>, Vec<Method>) {
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used)]
 mod tests {
     use super::*;
 
@@ -566,5 +638,54 @@ mod tests {
         assert_eq!(flicker(&[a.clone(), b.clone(), a.clone()], dark), 2);
         assert_eq!(flicker(&[a.clone(), a.clone(), b.clone()], dark), 0);
         assert_eq!(flicker(&[a], dark), 0);
+    }
+
+    #[test]
+    fn shimmer_counts_one_frame_blinks_of_any_colour() {
+        let a = img(&["#o.", "oo#"]);
+        // Frame b: an interior pixel changes colour (o → #), an outline
+        // pixel becomes transparent, a transparent pixel changes its RGB
+        // only (not a blink).
+        let mut b = a.clone();
+        b.set(Pixel::new(1, 1), K);
+        b.set(Pixel::new(2, 1), crate::raster::TRANSPARENT);
+        b.set(Pixel::new(2, 0), [9, 9, 9, 0]);
+        assert_eq!(shimmer(&[a.clone(), b.clone(), a.clone()]), 2);
+        // Outline flicker sees only the outline pixel changing state at
+        // (2, 1) and the interior pixel turning dark at (1, 1).
+        assert_eq!(flicker(&[a.clone(), b.clone(), a.clone()], dark), 2);
+        // A change that stays is no blink; neither is a ramp a → b → c.
+        assert_eq!(shimmer(&[a.clone(), b.clone(), b.clone()]), 0);
+        let mut c = b.clone();
+        c.set(Pixel::new(1, 1), [1, 2, 3, 255]);
+        assert_eq!(shimmer(&[a.clone(), b.clone(), c]), 0);
+        // Two blinks in five frames: frames 1 and 3 differ from 0, 2, 4.
+        assert_eq!(
+            shimmer(&[a.clone(), b.clone(), a.clone(), b.clone(), a.clone()]),
+            6
+        );
+        assert_eq!(shimmer(&[a.clone(), b]), 0);
+    }
+
+    #[test]
+    fn shimmer_rate_is_per_inbetween_frame_per_100_opaque_pixels() {
+        // 6 blinks over 5 frames (3 in-betweens) of a 4-pixel sprite:
+        // 2 per frame, 50 per 100 pixels.
+        assert_eq!(per_inbetween(6, 5), 2.0);
+        assert_eq!(shimmer_rate(6, 5, 4), 50.0);
+        assert_eq!(shimmer_rate(6, 2, 4), 0.0);
+        assert_eq!(shimmer_rate(6, 5, 0), 0.0);
+        let a = img(&["#o.", "oo#"]);
+        let mut b = a.clone();
+        b.set(Pixel::new(0, 1), K);
+        let outline = Outline {
+            threshold: None,
+            colours: vec![K],
+        };
+        let c = count_sequence(&a, &[a.clone(), b.clone(), a.clone(), a.clone()], &outline)
+            .expect("counts");
+        assert_eq!((c.shimmer, c.frames, c.source_opaque), (1, 4, 5));
+        assert_eq!(c.shimmer_per_frame(), 10.0);
+        assert_eq!(c.flicker_per_frame(), 0.5);
     }
 }

@@ -8,7 +8,8 @@
 //! checkerboard (so transparency shows), and under each row a line of text
 //! with the line-artefact counts of [`crate::quality`]: extra outline
 //! components over the source summed over the frames (broken outlines) and
-//! the worst frame, staircase L corners, jaggies and flicker, and whether
+//! the worst frame, staircase L corners, jaggies, flicker and whole-sprite
+//! shimmer (per in-between frame per 100 opaque source pixels), and whether
 //! the palette stayed the source's. Frames the request locks (issue 7:
 //! fixed by hand, written as given) are run as locked by every method and
 //! drawn with an orange frame around their cell, explained by a legend
@@ -640,13 +641,14 @@ pub struct Row {
 pub fn row_caption(row: &Row) -> String {
     let c = &row.counts;
     format!(
-        "{}: broken {} (worst {})  L {}  jaggies {}  flicker {}  palette {}",
+        "{}: broken {} (worst {})  L {}  jaggies {}  flicker {}  shimmer {:.2}  palette {}",
         row.label,
         c.broken(),
         c.worst_broken(),
         c.total_l_corners(),
         c.total_jaggies(),
         c.flicker,
+        c.shimmer_per_frame(),
         if c.palette_ok { "ok" } else { "NEW COLOURS" }
     )
 }

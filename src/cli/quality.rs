@@ -171,12 +171,13 @@ fn cell(c: &SequenceCounts) -> String {
         None => String::new(),
     };
     format!(
-        "{} ({}) / {} / {} / {}{scale}{}",
+        "{} ({}) / {} / {} / {} / {:.2}{scale}{}",
         c.broken(),
         c.worst_broken(),
         c.total_l_corners(),
         c.total_jaggies(),
         c.flicker,
+        c.shimmer_per_frame(),
         if c.palette_ok { "" } else { " **palette!**" }
     )
 }
@@ -189,7 +190,7 @@ pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult
     let scaled = motion.scale().is_some();
     let _ = writeln!(
         s,
-        "| method | sprites with a broken outline | broken Σ | worst frame | L corners Σ | jaggies Σ | flicker Σ | palette ok | errors |{}",
+        "| method | sprites with a broken outline | broken Σ | worst frame | L corners Σ | jaggies Σ | flicker Σ | palette ok | errors | flicker / in-between (mean) | shimmer / in-between / 100 px (mean) |{}",
         if scaled {
             " sprites with extra 2×2 blocks | extra 2×2 blocks, worst frame Σ | size error max (px) | sprites over 1.5 px |"
         } else {
@@ -198,13 +199,14 @@ pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult
     );
     let _ = writeln!(
         s,
-        "|---|---|---|---|---|---|---|---|---|{}",
+        "|---|---|---|---|---|---|---|---|---|---|---|{}",
         if scaled { "---|---|---|---|" } else { "" }
     );
     for (k, m) in methods.iter().enumerate() {
         let (mut sprites_broken, mut broken, mut worst, mut l, mut j, mut f) = (0, 0, 0, 0, 0, 0);
-        let (mut ok, mut n, mut errors) = (0, 0, 0);
+        let (mut ok, mut n, mut errors) = (0, 0u32, 0);
         let (mut blocky, mut blocks, mut size_max, mut size_over) = (0, 0, 0.0f64, 0);
+        let (mut flicker_rate, mut shimmer_rate) = (0.0, 0.0);
         for r in results {
             match r.per_method.get(k).map(|(_, c)| c) {
                 Some(Ok(c)) => {
@@ -215,6 +217,8 @@ pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult
                     l += c.total_l_corners();
                     j += c.total_jaggies();
                     f += c.flicker;
+                    flicker_rate += c.flicker_per_frame();
+                    shimmer_rate += c.shimmer_per_frame();
                     ok += usize::from(c.palette_ok);
                     blocky += usize::from(c.worst_extra_blocks() > 0);
                     blocks += c.worst_extra_blocks();
@@ -231,14 +235,16 @@ pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult
         } else {
             String::new()
         };
+        let mean = |x: f64| if n == 0 { 0.0 } else { x / f64::from(n) };
+        let (fr, sr) = (mean(flicker_rate), mean(shimmer_rate));
         let _ = writeln!(
             s,
-            "| {m} | {sprites_broken} of {n} | {broken} | {worst} | {l} | {j} | {f} | {ok} of {n} | {errors} |{extra}"
+            "| {m} | {sprites_broken} of {n} | {broken} | {worst} | {l} | {j} | {f} | {ok} of {n} | {errors} | {fr:.2} | {sr:.2} |{extra}"
         );
     }
     let _ = writeln!(
         s,
-        "\nPer sprite: broken Σ (worst frame) / L corners Σ / jaggies Σ / flicker{}; the source's own L corners and jaggies per frame in brackets after the name.\n",
+        "\nPer sprite: broken Σ (worst frame) / L corners Σ / jaggies Σ / flicker Σ / shimmer per in-between frame per 100 opaque source pixels{}; the source's own L corners and jaggies per frame in brackets after the name.\n",
         if scaled {
             " / extra 2×2 blocks in the worst frame / size error of the last frame"
         } else {
@@ -294,7 +300,7 @@ pub fn report_with(dir: &Path, frames: u32, angle_deg: f64, bar: &Bar) -> Result
     let _ = writeln!(s, "# pixtween quality report\n");
     let _ = writeln!(
         s,
-        "{} sprites from `{}`; {angle_deg}° in {frames} frames (rest pose at frame 0, linear). Anchors: the opaque pixels nearest the silhouette's centroid, top and bottom. Outline = the source's feature colours (automatic threshold). Counted over all frames: broken = outline components beyond the source's; L corners = staircase corner pixels; jaggies = non-monotonic span triplets of the lines extracted from each frame (eq. 4); flicker = outline pixels that differ from both neighbouring frames while those agree.",
+        "{} sprites from `{}`; {angle_deg}° in {frames} frames (rest pose at frame 0, linear). Anchors: the opaque pixels nearest the silhouette's centroid, top and bottom. Outline = the source's feature colours (automatic threshold). Counted over all frames: broken = outline components beyond the source's; L corners = staircase corner pixels; jaggies = non-monotonic span triplets of the lines extracted from each frame (eq. 4); flicker = outline pixels that differ from both neighbouring frames while those agree; shimmer = pixels of any colour (RGBA value) that do so, per in-between frame per 100 opaque pixels of the source. The per-in-between means are taken per sprite, then averaged over the sprites.",
         files.len(),
         dir.display()
     );
