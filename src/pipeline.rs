@@ -325,11 +325,12 @@ pub struct RunSummary {
 }
 
 /// Methods this build can run.
-pub const IMPLEMENTED_METHODS: [Method; 5] = [
+pub const IMPLEMENTED_METHODS: [Method; 6] = [
     Method::Nearest,
     Method::Bresenham,
     Method::Downsample,
     Method::Rotsprite,
+    Method::Cleanedge,
     Method::Optimized,
 ];
 

@@ -328,6 +328,12 @@ impl SequenceCounts {
         per_inbetween(self.flicker, self.frames)
     }
 
+    /// Outline flicker per in-between frame per 100 opaque source pixels
+    /// (the scale the table uses for both).
+    pub fn flicker_rate(&self) -> f64 {
+        shimmer_rate(self.flicker, self.frames, self.source_opaque)
+    }
+
     /// Whole-sprite shimmer per in-between frame per 100 opaque source
     /// pixels ([`shimmer_rate`]).
     pub fn shimmer_per_frame(&self) -> f64 {
@@ -584,11 +590,13 @@ pub fn scale_input(sprite: &Sprite, sx: f64, sy: f64, frames: u32, method: Metho
 }
 
 /// The methods of a comparison, in the order of the paper's discussion:
-/// what editors do, the classic peer, the paper's initial sequence, the
+/// what editors do, the classic peers (RotSprite, and cleanEdge, what game
+/// engines ship), the paper's initial sequence, the
 /// user study's down-sampling, and the paper's method.
-pub const COMPARED_METHODS: [Method; 5] = [
+pub const COMPARED_METHODS: [Method; 6] = [
     Method::Nearest,
     Method::Rotsprite,
+    Method::Cleanedge,
     Method::Bresenham,
     Method::Downsample,
     Method::Optimized,

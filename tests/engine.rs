@@ -22,10 +22,11 @@ use tweens::{first_difference, turned, with_keys};
 /// is not here: it thins every line to one pixel without staircase "L"
 /// corners, so a source drawn with L corners is not reproduced at rest; its
 /// own exactness tests are in `tests/peers.rs`.
-const METHODS: [Method; 4] = [
+const METHODS: [Method; 5] = [
     Method::Nearest,
     Method::Bresenham,
     Method::Rotsprite,
+    Method::Cleanedge,
     Method::Optimized,
 ];
 

@@ -190,7 +190,7 @@ pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult
     let scaled = motion.scale().is_some();
     let _ = writeln!(
         s,
-        "| method | sprites with a broken outline | broken Σ | worst frame | L corners Σ | jaggies Σ | flicker Σ | palette ok | errors | flicker / in-between (mean) | shimmer / in-between / 100 px (mean) |{}",
+        "| method | sprites with a broken outline | broken Σ | worst frame | L corners Σ | jaggies Σ | flicker Σ | palette ok | errors | flicker / in-between (mean) | flicker / in-between / 100 px (mean) | shimmer / in-between / 100 px (mean) |{}",
         if scaled {
             " sprites with extra 2×2 blocks | extra 2×2 blocks, worst frame Σ | size error max (px) | sprites over 1.5 px |"
         } else {
@@ -199,14 +199,14 @@ pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult
     );
     let _ = writeln!(
         s,
-        "|---|---|---|---|---|---|---|---|---|---|---|{}",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|{}",
         if scaled { "---|---|---|---|" } else { "" }
     );
     for (k, m) in methods.iter().enumerate() {
         let (mut sprites_broken, mut broken, mut worst, mut l, mut j, mut f) = (0, 0, 0, 0, 0, 0);
         let (mut ok, mut n, mut errors) = (0, 0u32, 0);
         let (mut blocky, mut blocks, mut size_max, mut size_over) = (0, 0, 0.0f64, 0);
-        let (mut flicker_rate, mut shimmer_rate) = (0.0, 0.0);
+        let (mut flicker_per, mut flicker_rate, mut shimmer_rate) = (0.0, 0.0, 0.0);
         for r in results {
             match r.per_method.get(k).map(|(_, c)| c) {
                 Some(Ok(c)) => {
@@ -217,7 +217,8 @@ pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult
                     l += c.total_l_corners();
                     j += c.total_jaggies();
                     f += c.flicker;
-                    flicker_rate += c.flicker_per_frame();
+                    flicker_per += c.flicker_per_frame();
+                    flicker_rate += c.flicker_rate();
                     shimmer_rate += c.shimmer_per_frame();
                     ok += usize::from(c.palette_ok);
                     blocky += usize::from(c.worst_extra_blocks() > 0);
@@ -236,10 +237,10 @@ pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult
             String::new()
         };
         let mean = |x: f64| if n == 0 { 0.0 } else { x / f64::from(n) };
-        let (fr, sr) = (mean(flicker_rate), mean(shimmer_rate));
+        let (fp, fr, sr) = (mean(flicker_per), mean(flicker_rate), mean(shimmer_rate));
         let _ = writeln!(
             s,
-            "| {m} | {sprites_broken} of {n} | {broken} | {worst} | {l} | {j} | {f} | {ok} of {n} | {errors} | {fr:.2} | {sr:.2} |{extra}"
+            "| {m} | {sprites_broken} of {n} | {broken} | {worst} | {l} | {j} | {f} | {ok} of {n} | {errors} | {fp:.2} | {fr:.2} | {sr:.2} |{extra}"
         );
     }
     let _ = writeln!(

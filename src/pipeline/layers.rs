@@ -277,9 +277,10 @@ fn resolve(image: &Sprite, layer: &Sprite) -> Result<Sprite> {
         .ok_or_else(|| Error::Internal("frame size".into()))
 }
 
-/// For each pixel of a RotSprite frame of `source`, the source pixel it
-/// shows: of the pixels within the 5×5 block around the mapped point that
-/// have the colour RotSprite chose, the nearest to the point (ties: first
+/// For each pixel of a RotSprite or cleanEdge frame of `source`, the source
+/// pixel it shows: of the pixels within the 5×5 block around the mapped
+/// point that have the colour the method chose (both copy a pixel from
+/// that block), the nearest to the point (ties: first
 /// in row-major order); `None` for transparent pixels.
 fn attribute(image: &Sprite, map: &[Option<Point>], source: &Sprite) -> Vec<Option<usize>> {
     image
@@ -411,7 +412,7 @@ fn tween_layers_guided(
     progress: Progress<'_>,
 ) -> Result<LayeredTween> {
     let base = &input.base;
-    if base.method == Method::Rotsprite {
+    if matches!(base.method, Method::Rotsprite | Method::Cleanedge) {
         let t = tween_guided(base, guides, progress)?;
         let mut frames: Vec<Vec<Sprite>> = vec![Vec::new(); input.layers.len()];
         for (f, shape) in t.frames.iter().zip(&t.shapes) {

@@ -6,7 +6,7 @@
 //! 2. [`motion`]: the deformed mesh of every frame (ARAP keyframes and
 //!    interpolation), then [`match_locked`]: the lines of the frames fixed
 //!    by hand, matched to the source's;
-//! 3. [`rasterize`]: every frame (`nearest`, `rotsprite`) or every frame's
+//! 3. [`rasterize`]: every frame (`nearest`, `rotsprite`, `cleanedge`) or every frame's
 //!    lines (`bresenham`, `optimized`, `downsample`);
 //! 4. [`optimize`]: the feature-aware optimization of the lines
 //!    (`optimized` only);
@@ -30,6 +30,7 @@ use crate::mesh::{Bary, Mesh, MeshParams};
 use crate::raster::bresenham::{
     RasterLine, collapse_folds, polyline_path_indices, rasterize_lines,
 };
+use crate::raster::cleanedge::cleanedge;
 use crate::raster::downsample::downsample_lines;
 use crate::raster::nearest::nearest;
 use crate::raster::rotsprite::rotsprite;
@@ -284,7 +285,7 @@ pub(super) fn match_locked(
 
 /// What a frame is made of, from stage 3 on.
 pub(super) enum Rasterized {
-    /// `nearest`, `rotsprite`: whole frames, every pixel sampled.
+    /// `nearest`, `rotsprite`, `cleanedge`: whole frames, every pixel sampled.
     Frames(Vec<Sprite>),
     /// `bresenham` (and `optimized` before stage 4): the Bresenham lines.
     Lines(LineSequence),
@@ -328,6 +329,11 @@ pub(super) fn rasterize(
         Method::Rotsprite => Rasterized::Frames(
             maps.iter()
                 .map(|map| rotsprite(&input.source, map, &input.canvas))
+                .collect(),
+        ),
+        Method::Cleanedge => Rasterized::Frames(
+            maps.iter()
+                .map(|map| cleanedge(&input.source, map, &input.canvas))
                 .collect(),
         ),
         Method::Bresenham | Method::Optimized => {

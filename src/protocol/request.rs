@@ -40,16 +40,20 @@ pub enum Method {
     Downsample,
     /// RotSprite-style upscale–rotate–downscale.
     Rotsprite,
+    /// torcado's cleanEdge shader: each sample point takes the colour of
+    /// the side of the edge (45° or 2:1) it lies on.
+    Cleanedge,
 }
 
 impl Method {
     /// Every method, in the order of the documentation.
-    pub const ALL: [Method; 5] = [
+    pub const ALL: [Method; 6] = [
         Method::Nearest,
         Method::Bresenham,
         Method::Optimized,
         Method::Downsample,
         Method::Rotsprite,
+        Method::Cleanedge,
     ];
 
     /// The name used in JSON and on the command line.
@@ -60,6 +64,7 @@ impl Method {
             Method::Optimized => "optimized",
             Method::Downsample => "downsample",
             Method::Rotsprite => "rotsprite",
+            Method::Cleanedge => "cleanedge",
         }
     }
 
