@@ -44,16 +44,23 @@
 //!   fill's sample there was taken on the *initial* outline, where the
 //!   nearest non-line source pixel may lie on either side, so each such
 //!   pixel takes the colour of the nearest pixel on its own side of the
-//!   optimized lines. A locked frame is filled with its initial lines
+//!   optimized lines. When every frame is filled, the fill's one-frame
+//!   colour blinks are held still ([`steady::steady_blinks`], issue 15): a
+//!   fill pixel that shows colour `A`, then `B` for one frame, then `A`
+//!   again keeps `A` where its sample point is within 0.99 source pixels
+//!   of an `A` pixel and `A` is on its side of the lines; keyframes and
+//!   locked frames are left as they are. A locked frame is filled with its initial lines
 //!   (nothing to settle); its image is replaced by the artist's afterwards.
 
 pub mod attach;
 pub mod sample;
 pub mod settle;
+pub mod steady;
 
 pub use attach::{Attachment, attachments, draw_attachments};
 pub use sample::{draw_lines, fill_without_lines};
 pub use settle::settle_vacated;
+pub use steady::{Steady, SteadyFrame, steady_blinks};
 
 use crate::geom::{Pixel, Point};
 use crate::lines::FeatureSet;

@@ -23,7 +23,7 @@ use super::{
 };
 use crate::arap::{Affine, AffinePath, Deformation, Deformer, Interpolator};
 use crate::error::{Error, Result};
-use crate::fill::{Attachment, Fill, FrameFill, attachments};
+use crate::fill::{Attachment, Fill, FrameFill, Steady, SteadyFrame, attachments, steady_blinks};
 use crate::geom::{Pixel, Point};
 use crate::lines::FeatureSet;
 use crate::mesh::{Bary, Mesh, MeshParams};
@@ -411,7 +411,8 @@ pub(super) struct Filled {
 
 /// Stage 5: the colours between the lines of every frame, by
 /// [`Fill::frame`] (the one call of the fill stage; module doc of
-/// [`crate::fill`]). Frames of `nearest` and `rotsprite` are already
+/// [`crate::fill`]), and with `optimized` the fill's one-frame blinks held
+/// still, frame by frame in order ([`steady_blinks`]). Frames of `nearest` and `rotsprite` are already
 /// coloured and pass through. A locked frame of `optimized` is filled with
 /// its initial lines: its image is replaced by the caller, and this way
 /// it only holds source colours (a layered run decodes them).
@@ -468,20 +469,41 @@ pub(super) fn fill(
             lines,
             initial,
             trace,
-        } => Filled {
-            images: (lines.frames.iter().enumerate())
-                .map(|(n, f)| {
+        } => {
+            let drawn = |n: usize| {
+                let first = initial.frames.get(n);
+                match (fixed.get(n), first) {
+                    (Some(Some(_)), Some(first)) => first,
+                    _ => &lines.frames[n],
+                }
+            };
+            let mut images: Vec<Sprite> = (0..lines.frames.len())
+                .map(|n| {
                     let first = initial.frames.get(n);
-                    let drawn = match (fixed.get(n), first) {
-                        (Some(Some(_)), Some(first)) => first,
-                        _ => f,
-                    };
-                    frame(n, &drawn.lines, first.map(|s| s.lines.as_slice()))
+                    frame(n, &drawn(n).lines, first.map(|s| s.lines.as_slice()))
                 })
-                .collect(),
-            lines: Some(lines),
-            trace: Some(trace),
-        },
+                .collect();
+            let info: Vec<SteadyFrame<'_>> = (0..lines.frames.len())
+                .map(|n| SteadyFrame {
+                    map: maps.get(n).map_or(&[], |m| m.as_slice()),
+                    lines: &drawn(n).lines,
+                    free: !motion.shapes.get(n).is_none_or(|s| s.1)
+                        && !matches!(fixed.get(n), Some(Some(_))),
+                })
+                .collect();
+            steady_blinks(
+                &mut images,
+                &info,
+                &input.source,
+                &prepared.features,
+                &Steady::default(),
+            );
+            Filled {
+                images,
+                lines: Some(lines),
+                trace: Some(trace),
+            }
+        }
     }
 }
 
