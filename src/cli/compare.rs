@@ -2,8 +2,8 @@
 //! tween by every method, side by side (issue 3, item 6; the paper's
 //! Figure 15 comparison and Figure 16 ablation).
 //!
-//! One row per method (nearest, rotsprite, bresenham, downsample,
-//! optimized; a method this build lacks is skipped and said so), one column
+//! One row per method (nearest, rotsprite, cleanedge, bresenham,
+//! downsample, optimized; a method this build lacks is skipped and said so), one column
 //! per frame, every frame scaled up by an integer factor over a light
 //! checkerboard (so transparency shows), and under each row a line of text
 //! with the line-artefact counts of [`crate::quality`]: extra outline
