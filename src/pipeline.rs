@@ -189,7 +189,7 @@ pub fn no_progress(_: &ProgressReport) -> bool {
 
 /// Runs a validated tween.
 pub fn tween(input: &TweenInput, progress: Progress<'_>) -> Result<Tween> {
-    tween_guided(input, &[], progress)
+    tween_guided(input, &[], progress, None)
 }
 
 /// Runs a validated tween with some frames fixed by hand ([`locked`]):
@@ -211,7 +211,7 @@ pub fn tween_locked(
             layer: None,
         })
         .collect();
-    let mut t = tween_guided(input, &guides, progress)?;
+    let mut t = tween_guided(input, &guides, progress, None)?;
     for l in locks {
         if let Some(f) = t.frames.iter_mut().find(|f| f.frame == l.frame) {
             f.image = l.image.clone();
@@ -280,6 +280,7 @@ pub(crate) fn tween_guided(
     input: &TweenInput,
     guides: &[Guide<'_>],
     progress: Progress<'_>,
+    colours: Option<&Sprite>,
 ) -> Result<Tween> {
     let t_total = Instant::now();
     let mut timings = Timings::default();
@@ -307,7 +308,14 @@ pub(crate) fn tween_guided(
     let maps = stages::inverse_maps(&prepared.mesh, &motion, input);
     let rasterized = stages::rasterize(input, &prepared, &motion, &maps, &report)?;
     let rasterized = stages::optimize(input, &prepared, rasterized, &fixed, &report, &mut timings)?;
-    let filled = stages::fill(input, &prepared, &motion, &maps, rasterized, &fixed);
+    let filled = stages::fill(
+        input,
+        &prepared,
+        (&motion, &maps),
+        rasterized,
+        &fixed,
+        colours,
+    );
     timings.raster = stages::ms(t);
     timings.total = stages::ms(t_total);
     Ok(stages::assemble(

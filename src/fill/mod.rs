@@ -60,7 +60,7 @@ pub mod steady;
 pub use attach::{Attachment, attachments, draw_attachments};
 pub use sample::{draw_lines, fill_without_lines};
 pub use settle::settle_vacated;
-pub use steady::{Steady, SteadyFrame, steady_blinks};
+pub use steady::{Steady, SteadyFrame, same_colour, steady_blinks};
 
 use crate::geom::{Pixel, Point};
 use crate::lines::FeatureSet;

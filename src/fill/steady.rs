@@ -88,21 +88,22 @@ pub struct SteadyFrame<'a> {
     pub free: bool,
 }
 
-fn norm(c: Rgba) -> Rgba {
+/// The key of a frame's own colours: every fully transparent pixel is
+/// [`TRANSPARENT`].
+pub fn same_colour(c: Rgba) -> Rgba {
     if is_opaque(c) { c } else { TRANSPARENT }
 }
 
-/// True when `colour` is plausible at source point `p` (module doc, rule
-/// 3): a non-line source pixel of that colour has its centre within
-/// `tolerance` of `p`.
+/// True when `colour` (a colour as `key` gives it) is plausible at source
+/// point `p` (module doc, rule 3): a non-line source pixel whose key is
+/// that colour has its centre within `tolerance` of `p`.
 pub fn plausible(
     source: &Sprite,
     features: &FeatureSet,
-    p: Option<Point>,
-    colour: Rgba,
+    (p, colour): (Option<Point>, Rgba),
     tolerance: f64,
+    key: &dyn Fn(Rgba) -> Rgba,
 ) -> bool {
-    let colour = norm(colour);
     let Some(p) = p else {
         return colour == TRANSPARENT;
     };
@@ -112,7 +113,7 @@ pub fn plausible(
     for dy in -reach..=reach {
         for dx in -reach..=reach {
             let q = c.offset(dx, dy);
-            if features.is_feature(q) || norm(source.get(q)) != colour {
+            if features.is_feature(q) || key(source.get(q)) != colour {
                 continue;
             }
             if (q.center() - p).length_squared() <= t2 {
@@ -139,13 +140,16 @@ fn line_mask(width: u32, height: u32, lines: &[RasterLine]) -> Vec<bool> {
 
 /// Holds the one-frame blinks of the fill still (module doc). `frames`
 /// and `info` are in frame order and of the same length; every frame has
-/// the same size.
+/// the same size. Colours are compared as `key` maps them (the frame's own
+/// colour, normalised, for [`same_colour`]; a layered run tweens a sprite
+/// of provenance colours and compares the colours they stand for), and a
+/// held pixel takes frame `n − 1`'s value as it is.
 pub fn steady_blinks(
     frames: &mut [Sprite],
     info: &[SteadyFrame<'_>],
-    source: &Sprite,
-    features: &FeatureSet,
+    (source, features): (&Sprite, &FeatureSet),
     settings: &Steady,
+    key: &dyn Fn(Rgba) -> Rgba,
 ) {
     let n_frames = frames.len().min(info.len());
     if n_frames < 3 {
@@ -166,8 +170,8 @@ pub fn steady_blinks(
         let mut changes: Vec<(Pixel, Rgba)> = Vec::new();
         for p in cur.positions() {
             let Some(i) = cur.index(p) else { continue };
-            let a = norm(prev.pixels()[i]);
-            if a != norm(next.pixels()[i]) || a == norm(cur.pixels()[i]) {
+            let a = key(prev.pixels()[i]);
+            if a != key(next.pixels()[i]) || a == key(cur.pixels()[i]) {
                 continue;
             }
             if masks[n - 1][i] || masks[n][i] || masks[n + 1][i] {
@@ -177,14 +181,14 @@ pub fn steady_blinks(
             // pixel (4-connected steps never cross an 8-connected line).
             let beside = [(1, 0), (0, 1), (-1, 0), (0, -1)].iter().any(|&(dx, dy)| {
                 cur.index(p.offset(dx, dy))
-                    .is_some_and(|j| !masks[n][j] && norm(cur.pixels()[j]) == a)
+                    .is_some_and(|j| !masks[n][j] && key(cur.pixels()[j]) == a)
             });
             if !beside {
                 continue;
             }
             let sample = info[n].map.get(i).copied().flatten();
-            if plausible(source, features, sample, a, settings.tolerance) {
-                changes.push((p, a));
+            if plausible(source, features, (sample, a), settings.tolerance, key) {
+                changes.push((p, prev.pixels()[i]));
             }
         }
         // Rule 4: a pixel keeps its blink colour `B` when no other pixel
@@ -202,10 +206,10 @@ pub fn steady_blinks(
         let accepted: Vec<(Pixel, Rgba)> = changes
             .into_iter()
             .filter(|(p, _)| {
-                let b = norm(cur.get(*p));
+                let b = key(cur.get(*p));
                 p.neighbours8().into_iter().any(|q| {
                     cur.index(q)
-                        .is_some_and(|j| !changing[j] && !masks[n][j] && norm(cur.pixels()[j]) == b)
+                        .is_some_and(|j| !changing[j] && !masks[n][j] && key(cur.pixels()[j]) == b)
                 })
             })
             .collect();
@@ -249,7 +253,7 @@ mod tests {
 
     fn run(frames: &mut [Sprite], info: &[SteadyFrame<'_>]) {
         let (s, f) = source();
-        steady_blinks(frames, info, &s, &f, &Steady::default());
+        steady_blinks(frames, info, (&s, &f), &Steady::default(), &same_colour);
     }
 
     /// The A|B edge one pixel to the left in frame 1 only.
@@ -339,25 +343,43 @@ mod tests {
             ],
         );
         assert_eq!(frames[1], row(&[A, B, B, B]));
-        assert!(plausible(&s, &f, Some(Point::new(2.0, 0.0)), B, 0.99));
-        assert!(!plausible(&s, &f, Some(Point::new(2.0, 0.0)), A, 0.99));
-        assert!(plausible(&s, &f, Some(Point::new(2.0, 0.0)), A, 1.0));
-        assert!(plausible(&s, &f, None, TRANSPARENT, 0.99));
-        assert!(!plausible(&s, &f, None, A, 0.99));
-        // Beyond the sprite is transparent.
         assert!(plausible(
             &s,
             &f,
-            Some(Point::new(3.4, 0.0)),
-            TRANSPARENT,
-            0.99
+            (Some(Point::new(2.0, 0.0)), B),
+            0.99,
+            &same_colour
         ));
         assert!(!plausible(
             &s,
             &f,
-            Some(Point::new(2.4, 0.0)),
-            TRANSPARENT,
-            0.99
+            (Some(Point::new(2.0, 0.0)), A),
+            0.99,
+            &same_colour
+        ));
+        assert!(plausible(
+            &s,
+            &f,
+            (Some(Point::new(2.0, 0.0)), A),
+            1.0,
+            &same_colour
+        ));
+        assert!(plausible(&s, &f, (None, TRANSPARENT), 0.99, &same_colour));
+        assert!(!plausible(&s, &f, (None, A), 0.99, &same_colour));
+        // Beyond the sprite is transparent.
+        assert!(plausible(
+            &s,
+            &f,
+            (Some(Point::new(3.4, 0.0)), TRANSPARENT),
+            0.99,
+            &same_colour
+        ));
+        assert!(!plausible(
+            &s,
+            &f,
+            (Some(Point::new(2.4, 0.0)), TRANSPARENT),
+            0.99,
+            &same_colour
         ));
     }
 

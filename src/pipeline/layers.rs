@@ -231,7 +231,7 @@ fn encode(i: usize) -> Option<Rgba> {
 }
 
 /// The source pixel index a provenance colour names.
-fn decode(c: Rgba) -> Option<usize> {
+pub(super) fn decode(c: Rgba) -> Option<usize> {
     is_opaque(c).then(|| {
         usize::from(c[0])
             | usize::from(c[1]) << 8
@@ -413,7 +413,7 @@ fn tween_layers_guided(
 ) -> Result<LayeredTween> {
     let base = &input.base;
     if matches!(base.method, Method::Rotsprite | Method::Cleanedge) {
-        let t = tween_guided(base, guides, progress)?;
+        let t = tween_guided(base, guides, progress, None)?;
         let mut frames: Vec<Vec<Sprite>> = vec![Vec::new(); input.layers.len()];
         for (f, shape) in t.frames.iter().zip(&t.shapes) {
             let map = inverse_map(&t.mesh, shape, &base.canvas);
@@ -439,7 +439,7 @@ fn tween_layers_guided(
     let mut prov = base.clone();
     prov.source = provenance_sprite(&base.source)?;
     prov.features = FeatureSource::Mask(mask);
-    let mut t = tween_guided(&prov, guides, progress)?;
+    let mut t = tween_guided(&prov, guides, progress, Some(&base.source))?;
     t.features.threshold = threshold;
     let frames = input
         .layers

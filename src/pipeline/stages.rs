@@ -23,7 +23,9 @@ use super::{
 };
 use crate::arap::{Affine, AffinePath, Deformation, Deformer, Interpolator};
 use crate::error::{Error, Result};
-use crate::fill::{Attachment, Fill, FrameFill, Steady, SteadyFrame, attachments, steady_blinks};
+use crate::fill::{
+    Attachment, Fill, FrameFill, Steady, SteadyFrame, attachments, same_colour, steady_blinks,
+};
 use crate::geom::{Pixel, Point};
 use crate::lines::FeatureSet;
 use crate::mesh::{Bary, Mesh, MeshParams};
@@ -416,13 +418,17 @@ pub(super) struct Filled {
 /// coloured and pass through. A locked frame of `optimized` is filled with
 /// its initial lines: its image is replaced by the caller, and this way
 /// it only holds source colours (a layered run decodes them).
+///
+/// `colours`: when the tween runs on a layered run's provenance sprite
+/// ([`super::layers`]), the composite whose colours the provenance colours
+/// stand for, so that the blinks are judged on the colours shown.
 pub(super) fn fill(
     input: &TweenInput,
     prepared: &Prepared,
-    motion: &Motion,
-    maps: &[Vec<Option<Point>>],
+    (motion, maps): (&Motion, &[Vec<Option<Point>>]),
     rasterized: Rasterized,
     fixed: &[Option<FrameLines>],
+    colours: Option<&Sprite>,
 ) -> Filled {
     let fill = Fill {
         source: &input.source,
@@ -491,12 +497,18 @@ pub(super) fn fill(
                         && !matches!(fixed.get(n), Some(Some(_))),
                 })
                 .collect();
+            let shown = |c: crate::raster::Rgba| match colours {
+                None => same_colour(c),
+                Some(real) => super::layers::decode(c)
+                    .and_then(|i| real.pixels().get(i).copied())
+                    .map_or(crate::raster::TRANSPARENT, same_colour),
+            };
             steady_blinks(
                 &mut images,
                 &info,
-                &input.source,
-                &prepared.features,
+                (&input.source, &prepared.features),
                 &Steady::default(),
+                &shown,
             );
             Filled {
                 images,
