@@ -636,7 +636,7 @@ fn unknown_method_and_easing() {
         )),
         BR,
         Some("method"),
-        "expected one of nearest, bresenham, optimized, downsample, rotsprite, found string \"smooth\"",
+        "expected one of nearest, bresenham, optimized, downsample, rotsprite, cleanedge, found string \"smooth\"",
     );
     expect_err(
         parse(&with_keyframes(
