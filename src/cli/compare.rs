@@ -2,13 +2,14 @@
 //! tween by every method, side by side (issue 3, item 6; the paper's
 //! Figure 15 comparison and Figure 16 ablation).
 //!
-//! One row per method (nearest, rotsprite, bresenham, downsample,
-//! optimized; a method this build lacks is skipped and said so), one column
+//! One row per method (nearest, rotsprite, cleanedge, bresenham,
+//! downsample, optimized; a method this build lacks is skipped and said so), one column
 //! per frame, every frame scaled up by an integer factor over a light
 //! checkerboard (so transparency shows), and under each row a line of text
 //! with the line-artefact counts of [`crate::quality`]: extra outline
 //! components over the source summed over the frames (broken outlines) and
-//! the worst frame, staircase L corners, jaggies and flicker, and whether
+//! the worst frame, staircase L corners, jaggies, flicker and whole-sprite
+//! shimmer (per in-between frame per 100 opaque source pixels), and whether
 //! the palette stayed the source's. Frames the request locks (issue 7:
 //! fixed by hand, written as given) are run as locked by every method and
 //! drawn with an orange frame around their cell, explained by a legend
@@ -640,13 +641,14 @@ pub struct Row {
 pub fn row_caption(row: &Row) -> String {
     let c = &row.counts;
     format!(
-        "{}: broken {} (worst {})  L {}  jaggies {}  flicker {}  palette {}",
+        "{}: broken {} (worst {})  L {}  jaggies {}  flicker {}  shimmer {:.2}  palette {}",
         row.label,
         c.broken(),
         c.worst_broken(),
         c.total_l_corners(),
         c.total_jaggies(),
         c.flicker,
+        c.shimmer_per_frame(),
         if c.palette_ok { "ok" } else { "NEW COLOURS" }
     )
 }

@@ -251,7 +251,7 @@ fn encode(i: usize) -> Option<Rgba> {
 }
 
 /// The source pixel index a provenance colour names.
-fn decode(c: Rgba) -> Option<usize> {
+pub(super) fn decode(c: Rgba) -> Option<usize> {
     is_opaque(c).then(|| {
         usize::from(c[0])
             | usize::from(c[1]) << 8
@@ -297,9 +297,10 @@ fn resolve(image: &Sprite, layer: &Sprite) -> Result<Sprite> {
         .ok_or_else(|| Error::Internal("frame size".into()))
 }
 
-/// For each pixel of a RotSprite frame of `source`, the source pixel it
-/// shows: of the pixels within the 5×5 block around the mapped point that
-/// have the colour RotSprite chose, the nearest to the point (ties: first
+/// For each pixel of a RotSprite or cleanEdge frame of `source`, the source
+/// pixel it shows: of the pixels within the 5×5 block around the mapped
+/// point that have the colour the method chose (both copy a pixel from
+/// that block), the nearest to the point (ties: first
 /// in row-major order); `None` for transparent pixels.
 fn attribute(image: &Sprite, map: &[Option<Point>], source: &Sprite) -> Vec<Option<usize>> {
     image
@@ -431,8 +432,8 @@ fn tween_layers_guided(
     progress: Progress<'_>,
 ) -> Result<LayeredTween> {
     let base = &input.base;
-    if base.method == Method::Rotsprite {
-        let t = tween_guided(base, guides, progress)?;
+    if matches!(base.method, Method::Rotsprite | Method::Cleanedge) {
+        let t = tween_guided(base, guides, progress, None)?;
         let mut frames: Vec<Vec<Sprite>> = vec![Vec::new(); input.layers.len()];
         for (f, shape) in t.frames.iter().zip(&t.shapes) {
             let map = inverse_map(&t.mesh, shape, &base.canvas);
@@ -458,7 +459,7 @@ fn tween_layers_guided(
     let mut prov = base.clone();
     prov.source = provenance_sprite(&base.source)?;
     prov.features = FeatureSource::Mask(mask);
-    let mut t = tween_guided(&prov, guides, progress)?;
+    let mut t = tween_guided(&prov, guides, progress, Some(&base.source))?;
     t.features.threshold = threshold;
     let frames = input
         .layers

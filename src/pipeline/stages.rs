@@ -6,7 +6,7 @@
 //! 2. [`motion`]: the deformed mesh of every frame (ARAP keyframes and
 //!    interpolation), then [`match_locked`]: the lines of the frames fixed
 //!    by hand, matched to the source's;
-//! 3. [`rasterize`]: every frame (`nearest`, `rotsprite`) or every frame's
+//! 3. [`rasterize`]: every frame (`nearest`, `rotsprite`, `cleanedge`) or every frame's
 //!    lines (`bresenham`, `optimized`, `downsample`);
 //! 4. [`optimize`]: the feature-aware optimization of the lines
 //!    (`optimized` only);
@@ -23,13 +23,16 @@ use super::{
 };
 use crate::arap::{Affine, AffinePath, Deformation, Deformer, Interpolator};
 use crate::error::{Error, Result};
-use crate::fill::{Attachment, Fill, FrameFill, attachments};
+use crate::fill::{
+    Attachment, Fill, FrameFill, Steady, SteadyFrame, attachments, same_colour, steady_blinks,
+};
 use crate::geom::{Pixel, Point};
 use crate::lines::FeatureSet;
 use crate::mesh::{Bary, Mesh, MeshParams};
 use crate::raster::bresenham::{
     RasterLine, collapse_folds, polyline_path_indices, rasterize_lines,
 };
+use crate::raster::cleanedge::cleanedge;
 use crate::raster::downsample::downsample_lines;
 use crate::raster::nearest::nearest;
 use crate::raster::rotsprite::rotsprite;
@@ -284,7 +287,7 @@ pub(super) fn match_locked(
 
 /// What a frame is made of, from stage 3 on.
 pub(super) enum Rasterized {
-    /// `nearest`, `rotsprite`: whole frames, every pixel sampled.
+    /// `nearest`, `rotsprite`, `cleanedge`: whole frames, every pixel sampled.
     Frames(Vec<Sprite>),
     /// `bresenham` (and `optimized` before stage 4): the Bresenham lines.
     Lines(LineSequence),
@@ -328,6 +331,11 @@ pub(super) fn rasterize(
         Method::Rotsprite => Rasterized::Frames(
             maps.iter()
                 .map(|map| rotsprite(&input.source, map, &input.canvas))
+                .collect(),
+        ),
+        Method::Cleanedge => Rasterized::Frames(
+            maps.iter()
+                .map(|map| cleanedge(&input.source, map, &input.canvas))
                 .collect(),
         ),
         Method::Bresenham | Method::Optimized => {
@@ -406,17 +414,22 @@ pub(super) struct Filled {
 
 /// Stage 5: the colours between the lines of every frame, by
 /// [`Fill::frame`] (the one call of the fill stage; module doc of
-/// [`crate::fill`]). Frames of `nearest` and `rotsprite` are already
+/// [`crate::fill`]), and with `optimized` the fill's one-frame blinks held
+/// still, frame by frame in order ([`steady_blinks`]). Frames of `nearest` and `rotsprite` are already
 /// coloured and pass through. A locked frame of `optimized` is filled with
 /// its initial lines: its image is replaced by the caller, and this way
 /// it only holds source colours (a layered run decodes them).
+///
+/// `colours`: when the tween runs on a layered run's provenance sprite
+/// ([`super::layers`]), the composite whose colours the provenance colours
+/// stand for, so that the blinks are judged on the colours shown.
 pub(super) fn fill(
     input: &TweenInput,
     prepared: &Prepared,
-    motion: &Motion,
-    maps: &[Vec<Option<Point>>],
+    (motion, maps): (&Motion, &[Vec<Option<Point>>]),
     rasterized: Rasterized,
     fixed: &[Option<FrameLines>],
+    colours: Option<&Sprite>,
 ) -> Filled {
     let fill = Fill {
         source: &input.source,
@@ -463,20 +476,47 @@ pub(super) fn fill(
             lines,
             initial,
             trace,
-        } => Filled {
-            images: (lines.frames.iter().enumerate())
-                .map(|(n, f)| {
+        } => {
+            let drawn = |n: usize| {
+                let first = initial.frames.get(n);
+                match (fixed.get(n), first) {
+                    (Some(Some(_)), Some(first)) => first,
+                    _ => &lines.frames[n],
+                }
+            };
+            let mut images: Vec<Sprite> = (0..lines.frames.len())
+                .map(|n| {
                     let first = initial.frames.get(n);
-                    let drawn = match (fixed.get(n), first) {
-                        (Some(Some(_)), Some(first)) => first,
-                        _ => f,
-                    };
-                    frame(n, &drawn.lines, first.map(|s| s.lines.as_slice()))
+                    frame(n, &drawn(n).lines, first.map(|s| s.lines.as_slice()))
                 })
-                .collect(),
-            lines: Some(lines),
-            trace: Some(trace),
-        },
+                .collect();
+            let info: Vec<SteadyFrame<'_>> = (0..lines.frames.len())
+                .map(|n| SteadyFrame {
+                    map: maps.get(n).map_or(&[], |m| m.as_slice()),
+                    lines: &drawn(n).lines,
+                    free: !motion.shapes.get(n).is_none_or(|s| s.1)
+                        && !matches!(fixed.get(n), Some(Some(_))),
+                })
+                .collect();
+            let shown = |c: crate::raster::Rgba| match colours {
+                None => same_colour(c),
+                Some(real) => super::layers::decode(c)
+                    .and_then(|i| real.pixels().get(i).copied())
+                    .map_or(crate::raster::TRANSPARENT, same_colour),
+            };
+            steady_blinks(
+                &mut images,
+                &info,
+                (&input.source, &prepared.features),
+                &Steady::default(),
+                &shown,
+            );
+            Filled {
+                images,
+                lines: Some(lines),
+                trace: Some(trace),
+            }
+        }
     }
 }
 
