@@ -37,6 +37,8 @@ use crate::pipeline::{KeyPose, Method, TweenInput};
 use crate::raster::warp::Canvas;
 use crate::raster::{Rgba, Sprite, is_opaque};
 
+pub mod selout;
+
 fn dark_mask(img: &Sprite, is_dark: &impl Fn(Rgba) -> bool) -> Vec<bool> {
     img.pixels()
         .iter()

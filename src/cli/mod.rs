@@ -24,6 +24,7 @@ mod inspect;
 pub mod package;
 pub mod progress;
 pub mod quality;
+pub mod selout;
 pub mod submit;
 mod tween;
 pub mod watch;

@@ -48,6 +48,13 @@ pub struct QualityArgs {
     /// Also write the report to this Markdown file.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Also measure the coloured-line versions of every sprite (issue 16:
+    /// sel-out recolourings; [`super::selout`]).
+    #[arg(long)]
+    pub selout: bool,
+    /// With `--selout`: write every measured version's source PNG here.
+    #[arg(long, requires = "selout")]
+    pub selout_png: Option<PathBuf>,
 }
 
 /// The two motions of the report.
@@ -351,7 +358,19 @@ pub fn run(args: &QualityArgs) -> Result<i32> {
         ));
     }
     let bar = Bar::stderr();
-    let text = report_with(&args.dir, args.frames, args.angle, &bar)?;
+    let mut text = report_with(&args.dir, args.frames, args.angle, &bar)?;
+    if args.selout {
+        let sprites = super::selout::load(&args.dir)?;
+        let (methods, _) = available_methods();
+        let png = args.selout_png.as_deref();
+        text.push_str(&super::selout::report(
+            &sprites,
+            &methods,
+            (args.frames, args.angle),
+            png,
+            &bar,
+        )?);
+    }
     drop(bar);
     out!("{text}");
     if let Some(out) = &args.out {
