@@ -48,6 +48,40 @@ pub fn summary(features: &FeatureSet, mesh: &Mesh) -> String {
     )
 }
 
+/// Why [`FeatureSource::Auto`] chose its pixels: the dark cluster, then
+/// what the structure pass ([`crate::lines::structure`]) added and dropped.
+pub fn auto_summary(sprite: &crate::raster::Sprite) -> String {
+    let (t, mask, st) = crate::lines::extract::auto_mask(sprite);
+    let style = if t.is_some() {
+        "near-black outline (dark cluster kept, structure adds lines that do not touch it)"
+    } else {
+        "coloured lines (structure only)"
+    };
+    let dark = t.map_or(0, |t| {
+        crate::lines::extract::threshold_mask(sprite, t)
+            .iter()
+            .filter(|b| **b)
+            .count()
+    });
+    let raw = mask.iter().filter(|b| **b).count();
+    format!(
+        "style: {style}\ndark cluster: {} ({dark} pixels)\nstructure (thin runs darker than both sides, lines.structure): {} thin dark pixels, {} on the silhouette boundary (of {}, {} in the dark cluster); dropped: {} dithering, {} staircase fillers (L corners lighter than both arms), {} specks (groups < {}), {} touching the dark cluster's lines, {} that would make a 2x2 block; added: {}\nraw feature pixels: {raw} in {} colours (before cleaning)\n",
+        t.map_or_else(|| "none".to_string(), |t| format!("max(R, G, B) <= {t}")),
+        st.candidates,
+        st.ring,
+        st.boundary,
+        st.boundary_dark,
+        st.dither,
+        st.fillers,
+        st.specks,
+        crate::lines::structure::MIN_GROUP,
+        st.touching,
+        st.blocks,
+        st.added,
+        st.colours
+    )
+}
+
 pub fn run(args: &InspectArgs) -> Result<i32> {
     let limits = Limits::default();
     let sprite = read_png(&args.sprite, &limits)?;
@@ -69,6 +103,9 @@ pub fn run(args: &InspectArgs) -> Result<i32> {
         (None, None) => FeatureSource::Auto,
     };
     let features = crate::lines::extract(&sprite, &source)?;
+    if source == FeatureSource::Auto {
+        out!("{}", auto_summary(&sprite));
+    }
     let built = crate::mesh::build(&sprite, &[], &MeshParams::default())?;
     let img = crate::raster::overlay::overlay(&sprite, &features, &built.mesh);
     write_png_atomic(&args.out, &img)?;

@@ -7,13 +7,24 @@
 //!
 //! 1. **Dark pixels** ([`dark_mask`]): opaque pixels with `max(R, G, B) <= t`
 //!    for [`FeatureSource::Threshold`]; any opaque mask pixel for
-//!    [`FeatureSource::Mask`]; for [`FeatureSource::Auto`] the threshold comes
-//!    from [`auto_threshold`].
+//!    [`FeatureSource::Mask`]; for [`FeatureSource::Auto`] see "Automatic
+//!    choice" below ([`auto_mask`]).
 //! 2. **Non-line dark areas** ([`clean`]): every pixel of a 2×2 block of dark
 //!    pixels belongs to a solid dark area, not to a one-pixel line, and is
 //!    dropped (it is coloured like the interior later). A line attached to a
 //!    blob keeps the pixels that are in no such block.
 //! 3. **Isolated pixels**: a pixel with no dark 8-neighbour left is dropped.
+//!
+//! # Automatic choice (issue 16)
+//! [`auto_mask`] first finds the dark cluster ([`auto_threshold`], below).
+//! When its threshold is near-black (at most [`NEAR_BLACK`], the max channel
+//! of `#211f30`) and its pixels cover at least half of the silhouette's
+//! boundary, the sprite is near-black outline art: the dark cluster's pixels
+//! are kept exactly as before, and line art found by structure
+//! ([`crate::lines::structure`]: thin runs darker than both sides) adds
+//! lines of other colours, such as dark-blue inner lines, where they do not
+//! touch the dark pixels. Otherwise (a sel-out outline, coloured lines) the
+//! structure alone chooses the pixels and the threshold reported is `None`.
 //!
 //! # Automatic threshold
 //! Real packs draw outlines in one (rarely a few) near-black colours such as
@@ -32,6 +43,7 @@ use std::path::PathBuf;
 
 use crate::error::{Error, Result};
 use crate::lines::FeatureSource;
+use crate::lines::structure::{StructureStats, Style, with_structure};
 use crate::raster::{Rgba, Sprite, is_opaque};
 
 /// Colours darker than or equal to this (max channel) can be outline colours.
@@ -39,6 +51,10 @@ pub const AUTO_MAX_CHANNEL: u8 = 96;
 /// A colour joins the current cluster when its max channel is at most this
 /// much above the previous (darker) colour's.
 pub const AUTO_GAP: u8 = 10;
+/// A dark cluster is a near-black outline (the paper's style) when its
+/// threshold is at most this and it covers at least half of the
+/// silhouette's boundary.
+pub const NEAR_BLACK: u8 = 48;
 /// A cluster "forms lines" when at least this many line pixels survive.
 pub const AUTO_MIN_LINE_PIXELS: usize = 8;
 
@@ -77,11 +93,48 @@ pub fn dark_mask(sprite: &Sprite, source: &FeatureSource) -> Result<(Vec<bool>, 
                 None,
             ))
         }
-        FeatureSource::Auto => match auto_threshold(sprite) {
-            Some(t) => Ok((threshold_mask(sprite, t), Some(t))),
-            None => Ok((vec![false; sprite.pixels().len()], None)),
-        },
+        FeatureSource::Auto => {
+            let (t, mask, _) = auto_mask(sprite);
+            Ok((mask, t))
+        }
     }
+}
+
+/// The raw feature pixels of [`FeatureSource::Auto`] (module doc,
+/// "Automatic choice"): the threshold used (the dark cluster's, `None` for
+/// coloured line art), the raw pixels, and what the structure pass found.
+pub fn auto_mask(sprite: &Sprite) -> (Option<u8>, Vec<bool>, StructureStats) {
+    let n = sprite.pixels().len();
+    let t = auto_threshold(sprite);
+    let dark = t.map_or_else(|| vec![false; n], |t| threshold_mask(sprite, t));
+    let outlined = t.is_some_and(|t| t <= NEAR_BLACK) && {
+        let (boundary, covered) = boundary_cover(sprite, &dark);
+        boundary > 0 && covered * 2 >= boundary
+    };
+    if outlined {
+        let (mask, stats) = with_structure(sprite, dark, Style::DarkOutline);
+        (t, mask, stats)
+    } else {
+        let (mask, stats) = with_structure(sprite, vec![false; n], Style::Coloured);
+        (None, mask, stats)
+    }
+}
+
+/// The silhouette's boundary pixels (opaque with a transparent side
+/// neighbour) and how many of them `mask` holds.
+pub fn boundary_cover(sprite: &Sprite, mask: &[bool]) -> (usize, usize) {
+    let (mut boundary, mut covered) = (0, 0);
+    for (i, p) in sprite.positions().enumerate() {
+        if sprite.is_opaque_at(p)
+            && [(1, 0), (-1, 0), (0, 1), (0, -1)]
+                .iter()
+                .any(|&(dx, dy)| !sprite.is_opaque_at(p.offset(dx, dy)))
+        {
+            boundary += 1;
+            covered += usize::from(mask[i]);
+        }
+    }
+    (boundary, covered)
 }
 
 /// Opaque pixels with `max(R, G, B) <= t`.

@@ -19,6 +19,7 @@ pub mod extract;
 pub mod graph;
 mod invariants;
 pub mod spans;
+pub mod structure;
 pub mod vectorize;
 
 use crate::error::Result;
@@ -28,7 +29,10 @@ use crate::raster::Sprite;
 /// How feature pixels are chosen.
 #[derive(Clone, Debug, PartialEq)]
 pub enum FeatureSource {
-    /// Pick the darkest colour cluster of the palette that forms lines.
+    /// Pick the darkest colour cluster of the palette that forms lines,
+    /// plus line art found by structure (thin runs darker than both sides,
+    /// in any colour); for coloured line art the structure alone
+    /// ([`extract::auto_mask`]).
     Auto,
     /// Opaque pixels whose R, G and B are all `<=` this value.
     Threshold(u8),
@@ -73,7 +77,8 @@ pub struct FeatureSet {
     pub width: u32,
     pub height: u32,
     /// The threshold used (`None` when a mask chose the pixels, or when
-    /// [`FeatureSource::Auto`] found no colour dark enough to be an outline).
+    /// [`FeatureSource::Auto`] found no near-black outline and chose the
+    /// pixels by structure alone, [`extract::auto_mask`]).
     pub threshold: Option<u8>,
     /// `width × height`, row-major: true for pixels that belong to a feature
     /// line (after removing isolated pixels and non-line dark areas).
