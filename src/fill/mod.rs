@@ -48,6 +48,10 @@
 //!   (nothing to settle); its image is replaced by the artist's afterwards.
 
 pub mod attach;
+/// Small details carried as units (issue 16); not yet called by
+/// [`Fill::frame`]: on the shared sprites it added L corners to black
+/// outlines (see the module doc).
+pub mod details;
 pub mod sample;
 pub mod settle;
 
