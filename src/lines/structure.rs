@@ -31,6 +31,16 @@
 //! * **Connection**: lines connect. 8-connected groups of candidates
 //!   (together with the dark-cluster pixels they touch) smaller than
 //!   [`MIN_GROUP`] pixels are dropped: specks of texture, lone dark pixels.
+//! * **Small details** (near-black outline art only): a candidate whose
+//!   colour is used by at most [`DETAIL_PIXELS`] pixels of the sprite,
+//!   all within a box shorter than [`DETAIL_LINE_SPAN`] both ways (an eye,
+//!   a highlight, a button), is a detail, not a line, and is left to the
+//!   fill: drawn as a line it was redrawn along a polyline and lost
+//!   pixels. Small details lost per frame on the 23 shared sprites' 30°
+//!   turn (black outlines, `optimized`): 3.83 with the threshold alone,
+//!   5.00 with structure and no guard, 4.71 with this guard (4.01 by colour
+//!   count alone, but that also drops a 5-pixel mouth drawn in its own
+//!   colour; 4.83 by group size).
 //! * **One pixel thin**: a candidate is only added where it does not
 //!   complete a 2×2 block with the pixels already chosen, so it never turns
 //!   a dark-cluster line into a block that the cleaning
@@ -58,6 +68,14 @@ pub const MIN_STEP: i32 = 8;
 pub const MAX_RATIO: f64 = 0.8;
 /// Smallest 8-connected group of line pixels kept.
 pub const MIN_GROUP: usize = 4;
+/// A colour used by at most this many pixels of the sprite is a small
+/// detail (an eye, a highlight, a button: issue 16), not line art, in
+/// near-black outline art ([`Style::DarkOutline`]).
+pub const DETAIL_PIXELS: usize = 12;
+/// …unless its pixels reach this far (the longer side of their box): a
+/// mouth or a fold drawn in a colour of its own is a line, an eye or a
+/// highlight is compact.
+pub const DETAIL_LINE_SPAN: i32 = 5;
 
 /// Rec. 601 luma of an opaque colour, 0..=255.
 pub fn luma(c: Rgba) -> i32 {
@@ -82,6 +100,9 @@ pub struct StructureStats {
     pub touching: usize,
     /// Not added because it would complete a 2×2 block.
     pub blocks: usize,
+    /// Not added because its colour is a small detail's
+    /// ([`Style::DarkOutline`]: used by at most [`DETAIL_PIXELS`] pixels).
+    pub details: usize,
     /// Added to the dark-cluster pixels (not already among them).
     pub added: usize,
     /// Pixels of the silhouette's boundary (an opaque pixel with a
@@ -227,6 +248,18 @@ pub fn with_structure(sprite: &Sprite, dark: Vec<bool>, style: Style) -> (Vec<bo
         }
         sizes.push(n);
     }
+    // Per colour: pixels using it and their box, for the small-detail guard.
+    let mut boxes: std::collections::HashMap<Rgba, (usize, i32, i32, i32, i32)> =
+        std::collections::HashMap::new();
+    for p in sprite.positions() {
+        let e = boxes.entry(sprite.get(p)).or_insert((0, p.x, p.y, p.x, p.y));
+        *e = (e.0 + 1, e.1.min(p.x), e.2.min(p.y), e.3.max(p.x), e.4.max(p.y));
+    }
+    let detail = |c: Rgba| {
+        boxes.get(&c).is_some_and(|&(n, l, t, r, b)| {
+            n <= DETAIL_PIXELS && (r - l + 1).max(b - t + 1) < DETAIL_LINE_SPAN
+        })
+    };
     let dark_in = dark.clone();
     let mut out = dark;
     for y in 0..h {
@@ -243,6 +276,10 @@ pub fn with_structure(sprite: &Sprite, dark: Vec<bool>, style: Style) -> (Vec<bo
             }
             if sizes[group[i]] < MIN_GROUP {
                 stats.specks += 1;
+                continue;
+            }
+            if style == Style::DarkOutline && detail(sprite.pixels()[i]) {
+                stats.details += 1;
                 continue;
             }
             let blocks = [(-1, -1), (0, -1), (-1, 0), (0, 0)].iter().any(|&(ox, oy)| {
