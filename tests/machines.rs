@@ -27,6 +27,9 @@ use harness::{BIN, Proc, Root, TIMEOUT, drop_job, job_files, request, wait_termi
 
 const RENEW: &str = "0.1";
 const BOUND: Duration = Duration::from_secs(1);
+/// The slow-write seam (`src/raster/io.rs`): ms before every file written.
+const SLOW: &str = "PIXTWEEN_TEST_SLOW_WRITE_MS";
+const SLOW_MS: &str = "20";
 
 fn ends(root: &Root, id: &str) -> usize {
     ["done", "failed"]
@@ -141,7 +144,12 @@ fn take_over_after_kill(root: &Root, id: &str, mut victim: Proc, taker: &Proc) -
 #[test]
 fn a_killed_owner_on_another_machine_is_taken_over_only_after_its_lease() {
     let root = Root::new("leasekill");
-    let a = start(&root, &[("PIXTWEEN_TEST_MACHINE_ID", "machine-a")]);
+    // A slow disk for the victim only: its job is still running when it is
+    // killed, however fast the machine (the taker writes at full speed).
+    let a = start(
+        &root,
+        &[("PIXTWEEN_TEST_MACHINE_ID", "machine-a"), (SLOW, SLOW_MS)],
+    );
     drop_job(&root, "long", &job_files(&request("bresenham", 600)));
     assert!(wait_until(TIMEOUT, || owned(&root, "long")));
     let b = start(&root, &[("PIXTWEEN_TEST_MACHINE_ID", "machine-b")]);
@@ -168,6 +176,7 @@ fn start_in_pid_namespace(root: &Root) -> Proc {
         .arg(&root.0)
         .args(["--rescan", "0.25", "--jobs", "2", "--lease", RENEW])
         .env_remove("PIXTWEEN_TEST_MACHINE_ID")
+        .env(SLOW, SLOW_MS)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(fs::File::create(&log).unwrap())

@@ -143,6 +143,22 @@ static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 /// The environment variable of the write fault seam: `ERRNO@N`.
 pub const FAIL_WRITE_ENV: &str = "PIXTWEEN_TEST_FAIL_WRITE";
 
+/// The environment variable of the slow-write seam: milliseconds to wait
+/// before every file written through [`write_bytes_in`] (a slow disk), so
+/// that tests can hold a job running while they kill its daemon, whatever
+/// the speed of the machine.
+pub const SLOW_WRITE_ENV: &str = "PIXTWEEN_TEST_SLOW_WRITE_MS";
+
+/// The slow-write seam's delay (read once per process; unset or malformed:
+/// none).
+fn write_delay() -> Option<std::time::Duration> {
+    static DELAY: std::sync::OnceLock<Option<std::time::Duration>> = std::sync::OnceLock::new();
+    *DELAY.get_or_init(|| {
+        let ms: u64 = std::env::var(SLOW_WRITE_ENV).ok()?.trim().parse().ok()?;
+        Some(std::time::Duration::from_millis(ms.min(10_000)))
+    })
+}
+
 /// Files written through [`write_bytes_atomic`] by this process so far.
 static WRITES: AtomicU64 = AtomicU64::new(0);
 
@@ -189,11 +205,15 @@ pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 /// `PIXTWEEN_TEST_FAIL_WRITE=ERRNO@N` in the environment, the N-th call
 /// (1-based) in this process writes half its bytes and then fails with the
 /// raw OS error ERRNO (e.g. `28@3`: no space on the third file), exactly as
-/// a full disk would; every other call is untouched.
+/// a full disk would; every other call is untouched. With
+/// `PIXTWEEN_TEST_SLOW_WRITE_MS=N` every call first waits N ms.
 pub fn write_bytes_in(dir: &Folder, name: &str, bytes: &[u8]) -> Result<()> {
     let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
     let temp = format!(".{name}.tmp-{}-{n}", std::process::id());
     let nth = WRITES.fetch_add(1, Ordering::Relaxed) + 1;
+    if let Some(delay) = write_delay() {
+        std::thread::sleep(delay);
+    }
     let fault = write_fault()
         .filter(|&(_, n)| n == nth)
         .map(|(errno, _)| errno);
