@@ -1,22 +1,20 @@
 //! The `cleanedge` peer (issue 15): torcado's cleanEdge through the
 //! inverse map. Pixel-exact samples on small sprites drawn in code, the
-//! rest pose and integer translation, the palette, and what it changes
-//! against nearest-neighbour sampling.
+//! palette, and what it changes against nearest-neighbour sampling (its
+//! rest pose and integer translation are checked with the other peers',
+//! in `tests/peers.rs`).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use pixtween::arap::Easing;
-use pixtween::geom::{Point, Vector};
-use pixtween::lines::FeatureSource;
-use pixtween::pipeline::{KeyPose, Method, TweenInput, no_progress, tween};
+use pixtween::geom::Point;
+use pixtween::pipeline::{Method, no_progress, tween};
 use pixtween::quality::{dark_components, turn_input};
 use pixtween::raster::cleanedge::sample;
-use pixtween::raster::warp::Canvas;
 use pixtween::raster::{Rgba, Sprite, TRANSPARENT};
 
 #[path = "support/tweens.rs"]
 mod tweens;
-use tweens::{demo_turn, first_difference, with_keys};
+use tweens::demo_turn;
 
 const K: Rgba = [0, 0, 0, 255];
 const A: Rgba = [200, 40, 40, 255];
@@ -91,69 +89,6 @@ fn a_flat_edge_is_nearest_neighbour() {
         let want = s.get(p.to_pixel());
         let want = if want[3] == 0 { TRANSPARENT } else { want };
         assert_eq!(sample(&s, p), want, "{x} {y}");
-    }
-}
-
-/// A tween input for `sprite` at rest with its automatic anchors.
-fn sprite_input(sprite: &Sprite) -> TweenInput {
-    let anchors = pixtween::quality::auto_anchors(sprite);
-    TweenInput {
-        source: sprite.clone(),
-        keyframes: vec![KeyPose {
-            frame: 0,
-            pose: anchors.clone(),
-            easing: Easing::Linear,
-        }],
-        anchors,
-        method: Method::Cleanedge,
-        features: FeatureSource::Auto,
-        canvas: Canvas::of_source(sprite.width(), sprite.height()),
-        weights: Default::default(),
-        deformation: Default::default(),
-    }
-}
-
-#[test]
-fn rest_pose_and_integer_translation_are_exact() {
-    let inputs = [
-        ("demo", pixtween::demo::input(Method::Cleanedge)),
-        ("creature 18", sprite_input(&pixtween::demo::creature(18))),
-        ("creature 22", sprite_input(&pixtween::demo::creature(22))),
-    ];
-    for (name, base) in inputs {
-        let rest = base.anchors.clone();
-        let mut own = with_keys(&base, &[(0, rest.clone()), (3, rest.clone())]);
-        own.canvas = Canvas::of_source(base.source.width(), base.source.height());
-        let t = tween(&own, &no_progress).unwrap();
-        for f in &t.frames {
-            assert_eq!(
-                first_difference(&f.image, &own.source),
-                None,
-                "{name} {}",
-                f.frame
-            );
-        }
-        let mut moved_input = own.clone();
-        moved_input.canvas = Canvas {
-            width: base.source.width() + 12,
-            height: base.source.height() + 12,
-            offset_x: 6,
-            offset_y: 6,
-        };
-        let d = Vector::new(-3.0, 5.0);
-        let moved: Vec<Point> = rest.iter().map(|p| *p + d).collect();
-        let moved_input = with_keys(&moved_input, &[(0, rest.clone()), (2, moved)]);
-        let t = tween(&moved_input, &no_progress).unwrap();
-        let mut want = Sprite::new(moved_input.canvas.width, moved_input.canvas.height);
-        for p in base.source.positions() {
-            want.set(p.offset(3, 11), base.source.get(p));
-        }
-        let last = t.frames.last().unwrap();
-        assert_eq!(
-            first_difference(&last.image, &want),
-            None,
-            "{name} translated"
-        );
     }
 }
 

@@ -214,7 +214,18 @@ fn scale2x_three_times_keeps_every_pixel_at_its_block_centre() {
 
 #[test]
 fn rotsprite_rest_pose_and_integer_translation_are_exact() {
-    for (name, base) in all_inputs(Method::Rotsprite) {
+    rest_pose_and_integer_translation_are_exact(Method::Rotsprite);
+}
+
+#[test]
+fn cleanedge_rest_pose_and_integer_translation_are_exact() {
+    rest_pose_and_integer_translation_are_exact(Method::Cleanedge);
+}
+
+/// A peer at rest gives the source, pixel for pixel, and moved by whole
+/// pixels gives the source moved, on the demo and every fixture.
+fn rest_pose_and_integer_translation_are_exact(method: Method) {
+    for (name, base) in all_inputs(method) {
         let rest = base.anchors.clone();
         let mut own = with_keys(&base, &[(0, rest.clone()), (3, rest.clone())]);
         own.canvas = Canvas::of_source(base.source.width(), base.source.height());
