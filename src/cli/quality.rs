@@ -49,7 +49,7 @@ pub struct QualityArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Also measure the coloured-line versions of every sprite (issue 16:
-    /// sel-out recolourings; [`super::selout`]).
+    /// sel-out recolourings and unseen variants; see `pixtween::quality::selout`).
     #[arg(long)]
     pub selout: bool,
     /// With `--selout`: write every measured version's source PNG here.
