@@ -46,7 +46,12 @@ fn selout() -> Sprite {
         .iter()
         .map(String::as_str)
         .collect::<Vec<_>>(),
-        &[('G', DARK_GREEN), ('g', GREEN), ('B', DARK_BROWN), ('b', BROWN)],
+        &[
+            ('G', DARK_GREEN),
+            ('g', GREEN),
+            ('B', DARK_BROWN),
+            ('b', BROWN),
+        ],
     )
 }
 

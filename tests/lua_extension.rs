@@ -3174,7 +3174,10 @@ fn settings_remember_squash_and_stretch_for_the_tween_dialog() {
         &lua,
         "app.command.PixtweenSettings(); s = fake.dialogs[#fake.dialogs]",
     );
-    assert!(!eval::<bool>(&lua, "return s.data.stretch"), "rigid by default");
+    assert!(
+        !eval::<bool>(&lua, "return s.data.stretch"),
+        "rigid by default"
+    );
     run(&lua, "s:set('stretch', true); s:press('ok')");
     let kept: String = eval(&lua, "return fake.plugin.preferences.deformation");
     assert_eq!(kept, "stretch");

@@ -217,7 +217,13 @@ pub fn report(
                 "| method | sprites with a broken line | broken Σ | broken per frame | worst frame | L corners Σ | details lost per frame | palette ok | errors |\n|---|---|---|---|---|---|---|---|---|"
             );
             for (m, u) in methods.iter().zip(&sums) {
-                let per = |v: f64| if u.frames > 0 { v / u.frames as f64 } else { 0.0 };
+                let per = |v: f64| {
+                    if u.frames > 0 {
+                        v / u.frames as f64
+                    } else {
+                        0.0
+                    }
+                };
                 let _ = writeln!(
                     s,
                     "| {m} | {} of {} | {} | {:.2} | {} | {} | {:.2} | {} of {} | {} |",

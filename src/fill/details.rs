@@ -69,11 +69,7 @@ pub fn details(source: &Sprite, features: &FeatureSet) -> Vec<Detail> {
             None => counts.push((c, 1, f)),
         }
     }
-    let small = |c: Rgba| {
-        counts
-            .iter()
-            .any(|e| e.0 == c && e.1 <= MAX_PIXELS && !e.2)
-    };
+    let small = |c: Rgba| counts.iter().any(|e| e.0 == c && e.1 <= MAX_PIXELS && !e.2);
     let mut seen = vec![false; source.pixels().len()];
     let mut out = Vec::new();
     for p in source.positions() {

@@ -152,7 +152,11 @@ pub enum Style {
 
 /// `dark` (the dark-cluster pixels, row-major) with the structure's line
 /// pixels added (module doc), and what was found.
-pub fn with_structure(sprite: &Sprite, dark: Vec<bool>, style: Style) -> (Vec<bool>, StructureStats) {
+pub fn with_structure(
+    sprite: &Sprite,
+    dark: Vec<bool>,
+    style: Style,
+) -> (Vec<bool>, StructureStats) {
     let (w, h) = (sprite.width() as i32, sprite.height() as i32);
     let idx = |x: i32, y: i32| (x >= 0 && y >= 0 && x < w && y < h).then(|| (y * w + x) as usize);
     let mut cand = thin_dark(sprite);
@@ -179,48 +183,25 @@ pub fn with_structure(sprite: &Sprite, dark: Vec<bool>, style: Style) -> (Vec<bo
         }
     }
     // Dithering.
-    let before = cand.clone();
-    for y in 0..h {
-        for x in 0..w {
-            let i = (y * w + x) as usize;
-            if !before[i] {
-                continue;
-            }
-            let sides = [(1, 0), (-1, 0), (0, 1), (0, -1)]
-                .iter()
-                .filter(|&&(dx, dy)| on(&before, x + dx, y + dy))
-                .count();
-            let diagonals = [(1, 1), (-1, 1), (1, -1), (-1, -1)]
-                .iter()
-                .filter(|&&(dx, dy)| on(&before, x + dx, y + dy))
-                .count();
-            if sides == 0 && diagonals >= 3 {
-                cand[i] = false;
-                stats.dither += 1;
-            }
-        }
-    }
+    stats.dither = drop_candidates(&mut cand, w, h, |x, y, _, before| {
+        let count = |dirs: [(i32, i32); 4]| {
+            dirs.iter()
+                .filter(|&&(dx, dy)| on(before, x + dx, y + dy))
+                .count()
+        };
+        count([(1, 0), (-1, 0), (0, 1), (0, -1)]) == 0
+            && count([(1, 1), (-1, 1), (1, -1), (-1, -1)]) >= 3
+    });
     // Staircase fillers: an L corner lighter than both its arms.
-    let before = cand.clone();
-    for y in 0..h {
-        for x in 0..w {
-            let i = (y * w + x) as usize;
-            if !before[i] {
-                continue;
-            }
-            let lp = luma(sprite.pixels()[i]);
-            let darker_arm = |dx: i32, dy: i32| {
-                idx(x + dx, y + dy).is_some_and(|j| before[j] && luma(sprite.pixels()[j]) < lp)
-            };
-            let filler = [(1, 1), (1, -1), (-1, 1), (-1, -1)].iter().any(|&(dx, dy)| {
-                darker_arm(dx, 0) && darker_arm(0, dy) && !on(&before, x + dx, y + dy)
-            });
-            if filler {
-                cand[i] = false;
-                stats.fillers += 1;
-            }
-        }
-    }
+    stats.fillers = drop_candidates(&mut cand, w, h, |x, y, i, before| {
+        let lp = luma(sprite.pixels()[i]);
+        let darker_arm = |dx: i32, dy: i32| {
+            idx(x + dx, y + dy).is_some_and(|j| before[j] && luma(sprite.pixels()[j]) < lp)
+        };
+        [(1, 1), (1, -1), (-1, 1), (-1, -1)]
+            .iter()
+            .any(|&(dx, dy)| darker_arm(dx, 0) && darker_arm(0, dy) && !on(before, x + dx, y + dy))
+    });
     // Connection: groups of candidates ∪ dark pixels.
     let joint: Vec<bool> = cand.iter().zip(&dark).map(|(c, d)| *c || *d).collect();
     let mut group = vec![usize::MAX; joint.len()];
@@ -252,8 +233,16 @@ pub fn with_structure(sprite: &Sprite, dark: Vec<bool>, style: Style) -> (Vec<bo
     let mut boxes: std::collections::HashMap<Rgba, (usize, i32, i32, i32, i32)> =
         std::collections::HashMap::new();
     for p in sprite.positions() {
-        let e = boxes.entry(sprite.get(p)).or_insert((0, p.x, p.y, p.x, p.y));
-        *e = (e.0 + 1, e.1.min(p.x), e.2.min(p.y), e.3.max(p.x), e.4.max(p.y));
+        let e = boxes
+            .entry(sprite.get(p))
+            .or_insert((0, p.x, p.y, p.x, p.y));
+        *e = (
+            e.0 + 1,
+            e.1.min(p.x),
+            e.2.min(p.y),
+            e.3.max(p.x),
+            e.4.max(p.y),
+        );
     }
     let detail = |c: Rgba| {
         boxes.get(&c).is_some_and(|&(n, l, t, r, b)| {
@@ -269,7 +258,9 @@ pub fn with_structure(sprite: &Sprite, dark: Vec<bool>, style: Style) -> (Vec<bo
                 continue;
             }
             if style == Style::DarkOutline
-                && crate::geom::NEIGHBOURS8.iter().any(|&(dx, dy)| on(&dark_in, x + dx, y + dy))
+                && crate::geom::NEIGHBOURS8
+                    .iter()
+                    .any(|&(dx, dy)| on(&dark_in, x + dx, y + dy))
             {
                 stats.touching += 1;
                 continue;
@@ -282,13 +273,15 @@ pub fn with_structure(sprite: &Sprite, dark: Vec<bool>, style: Style) -> (Vec<bo
                 stats.details += 1;
                 continue;
             }
-            let blocks = [(-1, -1), (0, -1), (-1, 0), (0, 0)].iter().any(|&(ox, oy)| {
-                let (bx, by) = (x + ox, y + oy);
-                [(0, 0), (1, 0), (0, 1), (1, 1)]
-                    .iter()
-                    .filter(|&&(dx, dy)| (bx + dx, by + dy) != (x, y))
-                    .all(|&(dx, dy)| on(&out, bx + dx, by + dy))
-            });
+            let blocks = [(-1, -1), (0, -1), (-1, 0), (0, 0)]
+                .iter()
+                .any(|&(ox, oy)| {
+                    let (bx, by) = (x + ox, y + oy);
+                    [(0, 0), (1, 0), (0, 1), (1, 1)]
+                        .iter()
+                        .filter(|&&(dx, dy)| (bx + dx, by + dy) != (x, y))
+                        .all(|&(dx, dy)| on(&out, bx + dx, by + dy))
+                });
             if blocks {
                 stats.blocks += 1;
                 continue;
@@ -310,6 +303,30 @@ pub fn with_structure(sprite: &Sprite, dark: Vec<bool>, style: Style) -> (Vec<bo
     (out, stats)
 }
 
+/// Drops every candidate (`w`×`h`, row-major) for which `drop(x, y, i,
+/// before)` holds, judged against the candidates as they were before this
+/// pass (`before`), so the order of the scan does not matter. Returns how
+/// many were dropped.
+fn drop_candidates(
+    cand: &mut [bool],
+    w: i32,
+    h: i32,
+    drop: impl Fn(i32, i32, usize, &[bool]) -> bool,
+) -> usize {
+    let before = cand.to_vec();
+    let mut dropped = 0;
+    for y in 0..h {
+        for x in 0..w {
+            let i = (y * w + x) as usize;
+            if before[i] && drop(x, y, i, &before) {
+                cand[i] = false;
+                dropped += 1;
+            }
+        }
+    }
+    dropped
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -325,9 +342,7 @@ mod tests {
     fn a_coloured_ring_and_an_inner_line_are_found() {
         // Green fill, dark-green ring, a dark-red inner line.
         let s = Sprite::from_ascii(
-            &[
-                "dddddd", "dggggd", "drrrrd", "dggggd", "dggggd", "dddddd",
-            ],
+            &["dddddd", "dggggd", "drrrrd", "dggggd", "dggggd", "dddddd"],
             &[
                 ('d', [20, 90, 20, 255]),
                 ('g', [60, 200, 60, 255]),
@@ -346,7 +361,9 @@ mod tests {
     #[test]
     fn dithering_and_ramps_are_not_lines() {
         let s = Sprite::from_ascii(
-            &["abababab", "babababa", "abababab", "babababa", "ccccdddd", "eeeeffff"],
+            &[
+                "abababab", "babababa", "abababab", "babababa", "ccccdddd", "eeeeffff",
+            ],
             &[
                 ('a', [100, 100, 100, 255]),
                 ('b', [160, 160, 160, 255]),

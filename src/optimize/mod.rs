@@ -260,13 +260,8 @@ fn run(
             trace.frames.push(FrameTrace::default());
             continue;
         }
-        let (states, junctions, t) = frame::optimize_frame(
-            frame,
-            &refs[n],
-            &topology,
-            out.frames.last(),
-            options,
-        );
+        let (states, junctions, t) =
+            frame::optimize_frame(frame, &refs[n], &topology, out.frames.last(), options);
         let lines = states
             .into_iter()
             .zip(&frame.lines)

@@ -179,7 +179,11 @@ impl LineState {
         let closed = self.closed && n >= 4 && reference[0] == reference[n - 1];
         let (first, last) = if closed { (0, n - 1) } else { (1, n - 1) };
         for i in first..last {
-            let prev = if i == 0 { reference[n - 2] } else { reference[i - 1] };
+            let prev = if i == 0 {
+                reference[n - 2]
+            } else {
+                reference[i - 1]
+            };
             let next = reference[i + 1];
             let (a, b) = (reference[i] - prev, next - reference[i]);
             if a.length() < 1e-9 || b.length() < 1e-9 {
@@ -293,50 +297,58 @@ pub fn check_invariants(frame: &FrameLines, topology: &Topology) -> Result<(), S
 mod tests {
     use super::*;
 
-    /// An open line along a "V": down-right from (0, 0) to the tip (4, 4),
-    /// then up-right to (8, 0), rasterized on the diagonals.
-    fn vee() -> (LineState, Vec<Point>) {
-        let pixels: Vec<Pixel> = (0..=8)
-            .map(|x| Pixel::new(x, if x <= 4 { x } else { 8 - x }))
-            .collect();
+    /// An open, free line along `pixels`: only its two ends fixed.
+    fn open_line(pixels: Vec<Pixel>) -> LineState {
         let n = pixels.len();
         let mut fixed = vec![false; n];
         fixed[0] = true;
         fixed[n - 1] = true;
-        let state = LineState {
+        LineState {
             pixels,
             fixed,
             closed: false,
             junction_pixels: Vec::new(),
             frozen: false,
-        };
+        }
+    }
+
+    /// An open line along a "V": down-right from (0, 0) to the tip (4, 4),
+    /// then up-right to (8, 0), rasterized on the diagonals.
+    fn vee() -> (LineState, Vec<Point>) {
+        let pixels = (0..=8)
+            .map(|x| Pixel::new(x, if x <= 4 { x } else { 8 - x }))
+            .collect();
         let reference = vec![
             Point::new(0.0, 0.0),
             Point::new(2.0, 2.1),
             Point::new(4.0, 4.0),
             Point::new(8.0, 0.0),
         ];
-        (state, reference)
+        (open_line(pixels), reference)
     }
 
     /// A narrow "V" whose reference turns by about 127° at (2, 4).
     fn sharp_vee() -> (LineState, Vec<Point>) {
-        let pixels: Vec<Pixel> = [(0, 0), (1, 1), (1, 2), (2, 3), (2, 4), (3, 3), (3, 2), (4, 1), (4, 0)]
-            .iter()
-            .map(|&(x, y)| Pixel::new(x, y))
-            .collect();
-        let mut fixed = vec![false; pixels.len()];
-        fixed[0] = true;
-        fixed[8] = true;
-        let state = LineState {
-            pixels,
-            fixed,
-            closed: false,
-            junction_pixels: Vec::new(),
-            frozen: false,
-        };
-        let reference = vec![Point::new(0.0, 0.0), Point::new(2.0, 4.0), Point::new(4.0, 0.0)];
-        (state, reference)
+        let pixels = [
+            (0, 0),
+            (1, 1),
+            (1, 2),
+            (2, 3),
+            (2, 4),
+            (3, 3),
+            (3, 2),
+            (4, 1),
+            (4, 0),
+        ]
+        .iter()
+        .map(|&(x, y)| Pixel::new(x, y))
+        .collect();
+        let reference = vec![
+            Point::new(0.0, 0.0),
+            Point::new(2.0, 4.0),
+            Point::new(4.0, 0.0),
+        ];
+        (open_line(pixels), reference)
     }
 
     fn pinned(state: &LineState) -> Vec<usize> {

@@ -102,7 +102,11 @@ pub fn selout(sprite: &Sprite, is_outline: impl Fn(Rgba) -> bool, shade: Shade) 
             }
         };
         for (dx, dy) in crate::geom::NEIGHBOURS8 {
-            vote(&mut votes, p.offset(dx, dy), if dx == 0 || dy == 0 { 2 } else { 1 });
+            vote(
+                &mut votes,
+                p.offset(dx, dy),
+                if dx == 0 || dy == 0 { 2 } else { 1 },
+            );
         }
         if votes.is_empty() {
             for dy in -2i32..=2 {
@@ -284,7 +288,10 @@ mod tests {
         assert_eq!(r.sprite.get(Pixel::new(5, 1)), dr);
         assert_eq!(r.sprite.get(Pixel::new(2, 1)), G);
         // A shade that is already a fill colour is nudged darker.
-        assert_eq!(darker(W, 0.5, &[[128, 128, 128, 255]]), [128, 128, 127, 255]);
+        assert_eq!(
+            darker(W, 0.5, &[[128, 128, 128, 255]]),
+            [128, 128, 127, 255]
+        );
     }
 
     #[test]
