@@ -251,12 +251,7 @@ fn bad_jobs_end_in_failed_with_the_right_kind_and_the_daemon_keeps_serving() {
     // The daemon lives on: the next valid job ends too.
     drop_job(&root, "next", &valid_files(None));
     let (state, dir) = wait_terminal(&root, "next");
-    assert_eq!(
-        state,
-        "done",
-        "{:?}",
-        fs::read_to_string(dir.join("error.json"))
-    );
+    harness::assert_done(state, &dir, "job");
     assert!(names(&root.p("new")).is_empty() && names(&root.p("cur")).is_empty());
 }
 
@@ -655,12 +650,7 @@ fn fake_engine_results_and_job_files_are_published_together() {
         ]
     );
     let (state, dir) = wait_terminal(&root, "ase1");
-    assert_eq!(
-        state,
-        "done",
-        "{:?}",
-        fs::read_to_string(dir.join("error.json"))
-    );
+    harness::assert_done(state, &dir, "job");
     let mut seen: Value =
         serde_json::from_str(&fs::read_to_string(dir.join("request_seen.json")).unwrap()).unwrap();
     let mut twin: Value =
@@ -773,12 +763,7 @@ fn engine_job_ends_in_done_with_the_frames_of_a_direct_run() {
     let _d = Proc::start(&root, &["--jobs", "1"]);
     drop_job(&root, "e1", &valid_files(Some("nearest")));
     let (state, dir) = wait_terminal(&root, "e1");
-    assert_eq!(
-        state,
-        "done",
-        "{:?}",
-        fs::read_to_string(dir.join("error.json"))
-    );
+    harness::assert_done(state, &dir, "job");
     assert!(dir.join("result.json").is_file() && dir.join("preview.gif").is_file());
     let direct = Root::new("engine-direct");
     fs::write(direct.p("job.json"), request(Some("nearest")).to_string()).unwrap();
@@ -820,12 +805,7 @@ fn engine_aseprite_fixture_job_gives_the_frames_of_its_twin_request() {
     assert_eq!(s, "done");
     for id in ["keyed", "named"] {
         let (s, dir) = wait_terminal(&root, id);
-        assert_eq!(
-            s,
-            "done",
-            "{id}: {:?}",
-            fs::read_to_string(dir.join("error.json"))
-        );
+        harness::assert_done(s, &dir, id);
         assert_eq!(frames_of(&dir), frames_of(&twin), "{id}");
     }
 }
@@ -852,12 +832,7 @@ fn engine_kill_9_mid_job_then_restart_completes_once() {
     a.child.wait().unwrap();
     let _b = Proc::start(&root, &["--jobs", "1"]);
     let (state, dir) = wait_terminal(&root, "long");
-    assert_eq!(
-        state,
-        "done",
-        "{:?}",
-        fs::read_to_string(dir.join("error.json"))
-    );
+    harness::assert_done(state, &dir, "job");
     assert!(!root.p("failed/long").exists());
     assert_eq!(frames_of(&dir).len(), 2001);
 }
@@ -871,12 +846,7 @@ fn engine_fifty_jobs_all_end_in_done() {
     }
     for i in 0..50 {
         let (state, dir) = wait_terminal(&root, &format!("f{i}"));
-        assert_eq!(
-            state,
-            "done",
-            "f{i}: {:?}",
-            fs::read_to_string(dir.join("error.json"))
-        );
+        harness::assert_done(state, &dir, &format!("f{i}"));
     }
 }
 
@@ -899,12 +869,7 @@ fn engine_layered_job_ends_in_done_with_each_layers_frames() {
         ],
     );
     let (state, dir) = wait_terminal(&root, "layered");
-    assert_eq!(
-        state,
-        "done",
-        "{:?}",
-        fs::read_to_string(dir.join("error.json"))
-    );
+    harness::assert_done(state, &dir, "job");
     assert!(dir.join("top/frame_0004.png").is_file());
     assert!(dir.join("under/frame_0004.png").is_file());
     // A layer whose image lies outside the job folder is refused.
@@ -972,19 +937,9 @@ fn engine_layered_aseprite_job_writes_each_layers_frames_and_aseprite_json() {
     drop_job(&root, "abad", &bad);
 
     let (state, twin_dir) = wait_terminal(&root, "ltwin");
-    assert_eq!(
-        state,
-        "done",
-        "{:?}",
-        fs::read_to_string(twin_dir.join("error.json"))
-    );
+    harness::assert_done(state, &twin_dir, "job");
     let (state, dir) = wait_terminal(&root, "alayers");
-    assert_eq!(
-        state,
-        "done",
-        "{:?}",
-        fs::read_to_string(dir.join("error.json"))
-    );
+    harness::assert_done(state, &dir, "job");
     let composite = frames_of(&dir);
     assert_eq!(
         composite
@@ -1146,12 +1101,7 @@ fn submit_copies_every_layer_image_of_a_layered_request_and_aseprite_job() {
     let _d = Proc::start(&root, &["--jobs", "2"]);
     for id in ["req", "ase"] {
         let (state, dir) = wait_terminal(&root, id);
-        assert_eq!(
-            state,
-            "done",
-            "{id}: {:?}",
-            fs::read_to_string(dir.join("error.json"))
-        );
+        harness::assert_done(state, &dir, id);
     }
     assert!(root.p("done/req/under/frame_0004.png").is_file());
     assert!(root.p("done/ase/shade/frame_0003.png").is_file());

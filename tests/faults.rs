@@ -55,12 +55,7 @@ fn kill_9_at_seeded_moments_over_20_jobs_then_restart_every_job_ends_once() {
     for (id, last) in &jobs {
         let (state, dir) = wait_terminal(&root, id, TIMEOUT)
             .unwrap_or_else(|| panic!("{id} never ended: {}", d.log_text()));
-        assert_eq!(
-            state,
-            "done",
-            "{id}: {:?}",
-            fs::read_to_string(dir.join("error.json"))
-        );
+        harness::assert_done(state, &dir, id);
         assert_eq!(frame_files(&dir), *last as usize + 1, "{id}");
     }
     thread::sleep(Duration::from_millis(300)); // let a duplicate show up, if any
@@ -171,12 +166,7 @@ fn an_unwritable_done_is_reported_and_the_job_stays_recoverable() {
     fs::rename(root.p("failed/j1"), root.p("new/j1")).unwrap();
     for id in ["j1", "j2"] {
         let (state, dir) = wait_terminal(&root, id, TIMEOUT).expect("never ended");
-        assert_eq!(
-            state,
-            "done",
-            "{id}: {:?}",
-            fs::read_to_string(dir.join("error.json"))
-        );
+        harness::assert_done(state, &dir, id);
         assert_eq!(frame_files(&dir), 4, "{id}");
         assert!(!dir.join("error.json").exists(), "{id}");
     }
@@ -544,12 +534,7 @@ fn regression_submit_of_a_folder_with_symlink_loops_terminates() {
     // And the daemon runs it (the links stay inside the folder).
     let _d = Proc::start(&root, &["--jobs", "1"]);
     let (state, dir) = wait_terminal(&root, "loops", TIMEOUT).expect("never ended");
-    assert_eq!(
-        state,
-        "done",
-        "{:?}",
-        fs::read_to_string(dir.join("error.json"))
-    );
+    harness::assert_done(state, &dir, "job");
 }
 
 /// Found by `kill_9_at_seeded_moments_over_20_jobs_then_restart_every_job_ends_once`
@@ -577,12 +562,7 @@ fn regression_a_daemon_killed_while_publishing_leaves_a_job_that_reruns() {
     }
     let _d = Proc::start(&root, &["--jobs", "1", "--orphan-grace", "0.2"]);
     let (state, dir) = wait_terminal(&root, "p1", TIMEOUT).expect("never ended");
-    assert_eq!(
-        state,
-        "done",
-        "{:?}",
-        fs::read_to_string(dir.join("error.json"))
-    );
+    harness::assert_done(state, &dir, "job");
     assert_eq!(frame_files(&dir), 4);
     assert_ne!(
         fs::read(dir.join("result.json")).unwrap(),

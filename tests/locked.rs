@@ -322,12 +322,7 @@ fn daemon_job_with_a_locked_frame() {
     files.push(("edits/frame2.png".into(), png_bytes(&to_image(&edited))));
     drop_job(&root, "lock1", &files);
     let (state, dir) = wait_terminal(&root, "lock1", TIMEOUT).unwrap();
-    assert_eq!(
-        state,
-        "done",
-        "{:?}",
-        fs::read_to_string(dir.join("error.json"))
-    );
+    harness::assert_done(state, &dir, "job");
     assert_eq!(
         rgba_of(&dir.join("frame_0002.png")),
         rgba_of(&dir.join("edits/frame2.png"))
@@ -384,12 +379,7 @@ fn daemon_aseprite_job_with_a_locked_frame() {
         &aseprite_job(json!([{"frame": 2, "file": "locked_0002.png"}]), &edit),
     );
     let (state, dir) = wait_terminal(&root, "ase-lock", TIMEOUT).unwrap();
-    assert_eq!(
-        state,
-        "done",
-        "{:?}",
-        fs::read_to_string(dir.join("error.json"))
-    );
+    harness::assert_done(state, &dir, "job");
     assert_eq!(
         rgba_of(&dir.join("frame_0002.png")),
         (12, 10, edit.clone().into_raw())

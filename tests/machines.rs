@@ -74,12 +74,7 @@ fn two_daemons_on_different_machines_run_each_of_many_jobs_once() {
     }
     for id in &ids {
         let (state, dir) = wait_terminal(&root, id, TIMEOUT).expect("never ended");
-        assert_eq!(
-            state,
-            "done",
-            "{id}: {:?}",
-            fs::read_to_string(dir.join("error.json"))
-        );
+        harness::assert_done(state, &dir, id);
     }
     thread::sleep(BOUND + Duration::from_millis(500)); // a duplicate would show now
     let (la, lb) = (a.log_text(), b.log_text());
@@ -122,12 +117,7 @@ fn take_over_after_kill(root: &Root, id: &str, mut victim: Proc, taker: &Proc) -
     );
     let took = killed.elapsed();
     let (state, dir) = wait_terminal(root, id, TIMEOUT).expect("never ended");
-    assert_eq!(
-        state,
-        "done",
-        "{:?}",
-        fs::read_to_string(dir.join("error.json"))
-    );
+    harness::assert_done(state, &dir, "job");
     thread::sleep(Duration::from_millis(300));
     assert_eq!(ends(root, id), 1);
     let log = taker.log_text();

@@ -179,6 +179,17 @@ pub fn wait_terminal(root: &Root, id: &str, timeout: Duration) -> Option<(&'stat
     })
 }
 
+/// Asserts that a job ended in `done/` (`state` from [`wait_terminal`]),
+/// and shows its `error.json` when it did not.
+#[track_caller]
+pub fn assert_done(state: &str, dir: &Path, what: &str) {
+    if state != "done" {
+        let error = fs::read_to_string(dir.join("error.json"))
+            .unwrap_or_else(|e| format!("(no error.json: {e})"));
+        panic!("{what}: the job ended in {state}/, not done/: {error}");
+    }
+}
+
 pub fn error_of(dir: &Path) -> Value {
     serde_json::from_str(&fs::read_to_string(dir.join("error.json")).unwrap()).unwrap()
 }
