@@ -18,7 +18,8 @@
 //!
 //! 1. the pixel is fill in all three frames (on no drawn line of frame `n`,
 //!    `n − 1` or `n + 1`; lines belong to the optimizer, whose own
-//!    temporal term decides their motion);
+//!    temporal term decides their motion), the *added lines* excepted
+//!    (below);
 //! 2. `A` is already beside the pixel in frame `n`, on its side of the
 //!    lines: one of its 4-neighbours there is no line pixel and has colour
 //!    `A` (a 4-connected step never crosses an 8-connected line, so no
@@ -45,6 +46,32 @@
 //! rule 4 (the number of `B` pixels in the 5×5 window may not fall below
 //! that of frames `n ± 1`) held fewer blinks (3.10 and 1.33).
 //!
+//! # Added lines
+//! Since issue 16 the structure pass ([`crate::lines::structure`]) adds to
+//! near-black outline art lines of other colours (dark-blue inner lines,
+//! shading strokes: [`added_lines`], the lines none of whose source pixels
+//! is at or below the features' threshold). The outline metrics do not see
+//! them (their colours are not outline colours), but their one-frame
+//! steps are blinks of the whole sprite, and leaving every line pixel alone
+//! took the turn's shimmer from 2.58 to 2.98. So the pixels of added lines
+//! are held like fill (rules 2–4 as above; a source pixel of an added line
+//! counts for rule 3), with one more rule: the held pixels are applied in
+//! 8-connected groups, and a group that moves an added line's pixels (a
+//! pixel on it in frame `n` and not in `n − 1`, or the other way round) is
+//! applied only when, in its box grown by [`GUARD_MARGIN`], the line pixels
+//! do not fall into more 8-connected pieces nor gain L corners
+//! ([`crate::quality::l_corners`]). A line's staircase step that moved one
+//! pixel for one frame goes back whole; half of such a step (the other
+//! half refused by rules 2–4) would break or thicken the line and is
+//! refused. Measured on the 23 shared sprites (turn / nod shimmer, per
+//! in-between frame per 100 px; the outline metrics do not move):
+//! 2.98 / 1.24 with added lines left alone, 2.69 / 1.11 held without the
+//! guard (but the added lines' colours then fell into 3 more pieces over
+//! the turn's frames), 2.86 / 1.25 with the guard judged on every pixel of
+//! an added line's colours (fill of those colours included), 2.78 / 1.17
+//! with the guard on the lines' own pixels (kept). Outline lines, the
+//! optimizer's, are still left alone.
+//!
 //! A tolerance below 1 leaves a frame whose source points are all pixel
 //! centres (the rest pose, an integer translation) untouched: the only
 //! source pixel within the tolerance of a centre is the pixel itself,
@@ -69,11 +96,16 @@ pub struct Steady {
     /// fell from 3.99 to 2.48, 2.33 and 2.17 per in-between frame per 100
     /// pixels at 0.8, 0.9 and 0.99).
     pub tolerance: f64,
+    /// Hold the added lines' pixels like fill (module doc, "Added lines").
+    pub hold_added_lines: bool,
 }
 
 impl Default for Steady {
     fn default() -> Self {
-        Steady { tolerance: 0.99 }
+        Steady {
+            tolerance: 0.99,
+            hold_added_lines: true,
+        }
     }
 }
 
@@ -104,6 +136,24 @@ pub fn plausible(
     tolerance: f64,
     key: &dyn Fn(Rgba) -> Rgba,
 ) -> bool {
+    plausible_off(
+        source,
+        &|q| features.is_feature(q),
+        (p, colour),
+        tolerance,
+        key,
+    )
+}
+
+/// [`plausible`] with the source pixels that do not count given by
+/// `excluded` (the line pixels the frame's lines own).
+fn plausible_off(
+    source: &Sprite,
+    excluded: &dyn Fn(Pixel) -> bool,
+    (p, colour): (Option<Point>, Rgba),
+    tolerance: f64,
+    key: &dyn Fn(Rgba) -> Rgba,
+) -> bool {
     let Some(p) = p else {
         return colour == TRANSPARENT;
     };
@@ -113,7 +163,7 @@ pub fn plausible(
     for dy in -reach..=reach {
         for dx in -reach..=reach {
             let q = c.offset(dx, dy);
-            if features.is_feature(q) || key(source.get(q)) != colour {
+            if excluded(q) || key(source.get(q)) != colour {
                 continue;
             }
             if (q.center() - p).length_squared() <= t2 {
@@ -124,11 +174,41 @@ pub fn plausible(
     false
 }
 
-/// A mask of the canvas: the drawn line pixels of a frame.
-fn line_mask(width: u32, height: u32, lines: &[RasterLine]) -> Vec<bool> {
+/// Which feature lines the fill holds like fill (module doc, "Added
+/// lines"): in near-black outline art (the features have a threshold),
+/// the lines none of whose source pixels is at or below it, that is the
+/// lines of other colours that the structure pass added
+/// ([`crate::lines::structure`]).
+pub fn added_lines(source: &Sprite, features: &FeatureSet) -> Vec<bool> {
+    let Some(t) = features.threshold else {
+        return vec![false; features.lines.len()];
+    };
+    features
+        .lines
+        .iter()
+        .map(|l| {
+            l.pixels.iter().all(|&p| {
+                let c = source.get(p);
+                !is_opaque(c) || c[0] > t || c[1] > t || c[2] > t
+            })
+        })
+        .collect()
+}
+
+/// A mask of the canvas: the drawn line pixels of a frame, of the lines
+/// `keep` selects (by index).
+fn line_mask(
+    width: u32,
+    height: u32,
+    lines: &[RasterLine],
+    keep: &dyn Fn(usize) -> bool,
+) -> Vec<bool> {
     let (w, h) = (width as i32, height as i32);
     let mut mask = vec![false; (w * h) as usize];
-    for l in lines {
+    for (k, l) in lines.iter().enumerate() {
+        if !keep(k) {
+            continue;
+        }
         for p in &l.pixels {
             if p.x >= 0 && p.y >= 0 && p.x < w && p.y < h {
                 mask[(p.y * w + p.x) as usize] = true;
@@ -159,7 +239,43 @@ pub fn steady_blinks(
     if frames.iter().any(|f| f.width() != w || f.height() != h) {
         return;
     }
-    let masks: Vec<Vec<bool>> = info.iter().map(|f| line_mask(w, h, f.lines)).collect();
+    let added = if settings.hold_added_lines {
+        added_lines(source, features)
+    } else {
+        vec![false; features.lines.len()]
+    };
+    let firm = |k: usize| !added.get(k).copied().unwrap_or(false);
+    let masks: Vec<Vec<bool>> = info
+        .iter()
+        .map(|f| line_mask(w, h, f.lines, &firm))
+        .collect();
+    // The source pixels of the lines the fill leaves alone.
+    let mut firm_source = features.feature_mask.clone();
+    for (l, a) in features.lines.iter().zip(&added) {
+        if *a {
+            for &p in &l.pixels {
+                if p.x >= 0
+                    && p.y >= 0
+                    && (p.x as u32) < features.width
+                    && (p.y as u32) < features.height
+                {
+                    firm_source[p.y as usize * features.width as usize + p.x as usize] = false;
+                }
+            }
+        }
+    }
+    let loose_of = |k: usize| added.get(k).copied().unwrap_or(false);
+    let loose: Vec<Vec<bool>> = info
+        .iter()
+        .map(|f| line_mask(w, h, f.lines, &loose_of))
+        .collect();
+    let excluded = |q: Pixel| {
+        q.x >= 0
+            && q.y >= 0
+            && (q.x as u32) < features.width
+            && (q.y as u32) < features.height
+            && firm_source[q.y as usize * features.width as usize + q.x as usize]
+    };
     for n in 1..n_frames - 1 {
         if !info[n].free {
             continue;
@@ -187,7 +303,7 @@ pub fn steady_blinks(
                 continue;
             }
             let sample = info[n].map.get(i).copied().flatten();
-            if plausible(source, features, (sample, a), settings.tolerance, key) {
+            if plausible_off(source, &excluded, (sample, a), settings.tolerance, key) {
                 changes.push((p, prev.pixels()[i]));
             }
         }
@@ -213,10 +329,141 @@ pub fn steady_blinks(
                 })
             })
             .collect();
-        for (p, a) in accepted {
-            cur.set(p, a);
+        if !added.iter().any(|a| *a) {
+            for (p, a) in accepted {
+                cur.set(p, a);
+            }
+        } else {
+            apply_keeping_lines(cur, accepted, (&loose[n - 1], &loose[n]));
         }
     }
+}
+
+/// Applies `changes` to `frame` in 8-connected groups, each group only
+/// when it leaves the pixels `on_line` selects (the added lines' colours)
+/// no more broken and no thicker around it (module doc, "Added lines"):
+/// in the group's box grown by [`GUARD_MARGIN`], the 8-connected pieces
+/// of those pixels may not grow in number, nor the pixels that have an
+/// `on_line` neighbour beside and one above or below without the pixel
+/// that closes the square (the L corners of [`crate::quality::l_corners`]).
+fn apply_keeping_lines(
+    frame: &mut Sprite,
+    changes: Vec<(Pixel, Rgba)>,
+    (before_lines, lines): (&[bool], &[bool]),
+) {
+    // The added lines' pixels of the frame as it is being steadied: a held
+    // pixel leaves the line when it is on it here, and joins it when the
+    // colour it takes was on it in the frame before.
+    let mut line: Vec<bool> = lines.to_vec();
+    let mut left: Vec<(Pixel, Rgba)> = changes;
+    while let Some(first) = left.pop() {
+        let mut group = vec![first];
+        let mut k = 0;
+        while k < group.len() {
+            let g = group[k].0;
+            let mut i = 0;
+            while i < left.len() {
+                let q = left[i].0;
+                if (q.x - g.x).abs() <= 1 && (q.y - g.y).abs() <= 1 {
+                    group.push(left.swap_remove(i));
+                } else {
+                    i += 1;
+                }
+            }
+            k += 1;
+        }
+        let on = |p: Pixel, before: bool| {
+            frame
+                .index(p)
+                .is_some_and(|i| if before { before_lines[i] } else { lines[i] })
+        };
+        let flips = group.iter().any(|&(p, _)| on(p, true) != on(p, false));
+        if !flips {
+            for (p, a) in group {
+                frame.set(p, a);
+            }
+            continue;
+        }
+        let (mut x0, mut y0, mut x1, mut y1) = (i32::MAX, i32::MAX, i32::MIN, i32::MIN);
+        for (p, _) in &group {
+            (x0, y0, x1, y1) = (x0.min(p.x), y0.min(p.y), x1.max(p.x), y1.max(p.y));
+        }
+        let m = GUARD_MARGIN;
+        let window = (x0 - m, y0 - m, x1 + m, y1 + m);
+        let before = window_counts(frame, window, &line);
+        let old: Vec<bool> = group
+            .iter()
+            .map(|(p, _)| frame.index(*p).is_some_and(|i| line[i]))
+            .collect();
+        for &(p, _) in &group {
+            if let Some(i) = frame.index(p) {
+                line[i] = before_lines[i];
+            }
+        }
+        let after = window_counts(frame, window, &line);
+        if after.0 > before.0 || after.1 > before.1 {
+            for ((p, _), o) in group.iter().zip(old) {
+                if let Some(i) = frame.index(*p) {
+                    line[i] = o;
+                }
+            }
+        } else {
+            for (p, a) in group {
+                frame.set(p, a);
+            }
+        }
+    }
+}
+
+/// How far around a group of held pixels [`apply_keeping_lines`] looks.
+pub const GUARD_MARGIN: i32 = 2;
+
+/// The 8-connected pieces and the L corners of the `on_line` pixels of
+/// `frame` inside `(x0, y0, x1, y1)` (inclusive; pixels outside are not
+/// counted).
+fn window_counts(
+    frame: &Sprite,
+    (x0, y0, x1, y1): (i32, i32, i32, i32),
+    line: &[bool],
+) -> (usize, usize) {
+    let inside = |p: Pixel| p.x >= x0 && p.y >= y0 && p.x <= x1 && p.y <= y1;
+    let at = |p: Pixel| inside(p) && frame.index(p).is_some_and(|i| line[i]);
+    let (w, h) = ((x1 - x0 + 1) as usize, (y1 - y0 + 1) as usize);
+    let mut seen = vec![false; w * h];
+    let slot = |p: Pixel| (p.y - y0) as usize * w + (p.x - x0) as usize;
+    let (mut pieces, mut corners) = (0, 0);
+    let mut stack = Vec::new();
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let p = Pixel::new(x, y);
+            if !at(p) {
+                continue;
+            }
+            if [(1, 1), (1, -1), (-1, 1), (-1, -1)]
+                .iter()
+                .any(|&(dx, dy)| {
+                    at(p.offset(dx, 0)) && at(p.offset(0, dy)) && !at(p.offset(dx, dy))
+                })
+            {
+                corners += 1;
+            }
+            if seen[slot(p)] {
+                continue;
+            }
+            pieces += 1;
+            seen[slot(p)] = true;
+            stack.push(p);
+            while let Some(q) = stack.pop() {
+                for r in q.neighbours8() {
+                    if at(r) && !seen[slot(r)] {
+                        seen[slot(r)] = true;
+                        stack.push(r);
+                    }
+                }
+            }
+        }
+    }
+    (pieces, corners)
 }
 
 #[cfg(test)]
@@ -381,6 +628,144 @@ mod tests {
             0.99,
             &same_colour
         ));
+    }
+
+    const C: Rgba = [60, 60, 160, 255];
+
+    /// A 5×3 source: `A` above, a horizontal line of colour `C` (darker
+    /// than both sides, but above the threshold 20: a line the structure
+    /// pass added) in the middle row, `B` below.
+    fn added_source() -> (Sprite, FeatureSet) {
+        let s = Sprite::from_ascii(
+            &["aaaaa", "ccccc", "bbbbb"],
+            &[('a', A), ('b', B), ('c', C)],
+        );
+        let pixels: Vec<Pixel> = (0..5).map(|x| Pixel::new(x, 1)).collect();
+        let mut feature_mask = vec![false; 15];
+        for p in &pixels {
+            feature_mask[(p.y * 5 + p.x) as usize] = true;
+        }
+        let f = FeatureSet {
+            width: 5,
+            height: 3,
+            threshold: Some(20),
+            feature_mask,
+            dark_areas: vec![false; 15],
+            junctions: Vec::new(),
+            lines: vec![crate::lines::FeatureLine {
+                polyline: vec![pixels[0].center(), pixels[4].center()],
+                pixels,
+                closed: false,
+                start_junction: None,
+                end_junction: None,
+                through_junctions: Vec::new(),
+            }],
+        };
+        (s, f)
+    }
+
+    /// A frame of the 5×3 canvas: the line through `line`, `A` above it and
+    /// `B` below, as the fill draws it.
+    fn line_frame(line: &[(i32, i32)]) -> (Sprite, Vec<RasterLine>) {
+        let mut img = Sprite::from_ascii(&["aaaaa", "aaaaa", "bbbbb"], &[('a', A), ('b', B)]);
+        for x in 0..5 {
+            // Below the line is B.
+            if let Some(&(_, y)) = line.iter().find(|(lx, _)| *lx == x) {
+                for yy in y + 1..3 {
+                    img.set(Pixel::new(x, yy), B);
+                }
+            }
+        }
+        let pixels: Vec<Pixel> = line.iter().map(|&(x, y)| Pixel::new(x, y)).collect();
+        for p in &pixels {
+            img.set(*p, C);
+        }
+        let colours = vec![C; pixels.len()];
+        (img, vec![RasterLine { pixels, colours }])
+    }
+
+    fn identity_map() -> Vec<Option<Point>> {
+        (0..15)
+            .map(|i| Some(Point::new(f64::from(i % 5), f64::from(i / 5))))
+            .collect()
+    }
+
+    #[test]
+    fn an_added_line_that_dips_for_one_frame_is_held_whole() {
+        let straight = [(0, 1), (1, 1), (2, 1), (3, 1), (4, 1)];
+        let dip = [(0, 1), (1, 1), (2, 2), (3, 1), (4, 1)];
+        let (f0, l0) = line_frame(&straight);
+        let (f1, l1) = line_frame(&dip);
+        let m = identity_map();
+        let (s, f) = added_source();
+        assert_eq!(added_lines(&s, &f), vec![true]);
+        let info = [
+            frame(&m, &l0, false),
+            frame(&m, &l1, true),
+            frame(&m, &l0, false),
+        ];
+        let mut frames = vec![f0.clone(), f1.clone(), f0.clone()];
+        steady_blinks(
+            &mut frames,
+            &info,
+            (&s, &f),
+            &Steady::default(),
+            &same_colour,
+        );
+        assert_eq!(frames[1], f0);
+        // Without the added lines held (the rule before), the dip stays.
+        let off = Steady {
+            hold_added_lines: false,
+            ..Steady::default()
+        };
+        let mut frames = vec![f0.clone(), f1.clone(), f0.clone()];
+        steady_blinks(&mut frames, &info, (&s, &f), &off, &same_colour);
+        assert_eq!(frames[1], f1);
+        // A line at the threshold's darkness is an outline line: not added.
+        let mut dark = f.clone();
+        dark.threshold = Some(160);
+        assert_eq!(added_lines(&s, &dark), vec![false]);
+    }
+
+    #[test]
+    fn a_hold_that_would_thicken_an_added_line_is_refused() {
+        // Frames 0 and 2 dip, frame 1 is straight; the pixel (2, 1) cannot
+        // take `A` back (it samples nothing), so holding (2, 2) alone would
+        // give the line an L corner: refused.
+        let straight = [(0, 1), (1, 1), (2, 1), (3, 1), (4, 1)];
+        let dip = [(0, 1), (1, 1), (2, 2), (3, 1), (4, 1)];
+        let (f0, l0) = line_frame(&dip);
+        let (f1, l1) = line_frame(&straight);
+        let mut m1 = identity_map();
+        m1[7] = None;
+        let m = identity_map();
+        let (s, f) = added_source();
+        let info = [
+            frame(&m, &l0, false),
+            frame(&m1, &l1, true),
+            frame(&m, &l0, false),
+        ];
+        let mut frames = vec![f0.clone(), f1.clone(), f0.clone()];
+        steady_blinks(
+            &mut frames,
+            &info,
+            (&s, &f),
+            &Steady::default(),
+            &same_colour,
+        );
+        assert_eq!(frames[1], f1);
+        // The guard's counts: one piece, and the L corner it refused.
+        let mut line = vec![false; 15];
+        for x in 0..5 {
+            line[5 + x] = true;
+        }
+        assert_eq!(window_counts(&f1, (0, 0, 4, 2), &line), (1, 0));
+        line[12] = true;
+        assert_eq!(window_counts(&f1, (0, 0, 4, 2), &line), (1, 1));
+        line[7] = false;
+        assert_eq!(window_counts(&f1, (0, 0, 4, 2), &line), (1, 0));
+        line[6] = false;
+        assert_eq!(window_counts(&f1, (0, 0, 4, 2), &line), (2, 0));
     }
 
     #[test]

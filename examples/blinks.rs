@@ -1,0 +1,213 @@
+//! `cargo run --release --example blinks -- DIR`: where the one-frame
+//! blinks of method `optimized` are (issue 15), per sprite of `DIR` on the
+//! quality report's 30° turn and nod: whole-sprite blinks split by what the
+//! pixel is in the three frames (on a near-black outline line, on a line the
+//! structure pass added in another colour, or fill only), and the added
+//! lines' own broken pieces and L corners (their colours as the outline).
+//!
+//! `… -- SPRITE.png OUT.png`: the turn's frames side by side, 6×, every
+//! blinking pixel of an in-between frame marked by a magenta frame.
+//!
+//! `… -- --variants DIR OUT_DIR`: every sprite of `DIR` flipped left to
+//! right and recoloured (R, G, B → G, B, R on every opaque colour, so a
+//! colour's darkness, its max channel, is kept), written to `OUT_DIR` for
+//! `pixtween quality OUT_DIR` (sprites not tuned on). A development tool:
+//! it panics on bad input.
+
+#![allow(clippy::unwrap_used, clippy::needless_range_loop)]
+use pixtween::geom::Pixel;
+use pixtween::pipeline::{Method, no_progress, tween};
+use pixtween::quality::{Outline, count_sequence, nod_input, turn_input};
+use pixtween::raster::{Rgba, Sprite, is_opaque};
+
+fn read(p: &std::path::Path) -> Sprite {
+    pixtween::raster::io::read_png(p, &Default::default()).unwrap()
+}
+
+fn key(c: Rgba) -> Rgba {
+    if is_opaque(c) { c } else { [0; 4] }
+}
+
+struct Run {
+    frames: Vec<Sprite>,
+    /// Per frame: 0 fill, 1 outline line, 2 added line.
+    kind: Vec<Vec<u8>>,
+    added_colours: Vec<Rgba>,
+}
+
+fn run(sprite: &Sprite, turn: bool) -> Run {
+    let angle = 30f64.to_radians();
+    let input = if turn {
+        turn_input(sprite, angle, 7, Method::Optimized)
+    } else {
+        nod_input(sprite, angle, 7, Method::Optimized)
+    };
+    let t = tween(&input, &no_progress).unwrap();
+    let added = pixtween::fill::steady::added_lines(sprite, &t.features);
+    let mut added_colours: Vec<Rgba> = (t.features.lines.iter().zip(&added))
+        .filter(|(_, a)| **a)
+        .flat_map(|(l, _)| l.pixels.iter().map(|p| sprite.get(*p)))
+        .collect();
+    added_colours.sort_unstable();
+    added_colours.dedup();
+    let frames: Vec<Sprite> = t.frames.into_iter().map(|f| f.image).collect();
+    let (w, h) = (frames[0].width() as i32, frames[0].height() as i32);
+    let seq = t.lines.unwrap();
+    let kind = seq
+        .frames
+        .iter()
+        .map(|f| {
+            let mut k = vec![0u8; (w * h) as usize];
+            for (l, a) in f.lines.iter().zip(&added) {
+                for p in &l.pixels {
+                    if p.x >= 0 && p.y >= 0 && p.x < w && p.y < h {
+                        let i = (p.y * w + p.x) as usize;
+                        k[i] = k[i].max(if *a { 2 } else { 1 });
+                    }
+                }
+            }
+            k
+        })
+        .collect();
+    Run {
+        frames,
+        kind,
+        added_colours,
+    }
+}
+
+/// Blinks per class (fill, outline line, added line) and the blink mask
+/// of each frame.
+fn blinks(r: &Run) -> ([usize; 3], Vec<Vec<bool>>) {
+    let mut by = [0; 3];
+    let mut masks = vec![vec![false; r.frames[0].pixels().len()]; r.frames.len()];
+    for n in 1..r.frames.len() - 1 {
+        let (a, b, c) = (
+            r.frames[n - 1].pixels(),
+            r.frames[n].pixels(),
+            r.frames[n + 1].pixels(),
+        );
+        for i in 0..a.len() {
+            if key(a[i]) == key(c[i]) && key(b[i]) != key(a[i]) {
+                masks[n][i] = true;
+                let k = r.kind[n - 1][i].max(r.kind[n][i]).max(r.kind[n + 1][i]);
+                by[k as usize] += 1;
+            }
+        }
+    }
+    (by, masks)
+}
+
+fn report(dir: &std::path::Path) {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "png"))
+        .collect();
+    files.sort();
+    for turn in [true, false] {
+        let mut total = [0usize; 3];
+        let (mut broken, mut corners) = (0, 0);
+        println!("{}", if turn { "turn" } else { "nod" });
+        for f in &files {
+            let s = read(f);
+            let r = run(&s, turn);
+            let (by, _) = blinks(&r);
+            let (b, l) = if r.added_colours.is_empty() {
+                (0, 0)
+            } else {
+                let o = Outline {
+                    threshold: None,
+                    colours: r.added_colours.clone(),
+                };
+                let c = count_sequence(&s, &r.frames, &o).unwrap();
+                (c.broken(), c.total_l_corners())
+            };
+            for k in 0..3 {
+                total[k] += by[k];
+            }
+            broken += b;
+            corners += l;
+            println!(
+                "  {:28} blinks fill {:4} outline-line {:4} added-line {:4}; added lines: broken {:3} L {:4}",
+                f.file_name().unwrap().to_string_lossy(),
+                by[0],
+                by[1],
+                by[2],
+                b,
+                l
+            );
+        }
+        println!(
+            "  total blinks fill {} outline-line {} added-line {}; added lines: broken {} L {}",
+            total[0], total[1], total[2], broken, corners
+        );
+    }
+}
+
+fn sheet(sprite: &std::path::Path, out: &std::path::Path) {
+    let s = read(sprite);
+    let r = run(&s, true);
+    let (_, masks) = blinks(&r);
+    let z = 6;
+    let (w, h) = (r.frames[0].width() as i32, r.frames[0].height() as i32);
+    let n = r.frames.len() as i32;
+    let mut img = Sprite::new(((w * z + 4) * n) as u32, (h * z) as u32);
+    for p in img.positions().collect::<Vec<_>>() {
+        img.set(p, [230, 230, 230, 255]);
+    }
+    for k in 0..n {
+        for y in 0..h {
+            for x in 0..w {
+                let i = (y * w + x) as usize;
+                let c = r.frames[k as usize].pixels()[i];
+                let c = if is_opaque(c) {
+                    c
+                } else {
+                    [255, 255, 255, 255]
+                };
+                let mark = masks[k as usize][i];
+                for dy in 0..z {
+                    for dx in 0..z {
+                        let edge = dx == 0 || dy == 0 || dx == z - 1 || dy == z - 1;
+                        let v = if mark && edge { [255, 0, 255, 255] } else { c };
+                        img.set(Pixel::new(k * (w * z + 4) + x * z + dx, y * z + dy), v);
+                    }
+                }
+            }
+        }
+    }
+    pixtween::raster::io::write_png_atomic(out, &img).unwrap();
+}
+
+fn variants(dir: &std::path::Path, out: &std::path::Path) {
+    std::fs::create_dir_all(out).unwrap();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_none_or(|e| e != "png") {
+            continue;
+        }
+        let s = read(&p);
+        let (w, h) = (s.width() as i32, s.height() as i32);
+        let mut v = Sprite::new(s.width(), s.height());
+        for y in 0..h {
+            for x in 0..w {
+                let c = s.get(Pixel::new(w - 1 - x, y));
+                v.set(Pixel::new(x, y), [c[1], c[2], c[0], c[3]]);
+            }
+        }
+        pixtween::raster::io::write_png_atomic(&out.join(p.file_name().unwrap()), &v).unwrap();
+    }
+}
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    match a.len() {
+        2 => report(std::path::Path::new(&a[1])),
+        3 => sheet(std::path::Path::new(&a[1]), std::path::Path::new(&a[2])),
+        4 if a[1] == "--variants" => {
+            variants(std::path::Path::new(&a[2]), std::path::Path::new(&a[3]))
+        }
+        _ => panic!("usage: blinks DIR | blinks SPRITE.png OUT.png | blinks --variants DIR OUT"),
+    }
+}
