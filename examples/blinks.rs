@@ -5,6 +5,10 @@
 //! structure pass added in another colour, or fill only), and the added
 //! lines' own broken pieces and L corners (their colours as the outline).
 //!
+//! `… -- --work`: the optimizer's line evaluations on the demo tween, the
+//! forward pass and the refinement sweeps apart (a deterministic measure of
+//! work), and the sequence objective after each.
+//!
 //! `… -- SPRITE.png OUT.png`: the turn's frames side by side, 6×, every
 //! blinking pixel of an in-between frame marked by a magenta frame.
 //!
@@ -203,6 +207,18 @@ fn variants(dir: &std::path::Path, out: &std::path::Path) {
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     match a.len() {
+        2 if a[1] == "--work" => {
+            let t = tween(&pixtween::demo::input(Method::Optimized), &no_progress).unwrap();
+            let tr = t.optimize_trace.unwrap();
+            let f: usize = tr.frames.iter().map(|f| f.line_evaluations).sum();
+            let r: usize = tr.refinement.iter().map(|f| f.line_evaluations).sum();
+            println!(
+                "demo: line evaluations forward {f} refinement {r} ({} sweeps, {} frame refinements); sequence energy {:?}",
+                tr.sweeps,
+                tr.refinement.len(),
+                tr.sequence_energy
+            );
+        }
         2 => report(std::path::Path::new(&a[1])),
         3 => sheet(std::path::Path::new(&a[1]), std::path::Path::new(&a[2])),
         4 if a[1] == "--variants" => {

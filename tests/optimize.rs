@@ -153,14 +153,17 @@ fn energy_never_increases_and_ends_at_the_lines_energy() {
     let mut steps = 0;
     let count = lines.frames.len();
     assert_eq!(trace.frames.len(), count);
-    // The refinement sweep re-optimizes frames 1.. against both neighbours.
-    assert_eq!(trace.refinement.len(), count - 1);
+    // The first refinement sweep re-optimizes frames 1.. in order against
+    // both neighbours; later sweeps only frames that still change.
+    assert_eq!(trace.refinement.len(), trace.refined.len());
+    assert_eq!(trace.refined[..count - 1], (1..count).collect::<Vec<_>>());
+    assert!(trace.sweeps >= 1 && trace.sweeps <= pixtween::optimize::SWEEPS);
     let all = trace.frames.iter().enumerate().map(|(n, f)| (n, false, f));
     let refined = trace
         .refinement
         .iter()
-        .enumerate()
-        .map(|(k, f)| (k + 1, true, f));
+        .zip(&trace.refined)
+        .map(|(f, &n)| (n, true, f));
     for (n, refine, f) in all.chain(refined) {
         for w in f.energy.windows(2) {
             assert!(
@@ -173,10 +176,8 @@ fn energy_never_increases_and_ends_at_the_lines_energy() {
         steps += f.energy.len() - 1;
         assert!(*f.energy.last().unwrap() <= f.energy[0]);
         // The last recorded energy is E(s_n) of the frame's final lines:
-        // frame 0 is final after the forward pass, the last frame after its
-        // refinement (it has no next frame, so E(s_n) is eq. 6 exactly).
-        let is_final = (n == 0 && !refine) || (n == count - 1 && refine);
-        if !is_final {
+        // frame 0 is final after the forward pass.
+        if n != 0 || refine {
             continue;
         }
         let frame = &lines.frames[n];
@@ -198,6 +199,37 @@ fn energy_never_increases_and_ends_at_the_lines_energy() {
         );
     }
     assert!(steps > 20, "only {steps} steps: the demo should need work");
+    // The guarantee of the sweeps: the sequence objective Σ_n E(s_n)
+    // (after the forward pass, then after each sweep) never increases, and
+    // its last value is that of the final lines.
+    let seq = &trace.sequence_energy;
+    assert_eq!(seq.len(), trace.sweeps + 1);
+    for w in seq.windows(2) {
+        assert!(w[1] <= w[0] + 1e-9, "sequence objective went up: {seq:?}");
+    }
+    // On the demo a second sweep still lowers it.
+    assert!(trace.sweeps >= 2 && seq[2] < seq[1] - 1e-6, "{seq:?}");
+    let total: f64 = (0..count)
+        .map(|n| {
+            let frame = &lines.frames[n];
+            (frame.lines.iter().enumerate())
+                .map(|(m, l)| {
+                    let r = LineReference::new(
+                        &frame.references[m],
+                        &initial.frames[n].lines[m].pixels,
+                    );
+                    let prev =
+                        (n > 0).then(|| TemporalRef::new(&lines.frames[n - 1].lines[m].pixels));
+                    line_energy(&l.pixels, &r, prev.as_ref(), &input.weights)
+                })
+                .sum::<f64>()
+        })
+        .sum();
+    let last = seq[seq.len() - 1];
+    assert!(
+        (total - last).abs() < 1e-9,
+        "sequence objective: trace {last}, lines {total}"
+    );
 }
 
 // ------------------------------------------------------------- exactness

@@ -543,7 +543,15 @@ pub fn optimize_frame(
     previous: Option<&FrameLines>,
     options: &super::Options,
 ) -> (Vec<LineState>, Vec<Pixel>, FrameTrace) {
-    refine_frame(frame, refs, frame, topology, previous, None, options)
+    refine_frame(
+        frame,
+        refs,
+        frame,
+        topology,
+        (previous, None),
+        None,
+        options,
+    )
 }
 
 /// The references of every line of `frame` (built once per frame and
@@ -562,13 +570,16 @@ pub fn references(frame: &FrameLines) -> Vec<LineReference> {
 /// lines in the refinement sweep), with temporal terms against `previous`
 /// and `next` (module doc of [`super`]). The references, the initial span
 /// counts of `E_qj` and the junctions' home pixels stay those of `frame`.
+/// With `active`, only the lines it marks may move (the others are held
+/// like frozen lines: a later refinement sweep re-optimizes only the lines
+/// whose neighbours changed, module doc of [`super`]).
 pub fn refine_frame(
     frame: &FrameLines,
     refs: &[LineReference],
     start: &FrameLines,
     topology: &Topology,
-    previous: Option<&FrameLines>,
-    next: Option<&FrameLines>,
+    (previous, next): (Option<&FrameLines>, Option<&FrameLines>),
+    active: Option<&[bool]>,
     options: &super::Options,
 ) -> (Vec<LineState>, Vec<Pixel>, FrameTrace) {
     let weights = &options.weights;
@@ -589,6 +600,9 @@ pub fn refine_frame(
                 LineState::new(&topology.lines[m], &start.lines[m].pixels, &start.junctions);
             if let Some(reference) = frame.references.get(m) {
                 state.pin_tips(reference, reach);
+            }
+            if active.is_some_and(|a| !a.get(m).copied().unwrap_or(true)) {
+                state.frozen = true;
             }
             state
         })

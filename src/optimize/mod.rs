@@ -21,7 +21,7 @@
 //!    the summed energy of those lines drops, and then the junctions of
 //!    those lines are visited again, until no junction moves.
 //!
-//! **Refinement sweep.** Algorithm 1 is one forward sweep of a descent on
+//! **Refinement sweeps.** Algorithm 1 is one forward sweep of a descent on
 //! the sequence objective `Σ_n E(s_n)`, in which frame `n`'s lines appear in
 //! `E(s_n)` and in the temporal term of `E(s_{n+1})`. The forward pass sees
 //! only the first, so frame `n` may pick a local minimum that frame `n+1`
@@ -32,7 +32,25 @@
 //! it: `E(s_n)` against the (refined) frame `n − 1`, plus `w_tc E_tc`
 //! against frame `n + 1` ([`frame::refine_frame`]; same operators, rules
 //! and references; recorded in [`Trace::refinement`]). Neither term can go
-//! up, so the sequence objective does not either.
+//! up, so the sequence objective does not either. Up to [`SWEEPS`] sweeps
+//! run, forward, backward, forward (issue 15): after the first, a frame is
+//! refined again only where a line of it, or the same line in a
+//! neighbouring frame, changed in the sweep before, and only those lines
+//! may move (the others are held like frozen lines); the sweeps stop when
+//! nothing is left to refine. Each is a descent step on the same
+//! objective, so [`Trace::sequence_energy`], the objective after the
+//! forward pass and after each sweep, never increases. Measured on the 23
+//! shared sprites (30° turn, outline flicker / shimmer per in-between frame
+//! per 100 px; jaggies Σ; the demo's optimizer work in line evaluations,
+//! a deterministic measure of time): one sweep 4.34 / 2.78, 442, 29 242;
+//! three forward sweeps of whole frames 4.21 / 2.69, 441, 36 911 (+26 %:
+//! over the 20 ms a frame of the benchmark); three forward sweeps of the
+//! changed lines only 4.21 / 2.69, 444, 32 934; those with a changed line
+//! also refined again itself 4.21 / 2.69, 443, 33 733; the same alternating
+//! in direction (kept) 4.17 / 2.65, 443, 34 026. On the nod the kept sweeps
+//! give 1.30 / 1.12 (one sweep: 1.34 / 1.17). The one jaggy more on the
+//! turn (443 against 442) is the objective trading a jaggy for temporal
+//! coherence; no variant with several sweeps of changed lines avoided it.
 //!
 //! **Locked frames** (issue 7). [`optimize_sequence_locked`] takes, per
 //! frame, optional fixed lines (a frame the artist edited by hand, its
@@ -187,8 +205,16 @@ pub struct Options {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Trace {
     pub frames: Vec<FrameTrace>,
-    /// The refinement sweep, frames 1, 2, … in order.
+    /// The refinement sweeps, each frames 1, 2, … in order, one after the
+    /// other.
     pub refinement: Vec<FrameTrace>,
+    /// The frame of each entry of [`Trace::refinement`].
+    pub refined: Vec<usize>,
+    /// How many refinement sweeps ran.
+    pub sweeps: usize,
+    /// The sequence objective ([`sequence_energy`]) after the forward pass
+    /// and after each refinement sweep: never increasing.
+    pub sequence_energy: Vec<f64>,
 }
 
 /// Runs Algorithm 1 over a whole sequence. `features` is the source's
@@ -274,10 +300,87 @@ fn run(
         });
         trace.frames.push(t);
     }
-    // Refinement sweep: each later frame again, against both neighbours.
-    for (n, refs) in refs.iter().enumerate().take(out.frames.len()).skip(1) {
+    // Refinement sweeps: each later frame again, against both neighbours,
+    // until a sweep changes nothing or `SWEEPS` have run.
+    trace
+        .sequence_energy
+        .push(sequence_energy(&out, &refs, &options.weights));
+    let lines_count = topology.lines.len();
+    let mut dirty = vec![vec![true; lines_count]; out.frames.len()];
+    for _ in 0..SWEEPS {
+        refinement_sweep(
+            (sequence, &refs, &topology, options, locked),
+            &mut dirty,
+            &mut out,
+            &mut trace,
+        );
+        trace.sweeps += 1;
+        trace
+            .sequence_energy
+            .push(sequence_energy(&out, &refs, &options.weights));
+        if !dirty.iter().skip(1).flatten().any(|d| *d) {
+            break;
+        }
+    }
+    Ok((out, trace))
+}
+
+/// How many refinement sweeps at most (module doc, "Refinement sweeps").
+pub const SWEEPS: usize = 3;
+
+/// The sequence objective `Σ_n E(s_n)` (eq. 6 of every frame, `E_tc`
+/// against the frame before; none in frame 0) of `out`.
+pub fn sequence_energy(
+    out: &LineSequence,
+    refs: &[Vec<metrics::LineReference>],
+    weights: &Weights,
+) -> f64 {
+    let mut e = 0.0;
+    for (n, (f, r)) in out.frames.iter().zip(refs).enumerate() {
+        for (m, (l, rm)) in f.lines.iter().zip(r).enumerate() {
+            let prev = n
+                .checked_sub(1)
+                .and_then(|p| out.frames.get(p))
+                .and_then(|p| p.lines.get(m))
+                .map(|p| metrics::TemporalRef::new(&p.pixels));
+            e += metrics::line_energy(&l.pixels, rm, prev.as_ref(), weights);
+        }
+    }
+    e
+}
+
+/// One refinement sweep: frames 1, 2, … in order (the second sweep in
+/// the reverse order), each against both neighbours as they are then, and
+/// in each frame only the lines `dirty` marks (module doc).
+type SweepInput<'a> = (
+    &'a LineSequence,
+    &'a [Vec<metrics::LineReference>],
+    &'a Topology,
+    &'a Options,
+    &'a [Option<FrameLines>],
+);
+
+fn refinement_sweep(
+    (sequence, refs, topology, options, locked): SweepInput<'_>,
+    dirty: &mut [Vec<bool>],
+    out: &mut LineSequence,
+    trace: &mut Trace,
+) {
+    let fixed = |n: usize| locked.get(n).and_then(Option::as_ref);
+    let count = refs.len().min(out.frames.len());
+    let back = trace.sweeps % 2 == 1;
+    let order: Vec<usize> = if back {
+        (1..count).rev().collect()
+    } else {
+        (1..count).collect()
+    };
+    for n in order {
+        let refs = &refs[n];
+        if !dirty[n].iter().any(|d| *d) {
+            continue;
+        }
+        let active = std::mem::replace(&mut dirty[n], vec![false; topology.lines.len()]);
         if fixed(n).is_some() {
-            trace.refinement.push(FrameTrace::default());
             continue;
         }
         let frame = &sequence.frames[n];
@@ -285,9 +388,9 @@ fn run(
             frame,
             refs,
             &out.frames[n],
-            &topology,
-            out.frames.get(n - 1),
-            out.frames.get(n + 1),
+            topology,
+            (out.frames.get(n - 1), out.frames.get(n + 1)),
+            Some(active.as_slice()),
             options,
         );
         let lines = states
@@ -295,14 +398,26 @@ fn run(
             .zip(&frame.lines)
             .map(|(s, initial)| recolour(s.pixels, initial))
             .collect();
-        out.frames[n] = FrameLines {
+        let refined = FrameLines {
             lines,
             references: frame.references.clone(),
             junctions,
         };
+        for (m, (new, old)) in refined.lines.iter().zip(&out.frames[n].lines).enumerate() {
+            if new.pixels != old.pixels {
+                if n > 1 {
+                    dirty[n - 1][m] = true;
+                }
+                if let Some(d) = dirty.get_mut(n + 1) {
+                    d[m] = true;
+                }
+                dirty[n][m] = true;
+            }
+        }
+        out.frames[n] = refined;
         trace.refinement.push(t);
+        trace.refined.push(n);
     }
-    Ok((out, trace))
 }
 
 /// The unit tests' deterministic generator (a 64-bit LCG): `next(k)` is a
