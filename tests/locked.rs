@@ -435,6 +435,51 @@ fn daemon_aseprite_job_with_a_locked_frame() {
     }
 }
 
+/// 8-connected pieces of the opaque pixels of `img`, the magenta test
+/// mark at (0, 0) left out.
+fn pieces8(img: &image::RgbaImage) -> usize {
+    let (w, h) = (img.width() as i32, img.height() as i32);
+    let on = |x: i32, y: i32| {
+        x >= 0
+            && y >= 0
+            && x < w
+            && y < h
+            && (x, y) != (0, 0)
+            && img.get_pixel(x as u32, y as u32).0[3] != 0
+    };
+    let mut seen = vec![false; (w * h) as usize];
+    let mut pieces = 0;
+    for y0 in 0..h {
+        for x0 in 0..w {
+            if !on(x0, y0) || seen[(y0 * w + x0) as usize] {
+                continue;
+            }
+            pieces += 1;
+            seen[(y0 * w + x0) as usize] = true;
+            let mut stack = vec![(x0, y0)];
+            while let Some((x, y)) = stack.pop() {
+                for (dx, dy) in [
+                    (-1, -1),
+                    (0, -1),
+                    (1, -1),
+                    (-1, 0),
+                    (1, 0),
+                    (-1, 1),
+                    (0, 1),
+                    (1, 1),
+                ] {
+                    let (a, b) = (x + dx, y + dy);
+                    if on(a, b) && !seen[(b * w + a) as usize] {
+                        seen[(b * w + a) as usize] = true;
+                        stack.push((a, b));
+                    }
+                }
+            }
+        }
+    }
+    pieces
+}
+
 /// The harness sprite split into a `lines` layer (its outline) and a
 /// `flats` layer (the rest), as a layered request in `dir`.
 fn write_layered_request(dir: &Path, method: &str, locked: Value) -> PathBuf {
@@ -507,12 +552,23 @@ fn layered_locks_write_each_layer_frame_exactly() {
         let result: Value =
             serde_json::from_str(&fs::read_to_string(out.join("result.json")).unwrap()).unwrap();
         assert_eq!(result["locked"][0]["layer"], json!("lines"), "{result}");
-        // With `cleanedge` the line re-extracted from its own lines frame is
-        // not matched to the deformed source line (issue 15, not yet
-        // investigated; likely its edge rules reshape this fixture's
-        // one-pixel line): the lock still comes out exactly (above), but
-        // with its line listed as unmatched.
-        if method != Method::Cleanedge {
+        // With `cleanedge` the lines layer alone (a one-pixel closed
+        // outline on transparency) comes out of its edge rules with two
+        // diagonal joints dropped: the loop is two open pieces, neither of
+        // which lies within MATCH_DISTANCE of the whole deformed loop, so the
+        // lock is written exactly (above) with its line listed as unmatched.
+        // The cause is the method's own frame, not the matching: checked
+        // here by the pieces of the plain lines frame.
+        let pieces = pieces8(&lines2);
+        if method == Method::Cleanedge {
+            assert!(pieces > 1, "{method}: {pieces} pieces");
+            assert_eq!(
+                result["locked"][0]["unmatched_lines"],
+                json!([0]),
+                "{result}"
+            );
+        } else {
+            assert_eq!(pieces, 1, "{method}");
             assert_eq!(
                 result["locked"][0]["unmatched_lines"],
                 json!([]),
