@@ -180,7 +180,6 @@ fn inner_lines_turn_without_breaking() {
 }
 
 #[test]
-#[ignore = "issue 16 step 3 not done: small details are not carried as units yet (src/fill/details.rs is unhooked); optimized loses an eye in frame 4"]
 fn one_pixel_eyes_and_a_highlight_survive_a_turn() {
     let s = Sprite::from_ascii(
         &[
@@ -198,8 +197,8 @@ fn one_pixel_eyes_and_a_highlight_survive_a_turn() {
     );
     let details = pixtween::quality::selout::small_details(&s, |c| c == BLACK);
     assert_eq!(details.len(), 3);
-    // Plain `nearest`, `bresenham` and `optimized` all lose an eye in
-    // frame 4 of this turn today.
+    // Plain `nearest` loses an eye in frame 4 of this turn; the line
+    // methods carry the details as units (src/fill/details.rs).
     for m in [Method::Bresenham, Method::Optimized] {
         let t = tween(&turn_input(&s, 30f64.to_radians(), 7, m), &no_progress)
             .unwrap_or_else(|e| panic!("{m}: {e}"));

@@ -5,24 +5,56 @@
 //! vanish, split or double when the mesh turns or stretches. A **detail**
 //! ([`details`]) is an 8-connected region of one colour that the whole
 //! source uses for at most [`MAX_PIXELS`] pixels, none of them a feature-line
-//! or dark-area pixel, and not an outline colour (at or below the threshold). [`carry_details`] moves each detail rigidly with the deformation
-//! of its **anchor** (its pixel nearest to the region's centroid): the frame
-//! pixel whose inverse-mapped source point is nearest to the anchor's centre
-//! is where the anchor lands, and every pixel of the detail is stamped at
-//! the same offset. Before stamping, whatever the fill made of the detail
-//! colours elsewhere is painted over with the most common other colour
-//! around it, so a detail is never split, doubled or merged with another of
-//! its colour. A stamp never covers a line pixel of the frame nor a
-//! transparent pixel (the silhouette is the fill's). At the rest pose and
-//! under an integer translation every anchor lands on its own image, so the
-//! frame is unchanged there.
+//! or dark-area pixel, and not an outline colour (at or below the
+//! threshold).
 //!
-//! Status: not called by [`super::Fill::frame`] yet. Hooked in after the
-//! settling step, on the 23 shared sprites' 30° turn (black outlines) it
-//! changed the details lost per frame (`quality --selout`) from 5.00 to 4.44
-//! for `optimized` but from 2.64 to 2.88 for `bresenham`, and added L
-//! corners on the squash (2052 → 2063, `optimized`); it stays unhooked until
-//! that is understood.
+//! # Carrying ([`carry_details`])
+//! It runs on every frame of the line methods, after the lines are drawn
+//! (and, with `optimized`, settled) and before the attachments.
+//!
+//! 1. **Only what the fill lost.** Per detail colour, the frame's
+//!    8-connected regions of that colour are matched to the source's
+//!    details of that colour, largest to largest; when each keeps at least
+//!    half its pixels the colour is left exactly as the fill made it. Only
+//!    the other colours are carried: a frame whose details all survived is
+//!    unchanged, and so is every frame at the rest pose and under an
+//!    integer translation.
+//! 2. **Paint over.** Every non-line pixel of a carried colour takes the
+//!    most common colour among its 8 neighbours that is no detail colour,
+//!    no line colour (a colour of a source line or dark-area pixel, or at
+//!    or below the threshold) and not on a drawn line, so the detail is
+//!    never doubled and no line grows.
+//! 3. **Placement.** Each detail of a carried colour moves rigidly with its
+//!    **anchor** (its pixel nearest to the region's centroid): the anchor
+//!    lands on the frame pixel whose inverse-mapped source point is nearest
+//!    to the anchor's centre. A pixel of the stamp *fits* when it falls on
+//!    an opaque pixel that is no drawn line pixel, not dark (a colour at or
+//!    below the threshold or of a source dark area: a stamp never cuts a
+//!    line or an attachment; in art without a threshold no line colour at
+//!    all), not taken by another stamp and not touching a stamp of its own
+//!    colour (that would merge two details into one). When fewer than half
+//!    the pixels fit there, the eight one-pixel shifts are tried and the
+//!    one where most fit is taken (the first on ties): a detail next to an
+//!    outline that moved over it steps aside instead of vanishing.
+//!
+//! # Figures (23 shared sprites, 30° turn in 7 frames, `quality --selout`)
+//! Small details lost per frame, black outlines, `optimized`: 4.72 before
+//! (nearest 1.88, bresenham 2.58); stamping every detail at its anchor's
+//! landing pixel (no search, every colour): 3.70 but the whole-sprite
+//! shimmer of `optimized` rose 2.98 → 3.06 and a black line broke in
+//! `downsample` (a stamp over a dark-area pixel); with the one-pixel search
+//! for every detail: 2.04, shimmer 3.10; search only for details that do
+//! not fit: 2.27, shimmer 3.12; with only the lost colours carried (step
+//! 1, kept): **2.58**, shimmer **3.02** (nod 1.24 → 1.26), `bresenham`
+//! 2.58 → 1.53. Carrying after the steady fill ([`super::steady`]) instead
+//! of before it: 2.49 but shimmer 3.13 (rejected). On the sel-out
+//! variants: 5.51 → 3.81 (×0.45), 4.85 → 3.27 (unseen); L corners and
+//! broken lines of the black-outline report unchanged.
+//!
+//! The remaining gap to `nearest` is mostly details under the optimized
+//! lines (the optimizer moved a line over where the detail lands and no
+//! shift fits) and detail colours the structure detector calls line
+//! pixels, which the lines redraw.
 
 use crate::geom::{NEIGHBOURS8, Pixel, Point};
 use crate::lines::FeatureSet;
@@ -117,7 +149,7 @@ pub fn details(source: &Sprite, features: &FeatureSet) -> Vec<Detail> {
 /// the frame's inverse map on `canvas`, `lines` the frame's drawn lines.
 pub fn carry_details(
     img: &mut Sprite,
-    features: &FeatureSet,
+    (source, features): (&Sprite, &FeatureSet),
     list: &[Detail],
     map: &[Option<Point>],
     canvas: &Canvas,
@@ -151,23 +183,69 @@ pub fn carry_details(
     colours.sort_unstable();
     colours.dedup();
     let is_detail = |c: Rgba| colours.binary_search(&c).is_ok();
-    // Paint over what the fill made of the detail colours.
+    // Line colours: what a line or a dark area of the source is drawn in,
+    // and every colour at or below the threshold. A repaint never spreads
+    // them (no line grows); a stamp never covers the dark ones (no line is
+    // cut), nor, in art without a threshold, any line colour.
+    let colours_of = |pick: &dyn Fn(Pixel) -> bool| {
+        let mut v: Vec<Rgba> = source
+            .positions()
+            .filter(|p| pick(*p))
+            .map(|p| source.get(p))
+            .collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    };
+    let feature_colours = colours_of(&|p| features.is_feature(p));
+    let area_colours = colours_of(&|p| features.is_dark_area(p));
+    let dark = |c: Rgba| {
+        area_colours.binary_search(&c).is_ok()
+            || features
+                .threshold
+                .is_some_and(|t| crate::lines::extract::darkness(c) <= t)
+    };
+    let is_line_colour = |c: Rgba| dark(c) || feature_colours.binary_search(&c).is_ok();
+    let covers_line = |c: Rgba| {
+        dark(c) || (features.threshold.is_none() && feature_colours.binary_search(&c).is_ok())
+    };
+    // Colours whose details the fill kept (each detail, largest to
+    // largest, has a region of at least half its size) are left alone.
+    let mut carried: Vec<Rgba> = colours
+        .iter()
+        .copied()
+        .filter(|&c| {
+            let mut want: Vec<usize> = list
+                .iter()
+                .filter(|d| d.colour == c)
+                .map(|d| d.pixels.len())
+                .collect();
+            want.sort_unstable_by(|a, b| b.cmp(a));
+            let have = region_sizes(img, c);
+            want.iter()
+                .enumerate()
+                .any(|(k, w)| have.get(k).is_none_or(|h| 2 * h < *w))
+        })
+        .collect();
+    carried.sort_unstable();
+    if carried.is_empty() {
+        return;
+    }
+    let is_carried = |c: Rgba| carried.binary_search(&c).is_ok();
+    // Paint over what the fill made of the carried colours.
     let before = img.clone();
     for p in before.positions() {
         let c = before.get(p);
-        if !is_opaque(c) || !is_detail(c) || img.index(p).is_some_and(|i| line_px[i]) {
+        if !is_opaque(c) || !is_carried(c) || img.index(p).is_some_and(|i| line_px[i]) {
             continue;
         }
         let mut votes: Vec<(Rgba, usize)> = Vec::new();
         for (dx, dy) in NEIGHBOURS8 {
             let r = p.offset(dx, dy);
             let q = before.get(r);
-            let outline = features
-                .threshold
-                .is_some_and(|t| crate::lines::extract::darkness(q) <= t);
             if is_opaque(q)
                 && !is_detail(q)
-                && !outline
+                && !is_line_colour(q)
                 && img.index(r).is_some_and(|j| !line_px[j])
             {
                 match votes.iter_mut().find(|v| v.0 == q) {
@@ -183,18 +261,82 @@ pub fn carry_details(
             img.set(p, v.0);
         }
     }
+    // Stamp each detail where most of it fits (module doc, "Placement").
+    let mut stamped: Vec<Option<Rgba>> = vec![None; img.pixels().len()];
     for (d, b) in list.iter().zip(&best) {
-        let Some((_, target)) = b else { continue };
-        let (dx, dy) = (target.x - d.anchor.x, target.y - d.anchor.y);
+        let Some((_, target)) = b.filter(|_| is_carried(d.colour)) else {
+            continue;
+        };
+        let (bx, by) = (target.x - d.anchor.x, target.y - d.anchor.y);
+        let fits = |dx: i32, dy: i32| {
+            let mut n = 0;
+            for q in &d.pixels {
+                let t = q.offset(dx, dy);
+                let Some(i) = img.index(t) else { continue };
+                let under = before.pixels()[i];
+                if line_px[i] || !is_opaque(under) || covers_line(under) || stamped[i].is_some() {
+                    continue;
+                }
+                // Touching another stamp of its colour would merge them.
+                let merges = t.neighbours8().iter().any(|r| {
+                    img.index(*r)
+                        .is_some_and(|j| stamped[j] == Some(d.colour))
+                });
+                if !merges {
+                    n += 1;
+                }
+            }
+            n
+        };
+        let mut choice = (fits(bx, by), 0, bx, by);
+        let keep = 2 * choice.0 >= d.pixels.len();
+        for (ox, oy) in NEIGHBOURS8.into_iter().filter(|_| !keep) {
+            let n = fits(bx + ox, by + oy);
+            if n > choice.0 {
+                choice = (n, 1, bx + ox, by + oy);
+            }
+        }
+        let (_, _, dx, dy) = choice;
         for q in &d.pixels {
             let t = q.offset(dx, dy);
             let Some(i) = img.index(t) else { continue };
-            if line_px[i] || !is_opaque(before.pixels()[i]) {
+            let under = before.pixels()[i];
+            if line_px[i] || !is_opaque(under) || covers_line(under) || stamped[i].is_some() {
                 continue;
             }
             img.set(t, d.colour);
+            stamped[i] = Some(d.colour);
         }
     }
+}
+
+/// Sizes of the 8-connected regions of colour `c` in `img`, largest first.
+fn region_sizes(img: &Sprite, c: Rgba) -> Vec<usize> {
+    let mut seen = vec![false; img.pixels().len()];
+    let mut out = Vec::new();
+    for p in img.positions() {
+        let Some(i) = img.index(p) else { continue };
+        if seen[i] || img.pixels()[i] != c {
+            continue;
+        }
+        seen[i] = true;
+        let (mut n, mut stack) = (0, vec![p]);
+        while let Some(q) = stack.pop() {
+            n += 1;
+            for r in q.neighbours8() {
+                if let Some(j) = img.index(r)
+                    && !seen[j]
+                    && img.pixels()[j] == c
+                {
+                    seen[j] = true;
+                    stack.push(r);
+                }
+            }
+        }
+        out.push(n);
+    }
+    out.sort_unstable_by(|a, b| b.cmp(a));
+    out
 }
 
 #[cfg(test)]
@@ -249,9 +391,61 @@ mod tests {
             .positions()
             .map(|p| Some(p.offset(-1, 0).center()))
             .collect();
-        carry_details(&mut frame, &f, &d, &map, &canvas, &[]);
+        carry_details(&mut frame, (&s, &f), &d, &map, &canvas, &[]);
         let eyes: Vec<Pixel> = frame.positions().filter(|p| frame.get(*p) == E).collect();
         assert_eq!(eyes, vec![Pixel::new(3, 2), Pixel::new(6, 2)]);
         assert_eq!(frame.get(Pixel::new(4, 2)), S);
+    }
+
+    fn translated_face() -> (Sprite, Sprite, Vec<Option<Point>>, Canvas) {
+        let s = face();
+        let canvas = Canvas {
+            width: 10,
+            height: 6,
+            offset_x: 0,
+            offset_y: 0,
+        };
+        let mut frame = Sprite::new(10, 6);
+        for p in s.positions() {
+            frame.set(p.offset(1, 0), s.get(p));
+        }
+        let map: Vec<Option<Point>> = frame
+            .positions()
+            .map(|p| Some(p.offset(-1, 0).center()))
+            .collect();
+        (s, frame, map, canvas)
+    }
+
+    #[test]
+    fn a_frame_that_kept_its_details_is_left_alone() {
+        let (s, mut frame, map, canvas) = translated_face();
+        // The fill moved one eye by a pixel: both are still whole.
+        frame.set(Pixel::new(3, 2), S);
+        frame.set(Pixel::new(3, 3), E);
+        let expected = frame.clone();
+        let f = extract(&s, &FeatureSource::Auto).unwrap_or_else(|e| panic!("{e}"));
+        carry_details(&mut frame, (&s, &f), &details(&s, &f), &map, &canvas, &[]);
+        assert_eq!(frame, expected);
+    }
+
+    #[test]
+    fn a_detail_under_a_drawn_line_steps_aside() {
+        let (s, mut frame, map, canvas) = translated_face();
+        let f = extract(&s, &FeatureSource::Auto).unwrap_or_else(|e| panic!("{e}"));
+        // A line drawn over the right eye's landing pixel (6, 2).
+        let line = RasterLine {
+            pixels: vec![Pixel::new(6, 1), Pixel::new(6, 2), Pixel::new(6, 3)],
+            colours: vec![K; 3],
+        };
+        for p in &line.pixels {
+            frame.set(*p, K);
+        }
+        carry_details(&mut frame, (&s, &f), &details(&s, &f), &map, &canvas, &[line]);
+        let eyes: Vec<Pixel> = frame.positions().filter(|p| frame.get(*p) == E).collect();
+        assert_eq!(eyes.len(), 2, "{eyes:?}");
+        assert_eq!(eyes[0], Pixel::new(3, 2));
+        let right = eyes[1];
+        assert!((right.x - 6).abs() <= 1 && (right.y - 2).abs() <= 1 && right.x != 6);
+        assert_eq!(frame.get(Pixel::new(6, 2)), K);
     }
 }

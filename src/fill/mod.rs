@@ -32,13 +32,17 @@
 //!   2. **Lines over it** ([`sample::draw_lines`]): the frame's rasterized
 //!      lines, each pixel in the colour of the source line pixel it came
 //!      from.
-//!   3. **Attachments** ([`attach`]): an open line end that touches a dark
+//!   3. **Small details** ([`details`], issue 16): a colour used by at most
+//!      a dozen source pixels (an eye, a highlight) whose regions the fill
+//!      lost (fewer than half their pixels left, or merged) is carried as
+//!      units: moved with its anchor, stepped aside when a line covers it.
+//!   4. **Attachments** ([`attach`]): an open line end that touches a dark
 //!      area in the source (an eye, a visor) is joined again to that area's
 //!      moved pixel by a Bresenham segment in the area's colour, since the
 //!      fill moves the area and the rasterizer the line.
-//! * **`downsample`** (§5.1 (ii)): the same three steps with the thinned
+//! * **`downsample`** (§5.1 (ii)): the same steps with the thinned
 //!   lines of [`crate::raster::downsample`].
-//! * **`optimized`** (§4): the same three steps with the optimized lines,
+//! * **`optimized`** (§4): the same steps with the optimized lines,
 //!   and between steps 2 and 3 the pixels that the optimizer moved a line
 //!   off (or across) are **settled** ([`settle::settle_vacated`]): the
 //!   fill's sample there was taken on the *initial* outline, where the
@@ -53,9 +57,7 @@
 //!   (nothing to settle); its image is replaced by the artist's afterwards.
 
 pub mod attach;
-/// Small details carried as units (issue 16); not yet called by
-/// [`Fill::frame`]: on the shared sprites it added L corners to black
-/// outlines (see the module doc).
+/// Small details carried as units (issue 16).
 pub mod details;
 pub mod sample;
 pub mod settle;
@@ -81,6 +83,8 @@ pub struct Fill<'a> {
     pub canvas: &'a Canvas,
     /// From [`attachments`] of `features`.
     pub attachments: &'a [Attachment],
+    /// From [`details::details`] of `source` and `features`.
+    pub details: &'a [details::Detail],
 }
 
 /// One frame to fill (canvas coordinates).
@@ -108,6 +112,7 @@ impl Fill<'_> {
         if let Some(initial) = f.initial {
             settle_vacated(&mut img, initial, f.lines);
         }
+        self.carry_details(&mut img, f.map, f.lines);
         draw_attachments(
             &mut img,
             self.source,
@@ -116,5 +121,19 @@ impl Fill<'_> {
             f.attachment_targets,
         );
         img
+    }
+
+    /// The small details the fill lost in `img`, carried back as units
+    /// ([`details::carry_details`]), after the settling and before the
+    /// attachments.
+    pub fn carry_details(&self, img: &mut Sprite, map: &[Option<Point>], lines: &[RasterLine]) {
+        details::carry_details(
+            img,
+            (self.source, self.features),
+            self.details,
+            map,
+            self.canvas,
+            lines,
+        );
     }
 }

@@ -431,11 +431,13 @@ pub(super) fn fill(
     fixed: &[Option<FrameLines>],
     colours: Option<&Sprite>,
 ) -> Filled {
+    let details = crate::fill::details::details(&input.source, &prepared.features);
     let fill = Fill {
         source: &input.source,
         features: &prepared.features,
         canvas: &input.canvas,
         attachments: &prepared.attached,
+        details: &details,
     };
     let offset = input.canvas.offset();
     let frame = |n: usize, lines: &[RasterLine], initial: Option<&[RasterLine]>| {
