@@ -147,13 +147,17 @@ pub fn details(source: &Sprite, features: &FeatureSet) -> Vec<Detail> {
 
 /// Moves every detail of `list` as a unit into `img` (module doc). `map` is
 /// the frame's inverse map on `canvas`, `lines` the frame's drawn lines.
+/// `shown` gives the colour a pixel value of `source` and `img` stands for
+/// (the identity, except in a layered run, whose source holds provenance
+/// colours, [`crate::pipeline::layers`]); `list` is in shown colours, and a
+/// stamp copies each detail pixel's own `source` value.
 pub fn carry_details(
     img: &mut Sprite,
     (source, features): (&Sprite, &FeatureSet),
     list: &[Detail],
-    map: &[Option<Point>],
-    canvas: &Canvas,
+    (map, canvas): (&[Option<Point>], &Canvas),
     lines: &[RasterLine],
+    shown: &dyn Fn(Rgba) -> Rgba,
 ) {
     if list.is_empty() {
         return;
@@ -191,7 +195,7 @@ pub fn carry_details(
         let mut v: Vec<Rgba> = source
             .positions()
             .filter(|p| pick(*p))
-            .map(|p| source.get(p))
+            .map(|p| shown(source.get(p)))
             .collect();
         v.sort_unstable();
         v.dedup();
@@ -221,7 +225,7 @@ pub fn carry_details(
                 .map(|d| d.pixels.len())
                 .collect();
             want.sort_unstable_by(|a, b| b.cmp(a));
-            let have = region_sizes(img, c);
+            let have = region_sizes(img, c, shown);
             want.iter()
                 .enumerate()
                 .any(|(k, w)| have.get(k).is_none_or(|h| 2 * h < *w))
@@ -235,14 +239,16 @@ pub fn carry_details(
     // Paint over what the fill made of the carried colours.
     let before = img.clone();
     for p in before.positions() {
-        let c = before.get(p);
+        let c = shown(before.get(p));
         if !is_opaque(c) || !is_carried(c) || img.index(p).is_some_and(|i| line_px[i]) {
             continue;
         }
-        let mut votes: Vec<(Rgba, usize)> = Vec::new();
+        // (shown colour, votes, the first neighbour's value)
+        let mut votes: Vec<(Rgba, usize, Rgba)> = Vec::new();
         for (dx, dy) in NEIGHBOURS8 {
             let r = p.offset(dx, dy);
-            let q = before.get(r);
+            let value = before.get(r);
+            let q = shown(value);
             if is_opaque(q)
                 && !is_detail(q)
                 && !is_line_colour(q)
@@ -250,7 +256,7 @@ pub fn carry_details(
             {
                 match votes.iter_mut().find(|v| v.0 == q) {
                     Some(v) => v.1 += 1,
-                    None => votes.push((q, 1)),
+                    None => votes.push((q, 1, value)),
                 }
             }
         }
@@ -258,7 +264,7 @@ pub fn carry_details(
             .iter()
             .max_by(|a, b| a.1.cmp(&b.1).then(b.0.cmp(&a.0)))
         {
-            img.set(p, v.0);
+            img.set(p, v.2);
         }
     }
     // Stamp each detail where most of it fits (module doc, "Placement").
@@ -273,15 +279,15 @@ pub fn carry_details(
             for q in &d.pixels {
                 let t = q.offset(dx, dy);
                 let Some(i) = img.index(t) else { continue };
-                let under = before.pixels()[i];
+                let under = shown(before.pixels()[i]);
                 if line_px[i] || !is_opaque(under) || covers_line(under) || stamped[i].is_some() {
                     continue;
                 }
                 // Touching another stamp of its colour would merge them.
-                let merges = t.neighbours8().iter().any(|r| {
-                    img.index(*r)
-                        .is_some_and(|j| stamped[j] == Some(d.colour))
-                });
+                let merges = t
+                    .neighbours8()
+                    .iter()
+                    .any(|r| img.index(*r).is_some_and(|j| stamped[j] == Some(d.colour)));
                 if !merges {
                     n += 1;
                 }
@@ -300,23 +306,23 @@ pub fn carry_details(
         for q in &d.pixels {
             let t = q.offset(dx, dy);
             let Some(i) = img.index(t) else { continue };
-            let under = before.pixels()[i];
+            let under = shown(before.pixels()[i]);
             if line_px[i] || !is_opaque(under) || covers_line(under) || stamped[i].is_some() {
                 continue;
             }
-            img.set(t, d.colour);
+            img.set(t, source.get(*q));
             stamped[i] = Some(d.colour);
         }
     }
 }
 
 /// Sizes of the 8-connected regions of colour `c` in `img`, largest first.
-fn region_sizes(img: &Sprite, c: Rgba) -> Vec<usize> {
+fn region_sizes(img: &Sprite, c: Rgba, shown: &dyn Fn(Rgba) -> Rgba) -> Vec<usize> {
     let mut seen = vec![false; img.pixels().len()];
     let mut out = Vec::new();
     for p in img.positions() {
         let Some(i) = img.index(p) else { continue };
-        if seen[i] || img.pixels()[i] != c {
+        if seen[i] || shown(img.pixels()[i]) != c {
             continue;
         }
         seen[i] = true;
@@ -326,7 +332,7 @@ fn region_sizes(img: &Sprite, c: Rgba) -> Vec<usize> {
             for r in q.neighbours8() {
                 if let Some(j) = img.index(r)
                     && !seen[j]
-                    && img.pixels()[j] == c
+                    && shown(img.pixels()[j]) == c
                 {
                     seen[j] = true;
                     stack.push(r);
@@ -391,7 +397,7 @@ mod tests {
             .positions()
             .map(|p| Some(p.offset(-1, 0).center()))
             .collect();
-        carry_details(&mut frame, (&s, &f), &d, &map, &canvas, &[]);
+        carry_details(&mut frame, (&s, &f), &d, (&map, &canvas), &[], &|c| c);
         let eyes: Vec<Pixel> = frame.positions().filter(|p| frame.get(*p) == E).collect();
         assert_eq!(eyes, vec![Pixel::new(3, 2), Pixel::new(6, 2)]);
         assert_eq!(frame.get(Pixel::new(4, 2)), S);
@@ -424,7 +430,14 @@ mod tests {
         frame.set(Pixel::new(3, 3), E);
         let expected = frame.clone();
         let f = extract(&s, &FeatureSource::Auto).unwrap_or_else(|e| panic!("{e}"));
-        carry_details(&mut frame, (&s, &f), &details(&s, &f), &map, &canvas, &[]);
+        carry_details(
+            &mut frame,
+            (&s, &f),
+            &details(&s, &f),
+            (&map, &canvas),
+            &[],
+            &|c| c,
+        );
         assert_eq!(frame, expected);
     }
 
@@ -440,7 +453,14 @@ mod tests {
         for p in &line.pixels {
             frame.set(*p, K);
         }
-        carry_details(&mut frame, (&s, &f), &details(&s, &f), &map, &canvas, &[line]);
+        carry_details(
+            &mut frame,
+            (&s, &f),
+            &details(&s, &f),
+            (&map, &canvas),
+            &[line],
+            &|c| c,
+        );
         let eyes: Vec<Pixel> = frame.positions().filter(|p| frame.get(*p) == E).collect();
         assert_eq!(eyes.len(), 2, "{eyes:?}");
         assert_eq!(eyes[0], Pixel::new(3, 2));

@@ -83,8 +83,12 @@ pub struct Fill<'a> {
     pub canvas: &'a Canvas,
     /// From [`attachments`] of `features`.
     pub attachments: &'a [Attachment],
-    /// From [`details::details`] of `source` and `features`.
+    /// From [`details::details`] of the colours shown and `features`.
     pub details: &'a [details::Detail],
+    /// In a layered run ([`crate::pipeline::layers`]), whose `source` holds
+    /// provenance colours: the composite those colours stand for (the
+    /// details are judged on it).
+    pub shown: Option<&'a Sprite>,
 }
 
 /// One frame to fill (canvas coordinates).
@@ -127,13 +131,19 @@ impl Fill<'_> {
     /// ([`details::carry_details`]), after the settling and before the
     /// attachments.
     pub fn carry_details(&self, img: &mut Sprite, map: &[Option<Point>], lines: &[RasterLine]) {
+        let shown = |c: crate::raster::Rgba| match self.shown {
+            None => c,
+            Some(real) => crate::pipeline::layers::decode(c)
+                .and_then(|i| real.pixels().get(i).copied())
+                .unwrap_or(crate::raster::TRANSPARENT),
+        };
         details::carry_details(
             img,
             (self.source, self.features),
             self.details,
-            map,
-            self.canvas,
+            (map, self.canvas),
             lines,
+            &shown,
         );
     }
 }

@@ -18,13 +18,21 @@
 //! # Automatic choice (issue 16)
 //! [`auto_mask`] first finds the dark cluster ([`auto_threshold`], below).
 //! When its threshold is near-black (at most [`NEAR_BLACK`], the max channel
-//! of `#211f30`) and its pixels cover at least half of the silhouette's
-//! boundary, the sprite is near-black outline art: the dark cluster's pixels
+//! of `#211f30`) and its most common colour alone covers at least half of
+//! the silhouette's boundary ([`boundary_cover_by_one_colour`]), the sprite
+//! is near-black outline art: the dark cluster's pixels
 //! are kept exactly as before, and line art found by structure
 //! ([`crate::lines::structure`]: thin runs darker than both sides) adds
 //! lines of other colours, such as dark-blue inner lines, where they do not
 //! touch the dark pixels. Otherwise (a sel-out outline, coloured lines) the
 //! structure alone chooses the pixels and the threshold reported is `None`.
+//! One colour, not the whole cluster: in the 23 shared sprites the dark
+//! cluster's pixels on the boundary are one colour (80 % to 100 % of the
+//! boundary), while the sel-out recolouring of `na_ninja_green` (two
+//! shades, 25 of 48 boundary pixels) and of `tx_car_side` (three shades,
+//! 94 of 120) passed the cluster test and were taken for black outlines,
+//! so the structure added nothing next to the dark shades and the ring
+//! had gaps.
 //!
 //! # Automatic threshold
 //! Real packs draw outlines in one (rarely a few) near-black colours such as
@@ -108,7 +116,7 @@ pub fn auto_mask(sprite: &Sprite) -> (Option<u8>, Vec<bool>, StructureStats) {
     let t = auto_threshold(sprite);
     let dark = t.map_or_else(|| vec![false; n], |t| threshold_mask(sprite, t));
     let outlined = t.is_some_and(|t| t <= NEAR_BLACK) && {
-        let (boundary, covered) = boundary_cover(sprite, &dark);
+        let (boundary, covered) = boundary_cover_by_one_colour(sprite, &dark);
         boundary > 0 && covered * 2 >= boundary
     };
     if outlined {
@@ -135,6 +143,28 @@ pub fn boundary_cover(sprite: &Sprite, mask: &[bool]) -> (usize, usize) {
         }
     }
     (boundary, covered)
+}
+
+/// The silhouette's boundary pixels and how many of them the most common
+/// colour among the `mask` pixels there covers: a near-black outline is
+/// drawn in one colour, a sel-out outline's darkest shades are several
+/// (module doc, "Automatic choice").
+pub fn boundary_cover_by_one_colour(sprite: &Sprite, mask: &[bool]) -> (usize, usize) {
+    let mut boundary = 0;
+    let mut counts: std::collections::HashMap<Rgba, usize> = std::collections::HashMap::new();
+    for (i, p) in sprite.positions().enumerate() {
+        if sprite.is_opaque_at(p)
+            && [(1, 0), (-1, 0), (0, 1), (0, -1)]
+                .iter()
+                .any(|&(dx, dy)| !sprite.is_opaque_at(p.offset(dx, dy)))
+        {
+            boundary += 1;
+            if mask[i] {
+                *counts.entry(sprite.get(p)).or_default() += 1;
+            }
+        }
+    }
+    (boundary, counts.values().copied().max().unwrap_or(0))
 }
 
 /// Opaque pixels with `max(R, G, B) <= t`.

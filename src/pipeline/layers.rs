@@ -251,7 +251,7 @@ fn encode(i: usize) -> Option<Rgba> {
 }
 
 /// The source pixel index a provenance colour names.
-pub(super) fn decode(c: Rgba) -> Option<usize> {
+pub(crate) fn decode(c: Rgba) -> Option<usize> {
     is_opaque(c).then(|| {
         usize::from(c[0])
             | usize::from(c[1]) << 8

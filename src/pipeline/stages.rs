@@ -431,13 +431,15 @@ pub(super) fn fill(
     fixed: &[Option<FrameLines>],
     colours: Option<&Sprite>,
 ) -> Filled {
-    let details = crate::fill::details::details(&input.source, &prepared.features);
+    let details =
+        crate::fill::details::details(colours.unwrap_or(&input.source), &prepared.features);
     let fill = Fill {
         source: &input.source,
         features: &prepared.features,
         canvas: &input.canvas,
         attachments: &prepared.attached,
         details: &details,
+        shown: colours,
     };
     let offset = input.canvas.offset();
     let frame = |n: usize, lines: &[RasterLine], initial: Option<&[RasterLine]>| {
