@@ -274,4 +274,26 @@ mod tests {
         let m = clean(&threshold_mask(&s, 0), 6, 3);
         assert!(m.iter().all(|b| !b));
     }
+
+    #[test]
+    fn three_dark_shades_around_a_sprite_are_not_a_black_outline() {
+        // A ring of three dark shades (a sel-out outline in very dark
+        // colours) around a light fill: the cluster covers the whole
+        // boundary, no single colour half of it.
+        let pal = [
+            ('a', [30, 40, 20, 255]),
+            ('b', [40, 30, 20, 255]),
+            ('c', [35, 35, 20, 255]),
+            ('k', [0, 0, 0, 255]),
+            ('g', [120, 200, 120, 255]),
+        ];
+        let ring = Sprite::from_ascii(&["aacbb", "agggb", "cgggc", "aacbb"], &pal);
+        let dark = threshold_mask(&ring, 40);
+        assert_eq!(boundary_cover(&ring, &dark), (14, 14));
+        assert_eq!(boundary_cover_by_one_colour(&ring, &dark), (14, 5));
+        let (t, _, _) = auto_mask(&ring);
+        assert_eq!(t, None, "chosen by structure");
+        let black = Sprite::from_ascii(&["kkkkk", "kgggk", "kgggk", "kkkkk"], &pal);
+        assert_eq!(auto_mask(&black).0, Some(0));
+    }
 }
