@@ -208,3 +208,26 @@ fn one_pixel_eyes_and_a_highlight_survive_a_turn() {
         }
     }
 }
+
+/// A locked frame of black-outlined art with inner lines of other colours
+/// finds those lines again (`pipeline::locked::locked_feature_source`): an
+/// unedited optimized frame matches every line, the navy fold and the
+/// maroon mouth included (before, a threshold-only rule saw just the black
+/// outline and reported both unmatched).
+#[test]
+fn a_locked_frame_finds_inner_lines_of_other_colours() {
+    use pixtween::pipeline::{LockedFrame, tween_locked};
+    let s = inner_lines();
+    let input = turn_input(&s, 30f64.to_radians(), 7, Method::Optimized);
+    let plain = tween(&input, &no_progress).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(plain.features.lines.len(), 3);
+    let k = 3;
+    let locked = [LockedFrame {
+        frame: plain.frames[k].frame,
+        image: plain.frames[k].image.clone(),
+    }];
+    let t = tween_locked(&input, &locked, &no_progress).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(t.locked.len(), 1);
+    assert_eq!(t.locked[0].unmatched_lines, Vec::<usize>::new());
+    t.check_invariants(&input).unwrap_or_else(|e| panic!("{e}"));
+}

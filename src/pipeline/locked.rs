@@ -11,7 +11,9 @@
 //!
 //! * feature pixels are chosen as in the source
 //!   ([`locked_feature_source`]): with the source's resolved darkness
-//!   threshold when it had one (`auto` or a number); for a mask request
+//!   threshold when it had one (`auto` or a number), together with the
+//!   colours of the lines above it that the structure pass found (issue
+//!   16: a navy fold inside black-outlined art); for a mask request
 //!   (no threshold), the opaque pixels whose colour is one of the colours
 //!   of the source's feature pixels; for the `lines` layer of a layered
 //!   request, every opaque pixel of the locked layer frame (as for that
@@ -31,6 +33,7 @@
 //!   `E_tc` compares spans in path order.
 
 use crate::geom::{Pixel, Point, distance_to_segment};
+use crate::lines::extract::darkness;
 use crate::lines::{FeatureSet, FeatureSource};
 use crate::raster::Sprite;
 use crate::raster::bresenham::RasterLine;
@@ -66,9 +69,6 @@ pub fn locked_feature_source(
     features: &FeatureSet,
     image: &Sprite,
 ) -> FeatureSource {
-    if let Some(t) = features.threshold {
-        return FeatureSource::Threshold(t);
-    }
     let mut colours: Vec<Rgba> = source
         .pixels()
         .iter()
@@ -78,11 +78,23 @@ pub fn locked_feature_source(
         .collect();
     colours.sort_unstable();
     colours.dedup();
+    let threshold = features.threshold;
+    if let Some(t) = threshold {
+        // Lines of other colours that the structure pass added to
+        // near-black outline art (issue 16) are above the threshold: keep
+        // only those colours beside it, or the plain threshold when there
+        // are none.
+        colours.retain(|c| darkness(*c) > t);
+        if colours.is_empty() {
+            return FeatureSource::Threshold(t);
+        }
+    }
     let mask = image
         .pixels()
         .iter()
         .map(|c| {
-            if is_opaque(*c) && colours.binary_search(c).is_ok() {
+            let dark = threshold.is_some_and(|t| darkness(*c) <= t);
+            if is_opaque(*c) && (dark || colours.binary_search(c).is_ok()) {
                 [0, 0, 0, 255]
             } else {
                 TRANSPARENT
