@@ -89,6 +89,10 @@
 //! makes rest poses and integer translations exact, and keeps the lines of
 //! parts that did not move exactly as drawn.
 //!
+//! **Corners of scaled frames.** Under `"deformation": "stretch"` the
+//! pipeline then cuts, frame by frame, the staircase "L" corners the
+//! objective left in lines that are not frozen ([`corners`], issue 17).
+//!
 //! **Legality.** A line stays one 8-connected, thin path, one pixel wide (no
 //! 2×2 block of line pixels, counting all lines), attached to its fixed
 //! pixels, and does not overlap or touch other lines in new ways: the rules
@@ -152,6 +156,7 @@
 //! grows. Pixels a line left take the fill of their own side (the fill
 //! stage, [`crate::fill::settle`]).
 
+pub mod corners;
 pub mod frame;
 pub mod metrics;
 pub mod operators;

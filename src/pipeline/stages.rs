@@ -388,19 +388,34 @@ pub(super) fn optimize(
         keep_reach: input.deformation == crate::arap::Deformation::Stretch,
     };
     let frame_progress = |done: usize| report.ask("optimize", done);
-    let (optimized, trace) = crate::optimize::optimize_sequence_locked(
+    let (mut optimized, trace) = crate::optimize::optimize_sequence_locked(
         &sequence,
         &prepared.features,
         &options,
         fixed,
         &frame_progress,
     )?;
+    if options.keep_reach {
+        trim_corners(&mut optimized, prepared, fixed);
+    }
     timings.optimize = ms(t);
     Ok(Rasterized::Optimized {
         lines: optimized,
         initial: sequence,
         trace,
     })
+}
+
+/// Under `"deformation": "stretch"`: the L corners the optimizer left in
+/// the lines of every frame that is not locked, cut
+/// ([`crate::optimize::corners`]).
+fn trim_corners(sequence: &mut LineSequence, prepared: &Prepared, fixed: &[Option<FrameLines>]) {
+    let topology = crate::optimize::Topology::new(&prepared.features);
+    for (n, frame) in sequence.frames.iter_mut().enumerate() {
+        if !matches!(fixed.get(n), Some(Some(_))) {
+            crate::optimize::corners::trim_corners(frame, &topology);
+        }
+    }
 }
 
 /// Stage 5's result: the coloured frames, and the lines drawn into them.
