@@ -23,7 +23,10 @@
 //!   issue's units: per in-between frame, and for shimmer also per 100
 //!   opaque pixels of the source, so sprites of every size weigh alike.
 //! - [`dark_blocks`]: 2×2 blocks of outline pixels (a line grown two
-//!   pixels thick); compared with the source's own.
+//!   pixels thick); compared with the source's own. [`outline_blocks`]
+//!   counts only those not inside a dark area of the source as the
+//!   line-free fill grows it (a grown visor's blocks are the artist's,
+//!   issue 17).
 //! - [`size_error`]: for the scale motions (issue 17), how far the last
 //!   frame's opaque box is from the source's box scaled as asked.
 //!
@@ -116,6 +119,27 @@ pub fn dark_blocks(img: &Sprite, is_dark: impl Fn(Rgba) -> bool) -> usize {
                 && at(&mask, img, p.offset(1, 0))
                 && at(&mask, img, p.offset(0, 1))
                 && at(&mask, img, p.offset(1, 1))
+        })
+        .count()
+}
+
+/// 2×2 blocks of outline pixels in `frame` that are not inside a dark
+/// area (issue 17). `areas` is the frame's *line-free fill*
+/// ([`crate::fill::fill_without_lines`]: every pixel coloured from the
+/// nearest non-line source pixel through the frame's inverse map, so the
+/// source's dark areas — a visor, a shadow — grow and shrink as areas and
+/// no line is drawn). A block is excused when all four of its pixels are
+/// dark there: a grown visor must grow, and its blocks are the artist's. A
+/// line doubled into a two-pixel stair lies where the line-free fill has
+/// the interior or nothing, and counts.
+pub fn outline_blocks(frame: &Sprite, areas: &Sprite, is_dark: impl Fn(Rgba) -> bool) -> usize {
+    let mask = dark_mask(frame, &is_dark);
+    let area = dark_mask(areas, &is_dark);
+    frame
+        .positions()
+        .filter(|p| {
+            let quad = [*p, p.offset(1, 0), p.offset(0, 1), p.offset(1, 1)];
+            quad.iter().all(|q| at(&mask, frame, *q)) && !quad.iter().all(|q| at(&area, areas, *q))
         })
         .count()
 }
@@ -299,6 +323,10 @@ pub struct SequenceCounts {
     /// For a scale motion: [`size_error`] of the last frame (set by the
     /// caller, which knows the target).
     pub size_error: Option<f64>,
+    /// For a scale motion, per frame: [`outline_blocks`] beyond the
+    /// source's own (set by the caller, which has the frames' inverse
+    /// maps).
+    pub outline_blocks: Option<Vec<usize>>,
     /// One-frame blinks of any pixel's value over the whole sequence
     /// ([`shimmer`]), the number of frames, and the source's opaque pixels.
     pub shimmer: usize,
@@ -342,6 +370,14 @@ impl SequenceCounts {
         shimmer_rate(self.shimmer, self.frames, self.source_opaque)
     }
 
+    /// The most [`outline_blocks`] in one frame (0 when not measured).
+    pub fn worst_outline_blocks(&self) -> usize {
+        self.outline_blocks
+            .as_ref()
+            .and_then(|b| b.iter().copied().max())
+            .unwrap_or(0)
+    }
+
     /// The most 2×2 outline blocks in one frame beyond the source's.
     pub fn worst_extra_blocks(&self) -> usize {
         self.blocks
@@ -373,6 +409,7 @@ pub fn count_sequence(
         source_blocks: dark_blocks(source, dark),
         blocks: Vec::with_capacity(frames.len()),
         size_error: None,
+        outline_blocks: None,
         shimmer: shimmer(frames),
         frames: frames.len(),
         source_opaque: source.pixels().iter().filter(|c| is_opaque(**c)).count(),
@@ -639,6 +676,17 @@ mod tests {
         assert_eq!(l_corners(&img(&["##.", ".##"]), dark), 2);
         assert_eq!(l_corners(&img(&["#..", ".#.", "..#"]), dark), 0);
         assert_eq!(l_corners(&img(&["##", "##"]), dark), 0);
+    }
+
+    #[test]
+    fn outline_blocks_excuse_dark_areas_not_doubled_lines() {
+        // A frame with a grown dark area (left) and a line doubled into a
+        // two-pixel stair (right); the line-free fill has the area only.
+        let frame = img(&["###.##..", "###.###.", "###..##."]);
+        let areas = img(&["###.oooo", "###.oooo", "###.oooo"]);
+        assert_eq!(dark_blocks(&frame, dark), 6);
+        assert_eq!(outline_blocks(&frame, &areas, dark), 2);
+        assert_eq!(outline_blocks(&frame, &frame, dark), 0);
     }
 
     #[test]

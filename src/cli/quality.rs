@@ -11,8 +11,11 @@
 //! and the two scale motions of issue 17 with `"deformation": "stretch"`
 //! ([`crate::quality::scale_input`]): a grow to 1.5× and a squash to 1.3×
 //! wide and 0.7× high, both about the bottom centre (the feet), whose
-//! tables add the 2×2 outline blocks beyond the source's and the last
-//! frame's size error ([`crate::quality::size_error`]).
+//! tables add the 2×2 outline blocks ([`crate::quality::outline_blocks`]:
+//! those not inside a dark area of the source, as the frame's line-free
+//! fill through its inverse map grows it; and, for reference, every 2×2
+//! dark block beyond the source's) and the last frame's size error
+//! ([`crate::quality::size_error`]).
 //! Each tween is counted with [`crate::quality::count_sequence`] (outline =
 //! the source's feature colours under its automatic threshold), and the
 //! result is printed as Markdown tables: a summary per method over all
@@ -25,13 +28,15 @@ use std::path::{Path, PathBuf};
 
 use crate::cli::progress::Bar;
 use crate::error::{Error, Result};
-use crate::lines::FeatureSource;
+use crate::lines::{FeatureSource, extract};
 use crate::pipeline::{Method, TweenInput, tween};
 use crate::protocol::Limits;
 use crate::quality::{
-    Outline, SequenceCounts, available_methods, count_sequence, nod_input, scale_input, size_error,
-    turn_input,
+    Outline, SequenceCounts, available_methods, count_sequence, nod_input, outline_blocks,
+    scale_input, size_error, turn_input,
 };
+use crate::fill::fill_without_lines;
+use crate::raster::warp::{Canvas, inverse_map};
 use crate::raster::io::{read_png, write_bytes_atomic};
 use crate::raster::{Sprite, is_opaque};
 
@@ -155,10 +160,11 @@ fn measure_sprite_with(
             let what = format!("{name} {m}");
             batch.bar.tween(batch.done + k + 1, batch.total, &what);
             let counted = tween(&input, &|r| batch.bar.report(r)).and_then(|t| {
-                let imgs: Vec<Sprite> = t.frames.into_iter().map(|f| f.image).collect();
+                let imgs: Vec<Sprite> = t.frames.iter().map(|f| f.image.clone()).collect();
                 let mut c = count_sequence(sprite, &imgs, &outline)?;
                 if let (Some((sx, sy)), Some(last)) = (motion.scale(), imgs.last()) {
                     c.size_error = size_error(sprite, last, sx, sy);
+                    c.outline_blocks = Some(scaled_outline_blocks(sprite, &input, &t, &outline)?);
                 }
                 Ok(c)
             });
@@ -172,9 +178,39 @@ fn measure_sprite_with(
     })
 }
 
+/// Per frame of a scale motion's tween `t`: [`outline_blocks`] beyond the
+/// source's own (the source measured against its own line-free fill).
+fn scaled_outline_blocks(
+    sprite: &Sprite,
+    input: &TweenInput,
+    t: &crate::pipeline::Tween,
+    outline: &Outline,
+) -> Result<Vec<usize>> {
+    let dark = |px| outline.is_dark(px);
+    let features = extract(sprite, &FeatureSource::Auto)?;
+    let identity: Vec<_> = sprite.positions().map(|p| Some(p.center())).collect();
+    let rest = Canvas::of_source(sprite.width(), sprite.height());
+    let own = outline_blocks(
+        sprite,
+        &fill_without_lines(sprite, &features, &identity, &rest),
+        dark,
+    );
+    Ok((t.frames.iter().zip(&t.shapes))
+        .map(|(f, shape)| {
+            let map = inverse_map(&t.mesh, shape, &input.canvas);
+            let areas = fill_without_lines(sprite, &features, &map, &input.canvas);
+            outline_blocks(&f.image, &areas, dark).saturating_sub(own)
+        })
+        .collect())
+}
+
 fn cell(c: &SequenceCounts) -> String {
     let scale = match c.size_error {
-        Some(e) => format!(" / +{} blk / {e:.1} px", c.worst_extra_blocks()),
+        Some(e) => format!(
+            " / +{} blk ({} dark) / {e:.1} px",
+            c.worst_outline_blocks(),
+            c.worst_extra_blocks()
+        ),
         None => String::new(),
     };
     format!(
@@ -199,7 +235,7 @@ pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult
         s,
         "| method | sprites with a broken outline | broken Σ | worst frame | L corners Σ | jaggies Σ | flicker Σ | palette ok | errors | flicker / in-between (mean) | flicker / in-between / 100 px (mean) | shimmer / in-between / 100 px (mean) |{}",
         if scaled {
-            " sprites with extra 2×2 blocks | extra 2×2 blocks, worst frame Σ | size error max (px) | sprites over 1.5 px |"
+            " sprites with 2×2 outline blocks | 2×2 outline blocks, worst frame Σ | 2×2 dark blocks beyond the source's, worst frame Σ | size error max (px) | sprites over 1.5 px |"
         } else {
             ""
         }
@@ -207,12 +243,13 @@ pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult
     let _ = writeln!(
         s,
         "|---|---|---|---|---|---|---|---|---|---|---|---|{}",
-        if scaled { "---|---|---|---|" } else { "" }
+        if scaled { "---|---|---|---|---|" } else { "" }
     );
     for (k, m) in methods.iter().enumerate() {
         let (mut sprites_broken, mut broken, mut worst, mut l, mut j, mut f) = (0, 0, 0, 0, 0, 0);
         let (mut ok, mut n, mut errors) = (0, 0u32, 0);
         let (mut blocky, mut blocks, mut size_max, mut size_over) = (0, 0, 0.0f64, 0);
+        let mut dark_blocks = 0;
         let (mut flicker_per, mut flicker_rate, mut shimmer_rate) = (0.0, 0.0, 0.0);
         for r in results {
             match r.per_method.get(k).map(|(_, c)| c) {
@@ -228,8 +265,9 @@ pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult
                     flicker_rate += c.flicker_rate();
                     shimmer_rate += c.shimmer_per_frame();
                     ok += usize::from(c.palette_ok);
-                    blocky += usize::from(c.worst_extra_blocks() > 0);
-                    blocks += c.worst_extra_blocks();
+                    blocky += usize::from(c.worst_outline_blocks() > 0);
+                    blocks += c.worst_outline_blocks();
+                    dark_blocks += c.worst_extra_blocks();
                     if let Some(e) = c.size_error {
                         size_max = size_max.max(e);
                         size_over += usize::from(e > 1.5);
@@ -239,7 +277,9 @@ pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult
             }
         }
         let extra = if scaled {
-            format!(" {blocky} of {n} | {blocks} | {size_max:.1} | {size_over} of {n} |")
+            format!(
+                " {blocky} of {n} | {blocks} | {dark_blocks} | {size_max:.1} | {size_over} of {n} |"
+            )
         } else {
             String::new()
         };
@@ -254,7 +294,7 @@ pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult
         s,
         "\nPer sprite: broken Σ (worst frame) / L corners Σ / jaggies Σ / flicker Σ / shimmer per in-between frame per 100 opaque source pixels{}; the source's own L corners and jaggies per frame in brackets after the name.\n",
         if scaled {
-            " / extra 2×2 blocks in the worst frame / size error of the last frame"
+            " / 2×2 outline blocks in the worst frame (2×2 outline blocks are 2×2 blocks of outline-coloured pixels not inside a dark area of the source, i.e. not all four dark in the frame's line-free fill, beyond the source's own; in brackets the old count, every 2×2 dark block beyond the source's) / size error of the last frame"
         } else {
             ""
         }
