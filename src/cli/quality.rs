@@ -180,7 +180,7 @@ fn measure_sprite_with(
 
 /// Per frame of a scale motion's tween `t`: [`outline_blocks`] beyond the
 /// source's own (the source measured against its own line-free fill).
-fn scaled_outline_blocks(
+pub fn scaled_outline_blocks(
     sprite: &Sprite,
     input: &TweenInput,
     t: &crate::pipeline::Tween,
