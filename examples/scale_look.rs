@@ -14,8 +14,8 @@ use pixtween::geom::Pixel;
 use pixtween::lines::FeatureSource;
 use pixtween::pipeline::{Method, no_progress, tween};
 use pixtween::quality::{Outline, scale_input};
-use pixtween::raster::warp::inverse_map;
 use pixtween::raster::io::{read_png, write_png_atomic};
+use pixtween::raster::warp::inverse_map;
 use pixtween::raster::{Rgba, Sprite};
 
 fn main() {
@@ -86,15 +86,19 @@ fn main() {
             let mut blocks = [0usize; 3];
             let mut in_block = HashSet::new();
             let back = inverse_map(&t.mesh, &t.shapes[n], &input.canvas);
-            let areas = pixtween::fill::fill_without_lines(&sprite, &features, &back, &input.canvas);
-            let in_solid =
-                |p: &Pixel| areas.contains(*p) && outline.is_dark(areas.get(*p)) && areas.is_opaque_at(*p);
+            let areas =
+                pixtween::fill::fill_without_lines(&sprite, &features, &back, &input.canvas);
+            let in_solid = |p: &Pixel| {
+                areas.contains(*p) && outline.is_dark(areas.get(*p)) && areas.is_opaque_at(*p)
+            };
             for p in img.positions() {
                 let quad = [p, p.offset(1, 0), p.offset(0, 1), p.offset(1, 1)];
                 if quad.iter().all(|q| dark(*q)) && !quad.iter().all(in_solid) {
                     if std::env::var_os("BLOCKS").is_some() {
-                        let flags: Vec<(bool, bool)> =
-                            quad.iter().map(|q| (line.contains(q), in_solid(q))).collect();
+                        let flags: Vec<(bool, bool)> = quad
+                            .iter()
+                            .map(|q| (line.contains(q), in_solid(q)))
+                            .collect();
                         println!("frame {n} block at {p:?} (line, solid): {flags:?}");
                     }
                     let l = quad.iter().filter(|q| line.contains(q)).count();

@@ -49,7 +49,11 @@ fn main() {
             let (mut sb, mut b, mut l, mut sbl, mut bl, mut se, mut ok) =
                 (0, 0, 0, 0, 0, 0.0f64, 0);
             for s in &sprites {
-                let s = if flip { mirrored_recoloured(s) } else { s.clone() };
+                let s = if flip {
+                    mirrored_recoloured(s)
+                } else {
+                    s.clone()
+                };
                 let outline = Outline::of_source(&s, &FeatureSource::Auto).unwrap();
                 let input = scale_input(&s, sx, sy, 7, method);
                 let t = tween(&input, &no_progress).unwrap();

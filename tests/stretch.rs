@@ -5,7 +5,9 @@
 //! of its lines (one pixel wide, connected: the optimizer's
 //! `check_invariants` on every frame's lines, and no more outline pieces
 //! than the source), the palette kept (`Tween::check_invariants`) and the
-//! final size within one pixel of the target.
+//! final size within one pixel of the target; and, for the optimized lines
+//! of scaled frames, no staircase L corner left that could be cut and no
+//! 2×2 outline block outside the source's dark areas beyond the source's.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -296,6 +298,87 @@ fn a_squash_keeps_the_sharp_point_of_a_leaf() {
             let t = tween(&input, &no_progress).expect("tween");
             // the last frame within 1 px of its size, and every other check
             check(name, &input, &t, &keys);
+        }
+    }
+}
+
+/// Issue 17: in a scaled frame the optimized lines keep no staircase "L"
+/// corner that the paper's *delete* could cut (a free pixel of a line that
+/// is not the artist's drawing moved, held by that line alone, whose path
+/// neighbours touch): `optimize::corners` cuts them after the refinement
+/// sweep.
+#[test]
+fn scaled_lines_keep_no_cuttable_l_corner() {
+    use pixtween::optimize::LineState;
+    use pixtween::optimize::corners::is_l_corner;
+    use std::collections::HashMap;
+    for (name, sprite) in [
+        ("blob", blob()),
+        ("demo", pixtween::demo::sprite()),
+        ("leaf", leaf()),
+    ] {
+        for (sx, sy) in [(1.3, 0.7), (1.5, 1.5), (0.8, 1.2)] {
+            let keys = [(0, 1.0, 1.0), (6, sx, sy)];
+            let input = scale_tween(&sprite, &keys, Method::Optimized);
+            let t = tween(&input, &no_progress).expect("tween");
+            let topology = Topology::new(&t.features);
+            let sequence = t.lines.as_ref().unwrap();
+            for (n, frame) in sequence.frames.iter().enumerate() {
+                let mut count: HashMap<_, usize> = HashMap::new();
+                for l in &frame.lines {
+                    for p in &l.pixels {
+                        *count.entry(*p).or_default() += 1;
+                    }
+                }
+                let on = |p| count.contains_key(&p);
+                for (m, (line, topo)) in frame.lines.iter().zip(&topology.lines).enumerate() {
+                    if LineState::new(topo, &line.pixels, &frame.junctions).frozen {
+                        continue;
+                    }
+                    let k = line.pixels.len();
+                    let inner: Vec<usize> = if topo.closed {
+                        (0..k).collect()
+                    } else {
+                        (1..k - 1).collect()
+                    };
+                    for i in inner {
+                        let p = line.pixels[i];
+                        let prev = line.pixels[(i + k - 1) % k];
+                        let next = line.pixels[(i + 1) % k];
+                        let cuttable = !frame.junctions.contains(&p)
+                            && count[&p] == 1
+                            && prev.is_8_neighbour(next)
+                            && k > if topo.closed { 4 } else { 2 };
+                        assert!(
+                            !(cuttable && is_l_corner(p, &on)),
+                            "{name} {sx}×{sy} frame {n} line {m}: L corner at {p:?}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Issue 17: the outlines stay one pixel wide when the art grows or
+/// shrinks: no frame has a 2×2 block of outline pixels outside the
+/// source's dark areas beyond the source's own
+/// (`pixtween::quality::outline_blocks`), with the optimized lines.
+#[test]
+fn scaled_outlines_have_no_2x2_blocks_beyond_the_sources() {
+    for (name, sprite) in fixtures() {
+        for (sx, sy) in [(2.0, 2.0), (1.5, 1.5), (0.7, 0.7), (1.3, 0.7)] {
+            let keys = [(0, 1.0, 1.0), (4, sx, sy)];
+            let input = scale_tween(&sprite, &keys, Method::Optimized);
+            let t = tween(&input, &no_progress).expect("tween");
+            let outline = Outline::of_source(&input.source, &input.features).unwrap();
+            let blocks =
+                pixtween::cli::quality::scaled_outline_blocks(&sprite, &input, &t, &outline)
+                    .unwrap();
+            assert!(
+                blocks.iter().all(|b| *b == 0),
+                "{name} {sx}×{sy}: outline blocks per frame {blocks:?}"
+            );
         }
     }
 }

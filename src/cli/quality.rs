@@ -28,6 +28,7 @@ use std::path::{Path, PathBuf};
 
 use crate::cli::progress::Bar;
 use crate::error::{Error, Result};
+use crate::fill::fill_without_lines;
 use crate::lines::{FeatureSource, extract};
 use crate::pipeline::{Method, TweenInput, tween};
 use crate::protocol::Limits;
@@ -35,9 +36,8 @@ use crate::quality::{
     Outline, SequenceCounts, available_methods, count_sequence, nod_input, outline_blocks,
     scale_input, size_error, turn_input,
 };
-use crate::fill::fill_without_lines;
-use crate::raster::warp::{Canvas, inverse_map};
 use crate::raster::io::{read_png, write_bytes_atomic};
+use crate::raster::warp::{Canvas, inverse_map};
 use crate::raster::{Sprite, is_opaque};
 
 #[derive(Debug, clap::Args)]
