@@ -26,7 +26,11 @@ fn main() {
         let mut kinds: BTreeMap<String, usize> = BTreeMap::new();
         for f in &files {
             let s = read_png(f, &Default::default()).unwrap();
-            let m = Method::Optimized;
+            let m = if std::env::var_os("BRESENHAM").is_some() {
+                Method::Bresenham
+            } else {
+                Method::Optimized
+            };
             let input = match motion {
                 "turn" => turn_input(&s, 30f64.to_radians(), 7, m),
                 "nod" => nod_input(&s, 30f64.to_radians(), 7, m),
