@@ -33,7 +33,7 @@
 //! against frame `n + 1` ([`frame::refine_frame`]; same operators, rules
 //! and references; recorded in [`Trace::refinement`]). Neither term can go
 //! up, so the sequence objective does not either. Up to [`SWEEPS`] sweeps
-//! run, forward, backward, forward (issue 15): after the first, a frame is
+//! run, forward, backward (issue 15): after the first, a frame is
 //! refined again only where a line of it, or the same line in a
 //! neighbouring frame, changed in the sweep before, and only those lines
 //! may move (the others are held like frozen lines); the sweeps stop when
@@ -47,10 +47,13 @@
 //! over the 20 ms a frame of the benchmark); three forward sweeps of the
 //! changed lines only 4.21 / 2.69, 444, 32 934; those with a changed line
 //! also refined again itself 4.21 / 2.69, 443, 33 733; the same alternating
-//! in direction (kept) 4.17 / 2.65, 443, 34 026. On the nod the kept sweeps
-//! give 1.30 / 1.12 (one sweep: 1.34 / 1.17). The one jaggy more on the
-//! turn (443 against 442) is the objective trading a jaggy for temporal
-//! coherence; no variant with several sweeps of changed lines avoided it.
+//! in direction 4.17 / 2.65, 443, 34 026. On the nod those give 1.30 /
+//! 1.12 (one sweep: 1.34 / 1.17). Measured again after issue 16's carried
+//! details were merged, the alternating sweeps at three 4.17 / 2.71, 443
+//! jaggies, and at two (kept: forward, then backward) 4.16 / 2.72, 440
+//! jaggies, nod 1.30 / 1.16 either way; the benchmark on one thread read
+//! 18.97 and 20.67 ms a frame with three, 18.47 and 18.92 with two (the
+//! demo converges within two, so its frames are the same).
 //!
 //! **Locked frames** (issue 7). [`optimize_sequence_locked`] takes, per
 //! frame, optional fixed lines (a frame the artist edited by hand, its
@@ -331,7 +334,7 @@ fn run(
 }
 
 /// How many refinement sweeps at most (module doc, "Refinement sweeps").
-pub const SWEEPS: usize = 3;
+pub const SWEEPS: usize = 2;
 
 /// The sequence objective `Σ_n E(s_n)` (eq. 6 of every frame, `E_tc`
 /// against the frame before; none in frame 0) of `out`.
