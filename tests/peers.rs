@@ -718,3 +718,61 @@ fn compare_writes_a_sheet_of_rows_by_columns() {
     assert!(xl + 26 * layout.scale <= w && yl + 24 * layout.scale <= h);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Regression (found by `examples/line_invariants` on the shared sprites'
+/// turn): a two-pixel line turned so that both of its ends round to one
+/// pixel was drawn one pixel long, which the optimizer's structure check
+/// refuses and cannot repair. It keeps its second pixel, the 8-neighbour
+/// in the direction of its deformed polyline.
+#[test]
+fn regression_a_short_line_turned_into_one_pixel_keeps_two() {
+    let source = Sprite::from_ascii(
+        &["wwwwww", "w##www", "wwwwww", "wwwwww"],
+        &[('w', [240, 240, 240, 255]), ('#', [0, 0, 0, 255])],
+    );
+    let features = extract(&source, &FeatureSource::Threshold(20)).unwrap();
+    features.check_invariants().unwrap();
+    let m = features
+        .lines
+        .iter()
+        .position(|l| l.pixels.len() == 2 && !l.closed)
+        .expect("the dash is one open two-pixel line");
+    let idx = polyline_path_indices(&features);
+    // Turned 20° and moved: 1 px apart, both ends inside pixel (3, 3).
+    let (a, b) = (Point::new(2.55, 2.7), Point::new(3.49, 3.04));
+    assert_eq!(
+        (a.to_pixel(), b.to_pixel()),
+        (Pixel::new(3, 3), Pixel::new(3, 3))
+    );
+    let polys: Vec<Vec<Point>> = features
+        .lines
+        .iter()
+        .enumerate()
+        .map(|(k, l)| {
+            if k == m {
+                let n = l.polyline.len();
+                (0..n)
+                    .map(|i| {
+                        if i == 0 {
+                            a
+                        } else if i + 1 == n {
+                            b
+                        } else {
+                            a + (b - a) * 0.5
+                        }
+                    })
+                    .collect()
+            } else {
+                l.polyline.clone()
+            }
+        })
+        .collect();
+    let js: Vec<Point> = features
+        .junctions
+        .iter()
+        .map(|j| j.pixel.center())
+        .collect();
+    let lines = rasterize_lines(&source, &features, &idx, &polys, &js);
+    assert_eq!(lines[m].pixels, vec![Pixel::new(3, 3), Pixel::new(4, 3)]);
+    assert_eq!(lines[m].colours, vec![[0, 0, 0, 255]; 2]);
+}

@@ -113,9 +113,78 @@ pub fn rasterize_lines(
             pixels.pop();
             colours.pop();
         }
+        if !line.closed && pixels.len() == 1 && line.pixels.len() >= 2 {
+            keep_two_pixels(
+                &mut pixels,
+                &mut colours,
+                &deformed_polylines[m],
+                (
+                    rest.first()
+                        .and_then(|r| junction_at(r.to_pixel()))
+                        .is_some(),
+                    rest.last()
+                        .and_then(|r| junction_at(r.to_pixel()))
+                        .is_some(),
+                ),
+                &junction_pixels,
+                (colour_of(idx[0]), colour_of(idx[idx.len() - 1])),
+            );
+        }
         out.push(RasterLine { pixels, colours });
     }
     out
+}
+
+/// An open line whose two ends rounded to the same pixel (a short line
+/// turned so that both ends fall in one pixel, or squashed) is drawn one
+/// pixel long, which is no longer a line: it gets its second pixel back,
+/// the 8-neighbour in the direction of its deformed polyline (first point
+/// to last), placed after the kept pixel, or before it when only the end is
+/// a junction (a junction pixel stays where it is). Nothing is added when
+/// both ends are junctions (two junctions that met), when the direction is
+/// undefined, or when the new pixel would be a junction pixel. Regression:
+/// `examples/line_invariants` found such one-pixel lines in 9 turn frames
+/// of the shared sprites (test
+/// `regression_a_short_line_turned_into_one_pixel_keeps_two`).
+fn keep_two_pixels(
+    pixels: &mut Vec<Pixel>,
+    colours: &mut Vec<Rgba>,
+    deformed: &[Point],
+    (start_junction, end_junction): (bool, bool),
+    junction_pixels: &[Pixel],
+    (first_colour, last_colour): (Rgba, Rgba),
+) {
+    let (Some(&a), Some(&b), Some(&p)) = (deformed.first(), deformed.last(), pixels.first()) else {
+        return;
+    };
+    if start_junction && end_junction {
+        return;
+    }
+    let d = b - a;
+    let len = d.length();
+    if len.is_nan() || len <= 1e-9 {
+        return;
+    }
+    let step = |v: f64| (v / len).round() as i32;
+    let (sx, sy) = (step(d.x), step(d.y));
+    if (sx, sy) == (0, 0) {
+        return;
+    }
+    if end_junction {
+        // The kept pixel is the end: the new one comes before it.
+        let q = p.offset(-sx, -sy);
+        if junction_pixels.contains(&q) {
+            return;
+        }
+        *pixels = vec![q, p];
+    } else {
+        let q = p.offset(sx, sy);
+        if junction_pixels.contains(&q) {
+            return;
+        }
+        *pixels = vec![p, q];
+    }
+    *colours = vec![first_colour, last_colour];
 }
 
 /// Drops the folds of lines that a shrink or squash (issue 17,
