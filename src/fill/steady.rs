@@ -503,6 +503,23 @@ mod tests {
         steady_blinks(frames, info, (&s, &f), &Steady::default(), &same_colour);
     }
 
+    /// [`run`] on three frames: `m0` (no lines, not free) before and after
+    /// the middle frame's map, lines and freedom.
+    fn run_between(
+        frames: &mut [Sprite],
+        m0: &[Option<Point>],
+        (map, lines, free): (&[Option<Point>], &[RasterLine], bool),
+    ) {
+        run(
+            frames,
+            &[
+                frame(m0, &[], false),
+                frame(map, lines, free),
+                frame(m0, &[], false),
+            ],
+        );
+    }
+
     /// The A|B edge one pixel to the left in frame 1 only.
     fn hop() -> Vec<Sprite> {
         vec![row(&[A, A, B, B]), row(&[A, B, B, B]), row(&[A, A, B, B])]
@@ -514,14 +531,7 @@ mod tests {
         // but A's pixel 1 is 0.6 away.
         let (m0, m1) = (map(1.0, 4), map(1.6, 4));
         let mut frames = hop();
-        run(
-            &mut frames,
-            &[
-                frame(&m0, &[], false),
-                frame(&m1, &[], true),
-                frame(&m0, &[], false),
-            ],
-        );
+        run_between(&mut frames, &m0, (&m1, &[], true));
         assert_eq!(frames[1], row(&[A, A, B, B]));
     }
 
@@ -530,47 +540,19 @@ mod tests {
         let (m0, near, far) = (map(1.0, 4), map(1.6, 4), map(2.6, 4));
         // A is 1.6 away from 2.6: not plausible.
         let mut frames = hop();
-        run(
-            &mut frames,
-            &[
-                frame(&m0, &[], false),
-                frame(&far, &[], true),
-                frame(&m0, &[], false),
-            ],
-        );
+        run_between(&mut frames, &m0, (&far, &[], true));
         assert_eq!(frames[1], row(&[A, B, B, B]));
         // A keyframe (not free) is never changed.
         let mut frames = hop();
-        run(
-            &mut frames,
-            &[
-                frame(&m0, &[], false),
-                frame(&near, &[], false),
-                frame(&m0, &[], false),
-            ],
-        );
+        run_between(&mut frames, &m0, (&near, &[], false));
         assert_eq!(frames[1], row(&[A, B, B, B]));
         // A → B → B is a change, not a blink.
         let mut frames = vec![row(&[A, A, B, B]), row(&[A, B, B, B]), row(&[A, B, B, B])];
-        run(
-            &mut frames,
-            &[
-                frame(&m0, &[], false),
-                frame(&near, &[], true),
-                frame(&m0, &[], false),
-            ],
-        );
+        run_between(&mut frames, &m0, (&near, &[], true));
         assert_eq!(frames[1], row(&[A, B, B, B]));
         // A lone B pixel is a detail passing by (rule 4): kept.
         let mut frames = vec![row(&[A, A, A, A]), row(&[A, B, A, A]), row(&[A, A, A, A])];
-        run(
-            &mut frames,
-            &[
-                frame(&m0, &[], false),
-                frame(&near, &[], true),
-                frame(&m0, &[], false),
-            ],
-        );
+        run_between(&mut frames, &m0, (&near, &[], true));
         assert_eq!(frames[1], row(&[A, B, A, A]));
     }
 
@@ -581,14 +563,7 @@ mod tests {
         let (s, f) = source();
         let (m0, centre) = (map(1.0, 4), map(2.0, 4));
         let mut frames = hop();
-        run(
-            &mut frames,
-            &[
-                frame(&m0, &[], false),
-                frame(&centre, &[], true),
-                frame(&m0, &[], false),
-            ],
-        );
+        run_between(&mut frames, &m0, (&centre, &[], true));
         assert_eq!(frames[1], row(&[A, B, B, B]));
         assert!(plausible(
             &s,
@@ -782,14 +757,7 @@ mod tests {
             row(&[A, B, B, K, B]),
             row(&[A, A, B, B, B]),
         ];
-        run(
-            &mut frames,
-            &[
-                frame(&m0, &[], false),
-                frame(&near, &at3, true),
-                frame(&m0, &[], false),
-            ],
-        );
+        run_between(&mut frames, &m0, (&near, &at3, true));
         assert_eq!(frames[1], row(&[A, A, B, K, B]));
         // Pixel 2 blinks B while A is only across the line at x = 1: kept.
         let at1 = [line(1)];
@@ -803,14 +771,7 @@ mod tests {
             row(&[A, K, B, B, B]),
             row(&[A, A, A, B, B]),
         ];
-        run(
-            &mut frames,
-            &[
-                frame(&m0, &[], false),
-                frame(&m2, &at1, true),
-                frame(&m0, &[], false),
-            ],
-        );
+        run_between(&mut frames, &m0, (&m2, &at1, true));
         assert_eq!(frames[1], row(&[A, K, B, B, B]));
         // A pixel on a line in a neighbouring frame is the line's.
         let mut frames = hop();
