@@ -105,25 +105,13 @@ pub fn details(source: &Sprite, features: &FeatureSet) -> Vec<Detail> {
     let mut seen = vec![false; source.pixels().len()];
     let mut out = Vec::new();
     for p in source.positions() {
-        let Some(i) = source.index(p) else { continue };
         let c = source.get(p);
-        if seen[i] || !is_opaque(c) || !small(c) {
+        if !is_opaque(c) || !small(c) {
             continue;
         }
-        seen[i] = true;
-        let mut pixels = vec![p];
-        let mut stack = vec![p];
-        while let Some(q) = stack.pop() {
-            for r in q.neighbours8() {
-                if let Some(j) = source.index(r)
-                    && !seen[j]
-                    && source.get(r) == c
-                {
-                    seen[j] = true;
-                    pixels.push(r);
-                    stack.push(r);
-                }
-            }
+        let mut pixels = source.region8(p, &mut seen, |j| source.pixels()[j] == c);
+        if pixels.is_empty() {
+            continue;
         }
         pixels.sort_by_key(|q| (q.y, q.x));
         let centres: Vec<Point> = pixels.iter().map(|q| q.center()).collect();
@@ -319,28 +307,14 @@ pub fn carry_details(
 /// Sizes of the 8-connected regions of colour `c` in `img`, largest first.
 fn region_sizes(img: &Sprite, c: Rgba, shown: &dyn Fn(Rgba) -> Rgba) -> Vec<usize> {
     let mut seen = vec![false; img.pixels().len()];
-    let mut out = Vec::new();
-    for p in img.positions() {
-        let Some(i) = img.index(p) else { continue };
-        if seen[i] || shown(img.pixels()[i]) != c {
-            continue;
-        }
-        seen[i] = true;
-        let (mut n, mut stack) = (0, vec![p]);
-        while let Some(q) = stack.pop() {
-            n += 1;
-            for r in q.neighbours8() {
-                if let Some(j) = img.index(r)
-                    && !seen[j]
-                    && shown(img.pixels()[j]) == c
-                {
-                    seen[j] = true;
-                    stack.push(r);
-                }
-            }
-        }
-        out.push(n);
-    }
+    let mut out: Vec<usize> = img
+        .positions()
+        .map(|p| {
+            img.region8(p, &mut seen, |i| shown(img.pixels()[i]) == c)
+                .len()
+        })
+        .filter(|&n| n > 0)
+        .collect();
     out.sort_unstable_by(|a, b| b.cmp(a));
     out
 }
@@ -376,27 +350,13 @@ mod tests {
 
     #[test]
     fn details_move_with_their_anchor_and_strays_are_painted_over() {
-        let s = face();
-        let f = extract(&s, &FeatureSource::Auto).unwrap_or_else(|e| panic!("{e}"));
-        let d = details(&s, &f);
         // A frame as the fill might make it: the left eye doubled, the
         // right one gone; the map is a translation by (+1, 0).
-        let canvas = Canvas {
-            width: 10,
-            height: 6,
-            offset_x: 0,
-            offset_y: 0,
-        };
-        let mut frame = Sprite::new(10, 6);
-        for p in s.positions() {
-            frame.set(p.offset(1, 0), s.get(p));
-        }
+        let (s, mut frame, map, canvas) = translated_face();
+        let f = extract(&s, &FeatureSource::Auto).unwrap_or_else(|e| panic!("{e}"));
+        let d = details(&s, &f);
         frame.set(Pixel::new(4, 2), E);
         frame.set(Pixel::new(6, 2), S);
-        let map: Vec<Option<Point>> = frame
-            .positions()
-            .map(|p| Some(p.offset(-1, 0).center()))
-            .collect();
         carry_details(&mut frame, (&s, &f), &d, (&map, &canvas), &[], &|c| c);
         let eyes: Vec<Pixel> = frame.positions().filter(|p| frame.get(*p) == E).collect();
         assert_eq!(eyes, vec![Pixel::new(3, 2), Pixel::new(6, 2)]);

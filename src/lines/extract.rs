@@ -50,6 +50,7 @@
 use std::path::PathBuf;
 
 use crate::error::{Error, Result};
+use crate::geom::Pixel;
 use crate::lines::FeatureSource;
 use crate::lines::structure::{StructureStats, Style, with_structure};
 use crate::raster::{Rgba, Sprite, is_opaque};
@@ -132,17 +133,22 @@ pub fn auto_mask(sprite: &Sprite) -> (Option<u8>, Vec<bool>, StructureStats) {
 /// neighbour) and how many of them `mask` holds.
 pub fn boundary_cover(sprite: &Sprite, mask: &[bool]) -> (usize, usize) {
     let (mut boundary, mut covered) = (0, 0);
-    for (i, p) in sprite.positions().enumerate() {
-        if sprite.is_opaque_at(p)
+    for (i, _) in boundary_pixels(sprite) {
+        boundary += 1;
+        covered += usize::from(mask[i]);
+    }
+    (boundary, covered)
+}
+
+/// The silhouette's boundary pixels, opaque with a transparent side
+/// neighbour, with their row-major index.
+fn boundary_pixels(sprite: &Sprite) -> impl Iterator<Item = (usize, Pixel)> + '_ {
+    sprite.positions().enumerate().filter(|&(_, p)| {
+        sprite.is_opaque_at(p)
             && [(1, 0), (-1, 0), (0, 1), (0, -1)]
                 .iter()
                 .any(|&(dx, dy)| !sprite.is_opaque_at(p.offset(dx, dy)))
-        {
-            boundary += 1;
-            covered += usize::from(mask[i]);
-        }
-    }
-    (boundary, covered)
+    })
 }
 
 /// The silhouette's boundary pixels and how many of them the most common
@@ -152,16 +158,10 @@ pub fn boundary_cover(sprite: &Sprite, mask: &[bool]) -> (usize, usize) {
 pub fn boundary_cover_by_one_colour(sprite: &Sprite, mask: &[bool]) -> (usize, usize) {
     let mut boundary = 0;
     let mut counts: std::collections::HashMap<Rgba, usize> = std::collections::HashMap::new();
-    for (i, p) in sprite.positions().enumerate() {
-        if sprite.is_opaque_at(p)
-            && [(1, 0), (-1, 0), (0, 1), (0, -1)]
-                .iter()
-                .any(|&(dx, dy)| !sprite.is_opaque_at(p.offset(dx, dy)))
-        {
-            boundary += 1;
-            if mask[i] {
-                *counts.entry(sprite.get(p)).or_default() += 1;
-            }
+    for (i, p) in boundary_pixels(sprite) {
+        boundary += 1;
+        if mask[i] {
+            *counts.entry(sprite.get(p)).or_default() += 1;
         }
     }
     (boundary, counts.values().copied().max().unwrap_or(0))

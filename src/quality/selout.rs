@@ -185,30 +185,13 @@ pub struct Detail {
 /// The 8-connected regions of `img` of colour `c`, each as its pixels.
 fn regions_of(img: &Sprite, c: Rgba) -> Vec<Vec<Pixel>> {
     let mut seen = vec![false; img.pixels().len()];
-    let mut out = Vec::new();
-    for p in img.positions() {
-        let Some(i) = img.index(p) else { continue };
-        if seen[i] || img.pixels()[i] != c || !is_opaque(c) {
-            continue;
-        }
-        seen[i] = true;
-        let mut region = vec![p];
-        let mut stack = vec![p];
-        while let Some(q) = stack.pop() {
-            for r in q.neighbours8() {
-                if let Some(j) = img.index(r)
-                    && !seen[j]
-                    && img.pixels()[j] == c
-                {
-                    seen[j] = true;
-                    region.push(r);
-                    stack.push(r);
-                }
-            }
-        }
-        out.push(region);
+    if !is_opaque(c) {
+        return Vec::new();
     }
-    out
+    img.positions()
+        .map(|p| img.region8(p, &mut seen, |i| img.pixels()[i] == c))
+        .filter(|r| !r.is_empty())
+        .collect()
 }
 
 /// The small details of `source` (module doc), colours that `excluded`

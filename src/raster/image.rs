@@ -123,6 +123,41 @@ impl Sprite {
         (0..self.height as i32).flat_map(move |y| (0..w).map(move |x| Pixel::new(x, y)))
     }
 
+    /// The 8-connected region around `start` of the pixels whose row-major
+    /// index satisfies `inside`, in the order a depth-first walk from
+    /// `start` reaches them. Every pixel taken is marked in `seen` (one
+    /// flag per pixel, row-major), and marked pixels are never taken, so
+    /// calling this for every unmarked pixel in turn finds each region
+    /// once. Empty when `start` is outside, marked, or not `inside`.
+    pub fn region8(
+        &self,
+        start: Pixel,
+        seen: &mut [bool],
+        inside: impl Fn(usize) -> bool,
+    ) -> Vec<Pixel> {
+        let Some(i) = self.index(start) else {
+            return Vec::new();
+        };
+        if seen[i] || !inside(i) {
+            return Vec::new();
+        }
+        seen[i] = true;
+        let (mut region, mut stack) = (vec![start], vec![start]);
+        while let Some(q) = stack.pop() {
+            for r in q.neighbours8() {
+                if let Some(j) = self.index(r)
+                    && !seen[j]
+                    && inside(j)
+                {
+                    seen[j] = true;
+                    region.push(r);
+                    stack.push(r);
+                }
+            }
+        }
+        region
+    }
+
     /// Number of opaque pixels.
     pub fn opaque_count(&self) -> usize {
         self.pixels.iter().filter(|c| is_opaque(**c)).count()
