@@ -29,7 +29,7 @@ use std::path::{Path, PathBuf};
 use crate::cli::progress::Bar;
 use crate::error::{Error, Result};
 use crate::fill::fill_without_lines;
-use crate::lines::{FeatureSource, extract};
+use crate::lines::FeatureSource;
 use crate::pipeline::{Method, TweenInput, tween};
 use crate::protocol::Limits;
 use crate::quality::{
@@ -187,18 +187,18 @@ pub fn scaled_outline_blocks(
     outline: &Outline,
 ) -> Result<Vec<usize>> {
     let dark = |px| outline.is_dark(px);
-    let features = extract(sprite, &FeatureSource::Auto)?;
+    let features = &t.features;
     let identity: Vec<_> = sprite.positions().map(|p| Some(p.center())).collect();
     let rest = Canvas::of_source(sprite.width(), sprite.height());
     let own = outline_blocks(
         sprite,
-        &fill_without_lines(sprite, &features, &identity, &rest),
+        &fill_without_lines(sprite, features, &identity, &rest),
         dark,
     );
     Ok((t.frames.iter().zip(&t.shapes))
         .map(|(f, shape)| {
             let map = inverse_map(&t.mesh, shape, &input.canvas);
-            let areas = fill_without_lines(sprite, &features, &map, &input.canvas);
+            let areas = fill_without_lines(sprite, features, &map, &input.canvas);
             outline_blocks(&f.image, &areas, dark).saturating_sub(own)
         })
         .collect())
