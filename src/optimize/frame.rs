@@ -7,7 +7,7 @@ use super::metrics::extrema::{Axis, AxisExtrema, Extremum};
 use super::metrics::spiky::extremum_cost;
 use super::metrics::temporal::TemporalState;
 use super::metrics::{LineEnergy, LineReference, TemporalRef, Weights, jaggy, line_energy};
-use super::operators::{Ctx, Grid, Op, OwnIndex, candidates, candidates_at};
+use super::operators::{Ctx, Grid, Op, OwnIndex, RingCache, candidates, candidates_at};
 use super::topology::{LineState, Topology};
 use crate::geom::{Pixel, Point, distance_to_polyline};
 use crate::raster::FrameLines;
@@ -288,6 +288,8 @@ pub fn greedy_line(
     // empty baseline (no search of `baseline` per lookup).
     let mut others = grid.clone();
     others.apply(baseline, true);
+    // Rule 3's rings against `others`, computed once per pixel for the run.
+    let mut rings = RingCache::new(&others);
     // Made on first use (short lines never need it).
     let mut own: Option<OwnIndex> = None;
     let max_steps = 8 * state.pixels.len() + 64;
@@ -319,6 +321,7 @@ pub fn greedy_line(
             closed: state.closed,
             shared: None,
         };
+        rings.fill(&ctx, &state.pixels, &ops);
         // The chosen operator is the first in `ops` order among those of
         // least energy below `energy − MIN_DECREASE`. Candidates are scored
         // in any order (the bound only drops candidates certainly above the
@@ -351,6 +354,7 @@ pub fn greedy_line(
             path: &state.pixels,
             ops: &ops,
             own: own.as_ref().filter(|_| indexed),
+            rings: &rings,
             energy,
         };
         scored.clear();
@@ -426,6 +430,8 @@ struct Scorer<'s> {
     ops: &'s [Op],
     /// The index of `path` when rules 2 and 4 read it.
     own: Option<&'s OwnIndex>,
+    /// Rule 3's rings of every candidate's new pixels.
+    rings: &'s RingCache,
     /// The line's energy now.
     energy: f64,
 }
@@ -447,19 +453,20 @@ impl Scorer<'_> {
         let mut legal = 0;
         for &k in order {
             let op = &self.ops[k];
-            if !self.ctx.may_be_ok(self.path, op) {
+            let rings = Some(self.rings);
+            if !self.ctx.may_be_ok_with(self.path, op, rings) {
                 continue;
             }
             match self.own {
                 Some(own) => {
-                    if !self.ctx.op_ok_indexed(self.path, op, own) {
+                    if !self.ctx.op_ok_indexed_with(self.path, op, own, rings) {
                         continue;
                     }
                     op.apply(self.path, buf);
                 }
                 None => {
                     let new = op.apply(self.path, buf);
-                    if !self.ctx.op_ok(buf, &new) {
+                    if !self.ctx.op_ok_with(buf, &new, rings) {
                         continue;
                     }
                 }
@@ -750,13 +757,23 @@ pub fn refine_frame(
         // 8-connected neighborhood".
         let home = frame.junctions[j];
         let old_sum: f64 = lines_at[j].iter().map(|&m| energies[m]).sum();
-        // Scorers of the junction's lines as they are; each try re-targets
-        // a copy to its re-routed line (only the changed table columns are
+        // Scorers of the junction's lines as they are (carried from the line
+        // pass, the transplants and accepted moves: a scorer's tables depend
+        // only on its line, so it equals a fresh one); each try re-targets a
+        // copy to its re-routed line (only the changed table columns are
         // recomputed).
-        let scorers: Vec<LineEval> = lines_at[j]
+        for &m in &lines_at[j] {
+            if scorers[m].is_none() {
+                scorers[m] = Some(LineEval::new(problem(m), &states[m].pixels));
+            }
+        }
+        let at_scorers: Vec<&LineEval> = lines_at[j]
             .iter()
-            .map(|&m| LineEval::new(problem(m), &states[m].pixels))
+            .filter_map(|&m| scorers[m].as_ref())
             .collect();
+        if at_scorers.len() != lines_at[j].len() {
+            continue;
+        }
         let tries: Vec<Option<JunctionMove>> = from
             .neighbours8()
             .into_par_iter()
@@ -764,7 +781,7 @@ pub fn refine_frame(
                 if to.chebyshev(home) > 1 {
                     return None;
                 }
-                try_move(&states, &lines_at[j], &scorers, &grid, from, to, &problem)
+                try_move(&states, &lines_at[j], &at_scorers, &grid, from, to, &problem)
             })
             .collect();
         let mut best: Option<JunctionMove> = None;
@@ -775,12 +792,13 @@ pub fn refine_frame(
             }
         }
         let Some(mv) = best else { continue };
-        for (&m, (s, e)) in lines_at[j].iter().zip(mv.lines) {
+        for (&m, (s, e, eval)) in lines_at[j].iter().zip(mv.lines) {
             grid.apply(&states[m].pixels, true);
             grid.apply(&s.pixels, false);
             total += e - energies[m];
             energies[m] = e;
             states[m] = s;
+            scorers[m] = Some(eval);
         }
         trace.energy.push(total);
         trace.junction_moves += 1;
@@ -899,12 +917,13 @@ fn frame_grid(frame: &FrameLines) -> Grid {
     )
 }
 
-/// A junction move: the new pixel, the new state and energy of each line at
-/// the junction (in `lines_at` order), and their energy sum.
+/// A junction move: the new pixel, the new state, energy and scorer of each
+/// line at the junction (in `lines_at` order), and their energy sum.
 #[derive(Clone, Debug)]
-struct JunctionMove {
+struct JunctionMove<'a> {
     to: Pixel,
-    lines: Vec<(LineState, f64)>,
+    /// Each line's scorer describes its new state.
+    lines: Vec<(LineState, f64, LineEval<'a>)>,
     sum: f64,
     evaluations: usize,
 }
@@ -914,12 +933,12 @@ struct JunctionMove {
 fn try_move<'a>(
     states: &[LineState],
     lines: &[usize],
-    scorers: &[LineEval<'_>],
+    scorers: &[&LineEval<'a>],
     grid: &Grid,
     from: Pixel,
     to: Pixel,
     problem: &(impl Fn(usize) -> LineProblem<'a> + Sync),
-) -> Option<JunctionMove> {
+) -> Option<JunctionMove<'a>> {
     let mut tmp = grid.clone();
     for &m in lines {
         tmp.apply(&states[m].pixels, true);
@@ -963,7 +982,7 @@ fn try_move<'a>(
     let mut evaluations = 0;
     for ((&m, mut s), scorer) in lines.iter().zip(rerouted).zip(scorers) {
         let base = sorted(&s.pixels);
-        let mut eval = scorer.clone();
+        let mut eval = (*scorer).clone();
         eval.reset(&s.pixels);
         // The same bits as `problem(m).energy` (see `LineEval`).
         let e0 = eval
@@ -983,7 +1002,7 @@ fn try_move<'a>(
         tmp.apply(&before, true);
         tmp.apply(&s.pixels, false);
         sum += e;
-        out.push((s, e));
+        out.push((s, e, eval));
     }
     Some(JunctionMove {
         to,
@@ -1042,9 +1061,16 @@ pub fn reroute(state: &LineState, from: Pixel, to: Pixel) -> Option<LineState> {
     if pixels.len() < 2 {
         return None;
     }
-    for (i, p) in pixels.iter().enumerate() {
-        let at_junction = fixed[i] && *p == to;
-        if (*p == to || pixels[..i].contains(p)) && !at_junction {
+    // (The rule below, `p == to || p in pixels[..i]` refused unless at the
+    // junction, checked over the pixels sorted with their positions: in
+    // each group of equal pixels every occurrence after the first must be
+    // at the junction, and `to` anywhere too.)
+    let mut order: Vec<(Pixel, usize)> = pixels.iter().copied().zip(0..).collect();
+    order.sort_unstable();
+    for (k, &(p, i)) in order.iter().enumerate() {
+        let at_junction = fixed[i] && p == to;
+        let repeat = k > 0 && order[k - 1].0 == p;
+        if (p == to || repeat) && !at_junction {
             return None;
         }
     }
@@ -1200,6 +1226,11 @@ fn transplant_pass<'a>(
             grid.apply(&states[m].pixels, true);
             grid.apply(&s.pixels, false);
             states[m] = s;
+        }
+        // The scorer describes the line as it is now: the junction pass
+        // starts from it.
+        if let Some(slot) = scorers.get_mut(m) {
+            *slot = Some(eval);
         }
     }
 }

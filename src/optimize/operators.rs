@@ -96,17 +96,32 @@ impl Grid {
     /// Adds (or with `remove`, takes away) one line's pixels; a pixel the
     /// path repeats counts once.
     pub fn apply(&mut self, path: &[Pixel], remove: bool) {
-        for (k, &p) in path.iter().enumerate() {
-            if path[..k].contains(&p) {
-                continue;
+        let step = |c: &mut u8| {
+            *c = if remove {
+                c.saturating_sub(1)
+            } else {
+                c.saturating_add(1)
+            };
+        };
+        if path.len() <= 24 {
+            for (k, &p) in path.iter().enumerate() {
+                if path[..k].contains(&p) {
+                    continue;
+                }
+                if let Some(i) = self.index(p) {
+                    step(&mut self.counts[i]);
+                }
             }
-            if let Some(i) = self.index(p) {
-                self.counts[i] = if remove {
-                    self.counts[i].saturating_sub(1)
-                } else {
-                    self.counts[i].saturating_add(1)
-                };
-            }
+            return;
+        }
+        // Long paths: the distinct cells by sorting (each distinct pixel
+        // still counts once; distinct pixels are distinct cells, so the
+        // order does not matter).
+        let mut cells: Vec<usize> = path.iter().filter_map(|&p| self.index(p)).collect();
+        cells.sort_unstable();
+        cells.dedup();
+        for i in cells {
+            step(&mut self.counts[i]);
         }
     }
 }
@@ -495,6 +510,18 @@ impl Ctx<'_> {
     /// Rules 1–5 of the module doc for the new pixel `q` at position `k` of
     /// the new path `path`.
     pub fn new_pixel_ok(&self, path: &[Pixel], k: usize, q: Pixel) -> bool {
+        self.new_pixel_ok_with(path, k, q, None)
+    }
+
+    /// [`Ctx::new_pixel_ok`] reading rule 3's rings from `rings` where it
+    /// holds them (the same answer).
+    fn new_pixel_ok_with(
+        &self,
+        path: &[Pixel],
+        k: usize,
+        q: Pixel,
+        rings: Option<&RingCache>,
+    ) -> bool {
         if !self.grid.contains(q) {
             return false;
         }
@@ -520,7 +547,7 @@ impl Ctx<'_> {
         if !shared && self.others(q) > 0 {
             return false;
         }
-        let Some(other_ring) = self.other_ring(q) else {
+        let Some(other_ring) = self.ring(q, rings) else {
             return false;
         };
         // Rule 2, and which ring pixels the line holds, in one pass.
@@ -543,6 +570,15 @@ impl Ctx<'_> {
     #[inline]
     fn redundant(&self, a: Option<Pixel>, b: Option<Pixel>) -> bool {
         matches!((a, b), (Some(a), Some(b)) if a.is_8_neighbour(b) && !self.near_junction(a, b))
+    }
+
+    /// [`Ctx::other_ring`], from `rings` when it holds `q`.
+    #[inline]
+    fn ring(&self, q: Pixel, rings: Option<&RingCache>) -> Option<u8> {
+        match rings.and_then(|r| r.get(q)) {
+            Some(v) => v,
+            None => self.other_ring(q),
+        }
     }
 
     /// Rule 3's ring around `q`: the neighbours that hold other lines, as
@@ -597,6 +633,12 @@ impl Ctx<'_> {
     /// [`Ctx::op_ok`]). The same tests as [`Ctx::new_pixel_ok`], so
     /// `op_ok` never accepts an operator this rejects.
     pub fn may_be_ok(&self, path: &[Pixel], op: &Op) -> bool {
+        self.may_be_ok_with(path, op, None)
+    }
+
+    /// [`Ctx::may_be_ok`] reading rule 3's rings from `rings` where it holds
+    /// them (the same answer).
+    pub fn may_be_ok_with(&self, path: &[Pixel], op: &Op, rings: Option<&RingCache>) -> bool {
         let Some(ins) = op.insertion(path.len()) else {
             return true;
         };
@@ -632,7 +674,7 @@ impl Ctx<'_> {
             }
             if self.redundant(neighbour(k, -1), neighbour(k, 1))
                 || self.others(q) > 0
-                || self.other_ring(q).is_none()
+                || self.ring(q, rings).is_none()
             {
                 return false;
             }
@@ -646,6 +688,18 @@ impl Ctx<'_> {
     /// must be [`OwnIndex::unique`]). The same answer as `op_ok` on the new
     /// path.
     pub fn op_ok_indexed(&self, path: &[Pixel], op: &Op, own: &OwnIndex) -> bool {
+        self.op_ok_indexed_with(path, op, own, None)
+    }
+
+    /// [`Ctx::op_ok_indexed`] reading rule 3's rings from `rings` where it
+    /// holds them (the same answer).
+    pub fn op_ok_indexed_with(
+        &self,
+        path: &[Pixel],
+        op: &Op,
+        own: &OwnIndex,
+        rings: Option<&RingCache>,
+    ) -> bool {
         let Some(ins) = op.insertion(path.len()) else {
             return true;
         };
@@ -694,7 +748,7 @@ impl Ctx<'_> {
                 }
             }
             // Rule 3's ring (for a shared pixel `may_be_ok` left it out).
-            match self.other_ring(q) {
+            match self.ring(q, rings) {
                 Some(other_ring) if !completes_block(own_ring | other_ring) => {}
                 _ => return false,
             }
@@ -704,9 +758,82 @@ impl Ctx<'_> {
 
     /// Whether every new pixel of an operator is legal.
     pub fn op_ok(&self, path: &[Pixel], new: &[Option<(usize, Pixel)>; 2]) -> bool {
+        self.op_ok_with(path, new, None)
+    }
+
+    /// [`Ctx::op_ok`] reading rule 3's rings from `rings` where it holds
+    /// them (the same answer).
+    pub fn op_ok_with(
+        &self,
+        path: &[Pixel],
+        new: &[Option<(usize, Pixel)>; 2],
+        rings: Option<&RingCache>,
+    ) -> bool {
         new.iter()
             .flatten()
-            .all(|&(k, q)| self.new_pixel_ok(path, k, q))
+            .all(|&(k, q)| self.new_pixel_ok_with(path, k, q, rings))
+    }
+}
+
+/// Rule 3's ring ([`Ctx`]'s `other_ring`: which neighbours of a pixel hold
+/// other lines, or `None` when one is not near a junction of this line) of
+/// pixels, kept for one greedy run: the other lines, this line's junctions
+/// and the grid do not change during it, so a pixel's ring does not either,
+/// while the candidates of every step ask again for the same few pixels.
+/// [`RingCache::fill`] computes the missing rings before a step's
+/// candidates are scored (so scoring, possibly on several threads, only
+/// reads it).
+#[derive(Clone, Debug)]
+pub struct RingCache {
+    origin: Pixel,
+    width: i32,
+    height: i32,
+    /// 0: not computed; 1: `None`; `2 + ring`: `Some(ring)`.
+    cells: Vec<u16>,
+}
+
+impl RingCache {
+    /// An empty cache over `grid`'s rectangle.
+    pub fn new(grid: &Grid) -> Self {
+        RingCache {
+            origin: grid.origin,
+            width: grid.width,
+            height: grid.height,
+            cells: vec![0; grid.counts.len()],
+        }
+    }
+
+    fn index(&self, p: Pixel) -> Option<usize> {
+        let (dx, dy) = (p.x - self.origin.x, p.y - self.origin.y);
+        (dx >= 0 && dy >= 0 && dx < self.width && dy < self.height)
+            .then(|| (dy * self.width + dx) as usize)
+    }
+
+    /// The ring of `p` when computed (`Some(None)`: no legal ring).
+    #[inline]
+    fn get(&self, p: Pixel) -> Option<Option<u8>> {
+        match self.cells[self.index(p)?] {
+            0 => None,
+            1 => Some(None),
+            v => Some(Some((v - 2) as u8)),
+        }
+    }
+
+    /// Computes, with `ctx` (the context of the whole greedy run), the
+    /// rings of the new pixels of `ops` on `path` that are not held yet.
+    pub fn fill(&mut self, ctx: &Ctx<'_>, path: &[Pixel], ops: &[Op]) {
+        for op in ops {
+            let Some(ins) = op.insertion(path.len()) else {
+                continue;
+            };
+            for q in ins.pixels.iter().flatten() {
+                if let Some(i) = self.index(*q)
+                    && self.cells[i] == 0
+                {
+                    self.cells[i] = ctx.other_ring(*q).map_or(1, |r| u16::from(r) + 2);
+                }
+            }
+        }
     }
 }
 
