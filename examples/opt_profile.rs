@@ -3,8 +3,10 @@
 //! pool) on each input, for profiling (`perf record`, `valgrind --tool=
 //! callgrind`) and for checking that a speed change changed nothing.
 //!
-//! An INPUT is `creature` (the benchmark's demo creature tween) or a
-//! sprite PNG (the quality report's 30° turn, 12 frames). With
+//! An INPUT is `creature` (the benchmark's demo creature tween), `lined`
+//! (the same tween of the creature with inner lines,
+//! `pixtween::demo::lined_creature`; with `SAVE=PNG` its sprite is written
+//! there) or a sprite PNG (the quality report's 30° turn, 12 frames). With
 //! `--motions` a PNG also runs the nod, the grow and the squash (7
 //! frames, as `examples/line_invariants`). Per input and motion it prints
 //! the median optimization time, the line evaluations and a fingerprint
@@ -100,6 +102,14 @@ fn main() {
     for a in &args {
         if a == "creature" {
             run(a, &pixtween::demo::bench_input(Method::Optimized), runs, &pool);
+            continue;
+        }
+        if a == "lined" {
+            let input = pixtween::demo::lined_bench_input(Method::Optimized);
+            if let Some(path) = std::env::var_os("SAVE") {
+                pixtween::raster::io::write_png_atomic(path.as_ref(), &input.source).unwrap();
+            }
+            run(a, &input, runs, &pool);
             continue;
         }
         let s = read_png(std::path::Path::new(a), &Default::default()).unwrap();

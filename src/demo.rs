@@ -207,6 +207,45 @@ pub fn creature(size: u32) -> Sprite {
     s
 }
 
+/// The benchmark's sprite with about 15 lines (`pixtween bench`, issue 15
+/// "Speed"): [`creature`] with five inner lines drawn in the outline
+/// colour, each at least two pixels clear of the outlines: two creases
+/// across the belly, a stripe on each side of the back and a snout line
+/// between the eyes and the mouth. The strokes are polylines placed on the
+/// 64-pixel creature (scaled for other sizes), drawn one pixel thin (a DDA
+/// step per pixel of the longer axis, 8-connected).
+pub fn lined_creature(size: u32) -> Sprite {
+    let k = f64::from(size) / 64.0;
+    let mut s = creature(size);
+    let strokes: [&[(f64, f64)]; 5] = [
+        &[(28.0, 41.0), (31.0, 41.5), (34.0, 41.0)],
+        &[(28.0, 44.0), (31.0, 44.5), (34.0, 44.0)],
+        &[(39.0, 33.0), (41.0, 39.0)],
+        &[(25.5, 31.5), (24.0, 36.0)],
+        &[(30.0, 21.5), (34.0, 21.5)],
+    ];
+    for stroke in strokes {
+        for w in stroke.windows(2) {
+            let (a, b) = (pt(w[0].0 * k, w[0].1 * k), pt(w[1].0 * k, w[1].1 * k));
+            let d = b - a;
+            let steps = d.x.abs().max(d.y.abs()).round().max(1.0) as i32;
+            for t in 0..=steps {
+                let f = f64::from(t) / f64::from(steps);
+                s.set((a + d * f).to_pixel(), OUTLINE);
+            }
+        }
+    }
+    s
+}
+
+/// [`bench_input`] on [`lined_creature`] (the same anchors and poses).
+pub fn lined_bench_input(method: crate::pipeline::Method) -> crate::pipeline::TweenInput {
+    crate::pipeline::TweenInput {
+        source: lined_creature(64),
+        ..bench_input(method)
+    }
+}
+
 /// Anchor names and rest positions of the demo.
 pub fn anchors() -> Vec<(&'static str, Point)> {
     vec![

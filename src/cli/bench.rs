@@ -6,6 +6,9 @@
 //! `--sprite PNG` (repeatable) adds real sprites: the `optimized` tween of
 //! the quality report's 30° turn (12 frames, automatic anchors) of each, on
 //! one thread and on all cores; `--sprites-only` skips the demo creature.
+//! After the creature (11 lines), the same `optimized` tween on one thread
+//! of the creature with four inner lines ([`crate::demo::lined_creature`]),
+//! the "64×64 sprite with about 15 lines".
 
 use std::time::Instant;
 
@@ -46,6 +49,7 @@ pub fn run(args: &BenchArgs) -> Result<i32> {
         .map_err(|e| crate::error::Error::Internal(format!("thread pool: {e}")))?;
     if !args.sprites_only {
         demo(args, &pool)?;
+        lined(args, &pool)?;
     }
     for path in &args.sprites {
         sprite(args, &pool, path)?;
@@ -97,6 +101,28 @@ fn demo(args: &BenchArgs, pool: &rayon::ThreadPool) -> Result<()> {
     let per = |x: f64| x / frames.max(1) as f64;
     outln!(
         "tween optimized on 1 thread, {frames} frames 64x64, total: {t:.2} ms ({:.2} ms/frame); optimization alone {opt:.2} ms ({:.2} ms/frame)",
+        per(t),
+        per(opt)
+    );
+    Ok(())
+}
+
+/// The creature with inner lines (about 15 lines, the size of
+/// sprite): the same tween, `optimized` on one thread.
+fn lined(args: &BenchArgs, pool: &rayon::ThreadPool) -> Result<()> {
+    let input = crate::demo::lined_bench_input(Method::Optimized);
+    let features = crate::lines::extract(&input.source, &FeatureSource::Auto)?;
+    outln!(
+        "sprite: lined creature 64x64 (the creature with 4 inner lines), {} opaque px, {} lines, {} junctions, {} feature px",
+        input.source.opaque_count(),
+        features.lines.len(),
+        features.junctions.len(),
+        features.lines.iter().map(|l| l.pixels.len()).sum::<usize>()
+    );
+    let (t, opt, frames) = one_thread(args.runs, pool, &input)?;
+    let per = |x: f64| x / frames.max(1) as f64;
+    outln!(
+        "tween optimized of the lined creature on 1 thread, {frames} frames 64x64, total: {t:.2} ms ({:.2} ms/frame); optimization alone {opt:.2} ms ({:.2} ms/frame)",
         per(t),
         per(opt)
     );

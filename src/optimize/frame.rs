@@ -83,6 +83,8 @@ pub struct LineEval<'a> {
     axes: [AxisExtrema; 2],
     found: Vec<(Extremum, f64)>,
     cuts: Vec<(usize, usize)>,
+    /// The current line's `E_qj` triplet counts per stretch.
+    stretches: jaggy::StretchCounts,
     /// The current line, its pixels' `E_sc` terms and their running sums
     /// (`prefix[k]` = the sum of the first `k`).
     current: Vec<Pixel>,
@@ -103,6 +105,7 @@ impl<'a> LineEval<'a> {
             ],
             found: Vec::new(),
             cuts: Vec::new(),
+            stretches: jaggy::StretchCounts::default(),
             current: Vec::new(),
             terms: Vec::new(),
             prefix: Vec::new(),
@@ -128,6 +131,7 @@ impl<'a> LineEval<'a> {
         for ax in &mut self.axes {
             ax.set(current, |e| extremum_cost(e, r.spiky.matching(e)));
         }
+        self.stretches.set(current);
         let c = &self.problem.reference.coverage;
         self.current.clear();
         self.current.extend_from_slice(current);
@@ -216,7 +220,7 @@ impl<'a> LineEval<'a> {
         self.cuts.clear();
         self.cuts
             .extend(self.found.iter().map(|(e, _)| (e.first, e.last)));
-        let qj = jaggy::triplets_between_cuts(pixels, &mut self.cuts) as f64
+        let qj = self.stretches.count(pixels, &mut self.cuts, shared) as f64
             / r.initial_spans.max(1) as f64;
         let local = w.sc * sc + w.qs * qs + w.qj * qj;
         if prune && local > cut {

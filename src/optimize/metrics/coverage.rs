@@ -106,11 +106,84 @@ impl Rect {
         }
     }
 
+    #[cfg(test)]
     fn contains(&self, q: Point) -> bool {
         let v = q - self.a;
         let along = v.dot(self.t);
         let across = v.dot(self.n);
         along >= -0.5 - EPS && along <= self.len + 0.5 + EPS && across.abs() <= 0.5 + EPS
+    }
+
+    /// The sub-pixels `u` of `u0..=u1` of the row at `y` (sub-pixel `u`
+    /// has its centre at `x(u) = lo_x + (u + ½) / 10`) whose centres the
+    /// rectangle contains ([`Rect::contains`]), as an inclusive range
+    /// (`None`: none). Along a row `x(u)` only grows, and each of the four
+    /// comparisons of `contains` is of a value that, computed in floating
+    /// point, is monotone in `x` (a difference, a product by a constant, a
+    /// sum with a constant: every rounding step is monotone), so each holds
+    /// on a prefix or a suffix of the row, and all four on one interval.
+    /// Each end is found from the real-number crossing, then stepped to the
+    /// exact boundary of the floating-point comparison (the same
+    /// comparisons as `contains`, so the same sub-pixels).
+    fn row_span(&self, y: f64, lo_x: f64, u0: usize, u1: usize) -> Option<(usize, usize)> {
+        let scale = f64::from(SCALE);
+        let x = |u: usize| lo_x + (u as f64 + 0.5) / scale;
+        let dy = y - self.a.y;
+        let (lo_along, hi_along) = (-0.5 - EPS, self.len + 0.5 + EPS);
+        let k = 0.5 + EPS;
+        let (mut lo, mut hi) = (u0, u1);
+        for c in 0..4 {
+            if lo > hi {
+                return None;
+            }
+            // The comparison, the axis it measures along and its bound.
+            let (axis, bound, at_least) = match c {
+                0 => (self.t, lo_along, true),
+                1 => (self.t, hi_along, false),
+                2 => (self.n, k, false),
+                _ => (self.n, -k, true),
+            };
+            let test = |u: usize| {
+                let v = Point::new(x(u), y) - self.a;
+                let d = v.dot(axis);
+                if at_least { d >= bound } else { d <= bound }
+            };
+            if axis.x == 0.0 {
+                // Constant along the row.
+                if test(lo) {
+                    continue;
+                }
+                return None;
+            }
+            // The comparison holds on a suffix of the row (else a prefix).
+            let suffix = (axis.x > 0.0) == at_least;
+            // Guess where `test` turns: the real crossing of the bound.
+            let cross = self.a.x + (bound - dy * axis.y) / axis.x;
+            let guess = ((cross - lo_x) * scale - 0.5).ceil();
+            let mut g = if guess.is_finite() {
+                guess.clamp(lo as f64, (hi + 1) as f64) as usize
+            } else {
+                lo
+            };
+            // The first u in lo..=hi + 1 with `test(u) == suffix`.
+            if g <= hi && test(g) == suffix {
+                while g > lo && test(g - 1) == suffix {
+                    g -= 1;
+                }
+            } else {
+                while g <= hi && test(g) != suffix {
+                    g += 1;
+                }
+            }
+            if suffix {
+                lo = g;
+            } else if g == lo {
+                return None;
+            } else {
+                hi = g - 1;
+            }
+        }
+        (lo <= hi).then_some((lo, hi))
     }
 }
 
@@ -290,9 +363,12 @@ fn tile_sums(
         let (u1, v1) = (u1 as usize, v1 as usize);
         for v in v0..=v1 {
             let y = lo_y + (v as f64 + 0.5) / f64::from(SCALE);
-            for u in u0..=u1 {
-                let x = lo_x + (u as f64 + 0.5) / f64::from(SCALE);
-                if grid[v * n + u] == 0 && r.contains(Point::new(x, y)) {
+            // The sub-pixels of the row that `r.contains` (an interval).
+            let Some((a, b)) = r.row_span(y, lo_x, u0, u1) else {
+                continue;
+            };
+            for u in a..=b {
+                if grid[v * n + u] == 0 {
                     grid[v * n + u] = u16::MAX;
                     let e = &mut extent[v];
                     *e = (e.0.min(u), e.1.max(u));
@@ -374,4 +450,47 @@ fn tile_sums(
         }
     }
     any.then_some(sums)
+}
+
+#[cfg(test)]
+mod row_tests {
+    use super::*;
+
+    #[test]
+    fn a_row_span_is_exactly_the_sub_pixels_the_rectangle_contains() {
+        let mut next = crate::optimize::test_rng(5);
+        let mut coord = |k: u64| (next(4000) as f64 - 2000.0) / 100.0 * (k as f64) / 10.0;
+        let mut nonempty = 0;
+        for case in 0..400u64 {
+            let a = Point::new(coord(10), coord(10));
+            // Axis-aligned, diagonal and free directions, and a point.
+            let b = match case % 4 {
+                0 => Point::new(a.x + coord(10), a.y),
+                1 => {
+                    let d = coord(10);
+                    Point::new(a.x + d, a.y - d)
+                }
+                2 => a,
+                _ => Point::new(coord(10), coord(10)),
+            };
+            let r = Rect::new(a, b);
+            let lo_x = r.min.x.floor() - 1.05;
+            let x = |u: usize| lo_x + (u as f64 + 0.5) / f64::from(SCALE);
+            let width = ((r.max.x - r.min.x) * 10.0) as usize + 30;
+            for v in 0..((r.max.y - r.min.y) * 10.0) as usize + 30 {
+                let y = r.min.y.floor() - 1.05 + (v as f64 + 0.5) / f64::from(SCALE);
+                let (u0, u1) = (case as usize % 7, width);
+                let brute: Vec<usize> = (u0..=u1)
+                    .filter(|&u| r.contains(Point::new(x(u), y)))
+                    .collect();
+                let want = brute.first().map(|&f| (f, brute[brute.len() - 1]));
+                if let Some((f, l)) = want {
+                    assert_eq!(brute.len(), l - f + 1, "not an interval");
+                    nonempty += 1;
+                }
+                assert_eq!(r.row_span(y, lo_x, u0, u1), want, "{a:?} {b:?} row {v}");
+            }
+        }
+        assert!(nonempty > 2000, "{nonempty}");
+    }
 }
