@@ -292,8 +292,10 @@ pub fn greedy_line(
     // empty baseline (no search of `baseline` per lookup).
     let mut others = grid.clone();
     others.apply(baseline, true);
-    // Rule 3's rings against `others`, computed once per pixel for the run.
-    let mut rings = RingCache::new(&others);
+    // Rule 3's rings against `others`, computed once per pixel for the run
+    // (not for a junction try's few windowed candidates, where making the
+    // cache costs more than it saves).
+    let mut rings = window.is_none().then(|| RingCache::new(&others));
     // Made on first use (short lines never need it).
     let mut own: Option<OwnIndex> = None;
     let max_steps = 8 * state.pixels.len() + 64;
@@ -325,7 +327,9 @@ pub fn greedy_line(
             closed: state.closed,
             shared: None,
         };
-        rings.fill(&ctx, &state.pixels, &ops);
+        if let Some(r) = &mut rings {
+            r.fill(&ctx, &state.pixels, &ops);
+        }
         // The chosen operator is the first in `ops` order among those of
         // least energy below `energy − MIN_DECREASE`. Candidates are scored
         // in any order (the bound only drops candidates certainly above the
@@ -358,7 +362,7 @@ pub fn greedy_line(
             path: &state.pixels,
             ops: &ops,
             own: own.as_ref().filter(|_| indexed),
-            rings: &rings,
+            rings: rings.as_ref(),
             energy,
         };
         scored.clear();
@@ -435,7 +439,7 @@ struct Scorer<'s> {
     /// The index of `path` when rules 2 and 4 read it.
     own: Option<&'s OwnIndex>,
     /// Rule 3's rings of every candidate's new pixels.
-    rings: &'s RingCache,
+    rings: Option<&'s RingCache>,
     /// The line's energy now.
     energy: f64,
 }
@@ -457,7 +461,7 @@ impl Scorer<'_> {
         let mut legal = 0;
         for &k in order {
             let op = &self.ops[k];
-            let rings = Some(self.rings);
+            let rings = self.rings;
             if !self.ctx.may_be_ok_with(self.path, op, rings) {
                 continue;
             }

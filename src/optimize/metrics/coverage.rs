@@ -246,15 +246,27 @@ impl CoverageRef {
             tiles: Vec::with_capacity((tiles_x * tiles_y) as usize),
             terms: Vec::new(),
         };
-        let mut scratch: Vec<u16> = Vec::new();
-        let mut near: Vec<usize> = Vec::new();
-        for ty in 0..tiles_y {
-            for tx in 0..tiles_x {
-                let tile_px = Pixel::new(p0.x + tx * TILE, p0.y + ty * TILE);
-                out.tiles
-                    .push(tile_sums(tile_px, &rects, &mut scratch, &mut near));
-            }
+        // The sub-pixel window is all zeros between tiles (each tile clears
+        // what it set), so one per thread serves every reference.
+        thread_local! {
+            static SCRATCH: std::cell::RefCell<Vec<u16>> = const { std::cell::RefCell::new(Vec::new()) };
         }
+        let mut near: Vec<usize> = Vec::new();
+        SCRATCH.with(|cell| {
+            let mut fresh = Vec::new();
+            let mut held = cell.try_borrow_mut();
+            let scratch = match held.as_deref_mut() {
+                Ok(s) => s,
+                Err(_) => &mut fresh,
+            };
+            for ty in 0..tiles_y {
+                for tx in 0..tiles_x {
+                    let tile_px = Pixel::new(p0.x + tx * TILE, p0.y + ty * TILE);
+                    out.tiles
+                        .push(tile_sums(tile_px, &rects, scratch, &mut near));
+                }
+            }
+        });
         out.terms = out
             .tiles
             .iter()
