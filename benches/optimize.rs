@@ -6,7 +6,9 @@
 //! pose to the demo's first pose (as `pixtween bench`), rasterized once by
 //! Bresenham (`LineSequence`). Measured: `optimize_sequence` alone on a
 //! one-thread pool; the throughput is in frames, so criterion reports the
-//! time per frame. Run with `cargo bench --bench optimize`.
+//! time per frame. The same for the creature with five inner lines
+//! (`demo::lined_creature`: 16 lines, 8 junctions). Run with
+//! `cargo bench --bench optimize`.
 
 #![allow(clippy::expect_used)]
 
@@ -27,6 +29,20 @@ fn bench_optimize(c: &mut Criterion) {
     group.throughput(Throughput::Elements(sequence.frames.len() as u64));
     group.bench_function("demo_64x64_12_frames_one_thread", |b| {
         b.iter(|| optimize_sequence(&sequence, &t.features, &options, &|_| true).expect("optimize"))
+    });
+    // The creature with inner lines (16 lines, the "about 15").
+    let lined = tween(
+        &pixtween::demo::lined_bench_input(Method::Bresenham),
+        &no_progress,
+    )
+    .expect("bresenham tween");
+    let lined_sequence = lined.lines.expect("line sequence");
+    group.throughput(Throughput::Elements(lined_sequence.frames.len() as u64));
+    group.bench_function("lined_64x64_12_frames_one_thread", |b| {
+        b.iter(|| {
+            optimize_sequence(&lined_sequence, &lined.features, &options, &|_| true)
+                .expect("optimize")
+        })
     });
     group.finish();
 }

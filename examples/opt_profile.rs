@@ -101,7 +101,12 @@ fn main() {
         .unwrap();
     for a in &args {
         if a == "creature" {
-            run(a, &pixtween::demo::bench_input(Method::Optimized), runs, &pool);
+            run(
+                a,
+                &pixtween::demo::bench_input(Method::Optimized),
+                runs,
+                &pool,
+            );
             continue;
         }
         if a == "lined" {
@@ -126,9 +131,24 @@ fn main() {
         );
         if motions {
             let m = Method::Optimized;
-            run(&format!("{name} nod"), &nod_input(&s, 30f64.to_radians(), 7, m), runs, &pool);
-            run(&format!("{name} grow"), &scale_input(&s, 1.5, 1.5, 7, m), runs, &pool);
-            run(&format!("{name} squash"), &scale_input(&s, 1.3, 0.7, 7, m), runs, &pool);
+            run(
+                &format!("{name} nod"),
+                &nod_input(&s, 30f64.to_radians(), 7, m),
+                runs,
+                &pool,
+            );
+            run(
+                &format!("{name} grow"),
+                &scale_input(&s, 1.5, 1.5, 7, m),
+                runs,
+                &pool,
+            );
+            run(
+                &format!("{name} squash"),
+                &scale_input(&s, 1.3, 0.7, 7, m),
+                runs,
+                &pool,
+            );
         }
     }
 }

@@ -7,7 +7,7 @@
 //! the quality report's 30° turn (12 frames, automatic anchors) of each, on
 //! one thread and on all cores; `--sprites-only` skips the demo creature.
 //! After the creature (11 lines), the same `optimized` tween on one thread
-//! of the creature with four inner lines ([`crate::demo::lined_creature`]),
+//! of the creature with five inner lines ([`crate::demo::lined_creature`]),
 //! the "64×64 sprite with about 15 lines".
 
 use std::time::Instant;
@@ -113,7 +113,7 @@ fn lined(args: &BenchArgs, pool: &rayon::ThreadPool) -> Result<()> {
     let input = crate::demo::lined_bench_input(Method::Optimized);
     let features = crate::lines::extract(&input.source, &FeatureSource::Auto)?;
     outln!(
-        "sprite: lined creature 64x64 (the creature with 4 inner lines), {} opaque px, {} lines, {} junctions, {} feature px",
+        "sprite: lined creature 64x64 (the creature with 5 inner lines), {} opaque px, {} lines, {} junctions, {} feature px",
         input.source.opaque_count(),
         features.lines.len(),
         features.junctions.len(),

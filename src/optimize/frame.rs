@@ -789,7 +789,15 @@ pub fn refine_frame(
                 if to.chebyshev(home) > 1 {
                     return None;
                 }
-                try_move(&states, &lines_at[j], &at_scorers, &grid, from, to, &problem)
+                try_move(
+                    &states,
+                    &lines_at[j],
+                    &at_scorers,
+                    &grid,
+                    from,
+                    to,
+                    &problem,
+                )
             })
             .collect();
         let mut best: Option<JunctionMove> = None;

@@ -171,6 +171,31 @@
 //! from its line pass to its transplants, and a junction's tries re-target
 //! one scorer per line. Figures: `pixtween bench --sprite PNG`.
 //!
+//! **Speed, in instructions.** `pixtween bench` also times the creature
+//! with five inner lines ([`crate::demo::lined_creature`]: 16 lines, 8
+//! junctions, the "about 15 lines"). Wall-clock times on the
+//! shared 2-core machine swing with the other builds (a load average of 10
+//! made the creature read 105 ms a frame), so these changes were measured
+//! in instructions: `valgrind --tool=callgrind` on `examples/opt_profile`
+//! (one thread), `optimize::run` inclusive. Without changing a choice (the
+//! output fingerprints of the creature and of the 23 shared sprites in
+//! four motions, and both quality reports, are identical): the junction
+//! pass starts its tries from each line's carried scorer (a scorer depends
+//! only on its line, so it equals a fresh one) instead of building one
+//! per junction visit; rule 3's rings are memoised for a greedy run
+//! ([`operators::RingCache`]); `E_qj`'s triplet counts per stretch between
+//! extrema are kept for the current line
+//! ([`metrics::jaggy::StretchCounts`]); coverage finds each sub-pixel
+//! row's run of the stroke instead of testing every sub-pixel; the repeat
+//! checks of [`frame::reroute`] and [`operators::Grid::apply`] sort
+//! instead of scanning. The creature's 12-frame benchmark tween went from
+//! 1 084 M to 1 015 M instructions (−6 %), tx_nut's 30° turn from 5 049 M
+//! to 3 914 M (−22 %); the lined creature takes 1 107 M (1.09 × the
+//! creature). Where the lined creature's time goes now: greedy line runs
+//! 65 % (candidate energies 38 %: `E_tc` 13 %, `E_so` 10 %, extrema 6 %,
+//! `E_qj` 3 %; legality 12 %; `E_tc` table rebuilds after a step 8 %),
+//! the references (coverage at 10×) 11 %.
+//!
 //! **Colours.** Each optimized line pixel takes the colour of the nearest
 //! pixel (Euclidean, ties to the first in path order) of the same line's
 //! initial raster, whose colours come from the source: the palette never

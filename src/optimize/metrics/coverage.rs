@@ -50,6 +50,10 @@
 //! the weights exact whenever no sub-pixel lies deeper than 20 sub-pixels
 //! inside the stroke, which holds for any one-pixel stroke unless the
 //! reference folds back over itself many times.
+//! Each edge rectangle is drawn a sub-pixel row at a time: along a row the
+//! sub-pixels inside a rectangle form one run, whose two ends are found
+//! exactly (`Rect::row_span`), so only the stroke's own sub-pixels are
+//! visited.
 
 use crate::geom::{Pixel, Point, Vector};
 
@@ -116,7 +120,7 @@ impl Rect {
 
     /// The sub-pixels `u` of `u0..=u1` of the row at `y` (sub-pixel `u`
     /// has its centre at `x(u) = lo_x + (u + ½) / 10`) whose centres the
-    /// rectangle contains ([`Rect::contains`]), as an inclusive range
+    /// rectangle contains (`Rect::contains`, the stroke test), as an inclusive range
     /// (`None`: none). Along a row `x(u)` only grows, and each of the four
     /// comparisons of `contains` is of a value that, computed in floating
     /// point, is monotone in `x` (a difference, a product by a constant, a

@@ -143,7 +143,12 @@ impl StretchCounts {
     /// [`triplets_between_cuts`] of `pixels`, which shares its first `a`
     /// and, after those, its last `b` pixels with the line of
     /// [`Self::set`] (`a + b` at most both lengths).
-    pub fn count(&self, pixels: &[Pixel], cuts: &mut [(usize, usize)], (a, b): (usize, usize)) -> usize {
+    pub fn count(
+        &self,
+        pixels: &[Pixel],
+        cuts: &mut [(usize, usize)],
+        (a, b): (usize, usize),
+    ) -> usize {
         cuts.sort_unstable();
         let (m, n) = (pixels.len(), self.len);
         let (a, b) = if a + b <= m.min(n) { (a, b) } else { (0, 0) };
