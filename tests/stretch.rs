@@ -382,3 +382,47 @@ fn scaled_outlines_have_no_2x2_blocks_beyond_the_sources() {
         }
     }
 }
+
+/// A ladder: two rails and rungs one pixel apart (a fill row between
+/// each two), like the stacked feet of `tx_nut` in the shared sprites.
+fn ladder() -> Sprite {
+    Sprite::from_ascii(
+        &[
+            "..############..",
+            "..#oooooooooo#..",
+            "..############..",
+            "..#oooooooooo#..",
+            "..############..",
+            "..#oooooooooo#..",
+            "..############..",
+            "..#oooooooooo#..",
+            "..############..",
+        ],
+        &[('#', K), ('o', O)],
+    )
+}
+
+/// Issue 17, item 2: squashed, rungs one pixel apart come 1.4 px apart and
+/// round onto neighbouring rows, a two-pixel band of line pixels. They are
+/// merged into one line there (`raster::collapse`): every frame's lines,
+/// the initial Bresenham raster as well as the optimized, pass the
+/// optimizer's `check_invariants` (no 2×2 block of line pixels), and no
+/// frame has more outline pieces than the source. Before the merge the
+/// Bresenham frames of the 1.3×0.7 squash had 2×2 blocks.
+#[test]
+fn squashed_rungs_one_pixel_apart_merge_into_one_line() {
+    let sprite = ladder();
+    for (sx, sy) in [(1.3, 0.7), (1.0, 0.6), (0.7, 0.7)] {
+        let keys = [(0, 1.0, 1.0), (6, sx, sy)];
+        for method in [Method::Bresenham, Method::Optimized] {
+            let input = scale_tween(&sprite, &keys, method);
+            let t = tween(&input, &no_progress).expect("tween");
+            check("ladder", &input, &t, &keys);
+            let topology = Topology::new(&t.features);
+            for (n, frame) in t.lines.as_ref().unwrap().frames.iter().enumerate() {
+                check_invariants(frame, &topology)
+                    .unwrap_or_else(|e| panic!("ladder {sx}×{sy} {method} frame {n}: {e}"));
+            }
+        }
+    }
+}

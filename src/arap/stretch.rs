@@ -56,7 +56,10 @@
 //! spike thinner than a pixel, a narrow bay) has that fold cut out
 //! ([`crate::raster::bresenham::collapse_folds`]); two distinct lines that
 //! land on the same pixels are drawn over each other, each keeping its own
-//! path and junctions (merged on screen, never scattered). The fill
+//! path and junctions, and two lines that round onto neighbouring rows
+//! side by side (a two-pixel band) are merged there, the shorter walking
+//! along the longer ([`crate::raster::collapse`]): one line on screen,
+//! never scattered. The fill
 //! ([`crate::fill`]) samples the nearest source pixel that is not an
 //! outline pixel through the same mesh, so flat regions stay flat at any
 //! scale and dark areas (eyes, visors) grow or shrink as areas, re-attached

@@ -584,7 +584,8 @@ pub(super) fn assemble(
 /// The Bresenham lines of one frame with their references (methods
 /// `bresenham`, `optimized`, and `downsample` before thinning). With
 /// `"deformation": "stretch"` the folds a shrink or squash made are
-/// dropped ([`collapse_folds`]).
+/// dropped ([`collapse_folds`]) and lines it brought side by side are
+/// merged ([`crate::raster::collapse`]).
 fn frame_lines(input: &TweenInput, prepared: &Prepared, shape: &[Point]) -> FrameLines {
     let (polylines, junctions) = deformed_polylines(
         &prepared.mesh,
@@ -603,6 +604,7 @@ fn frame_lines(input: &TweenInput, prepared: &Prepared, shape: &[Point]) -> Fram
     let junctions: Vec<Pixel> = junctions.iter().map(|p| p.to_pixel()).collect();
     if input.deformation == Deformation::Stretch {
         collapse_folds(&mut lines, &prepared.features, &junctions);
+        crate::raster::collapse::merge_collapsed(&mut lines, &prepared.features, &junctions);
     }
     FrameLines {
         lines,

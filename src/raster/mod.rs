@@ -8,6 +8,7 @@
 
 pub mod bresenham;
 pub mod cleanedge;
+pub mod collapse;
 pub mod downsample;
 pub mod frame_lines;
 pub mod image;
