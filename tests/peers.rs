@@ -776,3 +776,46 @@ fn regression_a_short_line_turned_into_one_pixel_keeps_two() {
     assert_eq!(lines[m].pixels, vec![Pixel::new(3, 3), Pixel::new(4, 3)]);
     assert_eq!(lines[m].colours, vec![[0, 0, 0, 255]; 2]);
 }
+
+/// Regression (found by `examples/line_invariants` on the shared sprites'
+/// turn and squash): a free line end a pixel or two beyond a junction the
+/// line passes through, squashed into that junction's pixel, made the line
+/// *start* at its through-junction, which the optimizer's structure check
+/// refuses. The end keeps a pixel of its own beyond the junction.
+#[test]
+fn regression_a_free_end_squashed_into_its_junction_keeps_its_pixel() {
+    use pixtween::optimize::{Topology, check_invariants};
+    use pixtween::raster::FrameLines;
+    let source = Sprite::from_ascii(
+        &[
+            "wwwwwww", "www#www", "www#www", "#######", "www#www", "www#www", "wwwwwww",
+        ],
+        &[('w', [240, 240, 240, 255]), ('#', [0, 0, 0, 255])],
+    );
+    let features = extract(&source, &FeatureSource::Threshold(20)).unwrap();
+    features.check_invariants().unwrap();
+    assert_eq!(features.junctions.len(), 1);
+    let across = features
+        .lines
+        .iter()
+        .position(|l| l.pixels.iter().all(|p| p.y == 3))
+        .expect("the horizontal bar is one line through the junction");
+    assert_eq!(features.lines[across].through_junctions.len(), 1);
+    // Squashed to 0.1× across about x = 3: both ends round into (3, 3).
+    let squash = |p: Point| Point::new(3.0 + 0.1 * (p.x - 3.0), p.y);
+    let polys: Vec<Vec<Point>> = (features.lines.iter())
+        .map(|l| l.polyline.iter().map(|p| squash(*p)).collect())
+        .collect();
+    let js: Vec<Point> = (features.junctions.iter())
+        .map(|j| squash(j.pixel.center()))
+        .collect();
+    let idx = polyline_path_indices(&features);
+    let lines = rasterize_lines(&source, &features, &idx, &polys, &js);
+    assert_eq!(lines[across].pixels, vec![px(2, 3), px(3, 3), px(4, 3)]);
+    let frame = FrameLines {
+        lines,
+        references: polys,
+        junctions: vec![px(3, 3)],
+    };
+    check_invariants(&frame, &Topology::new(&features)).unwrap();
+}

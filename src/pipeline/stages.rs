@@ -274,7 +274,7 @@ pub(super) fn match_locked(
         fixed[n] = Some(FrameLines {
             lines,
             references,
-            junctions: junctions.iter().map(|p| p.to_pixel()).collect(),
+            junctions: crate::raster::bresenham::junction_pixels(&junctions),
         });
         locked_reports.push(LockReport {
             frame: g.frame,
@@ -601,7 +601,7 @@ fn frame_lines(input: &TweenInput, prepared: &Prepared, shape: &[Point]) -> Fram
         &polylines,
         &junctions,
     );
-    let junctions: Vec<Pixel> = junctions.iter().map(|p| p.to_pixel()).collect();
+    let junctions = crate::raster::bresenham::junction_pixels(&junctions);
     if input.deformation == Deformation::Stretch {
         collapse_folds(&mut lines, &prepared.features, &junctions);
         crate::raster::collapse::merge_collapsed(&mut lines, &prepared.features, &junctions);

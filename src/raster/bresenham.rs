@@ -65,7 +65,7 @@ pub fn rasterize_lines(
     deformed_polylines: &[Vec<Point>],
     deformed_junctions: &[Point],
 ) -> Vec<RasterLine> {
-    let junction_pixels: Vec<Pixel> = deformed_junctions.iter().map(|p| p.to_pixel()).collect();
+    let junction_pixels = junction_pixels(deformed_junctions);
     let junction_at = |p: Pixel| features.junctions.iter().position(|j| j.pixel == p);
     let mut out = Vec::with_capacity(features.lines.len());
     for (m, line) in features.lines.iter().enumerate() {
@@ -113,6 +113,22 @@ pub fn rasterize_lines(
             pixels.pop();
             colours.pop();
         }
+        if !line.closed && !pixels.is_empty() {
+            let own: Vec<Pixel> = (line.through_junctions.iter())
+                .filter_map(|t| junction_pixels.get(t.1).copied())
+                .collect();
+            let ends = (
+                line.start_junction.is_none().then(|| colour_of(idx[0])),
+                line.end_junction.is_none().then(|| colour_of(idx[idx.len() - 1])),
+            );
+            keep_free_ends(
+                &mut pixels,
+                &mut colours,
+                &deformed_polylines[m],
+                (&own, &junction_pixels),
+                ends,
+            );
+        }
         if !line.closed && pixels.len() == 1 && line.pixels.len() >= 2 {
             keep_two_pixels(
                 &mut pixels,
@@ -135,6 +151,102 @@ pub fn rasterize_lines(
     out
 }
 
+/// The pixel of each deformed junction: its rounded point, except that a
+/// junction rounding onto the pixel of an earlier one (two junctions a
+/// pixel apart in the source, turned or squashed together) takes the
+/// 8-neighbour of that pixel one step away from the earlier junction's
+/// point (the direction from that point to its own, rounded per axis), or
+/// when that pixel is another junction's, the 8-neighbour nearest its own
+/// point that is no junction's (ties in [`Pixel::neighbours8`] order). Two junctions on one pixel
+/// cannot both be held by a line in order, and a line through one would
+/// hold the other's: `examples/line_invariants` found such frames on the
+/// turn, the nod and the squash of the shared sprites (test
+/// `regression_two_junctions_rounding_onto_one_pixel_are_kept_apart`).
+pub fn junction_pixels(deformed_junctions: &[Point]) -> Vec<Pixel> {
+    let mut out: Vec<Pixel> = deformed_junctions.iter().map(|p| p.to_pixel()).collect();
+    for j in 0..out.len() {
+        if !out[..j].contains(&out[j]) {
+            continue;
+        }
+        let d = deformed_junctions[j];
+        // First the step away from the earlier junction's point (the two
+        // keep their direction to each other), else the nearest free one.
+        let away = (0..j)
+            .find(|&k| out[k] == out[j])
+            .map(|k| d - deformed_junctions[k])
+            .filter(|v| v.length() > 1e-9)
+            .map(|v| {
+                let len = v.length();
+                out[j].offset((v.x / len).round() as i32, (v.y / len).round() as i32)
+            })
+            .filter(|q| *q != out[j] && !out.contains(q));
+        let nearest = || {
+            (out[j].neighbours8().into_iter())
+                .filter(|q| !out.contains(q))
+                .min_by(|a, b| a.center().distance(d).total_cmp(&b.center().distance(d)))
+        };
+        if let Some(q) = away.or_else(nearest) {
+            out[j] = q;
+        }
+    }
+    out
+}
+
+/// A free end (no junction there) of an open line that rounded onto the
+/// pixel of a junction the line passes through (a short stub beyond a
+/// junction, turned or squashed into it) no longer reaches past that
+/// junction: the line would start *at* the junction, which it holds as a
+/// through-junction. The end gets its own pixel back, the 8-neighbour of
+/// the junction pixel in the direction from the next deformed polyline
+/// point to the end's, unless that pixel is a junction's or already on the
+/// line. `(own, all)`: the line's through-junction pixels and every
+/// junction pixel of the frame; `(start, end)`: the colour of each end
+/// when it is free, `None` at a junction end. Found by
+/// `examples/line_invariants` ("does not pass through junction") on 3 turn
+/// and 11 squash frames of the shared sprites (test
+/// `regression_a_free_end_squashed_into_its_junction_keeps_its_pixel`).
+fn keep_free_ends(
+    pixels: &mut Vec<Pixel>,
+    colours: &mut Vec<Rgba>,
+    deformed: &[Point],
+    (own, all): (&[Pixel], &[Pixel]),
+    (start, end): (Option<Rgba>, Option<Rgba>),
+) {
+    let n = deformed.len();
+    if n < 2 {
+        return;
+    }
+    let step = |from: Point, to: Point| {
+        let d = to - from;
+        let len = d.length();
+        if len.is_nan() || len <= 1e-9 {
+            return None;
+        }
+        let s = ((d.x / len).round() as i32, (d.y / len).round() as i32);
+        (s != (0, 0)).then_some(s)
+    };
+    if let (Some(c), Some(&p)) = (start, pixels.first())
+        && own.contains(&p)
+        && let Some((sx, sy)) = step(deformed[1], deformed[0])
+    {
+        let q = p.offset(sx, sy);
+        if !all.contains(&q) && !pixels.contains(&q) {
+            pixels.insert(0, q);
+            colours.insert(0, c);
+        }
+    }
+    if let (Some(c), Some(&p)) = (end, pixels.last())
+        && own.contains(&p)
+        && let Some((sx, sy)) = step(deformed[n - 2], deformed[n - 1])
+    {
+        let q = p.offset(sx, sy);
+        if !all.contains(&q) && !pixels.contains(&q) {
+            pixels.push(q);
+            colours.push(c);
+        }
+    }
+}
+
 /// An open line whose two ends rounded to the same pixel (a short line
 /// turned so that both ends fall in one pixel, or squashed) is drawn one
 /// pixel long, which is no longer a line: it gets its second pixel back,
@@ -145,7 +257,9 @@ pub fn rasterize_lines(
 /// undefined, or when the new pixel would be a junction pixel. Regression:
 /// `examples/line_invariants` found such one-pixel lines in 9 turn frames
 /// of the shared sprites (test
-/// `regression_a_short_line_turned_into_one_pixel_keeps_two`).
+/// `regression_a_short_line_turned_into_one_pixel_keeps_two`). It runs
+/// after [`keep_free_ends`], which already gives a free end that fell into
+/// its junction its own pixel.
 fn keep_two_pixels(
     pixels: &mut Vec<Pixel>,
     colours: &mut Vec<Rgba>,
@@ -233,5 +347,42 @@ pub fn collapse_folds(lines: &mut [RasterLine], features: &FeatureSet, junctions
             }
             break;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn regression_two_junctions_rounding_onto_one_pixel_are_kept_apart() {
+        // Junctions 0 and 1 both round to (3, 4): 1 steps away from 0's
+        // point (up-right); 2 is elsewhere and stays.
+        let js = [
+            Point::new(3.2, 4.1),
+            Point::new(3.4, 3.9),
+            Point::new(10.0, 10.0),
+        ];
+        assert_eq!(
+            junction_pixels(&js),
+            vec![Pixel::new(3, 4), Pixel::new(4, 3), Pixel::new(10, 10)]
+        );
+        // The step (right) is junction 1's: the free neighbour nearest its
+        // own point, down and up tie at 1.02 px, down first.
+        let js = [
+            Point::new(3.0, 4.0),
+            Point::new(4.0, 4.0),
+            Point::new(3.2, 4.0),
+        ];
+        assert_eq!(
+            junction_pixels(&js),
+            vec![Pixel::new(3, 4), Pixel::new(4, 4), Pixel::new(3, 5)]
+        );
+        // Apart: each its rounded point.
+        let js = [Point::new(1.0, 1.0), Point::new(2.0, 1.0)];
+        assert_eq!(
+            junction_pixels(&js),
+            vec![Pixel::new(1, 1), Pixel::new(2, 1)]
+        );
     }
 }
