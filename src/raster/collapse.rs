@@ -51,6 +51,20 @@
 //! Run only under `"deformation": "stretch"` (rigid frames keep their
 //! lines apart and stay byte for byte); a frame without 2×2 blocks is left
 //! as it is.
+//!
+//! Measured (`pixtween quality /work/shared/sprites --selout`, 23 sprites,
+//! squash 1.3× 0.7× about the feet, 7 frames, method `optimized`): 2×2
+//! outline blocks (worst frame, beyond the source's) 51 on 9 sprites → 25
+//! on 7 (`tx_nut`'s stacked feet 23 → 0), broken outlines 0 → 0, size
+//! error max 1.4 → 1.4 px; `examples/line_invariants` squash frames with a
+//! 2×2 block of line pixels 23 → 9. The blocks left are mostly a line
+//! beside a dark fill area (a line and a fill region squashed together),
+//! which this line-level merge does not see. L corners: a first version
+//! without the angled-entry rule above (a run whose neighbour pixel does
+//! not touch `A` was not merged) read 1501; with the rule 1530 (`tx_nut`
+//! 202 → 225: more merges, each step onto `A` a corner), the rule kept
+//! because it merges lines that meet `A` at an angle (test
+//! `a_shorter_line_beside_a_longer_one_walks_along_it`).
 
 use std::collections::{BTreeSet, HashMap};
 
