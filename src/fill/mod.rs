@@ -57,6 +57,8 @@
 //!   (nothing to settle); its image is replaced by the artist's afterwards.
 
 pub mod attach;
+/// Lines kept in one piece: the last repair of a frame (issue 16).
+pub mod connect;
 /// Small details carried as units (issue 16).
 pub mod details;
 pub mod sample;
@@ -89,6 +91,8 @@ pub struct Fill<'a> {
     /// provenance colours: the composite those colours stand for (the
     /// details are judged on it).
     pub shown: Option<&'a Sprite>,
+    /// From [`connect::Connect::new`]: the frame's last repair.
+    pub connect: Option<&'a connect::Connect>,
 }
 
 /// One frame to fill (canvas coordinates).
@@ -124,7 +128,21 @@ impl Fill<'_> {
             self.attachments,
             f.attachment_targets,
         );
+        if let Some(c) = self.connect {
+            c.keep_lines_whole(&mut img, f.lines, &|v| self.shown_colour(v));
+        }
         img
+    }
+
+    /// The colour a pixel value of the source stands for (module doc of
+    /// [`details::carry_details`]: the identity except in a layered run).
+    pub fn shown_colour(&self, c: crate::raster::Rgba) -> crate::raster::Rgba {
+        match self.shown {
+            None => c,
+            Some(real) => crate::pipeline::layers::decode(c)
+                .and_then(|i| real.pixels().get(i).copied())
+                .unwrap_or(crate::raster::TRANSPARENT),
+        }
     }
 
     /// The small details the fill lost in `img`, carried back as units

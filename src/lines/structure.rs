@@ -22,6 +22,28 @@
 //! across), or the silhouette's boundary pixel darker than the interior
 //! next to it (the outline ring, whatever its colours).
 //!
+//! # The silhouette's ring ([`ring_lines`], coloured line art only)
+//! The pixel test misses stretches of a sel-out outline: where the interior
+//! next to it is dark too (the step to a dark fill is below [`MIN_STEP`]),
+//! where two shades of the ring meet (the L-corner guard below dropped the
+//! lighter one as a staircase filler) and along one-pixel strands (an
+//! antenna has transparent pixels on both sides, no opaque one). So the
+//! boundary ring (opaque pixels with a transparent side neighbour) is taken
+//! as a whole: a ring pixel is line art when its luma is below, and at most
+//! [`RING_RATIO`] of, at least half of its opaque 8-neighbours off the ring
+//! (the interior it borders), or when it has transparent pixels on both
+//! sides on some axis (a strand). The first rule applies only where the
+//! silhouette has an outline at all: at least half of the ring pixels with
+//! an interior neighbour pass it. These pixels are kept whatever the
+//! dithering and staircase guards say. Taking every opaque pixel with a
+//! transparent *8*-neighbour as the ring instead (so the fillers of a
+//! 4-connected staircase join it) made the turn's broken sel-out lines 48 →
+//! 322: interior pixels that touch the outside diagonally behind an
+//! 8-connected outline were taken, and a line mixing outline and fill
+//! colours breaks when it is redrawn. With the side-neighbour ring (kept):
+//! 48 → 16 (sel-out ×0.45), 133 → 50 (unseen), together with
+//! [`crate::fill::connect`].
+//!
 //! # Guards ([`with_structure`])
 //! * **Dithering**: a checkerboard's dark pixels pass the test (their four
 //!   side neighbours are lighter) and touch each other diagonally. A
@@ -66,6 +88,10 @@ use crate::raster::{Rgba, Sprite, is_opaque};
 pub const MIN_STEP: i32 = 8;
 /// …and the pixel's luma is at most this fraction of the neighbour's.
 pub const MAX_RATIO: f64 = 0.8;
+/// A ring pixel is darker than an interior neighbour when its luma is at
+/// most this fraction of the neighbour's (module doc, "The silhouette's
+/// ring").
+pub const RING_RATIO: f64 = 0.85;
 /// Smallest 8-connected group of line pixels kept.
 pub const MIN_GROUP: usize = 4;
 /// A colour used by at most this many pixels of the sprite is a small
@@ -89,6 +115,9 @@ pub struct StructureStats {
     pub candidates: usize,
     /// …of which on the silhouette's boundary (a transparent side neighbour).
     pub ring: usize,
+    /// Ring pixels (module doc, "The silhouette's ring") that the pixel
+    /// test had not found.
+    pub ring_added: usize,
     /// Dropped as dithering.
     pub dither: usize,
     /// Dropped as staircase fillers: an L corner lighter than both arms.
@@ -139,6 +168,60 @@ pub fn thin_dark(sprite: &Sprite) -> Vec<bool> {
         .collect()
 }
 
+/// The silhouette ring's line pixels (module doc, "The silhouette's
+/// ring"), row-major; none in [`Style::DarkOutline`].
+pub fn ring_lines(sprite: &Sprite, style: Style) -> Vec<bool> {
+    let n = sprite.pixels().len();
+    if style == Style::DarkOutline {
+        return vec![false; n];
+    }
+    let clear = |p: crate::geom::Pixel| !sprite.is_opaque_at(p);
+    let ring: Vec<bool> = sprite
+        .positions()
+        .map(|p| {
+            sprite.is_opaque_at(p)
+                && [(1, 0), (-1, 0), (0, 1), (0, -1)]
+                    .iter()
+                    .any(|&(dx, dy)| clear(p.offset(dx, dy)))
+        })
+        .collect();
+    let on_ring = |p: crate::geom::Pixel| sprite.index(p).is_some_and(|i| ring[i]);
+    let mut strands = vec![false; n];
+    let mut darker = vec![false; n];
+    let (mut edge, mut edge_darker) = (0usize, 0usize);
+    for (i, p) in sprite.positions().enumerate() {
+        if !ring[i] {
+            continue;
+        }
+        strands[i] = AXES
+            .iter()
+            .any(|&(dx, dy)| clear(p.offset(dx, dy)) && clear(p.offset(-dx, -dy)));
+        let lp = f64::from(luma(sprite.get(p)));
+        let inner: Vec<f64> = p
+            .neighbours8()
+            .iter()
+            .filter(|q| sprite.is_opaque_at(**q) && !on_ring(**q))
+            .map(|q| f64::from(luma(sprite.get(*q))))
+            .collect();
+        let lighter = inner
+            .iter()
+            .filter(|&&lq| lp < lq && lp <= RING_RATIO * lq)
+            .count();
+        darker[i] = !inner.is_empty() && 2 * lighter >= inner.len();
+        if !inner.is_empty() {
+            edge += 1;
+            edge_darker += usize::from(darker[i]);
+        }
+    }
+    // An outline ring only where the silhouette has one.
+    let outlined = edge > 0 && 2 * edge_darker >= edge;
+    strands
+        .iter()
+        .zip(&darker)
+        .map(|(s, d)| *s || (outlined && *d))
+        .collect()
+}
+
 /// How the structure's pixels join the dark-cluster pixels (module doc).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Style {
@@ -182,6 +265,8 @@ pub fn with_structure(
             }
         }
     }
+    let ring_line = ring_lines(sprite, style);
+    stats.ring_added = ring_line.iter().zip(&cand).filter(|(r, c)| **r && !**c).count();
     // Dithering.
     stats.dither = drop_candidates(&mut cand, w, h, |x, y, _, before| {
         let count = |dirs: [(i32, i32); 4]| {
@@ -202,6 +287,10 @@ pub fn with_structure(
             .iter()
             .any(|&(dx, dy)| darker_arm(dx, 0) && darker_arm(0, dy) && !on(before, x + dx, y + dy))
     });
+    // The ring's pixels stay, whatever the guards above said of them.
+    for (c, r) in cand.iter_mut().zip(&ring_line) {
+        *c |= *r;
+    }
     // Connection: groups of candidates ∪ dark pixels.
     let joint: Vec<bool> = cand.iter().zip(&dark).map(|(c, d)| *c || *d).collect();
     let mut group = vec![usize::MAX; joint.len()];

@@ -448,14 +448,19 @@ pub(super) fn fill(
 ) -> Filled {
     let details =
         crate::fill::details::details(colours.unwrap_or(&input.source), &prepared.features);
-    let fill = Fill {
+    let mut fill = Fill {
         source: &input.source,
         features: &prepared.features,
         canvas: &input.canvas,
         attachments: &prepared.attached,
         details: &details,
         shown: colours,
+        connect: None,
     };
+    let connect = crate::fill::connect::Connect::new(&input.source, &prepared.features, &|c| {
+        fill.shown_colour(c)
+    });
+    fill.connect = Some(&connect);
     let offset = input.canvas.offset();
     let frame = |n: usize, lines: &[RasterLine], initial: Option<&[RasterLine]>| {
         let targets = match motion.shapes.get(n) {
