@@ -35,7 +35,9 @@
 //!    colour (that would merge two details into one). When fewer than half
 //!    the pixels fit there, the eight one-pixel shifts are tried and the
 //!    one where most fit is taken (the first on ties): a detail next to an
-//!    outline that moved over it steps aside instead of vanishing.
+//!    outline that moved over it steps aside instead of vanishing. When
+//!    still fewer than half fit, the sixteen shifts two pixels away are
+//!    tried the same way (nearest first).
 //!
 //! # Figures (23 shared sprites, 30° turn in 7 frames, `quality --selout`)
 //! Small details lost per frame, black outlines, `optimized`: 4.72 before
@@ -51,6 +53,11 @@
 //! variants: 5.51 → 3.81 (×0.45), 4.85 → 3.27 (unseen); L corners and
 //! broken lines of the black-outline report unchanged.
 //!
+//! Shifts two pixels away when no one-pixel shift fits (kept; with the
+//! sel-out ring of [`crate::lines::structure`]): black 2.57 → 2.45,
+//! sel-out 3.80 → 3.57, unseen 3.55 → 3.39 (nod 2.24 → 2.19, 2.83 →
+//! 2.69, 3.03 → 2.89); broken sel-out unseen 50 → 51.
+//!
 //! The remaining gap to `nearest` is mostly details under the optimized
 //! lines (the optimizer moved a line over where the detail lands and no
 //! shift fits) and detail colours the structure detector calls line
@@ -65,6 +72,27 @@ use crate::raster::{Rgba, Sprite, is_opaque};
 /// The most pixels a colour may cover in the source for its regions to be
 /// details ("a colour used by at most a dozen pixels").
 pub const MAX_PIXELS: usize = 12;
+
+/// The sixteen shifts two pixels away (Chebyshev distance 2), nearest
+/// first.
+const TWO_AWAY: [(i32, i32); 16] = [
+    (2, 0),
+    (-2, 0),
+    (0, 2),
+    (0, -2),
+    (2, 1),
+    (2, -1),
+    (-2, 1),
+    (-2, -1),
+    (1, 2),
+    (-1, 2),
+    (1, -2),
+    (-1, -2),
+    (2, 2),
+    (2, -2),
+    (-2, 2),
+    (-2, -2),
+];
 
 /// One detail of the source (module doc).
 #[derive(Clone, Debug, PartialEq)]
@@ -290,6 +318,15 @@ pub fn carry_details(
                 choice = (n, 1, bx + ox, by + oy);
             }
         }
+        // Still less than half: two pixels away.
+        if 2 * choice.0 < d.pixels.len() {
+            for (ox, oy) in TWO_AWAY {
+                let n = fits(bx + ox, by + oy);
+                if n > choice.0 {
+                    choice = (n, 2, bx + ox, by + oy);
+                }
+            }
+        }
         let (_, _, dx, dy) = choice;
         for q in &d.pixels {
             let t = q.offset(dx, dy);
@@ -427,5 +464,34 @@ mod tests {
         let right = eyes[1];
         assert!((right.x - 6).abs() <= 1 && (right.y - 2).abs() <= 1 && right.x != 6);
         assert_eq!(frame.get(Pixel::new(6, 2)), K);
+    }
+
+    #[test]
+    fn a_detail_under_a_thick_line_steps_two_pixels_aside() {
+        let (s, mut frame, map, canvas) = translated_face();
+        let f = extract(&s, &FeatureSource::Auto).unwrap_or_else(|e| panic!("{e}"));
+        // A line over the right eye's landing pixel (6, 2) and all eight
+        // pixels around it: no one-pixel shift fits.
+        let pixels: Vec<Pixel> = (1..4)
+            .flat_map(|y| (5..8).map(move |x| Pixel::new(x, y)))
+            .collect();
+        for p in &pixels {
+            frame.set(*p, K);
+        }
+        let line = RasterLine {
+            colours: vec![K; pixels.len()],
+            pixels,
+        };
+        carry_details(
+            &mut frame,
+            (&s, &f),
+            &details(&s, &f),
+            (&map, &canvas),
+            &[line],
+            &|c| c,
+        );
+        let eyes: Vec<Pixel> = frame.positions().filter(|p| frame.get(*p) == E).collect();
+        // (8, 2) is the outline, (4, 2) touches the left eye: (6, 4).
+        assert_eq!(eyes, vec![Pixel::new(3, 2), Pixel::new(6, 4)]);
     }
 }
