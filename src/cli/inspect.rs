@@ -65,12 +65,13 @@ pub fn auto_summary(sprite: &crate::raster::Sprite) -> String {
     });
     let raw = mask.iter().filter(|b| **b).count();
     format!(
-        "style: {style}\ndark cluster: {} ({dark} pixels)\nstructure (thin runs darker than both sides, lines.structure): {} thin dark pixels, {} on the silhouette boundary (of {}, {} in the dark cluster); dropped: {} dithering, {} staircase fillers (L corners lighter than both arms), {} specks (groups < {}), {} touching the dark cluster's lines, {} of a small detail's colour (used by <= {} pixels), {} that would make a 2x2 block; added: {}\nraw feature pixels: {raw} in {} colours (before cleaning)\n",
+        "style: {style}\ndark cluster: {} ({dark} pixels)\nstructure (thin runs darker than both sides, lines.structure): {} thin dark pixels, {} on the silhouette boundary (of {}, {} in the dark cluster), {} more taken as the silhouette's ring of coloured line art (darker than the interior it borders, or one-pixel strands); dropped: {} dithering, {} staircase fillers (L corners lighter than both arms), {} specks (groups < {}), {} touching the dark cluster's lines, {} of a small detail's colour (used by <= {} pixels), {} that would make a 2x2 block; added: {}\nraw feature pixels: {raw} in {} colours (before cleaning)\n",
         t.map_or_else(|| "none".to_string(), |t| format!("max(R, G, B) <= {t}")),
         st.candidates,
         st.ring,
         st.boundary,
         st.boundary_dark,
+        st.ring_added,
         st.dither,
         st.fillers,
         st.specks,

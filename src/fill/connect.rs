@@ -30,6 +30,15 @@
 //!    drawn line pixel is painted over, each pixel with the most common
 //!    colour among its 8-neighbours that is no line colour (a stray).
 //!
+//! # Figures (23 shared sprites, `quality --selout`, 30° turn, `optimized`)
+//! Broken lines with the ring of [`crate::lines::structure`] and this
+//! repair: sel-out 48 → 16, unseen 133 → 50 (nod 21 → 4, 60 → 22); the
+//! repair alone, before the ring: 48 → 44, 133 → 117. Rejected: bridges
+//! of up to three pixels when no one-pixel bridge exists (unseen 50 →
+//! 51: what is left breaks in colours the detector never took, so the
+//! repair does not see them); a line colour needing three quarters of its
+//! pixels on lines instead of half (unseen 50 → 56).
+//!
 //! Every colour written is a colour of the frame (palette kept), drawn
 //! lines are never touched, and a frame with no more pieces than the
 //! source (the rest pose, an integer translation) is left as it is.

@@ -42,7 +42,9 @@
 //! 8-connected outline were taken, and a line mixing outline and fill
 //! colours breaks when it is redrawn. With the side-neighbour ring (kept):
 //! 48 → 16 (sel-out ×0.45), 133 → 50 (unseen), together with
-//! [`crate::fill::connect`].
+//! [`crate::fill::connect`]. Rejected: the small-detail guard below also
+//! for coloured line art (off the ring): details lost sel-out 3.57 →
+//! 3.41, unseen 3.39 → 3.10, but broken 16 → 25 and 51 → 56.
 //!
 //! # Guards ([`with_structure`])
 //! * **Dithering**: a checkerboard's dark pixels pass the test (their four
