@@ -37,6 +37,11 @@ struct Run {
     /// Per frame: 0 fill, 1 outline line, 2 added line.
     kind: Vec<Vec<u8>>,
     added_colours: Vec<Rgba>,
+    /// The optimizer's stillness step (line-mask blinks before, after,
+    /// moves, rejected: illegal, reach, shape).
+    still: [usize; 6],
+    /// Blinks removed, the energy they cost, energy rejections.
+    cost: (usize, f64, usize),
 }
 
 fn run(sprite: &Sprite, turn: bool) -> Run {
@@ -47,6 +52,16 @@ fn run(sprite: &Sprite, turn: bool) -> Run {
         nod_input(sprite, angle, 7, Method::Optimized)
     };
     let t = tween(&input, &no_progress).unwrap();
+    let st = &t.optimize_trace.as_ref().unwrap().stillness;
+    let still = [
+        st.blinks_before,
+        st.blinks_after,
+        st.moves,
+        st.rejected_illegal,
+        st.rejected_reach,
+        st.rejected_shape,
+    ];
+    let cost = (st.blinks_removed, st.energy_added, st.rejected_energy);
     let added = pixtween::fill::steady::added_lines(sprite, &t.features);
     let mut added_colours: Vec<Rgba> = (t.features.lines.iter().zip(&added))
         .filter(|(_, a)| **a)
@@ -77,6 +92,8 @@ fn run(sprite: &Sprite, turn: bool) -> Run {
         frames,
         kind,
         added_colours,
+        still,
+        cost,
     }
 }
 
@@ -112,6 +129,8 @@ fn report(dir: &std::path::Path) {
     for turn in [true, false] {
         let mut total = [0usize; 3];
         let (mut broken, mut corners) = (0, 0);
+        let mut still = [0usize; 6];
+        let mut cost = (0usize, 0f64, 0usize);
         println!("{}", if turn { "turn" } else { "nod" });
         for f in &files {
             let s = read(f);
@@ -130,6 +149,12 @@ fn report(dir: &std::path::Path) {
             for k in 0..3 {
                 total[k] += by[k];
             }
+            for k in 0..6 {
+                still[k] += r.still[k];
+            }
+            cost.0 += r.cost.0;
+            cost.1 += r.cost.1;
+            cost.2 += r.cost.2;
             broken += b;
             corners += l;
             println!(
@@ -145,6 +170,17 @@ fn report(dir: &std::path::Path) {
         println!(
             "  total blinks fill {} outline-line {} added-line {}; added lines: broken {} L {}",
             total[0], total[1], total[2], broken, corners
+        );
+        println!(
+            "  stillness step: line-mask blinks {} -> {}, {} moves; rejected: illegal {}, reach {}, shape {}",
+            still[0], still[1], still[2], still[3], still[4], still[5]
+        );
+        println!(
+            "  stillness cost: {} blinks removed for {:.3} of the sequence objective ({:.4} a blink); {} rejected by the price",
+            cost.0,
+            cost.1,
+            cost.1 / cost.0.max(1) as f64,
+            cost.2
         );
     }
 }
@@ -217,6 +253,16 @@ fn main() {
                 tr.sweeps,
                 tr.refinement.len(),
                 tr.sequence_energy
+            );
+            let st = &tr.stillness;
+            println!(
+                "demo: stillness step {} candidate energies, {} moves, line-mask blinks {} -> {}, energy {} -> {}",
+                st.evaluations,
+                st.moves,
+                st.blinks_before,
+                st.blinks_after,
+                st.energy_before,
+                st.energy_after
             );
         }
         2 => report(std::path::Path::new(&a[1])),

@@ -225,11 +225,26 @@ fn energy_never_increases_and_ends_at_the_lines_energy() {
                 .sum::<f64>()
         })
         .sum();
+    // The stillness step after the sweeps starts from the sweeps' result
+    // and descends on the objective plus the price of the lines' blinks;
+    // its record is the final lines'.
+    let still = &trace.stillness;
     let last = seq[seq.len() - 1];
+    assert_eq!(still.energy_before.to_bits(), last.to_bits());
     assert!(
-        (total - last).abs() < 1e-9,
-        "sequence objective: trace {last}, lines {total}"
+        (total - still.energy_after).abs() < 1e-9,
+        "sequence objective: trace {}, lines {total}",
+        still.energy_after
     );
+    assert_eq!(still.blinks_after, pixtween::optimize::stillness::line_blinks(lines));
+    assert!(
+        still.objective_after() <= still.objective_before() + 1e-9,
+        "{still:?}"
+    );
+    if still.moves > 0 {
+        assert!(still.objective_after() < still.objective_before() - 1e-9);
+        assert!(still.blinks_after < still.blinks_before, "{still:?}");
+    }
 }
 
 // ------------------------------------------------------------- exactness

@@ -874,7 +874,7 @@ fn repair_width<'a>(
 
 /// The working grid of a frame: the lines' pixels and references, with a
 /// margin.
-fn frame_grid(frame: &FrameLines) -> Grid {
+pub(super) fn frame_grid(frame: &FrameLines) -> Grid {
     let mut min = Pixel::new(i32::MAX, i32::MAX);
     let mut max = Pixel::new(i32::MIN, i32::MIN);
     let mut grow = |p: Pixel| {

@@ -55,6 +55,13 @@
 //! 18.97 and 20.67 ms a frame with three, 18.47 and 18.92 with two (the
 //! demo converges within two, so its frames are the same).
 //!
+//! **Stillness step** (issue 15). After the sweeps, [`stillness`] takes
+//! out one-frame blinks of the lines that the objective barely sees: a
+//! line's stretch in an in-between frame is replaced by the stretch its
+//! two neighbours agree on, when that removes blinks of the line mask, keeps
+//! the line legal and near its reference, adds no L corner or jaggy, and
+//! lowers `Σ_n E(s_n) + W_STILL · blinks` ([`Trace::stillness`]).
+//!
 //! **Locked frames** (issue 7). [`optimize_sequence_locked`] takes, per
 //! frame, optional fixed lines (a frame the artist edited by hand, its
 //! lines re-extracted and matched by [`crate::pipeline::locked`]). Such a
@@ -181,6 +188,7 @@ pub mod corners;
 pub mod frame;
 pub mod metrics;
 pub mod operators;
+pub mod stillness;
 pub mod topology;
 
 use rayon::prelude::*;
@@ -223,6 +231,8 @@ pub struct Trace {
     /// The sequence objective ([`sequence_energy`]) after the forward pass
     /// and after each refinement sweep: never increasing.
     pub sequence_energy: Vec<f64>,
+    /// The stillness step after the sweeps ([`stillness`]).
+    pub stillness: Box<stillness::StillnessTrace>,
 }
 
 /// Runs Algorithm 1 over a whole sequence. `features` is the source's
@@ -330,6 +340,25 @@ fn run(
             break;
         }
     }
+    // The stillness step: one-frame blinks of the lines taken out where the
+    // lines stay legal (a descent on the objective plus a price per blink,
+    // see its doc).
+    let is_locked: Vec<bool> = (0..out.frames.len()).map(|n| fixed(n).is_some()).collect();
+    let (still, changed) =
+        stillness::settle(&mut out, sequence, &refs, &topology, options, &is_locked);
+    trace.stillness = Box::new(still);
+    trace.stillness.energy_before = trace.sequence_energy.last().copied().unwrap_or(0.0);
+    for (n, lines) in changed.iter().enumerate() {
+        for (m, c) in lines.iter().enumerate() {
+            if *c {
+                let pixels = std::mem::take(&mut out.frames[n].lines[m].pixels);
+                out.frames[n].lines[m] = recolour(pixels, &sequence.frames[n].lines[m]);
+            }
+        }
+    }
+    // The objective after the step: before it plus each move's change
+    // (tests/optimize.rs checks it against the final lines).
+    trace.stillness.energy_after = trace.stillness.energy_before + trace.stillness.energy_added;
     Ok((out, trace))
 }
 
