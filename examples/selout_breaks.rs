@@ -127,7 +127,10 @@ fn main() {
                 .count();
             let con = pixtween::fill::connect::Connect::new(&s, &t.features, &|c| c);
             let metric: Vec<Rgba> = s.palette().into_iter().filter(|c| on(*c)).collect();
-            let not_in_con = metric.iter().filter(|c| con.colours.binary_search(c).is_err()).count();
+            let not_in_con = metric
+                .iter()
+                .filter(|c| con.colours.binary_search(c).is_err())
+                .count();
             let not_in_metric = con.colours.iter().filter(|c| !on(**c)).count();
             let mut again = 0;
             for fr in &frames {

@@ -236,7 +236,10 @@ fn energy_never_increases_and_ends_at_the_lines_energy() {
         "sequence objective: trace {}, lines {total}",
         still.energy_after
     );
-    assert_eq!(still.blinks_after, pixtween::optimize::stillness::line_blinks(lines));
+    assert_eq!(
+        still.blinks_after,
+        pixtween::optimize::stillness::line_blinks(lines)
+    );
     assert!(
         still.objective_after() <= still.objective_before() + 1e-9,
         "{still:?}"

@@ -199,14 +199,12 @@ impl Connect {
                         let opaque = is_opaque(gc);
                         if bridge.is_some() && !opaque
                             || opaque
-                                && (is_line(gc)
-                                    || self.detail_colours.binary_search(&gc).is_ok())
+                                && (is_line(gc) || self.detail_colours.binary_search(&gc).is_ok())
                             || drawn[gi]
                         {
                             continue;
                         }
-                        if g
-                            .neighbours8()
+                        if g.neighbours8()
                             .iter()
                             .any(|r| owner_at(*r) != usize::MAX && owner_at(*r) != k)
                         {
@@ -288,7 +286,13 @@ mod tests {
         (0..s.height() as i32)
             .map(|y| {
                 (0..s.width() as i32)
-                    .map(|x| if s.get(Pixel::new(x, y)) == D { 'd' } else { 'g' })
+                    .map(|x| {
+                        if s.get(Pixel::new(x, y)) == D {
+                            'd'
+                        } else {
+                            'g'
+                        }
+                    })
                     .collect()
             })
             .collect()

@@ -268,7 +268,11 @@ pub fn with_structure(
         }
     }
     let ring_line = ring_lines(sprite, style);
-    stats.ring_added = ring_line.iter().zip(&cand).filter(|(r, c)| **r && !**c).count();
+    stats.ring_added = ring_line
+        .iter()
+        .zip(&cand)
+        .filter(|(r, c)| **r && !**c)
+        .count();
     // Dithering.
     stats.dither = drop_candidates(&mut cand, w, h, |x, y, _, before| {
         let count = |dirs: [(i32, i32); 4]| {

@@ -459,9 +459,8 @@ fn l_corners_after(grid: &Grid, base: &[Pixel], new: &[Pixel], touched: &[Pixel]
             grid.count(q) > 0
         }
     };
-    let count = |on: &dyn Fn(Pixel) -> bool| {
-        around.iter().filter(|&&p| is_l_corner(p, &on)).count()
-    };
+    let count =
+        |on: &dyn Fn(Pixel) -> bool| around.iter().filter(|&&p| is_l_corner(p, &on)).count();
     count(&after) > count(&before)
 }
 
@@ -622,7 +621,10 @@ mod tests {
             &super::super::Options::default(),
             &[],
         );
-        assert_eq!(out.frames[1].lines[0].pixels, sequence.frames[0].lines[0].pixels);
+        assert_eq!(
+            out.frames[1].lines[0].pixels,
+            sequence.frames[0].lines[0].pixels
+        );
         assert_eq!(changed, vec![vec![false], vec![true], vec![false]]);
         assert_eq!((trace.blinks_before, trace.blinks_after), (4, 0));
         assert_eq!(line_blinks(&out), 0);

@@ -119,7 +119,9 @@ pub fn rasterize_lines(
                 .collect();
             let ends = (
                 line.start_junction.is_none().then(|| colour_of(idx[0])),
-                line.end_junction.is_none().then(|| colour_of(idx[idx.len() - 1])),
+                line.end_junction
+                    .is_none()
+                    .then(|| colour_of(idx[idx.len() - 1])),
             );
             keep_free_ends(
                 &mut pixels,
