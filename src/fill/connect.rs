@@ -229,22 +229,11 @@ impl Connect {
                     let before = img.clone();
                     let mut painted = 0;
                     for p in piece {
-                        let mut votes: Vec<(Rgba, usize, Rgba)> = Vec::new();
-                        for r in p.neighbours8() {
-                            let v = before.get(r);
-                            let q = shown(v);
-                            if is_opaque(q) && !is_line(q) {
-                                match votes.iter_mut().find(|e| e.0 == q) {
-                                    Some(e) => e.1 += 1,
-                                    None => votes.push((q, 1, v)),
-                                }
-                            }
-                        }
-                        if let Some(e) = votes
-                            .iter()
-                            .max_by(|a, b| a.1.cmp(&b.1).then(b.0.cmp(&a.0)))
-                        {
-                            img.set(*p, e.2);
+                        let around = super::majority_neighbour(&before, *p, shown, |_, q| {
+                            is_opaque(q) && !is_line(q)
+                        });
+                        if let Some(v) = around {
+                            img.set(*p, v);
                             painted += 1;
                         }
                     }

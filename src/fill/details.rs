@@ -241,10 +241,7 @@ pub fn carry_details(
                 .map(|d| d.pixels.len())
                 .collect();
             want.sort_unstable_by(|a, b| b.cmp(a));
-            let have = region_sizes(img, c, shown);
-            want.iter()
-                .enumerate()
-                .any(|(k, w)| have.get(k).is_none_or(|h| 2 * h < *w))
+            lost_of(&want, &region_sizes(img, c, shown)) > 0
         })
         .collect();
     carried.sort_unstable();
@@ -259,28 +256,14 @@ pub fn carry_details(
         if !is_opaque(c) || !is_carried(c) || img.index(p).is_some_and(|i| line_px[i]) {
             continue;
         }
-        // (shown colour, votes, the first neighbour's value)
-        let mut votes: Vec<(Rgba, usize, Rgba)> = Vec::new();
-        for (dx, dy) in NEIGHBOURS8 {
-            let r = p.offset(dx, dy);
-            let value = before.get(r);
-            let q = shown(value);
-            if is_opaque(q)
+        let around = super::majority_neighbour(&before, p, shown, |r, q| {
+            is_opaque(q)
                 && !is_detail(q)
                 && !is_line_colour(q)
                 && img.index(r).is_some_and(|j| !line_px[j])
-            {
-                match votes.iter_mut().find(|v| v.0 == q) {
-                    Some(v) => v.1 += 1,
-                    None => votes.push((q, 1, value)),
-                }
-            }
-        }
-        if let Some(v) = votes
-            .iter()
-            .max_by(|a, b| a.1.cmp(&b.1).then(b.0.cmp(&a.0)))
-        {
-            img.set(p, v.2);
+        });
+        if let Some(v) = around {
+            img.set(p, v);
         }
     }
     // Stamp each detail where most of it fits (module doc, "Placement").
@@ -339,6 +322,18 @@ pub fn carry_details(
             stamped[i] = Some(d.colour);
         }
     }
+}
+
+/// How many details of one colour are lost: its details' sizes `want` and
+/// the sizes of that colour's regions in a frame `have`, both largest
+/// first, are matched largest to largest, and a detail is lost when its
+/// region is missing or holds fewer than half its pixels. The rule of the
+/// quality report's "details lost" ([`crate::quality::selout`]) too.
+pub fn lost_of(want: &[usize], have: &[usize]) -> usize {
+    want.iter()
+        .enumerate()
+        .filter(|&(k, w)| have.get(k).is_none_or(|h| 2 * h < *w))
+        .count()
 }
 
 /// Sizes of the 8-connected regions of colour `c` in `img`, largest first.

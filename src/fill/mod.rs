@@ -76,6 +76,36 @@ use crate::raster::Sprite;
 use crate::raster::bresenham::RasterLine;
 use crate::raster::warp::Canvas;
 
+/// The colour most of `p`'s 8 neighbours in `img` show, among those that
+/// `accept(neighbour, shown colour)`: the value (as stored in `img`) of the
+/// first neighbour, in [`crate::geom::NEIGHBOURS8`] order, showing the
+/// winning colour; ties go to the smaller shown colour. `None` when no
+/// neighbour is accepted. How [`details`] paints over a carried colour's
+/// leftovers and [`connect`] over a stray piece of line colour.
+pub(crate) fn majority_neighbour(
+    img: &Sprite,
+    p: Pixel,
+    shown: &dyn Fn(crate::raster::Rgba) -> crate::raster::Rgba,
+    accept: impl Fn(Pixel, crate::raster::Rgba) -> bool,
+) -> Option<crate::raster::Rgba> {
+    // (shown colour, votes, the first neighbour's value)
+    let mut votes: Vec<(crate::raster::Rgba, usize, crate::raster::Rgba)> = Vec::new();
+    for r in p.neighbours8() {
+        let value = img.get(r);
+        let q = shown(value);
+        if accept(r, q) {
+            match votes.iter_mut().find(|v| v.0 == q) {
+                Some(v) => v.1 += 1,
+                None => votes.push((q, 1, value)),
+            }
+        }
+    }
+    votes
+        .iter()
+        .max_by(|a, b| a.1.cmp(&b.1).then(b.0.cmp(&a.0)))
+        .map(|v| v.2)
+}
+
 /// What the fill of every frame of one tween shares: the source, its
 /// feature lines, the canvas and the attachments of the source's lines.
 #[derive(Clone, Copy, Debug)]

@@ -1276,6 +1276,43 @@ fn reference_shift(from: &[Point], to: &[Point]) -> (i32, i32) {
     (r(dx), r(dy))
 }
 
+/// The pixels `path` shares with `donor`: `(index in path, index in
+/// donor)` in path order (a donor pixel held twice counts at its first
+/// index). The anchors of transplants and of the stillness step's agreed
+/// stretches ([`super::stillness`]).
+pub(super) fn shared_pixels(path: &[Pixel], donor: &[Pixel]) -> Vec<(usize, usize)> {
+    let mut index: Vec<(Pixel, usize)> = donor.iter().enumerate().map(|(i, p)| (*p, i)).collect();
+    index.sort();
+    index.dedup_by_key(|e| e.0);
+    path.iter()
+        .enumerate()
+        .filter_map(|(i, p)| {
+            index
+                .binary_search_by_key(p, |e| e.0)
+                .ok()
+                .map(|k| (i, index[k].1))
+        })
+        .collect()
+}
+
+/// Whether the path's stretch strictly between shared pixels `(i0, a)` and
+/// `(j0, b)` (path index, donor index) may be replaced by the donor's: the
+/// donor runs forward between them, no more than twice as long plus 4,
+/// the path's stretch holds no fixed pixel, and the two stretches differ.
+pub(super) fn replaceable_stretch(
+    path: &[Pixel],
+    fixed: &[bool],
+    donor: &[Pixel],
+    (i0, a): (usize, usize),
+    (j0, b): (usize, usize),
+) -> bool {
+    !(b <= a
+        || (j0 == i0 + 1 && b == a + 1)
+        || b - a > 2 * (j0 - i0) + 4
+        || fixed[i0 + 1..j0].iter().any(|f| *f)
+        || path[i0 + 1..j0] == donor[a + 1..b])
+}
+
 /// Transplant candidates of `path` from a donor path `donor` (the same
 /// line in a neighbouring frame, possibly shifted): wherever the path
 /// leaves the donor at a shared pixel and meets it again at a later donor
@@ -1288,27 +1325,9 @@ fn transplants(
     donor: &[Pixel],
     out: &mut Vec<(Vec<Pixel>, Vec<bool>, usize, usize)>,
 ) {
-    let mut index: Vec<(Pixel, usize)> = donor.iter().enumerate().map(|(i, p)| (*p, i)).collect();
-    index.sort();
-    index.dedup_by_key(|e| e.0);
-    let hits: Vec<(usize, usize)> = path
-        .iter()
-        .enumerate()
-        .filter_map(|(i, p)| {
-            index
-                .binary_search_by_key(p, |e| e.0)
-                .ok()
-                .map(|k| (i, index[k].1))
-        })
-        .collect();
+    let hits = shared_pixels(path, donor);
     let mut push = |(i0, a): (usize, usize), (j0, b): (usize, usize)| {
-        if b <= a || (j0 == i0 + 1 && b == a + 1) || b - a > 2 * (j0 - i0) + 4 {
-            return;
-        }
-        if fixed[i0 + 1..j0].iter().any(|f| *f) {
-            return;
-        }
-        if path[i0 + 1..j0] == donor[a + 1..b] {
+        if !replaceable_stretch(path, fixed, donor, (i0, a), (j0, b)) {
             return;
         }
         let mut new = path[..=i0].to_vec();

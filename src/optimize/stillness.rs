@@ -75,7 +75,7 @@ use crate::optimize::corners::is_l_corner;
 use crate::optimize::metrics::jaggy::nonmonotonic_triplets;
 use crate::raster::{FrameLines, LineSequence};
 
-use super::frame::TRANSPLANT_REACH;
+use super::frame::{TRANSPLANT_REACH, replaceable_stretch, shared_pixels};
 use super::metrics::{LineReference, TemporalRef, line_energy};
 use super::operators::{Ctx, Grid};
 use super::topology::{LineState, Topology};
@@ -491,25 +491,10 @@ struct Stretch {
 /// `b` (the donor's stretch no more than twice as long, plus 4, and not
 /// the same as the path's).
 fn stretches(path: &[Pixel], fixed: &[bool], d: usize, donor: &[Pixel], out: &mut Vec<Stretch>) {
-    let mut index: Vec<(Pixel, usize)> = donor.iter().enumerate().map(|(i, p)| (*p, i)).collect();
-    index.sort();
-    index.dedup_by_key(|e| e.0);
-    let hits: Vec<(usize, usize)> = path
-        .iter()
-        .enumerate()
-        .filter_map(|(i, p)| {
-            index
-                .binary_search_by_key(p, |e| e.0)
-                .ok()
-                .map(|k| (i, index[k].1))
-        })
-        .collect();
+    let hits = shared_pixels(path, donor);
     for (h, &(i0, a)) in hits.iter().enumerate() {
         for &(j0, b) in hits.iter().skip(h + 1).take(MAX_SKIP + 1) {
-            if b <= a || (j0 == i0 + 1 && b == a + 1) || b - a > 2 * (j0 - i0) + 4 {
-                continue;
-            }
-            if fixed[i0 + 1..j0].iter().any(|f| *f) || path[i0 + 1..j0] == donor[a + 1..b] {
+            if !replaceable_stretch(path, fixed, donor, (i0, a), (j0, b)) {
                 continue;
             }
             out.push(Stretch {

@@ -227,11 +227,7 @@ pub fn details_lost(details: &[Detail], frame: &Sprite) -> usize {
         want.sort_unstable_by(|a, b| b.cmp(a));
         let mut have: Vec<usize> = regions_of(frame, c).iter().map(Vec::len).collect();
         have.sort_unstable_by(|a, b| b.cmp(a));
-        for (k, w) in want.iter().enumerate() {
-            if have.get(k).is_none_or(|h| 2 * h < *w) {
-                lost += 1;
-            }
-        }
+        lost += crate::fill::details::lost_of(&want, &have);
     }
     lost
 }
