@@ -21,10 +21,14 @@
 //!    temporal term decides their motion), the *added lines* excepted
 //!    (below);
 //! 2. `A` is already beside the pixel in frame `n`, on its side of the
-//!    lines: one of its 4-neighbours there is no line pixel and has colour
-//!    `A` (a 4-connected step never crosses an 8-connected line, so no
-//!    colour is carried across a line, and holding `A` only moves the edge
-//!    between `A` and `B` back to where frames `n ± 1` have it);
+//!    lines: one of its 8-neighbours there is no line pixel and has colour
+//!    `A`, and when that neighbour is a diagonal one, at least one of the
+//!    two pixels the diagonal step passes between is no line pixel either
+//!    (a step crosses an 8-connected line only between two of its pixels,
+//!    so no colour is carried across a line, and holding `A` only moves
+//!    the edge between `A` and `B` back to where frames `n ± 1` have it;
+//!    the diagonal steps let a dither, whose colours touch only at
+//!    corners, be held);
 //! 3. `A` is *plausible* at the pixel in frame `n`: its source point `p`
 //!    (from [`crate::raster::warp::inverse_map`]) lies within
 //!    [`Steady::tolerance`] of the centre of a non-line source pixel of
@@ -32,19 +36,50 @@
 //!    pixel allows only transparency). So the held colour is one the
 //!    sample could have taken had the boundary been a little further on:
 //!    no colour the source lacks, and no colour from far away;
-//! 4. `B` stays in the frame: another pixel among the 8 around it that is
-//!    neither a line pixel nor itself held keeps `B`. A one-pixel detail
-//!    that moves (an eye highlight, a cheek) shows up at a new pixel every
+//! 4. when `B` is a *guarded* colour, `B` stays in the frame: another
+//!    pixel among the 8 around it that is neither a line pixel nor itself
+//!    held keeps `B`. The guarded colours are the *small* ones (used by at
+//!    most [`super::details::MAX_PIXELS`] source pixels: the details'
+//!    colours) and the *line* colours (of a source feature-line or
+//!    dark-area pixel). A one-pixel detail or a thin stroke that moves (an
+//!    eye highlight, a cheek, a sel-out line) shows up at a new pixel every
 //!    frame, which is a blink at every pixel it visits; holding those
-//!    would erase the detail from the frame.
+//!    would erase it from the frame. A lone blink of any other colour (a
+//!    dither's, a shading band's corner) is held;
+//! 5. the small colours keep their pieces: the held pixels are applied in
+//!    8-connected groups ([`pieces_kept`]), and a group that changes the
+//!    number of 8-connected pieces of a small colour it takes away or
+//!    brings, in its box grown by [`GUARD_MARGIN`], is applied only when
+//!    that number is not further than before from the numbers frames
+//!    `n − 1` and `n + 1` have there: a detail is neither doubled nor
+//!    erased, but a dot only frame `n` shows is taken out.
 //!
-//! On the 23 shared sprites (30° turn, 7 frames) this took the shimmer of
+//! On the 23 shared sprites (30° turn, 7 frames) rules 1–4 (rule 2 with
+//! 4-neighbours only, rule 4 for every colour) took the shimmer of
 //! `optimized` from 3.99 to 2.58 blinks per in-between frame per 100
-//! pixels, and on the nod from 1.82 to 1.12. Rules 2 and 4 cost some of
-//! that (without them: 2.17 and 0.93) and are kept: without rule 4 moving
-//! one-pixel details vanished from whole frames of the demo. A stricter
-//! rule 4 (the number of `B` pixels in the 5×5 window may not fall below
-//! that of frames `n ± 1`) held fewer blinks (3.10 and 1.33).
+//! pixels, and on the nod from 1.82 to 1.12; without rules 2 and 4: 2.17
+//! and 0.93 (one-pixel details vanished from whole frames of the demo). A
+//! stricter rule 4 (the number of `B` pixels in the 5×5 window may not
+//! fall below that of frames `n ± 1`) held fewer blinks (3.10 and 1.33).
+//!
+//! Rules 2 (diagonal steps), 4 (guarded colours only) and 5 came later
+//! (measured with the stillness step and carried details in place; turn /
+//! nod / grow / squash shimmer, then small details lost per frame of the
+//! black-outline turn and broken lines of the sel-out and unseen sel-out
+//! turn of `quality --selout`): before, 2.21 / 0.79 / 2.77 / 2.12, 2.43,
+//! 17 / 50; diagonal steps alone 2.14 / 0.74 / 2.72 / 2.09, 2.43, 17 / 49;
+//! rule 4 for every colour dropped (guarding none): 1.76 shimmer but 3.00
+//! details lost and 56 unseen breaks; guarding the small colours only:
+//! 1.95, 53 unseen breaks; the small and line colours (kept): 2.04, 2.46
+//! details lost, 51; with rule 5 and the diagonal steps (kept): **2.00 /
+//! 0.68 / 2.61 / 1.93, 2.39, 17 / 49**. Rule 4 dropped and rule 5 on
+//! every colour instead: 2.15 turn shimmer (thin shading strokes move
+//! with the sprite as details do, and rule 5 refuses their holds). With
+//! rule 4 guarding the small colours only, refusing to hold a small colour
+//! at all (as `A`) loses fewer details (2.35) but holds fewer blinks
+//! (2.17). On the sprites not tuned on (the 23 mirrored and recoloured):
+//! 2.18 / 0.91 / 2.58 / 1.93, 2.30, 29 / 43 before, 2.02 / 0.81 / 2.35 /
+//! 1.72, 2.20, 29 / 42 after.
 //!
 //! # Added lines
 //! Since issue 16 the structure pass ([`crate::lines::structure`]) adds to
@@ -54,7 +89,7 @@
 //! them (their colours are not outline colours), but their one-frame
 //! steps are blinks of the whole sprite, and leaving every line pixel alone
 //! took the turn's shimmer from 2.58 to 2.98. So the pixels of added lines
-//! are held like fill (rules 2–4 as above; a source pixel of an added line
+//! are held like fill (rules 2–5 as above; a source pixel of an added line
 //! counts for rule 3), with one more rule: the held pixels are applied in
 //! 8-connected groups, and a group that moves an added line's pixels (a
 //! pixel on it in frame `n` and not in `n − 1`, or the other way round) is
@@ -276,6 +311,10 @@ pub fn steady_blinks(
             && (q.y as u32) < features.height
             && firm_source[q.y as usize * features.width as usize + q.x as usize]
     };
+    let (small, line_colours) = guarded_colours(source, features, key);
+    let guarded =
+        |c: Rgba| small.binary_search(&c).is_ok() || line_colours.binary_search(&c).is_ok();
+    let is_small = |c: Rgba| small.binary_search(&c).is_ok();
     for n in 1..n_frames - 1 {
         if !info[n].free {
             continue;
@@ -293,11 +332,19 @@ pub fn steady_blinks(
             if masks[n - 1][i] || masks[n][i] || masks[n + 1][i] {
                 continue;
             }
-            // Rule 2: `A` beside the pixel, in a 4-neighbour that is no line
-            // pixel (4-connected steps never cross an 8-connected line).
-            let beside = [(1, 0), (0, 1), (-1, 0), (0, -1)].iter().any(|&(dx, dy)| {
-                cur.index(p.offset(dx, dy))
+            // Rule 2: `A` beside the pixel, in a neighbour that is no line
+            // pixel, reached by a step that crosses no line (module doc).
+            let off_line = |q: Pixel| cur.index(q).is_some_and(|j| !masks[n][j]);
+            let shows_a = |q: Pixel| {
+                cur.index(q)
                     .is_some_and(|j| !masks[n][j] && key(cur.pixels()[j]) == a)
+            };
+            let beside = crate::geom::NEIGHBOURS8.iter().any(|&(dx, dy)| {
+                shows_a(p.offset(dx, dy))
+                    && (dx == 0
+                        || dy == 0
+                        || off_line(p.offset(dx, 0))
+                        || off_line(p.offset(0, dy)))
             });
             if !beside {
                 continue;
@@ -307,9 +354,11 @@ pub fn steady_blinks(
                 changes.push((p, prev.pixels()[i]));
             }
         }
-        // Rule 4: a pixel keeps its blink colour `B` when no other pixel
-        // around it (8-neighbours) keeps `B`: the blink is then a small
-        // detail that moved, and holding it would erase it from the frame.
+        // Rule 4: a pixel keeps its blink colour `B`, when `B` is a small
+        // colour or a line colour, if no other pixel around it
+        // (8-neighbours) keeps `B`: the blink is then a small detail or a
+        // thin stroke that moved, and holding it would erase it from the
+        // frame.
         let changing: Vec<bool> = {
             let mut m = vec![false; cur.pixels().len()];
             for (p, _) in &changes {
@@ -323,34 +372,58 @@ pub fn steady_blinks(
             .into_iter()
             .filter(|(p, _)| {
                 let b = key(cur.get(*p));
-                p.neighbours8().into_iter().any(|q| {
-                    cur.index(q)
-                        .is_some_and(|j| !changing[j] && !masks[n][j] && key(cur.pixels()[j]) == b)
-                })
+                !guarded(b)
+                    || p.neighbours8().into_iter().any(|q| {
+                        cur.index(q).is_some_and(|j| {
+                            !changing[j] && !masks[n][j] && key(cur.pixels()[j]) == b
+                        })
+                    })
             })
             .collect();
-        if !added.iter().any(|a| *a) {
-            for (p, a) in accepted {
-                cur.set(p, a);
-            }
-        } else {
-            apply_keeping_lines(cur, accepted, (&loose[n - 1], &loose[n]));
-        }
+        let lines = added
+            .iter()
+            .any(|a| *a)
+            .then_some((loose[n - 1].as_slice(), loose[n].as_slice()));
+        apply_keeping_lines(
+            cur,
+            accepted,
+            lines,
+            &Around {
+                frames: (prev, next),
+                key,
+                small: &is_small,
+            },
+        );
     }
 }
 
+/// The frames around the one [`apply_keeping_lines`] steadies, and how
+/// its colours are compared.
+struct Around<'a> {
+    /// Frames `n − 1` (steadied) and `n + 1`.
+    frames: (&'a Sprite, &'a Sprite),
+    key: &'a dyn Fn(Rgba) -> Rgba,
+    /// The small colours (module doc, rule 5).
+    small: &'a dyn Fn(Rgba) -> bool,
+}
+
 /// Applies `changes` to `frame` in 8-connected groups, each group only
-/// when it leaves the pixels `on_line` selects (the added lines' colours)
-/// no more broken and no thicker around it (module doc, "Added lines"):
-/// in the group's box grown by [`GUARD_MARGIN`], the 8-connected pieces
-/// of those pixels may not grow in number, nor the pixels that have an
-/// `on_line` neighbour beside and one above or below without the pixel
-/// that closes the square (the L corners of [`crate::quality::l_corners`]).
+/// when it keeps the small colours' pieces around it (module doc, rule 5:
+/// [`pieces_kept`]) and, with `lines` (the added lines' pixels of frames
+/// `n − 1` and `n`), leaves the added lines no more broken and no thicker
+/// around it (module doc, "Added lines"): in the group's box grown by
+/// [`GUARD_MARGIN`], the 8-connected pieces of those pixels may not grow
+/// in number, nor the pixels that have a line neighbour beside and one
+/// above or below without the pixel that closes the square (the L corners
+/// of [`crate::quality::l_corners`]).
 fn apply_keeping_lines(
     frame: &mut Sprite,
     changes: Vec<(Pixel, Rgba)>,
-    (before_lines, lines): (&[bool], &[bool]),
+    lines: Option<(&[bool], &[bool])>,
+    around: &Around<'_>,
 ) {
+    let no_lines = vec![false; frame.pixels().len()];
+    let (before_lines, lines) = lines.unwrap_or((&no_lines, &no_lines));
     // The added lines' pixels of the frame as it is being steadied: a held
     // pixel leaves the line when it is on it here, and joins it when the
     // colour it takes was on it in the frame before.
@@ -378,18 +451,21 @@ fn apply_keeping_lines(
                 .is_some_and(|i| if before { before_lines[i] } else { lines[i] })
         };
         let flips = group.iter().any(|&(p, _)| on(p, true) != on(p, false));
-        if !flips {
-            for (p, a) in group {
-                frame.set(p, a);
-            }
-            continue;
-        }
         let (mut x0, mut y0, mut x1, mut y1) = (i32::MAX, i32::MAX, i32::MIN, i32::MIN);
         for (p, _) in &group {
             (x0, y0, x1, y1) = (x0.min(p.x), y0.min(p.y), x1.max(p.x), y1.max(p.y));
         }
         let m = GUARD_MARGIN;
         let window = (x0 - m, y0 - m, x1 + m, y1 + m);
+        if !pieces_kept(frame, &group, window, around) {
+            continue;
+        }
+        if !flips {
+            for (p, a) in group {
+                frame.set(p, a);
+            }
+            continue;
+        }
         let before = window_counts(frame, window, &line);
         let old: Vec<bool> = group
             .iter()
@@ -413,6 +489,141 @@ fn apply_keeping_lines(
             }
         }
     }
+}
+
+/// True when holding `group` in `frame` keeps the small colours in place
+/// around it (module doc, rule 5): for every small colour the group takes
+/// away or brings, the number of its 8-connected pieces in `window` is
+/// unchanged, or no further than before from the numbers frames `n − 1`
+/// and `n + 1` have there (between the two counts no distance).
+fn pieces_kept(
+    frame: &mut Sprite,
+    group: &[(Pixel, Rgba)],
+    window: (i32, i32, i32, i32),
+    around: &Around<'_>,
+) -> bool {
+    let key = around.key;
+    let mut colours: Vec<Rgba> = Vec::new();
+    for &(p, a) in group {
+        colours.push(key(frame.get(p)));
+        colours.push(key(a));
+    }
+    colours.retain(|c| (around.small)(*c));
+    if colours.is_empty() {
+        return true;
+    }
+    colours.sort_unstable();
+    colours.dedup();
+    let old: Vec<Rgba> = group.iter().map(|&(p, _)| frame.get(p)).collect();
+    let before: Vec<usize> = colours
+        .iter()
+        .map(|&c| colour_pieces(frame, window, c, key))
+        .collect();
+    for &(p, a) in group {
+        frame.set(p, a);
+    }
+    let after: Vec<usize> = colours
+        .iter()
+        .map(|&c| colour_pieces(frame, window, c, key))
+        .collect();
+    for (&(p, _), o) in group.iter().zip(old) {
+        frame.set(p, o);
+    }
+    let (prev, next) = around.frames;
+    colours
+        .iter()
+        .zip(before.iter().zip(&after))
+        .all(|(&c, (&b, &a))| {
+            if a == b {
+                return true;
+            }
+            let (u, v) = (
+                colour_pieces(prev, window, c, key),
+                colour_pieces(next, window, c, key),
+            );
+            let (lo, hi) = (u.min(v), u.max(v));
+            let off = |x: usize| if x < lo { lo - x } else { x.saturating_sub(hi) };
+            off(a) <= off(b)
+        })
+}
+
+/// The 8-connected pieces of the pixels of `frame` inside `window`
+/// (inclusive, clipped to the frame) whose colour `key` maps to `colour`.
+fn colour_pieces(
+    frame: &Sprite,
+    (x0, y0, x1, y1): (i32, i32, i32, i32),
+    colour: Rgba,
+    key: &dyn Fn(Rgba) -> Rgba,
+) -> usize {
+    let (x0, y0) = (x0.max(0), y0.max(0));
+    let x1 = x1.min(frame.width() as i32 - 1);
+    let y1 = y1.min(frame.height() as i32 - 1);
+    if x1 < x0 || y1 < y0 {
+        return 0;
+    }
+    let w = (x1 - x0 + 1) as usize;
+    let slot = |p: Pixel| (p.y - y0) as usize * w + (p.x - x0) as usize;
+    let at =
+        |p: Pixel| p.x >= x0 && p.y >= y0 && p.x <= x1 && p.y <= y1 && key(frame.get(p)) == colour;
+    let mut seen = vec![false; w * (y1 - y0 + 1) as usize];
+    let mut pieces = 0;
+    let mut stack = Vec::new();
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let p = Pixel::new(x, y);
+            if seen[slot(p)] || !at(p) {
+                continue;
+            }
+            pieces += 1;
+            seen[slot(p)] = true;
+            stack.push(p);
+            while let Some(q) = stack.pop() {
+                for r in q.neighbours8() {
+                    if at(r) && !seen[slot(r)] {
+                        seen[slot(r)] = true;
+                        stack.push(r);
+                    }
+                }
+            }
+        }
+    }
+    pieces
+}
+
+/// The colours (as `key` gives them) that rules 4 and 5 guard (module
+/// doc), each list sorted: the *small* colours, used by at most
+/// [`super::details::MAX_PIXELS`] source pixels (the details' colours),
+/// and the *line* colours, those of a source feature-line or dark-area
+/// pixel.
+fn guarded_colours(
+    source: &Sprite,
+    features: &FeatureSet,
+    key: &dyn Fn(Rgba) -> Rgba,
+) -> (Vec<Rgba>, Vec<Rgba>) {
+    let mut counts: Vec<(Rgba, usize)> = Vec::new();
+    let mut lines: Vec<Rgba> = Vec::new();
+    for p in source.positions() {
+        let c = key(source.get(p));
+        match counts.iter_mut().find(|e| e.0 == c) {
+            Some(e) => e.1 += 1,
+            None => counts.push((c, 1)),
+        }
+        let k = p.y as usize * features.width as usize + p.x as usize;
+        let on_line = (p.x as u32) < features.width
+            && (features.feature_mask.get(k).copied().unwrap_or(false)
+                || features.dark_areas.get(k).copied().unwrap_or(false));
+        if on_line {
+            lines.push(c);
+        }
+    }
+    let mut small: Vec<Rgba> = (counts.iter())
+        .filter(|e| e.1 <= super::details::MAX_PIXELS)
+        .map(|e| e.0)
+        .collect();
+    small.sort_unstable();
+    lines.sort_unstable();
+    lines.dedup();
+    (small, lines)
 }
 
 /// How far around a group of held pixels [`apply_keeping_lines`] looks.
@@ -603,6 +814,111 @@ mod tests {
             0.99,
             &same_colour
         ));
+    }
+
+    /// A 26×1 source: 13 pixels of `A`, then 13 of `B` (colours too large
+    /// to be small, no lines), and 3×3 frames whose centre samples
+    /// `(12.6, 0)`: `B` is nearest, `A` is 0.6 away.
+    fn large_source() -> (Sprite, FeatureSet) {
+        let row = format!("{}{}", "a".repeat(13), "b".repeat(13));
+        let s = Sprite::from_ascii(&[row.as_str()], &[('a', A), ('b', B)]);
+        let f = extract(&s, &FeatureSource::Threshold(20)).unwrap_or_else(|e| panic!("{e}"));
+        (s, f)
+    }
+
+    fn centre_map() -> Vec<Option<Point>> {
+        let mut m = vec![None; 9];
+        m[4] = Some(Point::new(12.6, 0.0));
+        m
+    }
+
+    fn grid(rows: &[&str]) -> Sprite {
+        Sprite::from_ascii(rows, &[('a', A), ('b', B), ('k', K)])
+    }
+
+    /// Frames `around` / `middle` / `around`, the middle one free with
+    /// `lines`, steadied on [`large_source`].
+    fn steady_middle(around: &Sprite, middle: &Sprite, lines: &[RasterLine]) -> Sprite {
+        let (s, f) = large_source();
+        let m = centre_map();
+        let info = [
+            frame(&m, &[], false),
+            frame(&m, lines, true),
+            frame(&m, &[], false),
+        ];
+        let mut frames = vec![around.clone(), middle.clone(), around.clone()];
+        steady_blinks(
+            &mut frames,
+            &info,
+            (&s, &f),
+            &Steady::default(),
+            &same_colour,
+        );
+        frames.swap_remove(1)
+    }
+
+    #[test]
+    fn a_lone_blink_of_a_large_colour_is_held() {
+        // Rule 4 guards only small and line colours: a lone `B` pixel of a
+        // colour the source uses for 13 pixels is a blink, not a detail.
+        let around = grid(&["aaa", "aaa", "aaa"]);
+        let middle = grid(&["aaa", "aba", "aaa"]);
+        assert_eq!(steady_middle(&around, &middle, &[]), around);
+    }
+
+    #[test]
+    fn a_diagonal_neighbour_counts_unless_a_line_cuts_the_step() {
+        // `A` is only diagonally beside the centre in the middle frame (a
+        // dither's pattern): held.
+        let around = grid(&["abb", "bab", "bbb"]);
+        let middle = grid(&["abb", "bbb", "bbb"]);
+        assert_eq!(steady_middle(&around, &middle, &[]), around);
+        // A line through both pixels between the centre and that neighbour
+        // separates them: `A` is across the line, the blink stays.
+        let cut = grid(&["akb", "kbb", "bbb"]);
+        let line = RasterLine {
+            pixels: vec![Pixel::new(1, 0), Pixel::new(0, 1)],
+            colours: vec![K, K],
+        };
+        assert_eq!(steady_middle(&around, &cut, &[line]), cut);
+    }
+
+    #[test]
+    fn holds_keep_the_pieces_of_small_colours() {
+        // `D` is small (2 source pixels); `A` and `B` are not.
+        const D: Rgba = [250, 250, 60, 255];
+        let rows = |r: &str| Sprite::from_ascii(&[r], &[('a', A), ('b', B), ('d', D)]);
+        let small = |c: Rgba| c == D;
+        let check = |frame: &str, (prev, next): (&str, &str), group: &[(i32, Rgba)]| {
+            let mut f = rows(frame);
+            let (p, q) = (rows(prev), rows(next));
+            let around = Around {
+                frames: (&p, &q),
+                key: &same_colour,
+                small: &small,
+            };
+            let g: Vec<(Pixel, Rgba)> = group.iter().map(|&(x, c)| (Pixel::new(x, 0), c)).collect();
+            let kept = pieces_kept(&mut f, &g, (0, 0, 6, 0), &around);
+            assert_eq!(f, rows(frame), "the frame is left as it was");
+            kept
+        };
+        // Bringing `D` back where it would make a second piece, while the
+        // frames around have one: refused.
+        assert!(!check("adaaaaa", ("adaaaaa", "adaaaaa"), &[(4, D)]));
+        // Taking away the only `D` the frames around also show: refused; a
+        // `D` only this frame has (a one-frame dot): taken away.
+        assert!(!check("adaaaaa", ("adaaaaa", "aadaaaa"), &[(1, A)]));
+        assert!(check("adaaaaa", ("aaaaaaa", "aaaaaaa"), &[(1, A)]));
+        // Colours that are not small are not counted.
+        assert!(check("abaaaaa", ("abaaaaa", "abaaaaa"), &[(4, B)]));
+        assert_eq!(
+            colour_pieces(&rows("dadadda"), (0, 0, 6, 0), D, &same_colour),
+            3
+        );
+        assert_eq!(
+            colour_pieces(&rows("dadadda"), (1, 0, 3, 0), D, &same_colour),
+            1
+        );
     }
 
     const C: Rgba = [60, 60, 160, 255];
