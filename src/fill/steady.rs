@@ -22,10 +22,10 @@
 //!    (below);
 //! 2. `A` is already beside the pixel in frame `n`, on its side of the
 //!    lines: one of its 8-neighbours there is no line pixel and has colour
-//!    `A`, and when that neighbour is a diagonal one, at least one of the
-//!    two pixels the diagonal step passes between is no line pixel either
-//!    (a step crosses an 8-connected line only between two of its pixels,
-//!    so no colour is carried across a line, and holding `A` only moves
+//!    `A`, and when that neighbour is a diagonal one, neither of the two
+//!    pixels the diagonal step passes between is a line pixel (a step
+//!    crosses an 8-connected line only between two of its pixels, so no
+//!    colour is carried across a line, and holding `A` only moves
 //!    the edge between `A` and `B` back to where frames `n ± 1` have it;
 //!    the diagonal steps let a dither, whose colours touch only at
 //!    corners, be held);
@@ -67,19 +67,24 @@
 //! nod / grow / squash shimmer, then small details lost per frame of the
 //! black-outline turn and broken lines of the sel-out and unseen sel-out
 //! turn of `quality --selout`): before, 2.21 / 0.79 / 2.77 / 2.12, 2.43,
-//! 17 / 50; diagonal steps alone 2.14 / 0.74 / 2.72 / 2.09, 2.43, 17 / 49;
+//! 17 / 50; diagonal steps alone (allowed when one of the two pixels
+//! between is no line pixel) 2.14 / 0.74 / 2.72 / 2.09, 2.43, 17 / 49;
 //! rule 4 for every colour dropped (guarding none): 1.76 shimmer but 3.00
 //! details lost and 56 unseen breaks; guarding the small colours only:
 //! 1.95, 53 unseen breaks; the small and line colours (kept): 2.04, 2.46
-//! details lost, 51; with rule 5 and the diagonal steps (kept): **2.00 /
-//! 0.68 / 2.61 / 1.93, 2.39, 17 / 49**. Rule 4 dropped and rule 5 on
+//! details lost, 51; with rule 5 and those diagonal steps: 2.00 / 0.68 /
+//! 2.61 / 1.93, 2.39, 17 / 49, but one more break of an unseen sel-out
+//! line in the nod (21 → 22) and 6 more L corners of the dark inner lines
+//! (`quality --selout`'s fourth version); with diagonal steps only where
+//! neither pixel between is a line pixel (kept): **2.02 / 0.72 / 2.62 /
+//! 1.94, 2.39, 17 / 49**, nod 21 breaks as before. Rule 4 dropped and rule 5 on
 //! every colour instead: 2.15 turn shimmer (thin shading strokes move
 //! with the sprite as details do, and rule 5 refuses their holds). With
 //! rule 4 guarding the small colours only, refusing to hold a small colour
 //! at all (as `A`) loses fewer details (2.35) but holds fewer blinks
 //! (2.17). On the sprites not tuned on (the 23 mirrored and recoloured):
-//! 2.18 / 0.91 / 2.58 / 1.93, 2.30, 29 / 43 before, 2.02 / 0.81 / 2.35 /
-//! 1.72, 2.20, 29 / 42 after.
+//! 2.18 / 0.91 / 2.58 / 1.93, 2.30, 29 / 43 before, 2.04 / 0.84 / 2.35 /
+//! 1.73, 2.20, 29 / 42 after.
 //!
 //! # Added lines
 //! Since issue 16 the structure pass ([`crate::lines::structure`]) adds to
@@ -343,8 +348,7 @@ pub fn steady_blinks(
                 shows_a(p.offset(dx, dy))
                     && (dx == 0
                         || dy == 0
-                        || off_line(p.offset(dx, 0))
-                        || off_line(p.offset(0, dy)))
+                        || (off_line(p.offset(dx, 0)) && off_line(p.offset(0, dy))))
             });
             if !beside {
                 continue;
@@ -874,13 +878,20 @@ mod tests {
         let middle = grid(&["abb", "bbb", "bbb"]);
         assert_eq!(steady_middle(&around, &middle, &[]), around);
         // A line through both pixels between the centre and that neighbour
-        // separates them: `A` is across the line, the blink stays.
+        // separates them: `A` is across the line, the blink stays; so it
+        // does when a line passes through one of them.
         let cut = grid(&["akb", "kbb", "bbb"]);
         let line = RasterLine {
             pixels: vec![Pixel::new(1, 0), Pixel::new(0, 1)],
             colours: vec![K, K],
         };
         assert_eq!(steady_middle(&around, &cut, &[line]), cut);
+        let touch = grid(&["akb", "bbb", "bbb"]);
+        let line = RasterLine {
+            pixels: vec![Pixel::new(1, 0)],
+            colours: vec![K],
+        };
+        assert_eq!(steady_middle(&around, &touch, &[line]), touch);
     }
 
     #[test]
