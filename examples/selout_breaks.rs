@@ -69,6 +69,38 @@ fn components(img: &Sprite, on: &dyn Fn(Rgba) -> bool) -> Vec<Vec<Pixel>> {
         .collect()
 }
 
+/// One colour of `s` described: pixels, on features / dark areas, luma,
+/// and how many of its pixels' other-colour neighbours are lighter.
+fn describe(s: &Sprite, f: &pixtween::lines::FeatureSet, c: Rgba, what: &str) {
+    use pixtween::lines::structure::luma;
+    let (mut n, mut feat, mut area, mut lighter, mut darker, mut clear) = (0, 0, 0, 0, 0, 0);
+    for p in s.positions() {
+        if s.get(p) != c {
+            continue;
+        }
+        n += 1;
+        feat += usize::from(f.is_feature(p));
+        area += usize::from(f.is_dark_area(p));
+        for q in p.neighbours8() {
+            let d = s.get(q);
+            if !is_opaque(d) {
+                clear += 1;
+            } else if d != c {
+                if luma(d) > luma(c) {
+                    lighter += 1;
+                } else {
+                    darker += 1;
+                }
+            }
+        }
+    }
+    println!(
+        "    {what} {c:?} luma {} darkness {}: {n} px, {feat} feature, {area} area; neighbours lighter {lighter} darker {darker} clear {clear}",
+        luma(c),
+        darkness(c)
+    );
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let dir = std::path::Path::new(&args[0]);
@@ -132,11 +164,35 @@ fn main() {
                 .filter(|c| con.colours.binary_search(c).is_err())
                 .count();
             let not_in_metric = con.colours.iter().filter(|c| !on(**c)).count();
+            if std::env::var("COLOURS").is_ok() {
+                for c in metric
+                    .iter()
+                    .filter(|c| con.colours.binary_search(c).is_err())
+                {
+                    describe(&s, &t.features, *c, "missed");
+                }
+                for c in con.colours.iter().filter(|c| !on(**c)) {
+                    describe(&s, &t.features, *c, "extra");
+                }
+            }
             let mut again = 0;
             for fr in &frames {
                 let mut f2 = fr.clone();
                 again += con.keep_lines_whole(&mut f2, &[], &|c| c);
             }
+            // The repair with the metric's own colours (an oracle): how many
+            // breaks its bridge and erase steps could mend if the engine
+            // knew the line colours.
+            let mut oracle = con.clone();
+            oracle.colours = metric.clone();
+            oracle.source_pieces = components(&s, &on).len();
+            let (mut mended, mut left) = (0, 0);
+            for fr in &frames {
+                let mut f2 = fr.clone();
+                mended += oracle.keep_lines_whole(&mut f2, &[], &|c| c);
+                left += components(&f2, &on).len().saturating_sub(src_n);
+            }
+            println!("  oracle repair (metric colours): mended {mended}, left {left}");
             println!(
                 "  colours: metric {} not in repair's {not_in_con}; repair's {} not metric's {not_in_metric}; repairs possible on final frames {again}",
                 metric.len(),

@@ -30,6 +30,28 @@
 //!    drawn line pixel is painted over, each pixel with the most common
 //!    colour among its 8-neighbours that is no line colour (a stray).
 //!
+//! # Every darkness level too ([`Family`])
+//! The detector's line colours miss lines: a dark wheel block, the dark
+//! inner lines of black-outline art (`cr_elephant`'s dark blues), sel-out
+//! shades of dark fills that no test took. So the repair keeps more sets
+//! whole, in two nested families, each level from the smallest set up:
+//! * **darkness**: for every darkness `max(R, G, B)` of the palette up to
+//!   [`crate::lines::extract::AUTO_MAX_CHANNEL`], the colours at or below
+//!   it (the paper's threshold, at every threshold a sprite could have);
+//! * **relative darkness** ([`relative_levels`]): colours darker than most
+//!   of what they border, by the share of lighter neighbours.
+//!
+//! The pieces of every level of a family are counted in one union-find
+//! pass over the pixels in order of level ([`Family::pieces`]), and only a
+//! level with more pieces than the source is repaired. Guards: a bridge in
+//! a detector line colour must add no L corner to those lines (as
+//! [`crate::quality::l_corners`] counts them; without it, black outlines
+//! got +13 L corners on the turn), and no repair grows a small detail or
+//! loses one ([`crate::fill::details::lost_of`]: without it, details lost
+//! per frame on black outlines rose 2.43 → 2.69). The pipeline runs the
+//! repair again after the steady fill ([`crate::fill::steady`]), which can
+//! cut a line the repair had joined.
+//!
 //! # Figures (23 shared sprites, `quality --selout`, 30° turn, `optimized`)
 //! Broken lines with the ring of [`crate::lines::structure`] and this
 //! repair: sel-out 48 → 16, unseen 133 → 50 (nod 21 → 4, 60 → 22); the
@@ -38,6 +60,19 @@
 //! 51: what is left breaks in colours the detector never took, so the
 //! repair does not see them); a line colour needing three quarters of its
 //! pixels on lines instead of half (unseen 50 → 56).
+//!
+//! With the families, their guards and the second run (turn; nod in
+//! brackets): sel-out 17 → 2 (4 → 3), unseen 50 → 23 (21 → 16), "every
+//! colour up to max channel 64" 17 → 2 (10 → 2); on the variants not tuned
+//! on (`/tmp/s5/variants`: mirrored, recoloured): 29 → 14 (19 → 9), 43 →
+//! 30 (18 → 14), 24 → 1 (18 → 1). Darkness family alone: 17 → 15, 50 →
+//! 48, 17 → 0; both families without the second run: 17 → 6, 50 → 28, 17
+//! → 4. Black outlines stay at 0 broken; their L corners 1933 → 1934 (nod
+//! 1993 → 1994, grow 1579 → 1582, squash 1515 = 1515), details lost 2.43
+//! = 2.43, shimmer 2.21 → 2.27 (the repairs are not steady across frames).
+//! What is left (`examples/selout_breaks.rs`): textured bodies
+//! (`cr_butterfly`, `cr_jelly`) whose shades are neither among the
+//! darkest colours nor darker than what they border.
 //!
 //! Every colour written is a colour of the frame (palette kept), drawn
 //! lines are never touched, and a frame with no more pieces than the
@@ -104,6 +139,38 @@ fn pieces(img: &Sprite, colours: &[Rgba], shown: &dyn Fn(Rgba) -> Rgba) -> Vec<V
         .collect()
 }
 
+/// True when making `g` a pixel of the colours `of` (sorted) adds an L
+/// corner (an `of` pixel with `of` pixels beside and above or below it and
+/// the pixel closing the square not `of`, as [`crate::quality::l_corners`]
+/// counts them) among the pixels around it.
+fn adds_l_corner(img: &Sprite, g: Pixel, of: &[Rgba], shown: &dyn Fn(Rgba) -> Rgba) -> bool {
+    let base = |q: Pixel| {
+        img.index(q).is_some_and(|i| {
+            let c = shown(img.pixels()[i]);
+            is_opaque(c) && of.binary_search(&c).is_ok()
+        })
+    };
+    let corners = |on: &dyn Fn(Pixel) -> bool| {
+        let mut n = 0;
+        for dy in -1..=1 {
+            for dx in -1..=1 {
+                let p = g.offset(dx, dy);
+                n += usize::from(
+                    on(p)
+                        && [(1, 1), (1, -1), (-1, 1), (-1, -1)]
+                            .iter()
+                            .any(|&(ax, ay)| {
+                                on(p.offset(ax, 0)) && on(p.offset(0, ay)) && !on(p.offset(ax, ay))
+                            }),
+                );
+            }
+        }
+        n
+    };
+    let before = corners(&base);
+    corners(&|q: Pixel| q == g || base(q)) > before
+}
+
 /// Source-side data of the repair, computed once per tween.
 #[derive(Clone, Debug, Default)]
 pub struct Connect {
@@ -113,6 +180,157 @@ pub struct Connect {
     pub source_pieces: usize,
     /// Colours of small details (never used as a bridge), sorted.
     pub detail_colours: Vec<Rgba>,
+    /// For each of [`Connect::detail_colours`], the sizes of its source
+    /// regions, largest first: a repair never loses a detail
+    /// ([`crate::fill::details::lost_of`]).
+    pub detail_sizes: Vec<Vec<usize>>,
+    /// Nested families of line-colour sets ([`Family`]): the darkness
+    /// levels and the levels of relative darkness.
+    pub families: Vec<Family>,
+}
+
+/// The highest darkness level whose pieces are kept ([`Family`]).
+const MAX_LEVEL: u8 = crate::lines::extract::AUTO_MAX_CHANNEL;
+
+/// One nested family of line-colour sets: each colour of the source has a
+/// level (lower = more like a line), and for every level `t` the colours
+/// at or below it are one set whose pieces are kept. Colours without a
+/// level are in no set.
+#[derive(Clone, Debug, Default)]
+pub struct Family {
+    /// (shown colour, level), sorted by colour.
+    pub level: Vec<(Rgba, u8)>,
+    /// The levels that occur, increasing, each with the source's pieces of
+    /// its set.
+    pub source: Vec<(u8, usize)>,
+}
+
+impl Family {
+    /// The family of `levels` (colour → level) on the source `shown_src`.
+    fn new(shown_src: &Sprite, mut level: Vec<(Rgba, u8)>) -> Family {
+        level.sort_unstable();
+        level.dedup_by_key(|e| e.0);
+        let mut f = Family {
+            level,
+            source: Vec::new(),
+        };
+        let counts = f.pieces(shown_src, &|c| c);
+        let mut present: Vec<u8> = f.level.iter().map(|e| e.1).collect();
+        present.sort_unstable();
+        present.dedup();
+        f.source = present
+            .into_iter()
+            .map(|t| (t, counts[usize::from(t)]))
+            .collect();
+        f
+    }
+
+    fn level_of(&self, c: Rgba) -> Option<u8> {
+        self.level
+            .binary_search_by(|e| e.0.cmp(&c))
+            .ok()
+            .map(|i| self.level[i].1)
+    }
+
+    /// The colours of the set of level `t`, sorted.
+    fn colours(&self, t: u8) -> Vec<Rgba> {
+        self.level
+            .iter()
+            .filter(|e| e.1 <= t)
+            .map(|e| e.0)
+            .collect()
+    }
+
+    /// For every level `t` up to the highest, the number of 8-connected
+    /// pieces of the pixels of `img` whose colour (as `shown`) has a level
+    /// at or below `t`: one union-find pass over the pixels taken in order
+    /// of level (each level's pieces are the previous level's joined by
+    /// the pixels added).
+    fn pieces(&self, img: &Sprite, shown: &dyn Fn(Rgba) -> Rgba) -> Vec<usize> {
+        let top = self
+            .level
+            .iter()
+            .map(|e| usize::from(e.1))
+            .max()
+            .unwrap_or(0);
+        let n = img.pixels().len();
+        let mut buckets: Vec<Vec<usize>> = vec![Vec::new(); top + 1];
+        let mut level = vec![usize::MAX; n];
+        for (i, v) in img.pixels().iter().enumerate() {
+            let c = shown(*v);
+            if let Some(t) = is_opaque(c).then(|| self.level_of(c)).flatten() {
+                level[i] = usize::from(t);
+                buckets[usize::from(t)].push(i);
+            }
+        }
+        let mut parent: Vec<usize> = (0..n).collect();
+        fn root(parent: &mut [usize], mut i: usize) -> usize {
+            while parent[i] != i {
+                parent[i] = parent[parent[i]];
+                i = parent[i];
+            }
+            i
+        }
+        let (w, h) = (img.width() as i32, img.height() as i32);
+        let mut count = 0usize;
+        let mut out = Vec::with_capacity(top + 1);
+        for (t, bucket) in buckets.iter().enumerate() {
+            for &i in bucket {
+                count += 1;
+                let (x, y) = ((i as i32) % w, (i as i32) / w);
+                for (dx, dy) in crate::geom::NEIGHBOURS8 {
+                    let (qx, qy) = (x + dx, y + dy);
+                    if qx < 0 || qy < 0 || qx >= w || qy >= h {
+                        continue;
+                    }
+                    let j = (qy * w + qx) as usize;
+                    if level[j] > t {
+                        continue;
+                    }
+                    let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+                    if a != b {
+                        parent[a] = b;
+                        count -= 1;
+                    }
+                }
+            }
+            out.push(count);
+        }
+        out
+    }
+}
+
+/// The levels of relative darkness: per colour, the share of its source
+/// pixels' opaque 8-neighbours of another colour that are lighter (luma
+/// above and at least 1 / [`crate::lines::structure::RING_RATIO`] times
+/// its own); a colour with at least half lighter gets level
+/// `round(20 × (1 − share))` (0 when all are lighter).
+fn relative_levels(src: &Sprite) -> Vec<(Rgba, u8)> {
+    use crate::lines::structure::{RING_RATIO, luma};
+    let mut counts: std::collections::HashMap<Rgba, (usize, usize)> =
+        std::collections::HashMap::new();
+    for p in src.positions() {
+        let c = src.get(p);
+        if !is_opaque(c) {
+            continue;
+        }
+        let lc = f64::from(luma(c));
+        let e = counts.entry(c).or_default();
+        for q in p.neighbours8() {
+            let d = src.get(q);
+            if !is_opaque(d) || d == c {
+                continue;
+            }
+            let ld = f64::from(luma(d));
+            e.0 += 1;
+            e.1 += usize::from(lc < ld && lc <= RING_RATIO * ld);
+        }
+    }
+    counts
+        .into_iter()
+        .filter(|&(_, (n, l))| n > 0 && 2 * l >= n)
+        .map(|(c, (n, l))| (c, (20.0 * (1.0 - l as f64 / n as f64)).round() as u8))
+        .collect()
 }
 
 impl Connect {
@@ -138,10 +356,26 @@ impl Connect {
             .map(|(c, _)| c)
             .collect();
         detail_colours.sort_unstable();
+        let detail_sizes = detail_colours
+            .iter()
+            .map(|c| crate::fill::details::region_sizes(&shown_src, *c, &|v| v))
+            .collect();
+        let darkness: Vec<(Rgba, u8)> = shown_src
+            .palette()
+            .into_iter()
+            .map(|c| (c, crate::lines::extract::darkness(c)))
+            .filter(|e| e.1 <= MAX_LEVEL)
+            .collect();
+        let families = vec![
+            Family::new(&shown_src, darkness),
+            Family::new(&shown_src, relative_levels(&shown_src)),
+        ];
         Connect {
             colours,
             source_pieces,
             detail_colours,
+            detail_sizes,
+            families,
         }
     }
 
@@ -153,7 +387,7 @@ impl Connect {
         lines: &[RasterLine],
         shown: &dyn Fn(Rgba) -> Rgba,
     ) -> usize {
-        if self.colours.is_empty() {
+        if self.colours.is_empty() && self.families.is_empty() {
             return 0;
         }
         let mut drawn = vec![false; img.pixels().len()];
@@ -164,11 +398,50 @@ impl Connect {
                 }
             }
         }
-        let is_line = |c: Rgba| is_opaque(c) && self.colours.binary_search(&c).is_ok();
+        let mut done = self.repair(img, (&self.colours, self.source_pieces), &[], &drawn, shown);
+        for f in &self.families {
+            let mut counts = f.pieces(img, shown);
+            for &(t, source) in &f.source {
+                if counts[usize::from(t)] <= source {
+                    continue;
+                }
+                let n = self.repair(img, (&f.colours(t), source), &self.colours, &drawn, shown);
+                if n > 0 {
+                    done += n;
+                    counts = f.pieces(img, shown);
+                }
+            }
+        }
+        done
+    }
+
+    /// Details lost in `img` among the detail colours `of`.
+    fn details_lost(&self, img: &Sprite, of: &[Rgba], shown: &dyn Fn(Rgba) -> Rgba) -> usize {
+        of.iter()
+            .filter_map(|c| self.detail_colours.binary_search(c).ok())
+            .map(|k| {
+                let have = crate::fill::details::region_sizes(img, self.detail_colours[k], shown);
+                crate::fill::details::lost_of(&self.detail_sizes[k], &have)
+            })
+            .sum()
+    }
+
+    /// The repair of the module doc for one set of line colours (sorted)
+    /// whose source has `source_pieces` pieces.
+    fn repair(
+        &self,
+        img: &mut Sprite,
+        (colours, source_pieces): (&[Rgba], usize),
+        avoid: &[Rgba],
+        drawn: &[bool],
+        shown: &dyn Fn(Rgba) -> Rgba,
+    ) -> usize {
+        let is_line = |c: Rgba| is_opaque(c) && colours.binary_search(&c).is_ok();
+        let is_detail = |c: Rgba| self.detail_colours.binary_search(&c).is_ok();
         let mut done = 0;
         while done < MAX_REPAIRS {
-            let mut ps = pieces(img, &self.colours, shown);
-            if ps.len() <= self.source_pieces {
+            let mut ps = pieces(img, colours, shown);
+            if ps.len() <= source_pieces {
                 break;
             }
             ps.sort_by_key(Vec::len);
@@ -193,6 +466,12 @@ impl Connect {
                 // 1. A bridge pixel: opaque first, then transparent.
                 let mut bridge: Option<(bool, Pixel, Rgba)> = None;
                 'search: for p in piece {
+                    // A bridge in a detail's colour would grow it.
+                    let pc = shown(img.get(*p));
+                    if is_detail(pc) {
+                        continue;
+                    }
+                    let guarded = avoid.binary_search(&pc).is_ok();
                     for g in p.neighbours8() {
                         let Some(gi) = img.index(g) else { continue };
                         let gc = shown(img.pixels()[gi]);
@@ -207,6 +486,7 @@ impl Connect {
                         if g.neighbours8()
                             .iter()
                             .any(|r| owner_at(*r) != usize::MAX && owner_at(*r) != k)
+                            && !(guarded && adds_l_corner(img, g, avoid, shown))
                         {
                             bridge = Some((opaque, g, img.get(*p)));
                             if opaque {
@@ -227,17 +507,25 @@ impl Connect {
                         .all(|p| img.index(*p).is_none_or(|i| !drawn[i]))
                 {
                     let before = img.clone();
+                    let mut of: Vec<Rgba> = piece
+                        .iter()
+                        .map(|p| shown(img.get(*p)))
+                        .filter(|c| is_detail(*c))
+                        .collect();
+                    of.sort_unstable();
+                    of.dedup();
+                    let lost = self.details_lost(img, &of, shown);
                     let mut painted = 0;
                     for p in piece {
                         let around = super::majority_neighbour(&before, *p, shown, |_, q| {
-                            is_opaque(q) && !is_line(q)
+                            is_opaque(q) && !is_line(q) && !is_detail(q)
                         });
                         if let Some(v) = around {
                             img.set(*p, v);
                             painted += 1;
                         }
                     }
-                    if painted == piece.len() {
+                    if painted == piece.len() && self.details_lost(img, &of, shown) <= lost {
                         repaired = true;
                         break;
                     }
@@ -341,6 +629,72 @@ mod tests {
         };
         assert_eq!(c.keep_lines_whole(&mut frame, &[line], &|c| c), 0);
         assert_eq!(frame.get(Pixel::new(4, 3)), D);
+    }
+
+    #[test]
+    fn every_darkness_level_is_counted() {
+        // Darkness 10 at the ends, 50 in the middle: two pieces at level
+        // 10, one at 50.
+        let s = Sprite::from_ascii(
+            &["a.a", "aba"],
+            &[('a', [10, 0, 0, 255]), ('b', [50, 50, 50, 255])],
+        );
+        let f = Family::new(&s, vec![([10, 0, 0, 255], 10), ([50, 50, 50, 255], 50)]);
+        assert_eq!(f.source, vec![(10, 2), (50, 1)]);
+        let counts = f.pieces(&s, &|c| c);
+        assert_eq!(
+            (counts[9], counts[10], counts[49], counts[50]),
+            (0, 2, 2, 1)
+        );
+    }
+
+    #[test]
+    fn a_dark_band_the_detector_did_not_take_is_joined() {
+        // A two-pixel band of dark blue: no thin run, no line colour.
+        const B: Rgba = [20, 20, 60, 255];
+        let pal = [('b', B), ('g', G)];
+        let s = Sprite::from_ascii(
+            &[
+                "ggggggggg",
+                "ggggggggg",
+                "bbbbbbbbb",
+                "bbbbbbbbb",
+                "ggggggggg",
+            ],
+            &pal,
+        );
+        let f = extract(&s, &FeatureSource::Auto).unwrap_or_else(|e| panic!("{e}"));
+        let c = Connect::new(&s, &f, &|c| c);
+        assert!(c.colours.is_empty(), "{:?}", c.colours);
+        // Cut through at x = 4.
+        let mut frame = Sprite::from_ascii(
+            &[
+                "ggggggggg",
+                "ggggggggg",
+                "bbbbgbbbb",
+                "bbbbgbbbb",
+                "ggggggggg",
+            ],
+            &pal,
+        );
+        assert_eq!(pieces(&frame, &[B], &|c| c).len(), 2);
+        assert_eq!(c.keep_lines_whole(&mut frame, &[], &|c| c), 1);
+        assert_eq!(pieces(&frame, &[B], &|c| c).len(), 1);
+        let changed = frame
+            .positions()
+            .filter(|p| frame.get(*p) == B && p.x == 4)
+            .count();
+        assert_eq!(changed, 1);
+    }
+
+    #[test]
+    fn a_bridge_that_makes_an_l_corner_is_seen() {
+        let s = Sprite::from_ascii(&["kk..", "....", "...."], &[('k', [0, 0, 0, 255])]);
+        let k = [[0, 0, 0, 255]];
+        // (1, 1) under the right end: (1, 0) becomes an L corner.
+        assert!(adds_l_corner(&s, Pixel::new(1, 1), &k, &|c| c));
+        // (2, 1) continues the line diagonally.
+        assert!(!adds_l_corner(&s, Pixel::new(2, 1), &k, &|c| c));
     }
 
     #[test]

@@ -337,7 +337,7 @@ pub fn lost_of(want: &[usize], have: &[usize]) -> usize {
 }
 
 /// Sizes of the 8-connected regions of colour `c` in `img`, largest first.
-fn region_sizes(img: &Sprite, c: Rgba, shown: &dyn Fn(Rgba) -> Rgba) -> Vec<usize> {
+pub(crate) fn region_sizes(img: &Sprite, c: Rgba, shown: &dyn Fn(Rgba) -> Rgba) -> Vec<usize> {
     let mut seen = vec![false; img.pixels().len()];
     let mut out: Vec<usize> = img
         .positions()

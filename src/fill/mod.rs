@@ -53,7 +53,9 @@
 //!   fill pixel that shows colour `A`, then `B` for one frame, then `A`
 //!   again keeps `A` where its sample point is within 0.99 source pixels
 //!   of an `A` pixel and `A` is on its side of the lines; keyframes and
-//!   locked frames are left as they are. A locked frame is filled with its initial lines
+//!   locked frames are left as they are. The connectivity repair
+//!   ([`connect`]) then runs once more on the frames the steady fill may
+//!   have changed, since it can cut a line the repair had joined. A locked frame is filled with its initial lines
 //!   (nothing to settle); its image is replaced by the artist's afterwards.
 
 pub mod attach;

@@ -535,6 +535,13 @@ pub(super) fn fill(
                 &Steady::default(),
                 &shown,
             );
+            // The steady fill can cut a line the repair had kept whole:
+            // the repair again (issue 16).
+            for (img, f) in images.iter_mut().zip(&info) {
+                if f.free {
+                    connect.keep_lines_whole(img, f.lines, &|v| fill.shown_colour(v));
+                }
+            }
             Filled {
                 images,
                 lines: Some(lines),
