@@ -70,6 +70,10 @@
 //! → 4. Black outlines stay at 0 broken; their L corners 1933 → 1934 (nod
 //! 1993 → 1994, grow 1579 → 1582, squash 1515 = 1515), details lost 2.43
 //! = 2.43, shimmer 2.21 → 2.27 (the repairs are not steady across frames).
+//! Cost: `keep_lines_whole` on a frame with nothing to repair (the lined
+//! demo creature, 12 optimized frames, its canvas) 0.21 ms, run twice per
+//! `optimized` frame; `Connect::new` 0.37 ms per tween (timed under load
+//! with an example loop of 200 runs).
 //! What is left (`examples/selout_breaks.rs`): textured bodies
 //! (`cr_butterfly`, `cr_jelly`) whose shades are neither among the
 //! darkest colours nor darker than what they border.
