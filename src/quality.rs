@@ -29,6 +29,10 @@
 //!   issue 17).
 //! - [`size_error`]: for the scale motions (issue 17), how far the last
 //!   frame's opaque box is from the source's box scaled as asked.
+//! - [`invariant_failures`]: frames whose lines fail the optimizer's
+//!   structure check ([`crate::optimize::check_invariants`]: connected,
+//!   at their junctions, one pixel wide); the report shows it for method
+//!   `optimized` (issue 17).
 //!
 //! [`count_sequence`] gathers them for a whole tween, and
 //! [`turn_input`] / [`nod_input`] build the two test motions of the
@@ -327,6 +331,10 @@ pub struct SequenceCounts {
     /// source's own (set by the caller, which has the frames' inverse
     /// maps).
     pub outline_blocks: Option<Vec<usize>>,
+    /// For the line methods' optimized lines: the frames whose lines fail
+    /// [`crate::optimize::check_invariants`] (set by the caller, which has
+    /// the lines; `None` when not measured).
+    pub invariant_failures: Option<usize>,
     /// One-frame blinks of any pixel's value over the whole sequence
     /// ([`shimmer`]), the number of frames, and the source's opaque pixels.
     pub shimmer: usize,
@@ -388,6 +396,18 @@ impl SequenceCounts {
     }
 }
 
+/// The frames of `t` whose lines fail [`crate::optimize::check_invariants`]
+/// against the source's line structure; `None` for a method without lines.
+pub fn invariant_failures(t: &crate::pipeline::Tween) -> Option<usize> {
+    let topology = crate::optimize::Topology::new(&t.features);
+    let lines = t.lines.as_ref()?;
+    Some(
+        (lines.frames.iter())
+            .filter(|f| crate::optimize::check_invariants(f, &topology).is_err())
+            .count(),
+    )
+}
+
 /// Counts the artefacts of `frames` against `source` (module doc).
 pub fn count_sequence(
     source: &Sprite,
@@ -410,6 +430,7 @@ pub fn count_sequence(
         blocks: Vec::with_capacity(frames.len()),
         size_error: None,
         outline_blocks: None,
+        invariant_failures: None,
         shimmer: shimmer(frames),
         frames: frames.len(),
         source_opaque: source.pixels().iter().filter(|c| is_opaque(**c)).count(),

@@ -426,3 +426,68 @@ fn squashed_rungs_one_pixel_apart_merge_into_one_line() {
         }
     }
 }
+
+/// Issue 17: a line end joined to a dark area the stretch grew is joined
+/// by the shortest way (`fill::draw_attachments` with `shortest`). The
+/// moved area pixel lies inside the grown area, and the whole segment to
+/// it ran along the area's edge beside it: a two-pixel-thick band of
+/// outline (in `pixtween quality`, 9 of the grow's 20 blocks and 13 of the
+/// squash's 26). An end that already touches the area gets nothing; one
+/// that does not gets the segment up to the first pixel touching it.
+#[test]
+fn a_line_end_joins_a_grown_dark_area_by_the_shortest_way() {
+    use pixtween::fill::{Attachment, draw_attachments};
+    use pixtween::geom::Pixel;
+    use pixtween::raster::bresenham::RasterLine;
+    const D: [u8; 4] = [60, 40, 40, 255];
+    let source = Sprite::from_ascii(&["d"], &[('d', D)]);
+    // A line along row 2 ending at (2, 2); the area a bar along row 3.
+    let frame = Sprite::from_ascii(
+        &[
+            "..........",
+            "..........",
+            "###.......",
+            "...dddddd.",
+            "..........",
+        ],
+        &[('#', K), ('d', D)],
+    );
+    let line = |xs: std::ops::RangeInclusive<i32>, y: i32| RasterLine {
+        pixels: xs.clone().map(|x| Pixel::new(x, y)).collect(),
+        colours: xs.map(|_| K).collect(),
+    };
+    let lines = [line(0..=2, 2)];
+    let a = [Attachment {
+        line: 0,
+        at_end: true,
+        area_pixel: Pixel::new(0, 0),
+    }];
+    // The area pixel moved to the far end of the bar.
+    let target = [Pixel::new(8, 3)];
+    let mut old = frame.clone();
+    draw_attachments(&mut old, &source, &lines, &a, &target, false);
+    let band: Vec<i32> = (3..10)
+        .filter(|x| old.get(Pixel::new(*x, 2)) == D)
+        .collect();
+    assert!(!band.is_empty(), "the full segment runs beside the bar");
+    let mut short = frame.clone();
+    draw_attachments(&mut short, &source, &lines, &a, &target, true);
+    assert_eq!(short, frame, "the end already touches the bar");
+    // Parted by a column: one pixel joins them.
+    let parted = Sprite::from_ascii(
+        &[
+            "..........",
+            "..........",
+            "##........",
+            "...dddddd.",
+            "..........",
+        ],
+        &[('#', K), ('d', D)],
+    );
+    let lines = [line(0..=1, 2)];
+    let mut short = parted.clone();
+    draw_attachments(&mut short, &source, &lines, &a, &target, true);
+    let mut want = parted.clone();
+    want.set(Pixel::new(2, 2), D);
+    assert_eq!(short, want);
+}

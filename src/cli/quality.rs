@@ -16,6 +16,9 @@
 //! fill through its inverse map grows it; and, for reference, every 2×2
 //! dark block beyond the source's) and the last frame's size error
 //! ([`crate::quality::size_error`]).
+//! Under each motion's summary a line gives, for method `optimized`, how
+//! many frames' lines fail the optimizer's structure check
+//! ([`crate::quality::invariant_failures`]).
 //! Each tween is counted with [`crate::quality::count_sequence`] (outline =
 //! the source's feature colours under its automatic threshold), and the
 //! result is printed as Markdown tables: a summary per method over all
@@ -33,8 +36,8 @@ use crate::lines::FeatureSource;
 use crate::pipeline::{Method, TweenInput, tween};
 use crate::protocol::Limits;
 use crate::quality::{
-    Outline, SequenceCounts, available_methods, count_sequence, nod_input, outline_blocks,
-    scale_input, size_error, turn_input,
+    Outline, SequenceCounts, available_methods, count_sequence, invariant_failures, nod_input,
+    outline_blocks, scale_input, size_error, turn_input,
 };
 use crate::raster::io::{read_png, write_bytes_atomic};
 use crate::raster::warp::{Canvas, inverse_map};
@@ -162,6 +165,9 @@ fn measure_sprite_with(
             let counted = tween(&input, &|r| batch.bar.report(r)).and_then(|t| {
                 let imgs: Vec<Sprite> = t.frames.iter().map(|f| f.image.clone()).collect();
                 let mut c = count_sequence(sprite, &imgs, &outline)?;
+                if m == Method::Optimized {
+                    c.invariant_failures = invariant_failures(&t);
+                }
                 if let (Some((sx, sy)), Some(last)) = (motion.scale(), imgs.last()) {
                     c.size_error = size_error(sprite, last, sx, sy);
                     c.outline_blocks = Some(scaled_outline_blocks(sprite, &input, &t, &outline)?);
@@ -288,6 +294,22 @@ pub fn motion_tables(motion: Motion, methods: &[Method], results: &[SpriteResult
         let _ = writeln!(
             s,
             "| {m} | {sprites_broken} of {n} | {broken} | {worst} | {l} | {j} | {f} | {ok} of {n} | {errors} | {fp:.2} | {fr:.2} | {sr:.2} |{extra}"
+        );
+    }
+    if let Some(k) = methods.iter().position(|m| *m == Method::Optimized) {
+        let (mut failing, mut frames, mut sprites) = (0, 0, 0);
+        for r in results {
+            if let Some(Ok(c)) = r.per_method.get(k).map(|(_, c)| c)
+                && let Some(f) = c.invariant_failures
+            {
+                failing += f;
+                frames += c.frames;
+                sprites += usize::from(f > 0);
+            }
+        }
+        let _ = writeln!(
+            s,
+            "\nLine invariants, method optimized: {failing} of {frames} frames fail `optimize::check_invariants` (lines connected, at their junctions, one pixel wide), on {sprites} sprites."
         );
     }
     let _ = writeln!(

@@ -61,13 +61,30 @@ pub fn attachments(features: &FeatureSet) -> Vec<Attachment> {
 /// in this frame to `targets[i]` (the attachment's dark-area pixel moved into
 /// this frame, canvas coordinates), in that pixel's source colour. When the
 /// two already touch this only repaints the area pixel itself.
+///
+/// With `shortest` (under `"deformation": "stretch"`, issue 17) the join
+/// is only as long as it must be: nothing is drawn when the line's end
+/// already touches a pixel of the area's colour that is no line's, and the
+/// segment stops at the first pixel that touches one. A grown or squashed
+/// area is larger or smaller than the source's, and its moved pixel lies
+/// inside it rather than at its edge: the whole segment ran along the
+/// area's edge beside it, a two-pixel-thick band. Measured (the scale
+/// sections of `pixtween quality /work/shared/sprites`, method
+/// `optimized`, 2×2 outline blocks in the worst frame, Σ over the 23
+/// sprites): grow 20 → 11, squash 26 → 13, broken outlines 0 → 0.
 pub fn draw_attachments(
     frame: &mut Sprite,
     source: &Sprite,
     lines: &[RasterLine],
     attachments: &[Attachment],
     targets: &[Pixel],
+    shortest: bool,
 ) {
+    let line_pixels: std::collections::HashSet<Pixel> = lines
+        .iter()
+        .flat_map(|l| l.pixels.iter().copied())
+        .collect();
+    let on_line = |q: Pixel| line_pixels.contains(&q);
     for (a, target) in attachments.iter().zip(targets) {
         let Some(line) = lines.get(a.line) else {
             continue;
@@ -79,8 +96,22 @@ pub fn draw_attachments(
         };
         let Some(&end) = end else { continue };
         let colour = source.get(a.area_pixel);
+        // A pixel of the area: its colour, and no line's pixel.
+        let area_at =
+            |frame: &Sprite, q: Pixel| frame.contains(q) && frame.get(q) == colour && !on_line(q);
+        let touches =
+            |frame: &Sprite, p: Pixel| p.neighbours8().into_iter().any(|q| area_at(frame, q));
+        if shortest && touches(frame, end) {
+            continue;
+        }
         for p in bresenham_segment(end, *target).into_iter().skip(1) {
+            if shortest && area_at(frame, p) {
+                break;
+            }
             frame.set(p, colour);
+            if shortest && touches(frame, p) {
+                break;
+            }
         }
     }
 }

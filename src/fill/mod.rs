@@ -123,6 +123,9 @@ pub struct Fill<'a> {
     pub shown: Option<&'a Sprite>,
     /// From [`connect::Connect::new`]: the frame's last repair.
     pub connect: Option<&'a connect::Connect>,
+    /// Under `"deformation": "stretch"`: the attachments are drawn only as
+    /// far as they must ([`draw_attachments`]).
+    pub shortest_attachments: bool,
 }
 
 /// One frame to fill (canvas coordinates).
@@ -157,6 +160,7 @@ impl Fill<'_> {
             f.lines,
             self.attachments,
             f.attachment_targets,
+            self.shortest_attachments,
         );
         if let Some(c) = self.connect {
             c.keep_lines_whole(&mut img, f.lines, &|v| self.shown_colour(v));

@@ -398,6 +398,16 @@ pub(super) fn optimize(
     if options.keep_reach {
         trim_corners(&mut optimized, prepared, fixed);
     }
+    for (n, f) in optimized.frames.iter_mut().enumerate() {
+        if !matches!(fixed.get(n), Some(Some(_))) {
+            crate::raster::legalize::legalize(
+                &mut f.lines,
+                &prepared.features,
+                &mut f.junctions,
+                &f.references,
+            );
+        }
+    }
     timings.optimize = ms(t);
     Ok(Rasterized::Optimized {
         lines: optimized,
@@ -456,6 +466,7 @@ pub(super) fn fill(
         details: &details,
         shown: colours,
         connect: None,
+        shortest_attachments: input.deformation == Deformation::Stretch,
     };
     let connect = crate::fill::connect::Connect::new(&input.source, &prepared.features, &|c| {
         fill.shown_colour(c)

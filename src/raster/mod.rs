@@ -13,6 +13,7 @@ pub mod downsample;
 pub mod frame_lines;
 pub mod image;
 pub mod io;
+pub mod legalize;
 pub mod nearest;
 pub mod overlay;
 pub mod rotsprite;
