@@ -39,7 +39,9 @@
 //!   4. **Attachments** ([`attach`]): an open line end that touches a dark
 //!      area in the source (an eye, a visor) is joined again to that area's
 //!      moved pixel by a Bresenham segment in the area's colour, since the
-//!      fill moves the area and the rasterizer the line.
+//!      fill moves the area and the rasterizer the line (under
+//!      `"deformation": "stretch"` only as far as the two must be joined,
+//!      [`attach::draw_attachments`]).
 //! * **`downsample`** (§5.1 (ii)): the same steps with the thinned
 //!   lines of [`crate::raster::downsample`].
 //! * **`optimized`** (§4): the same steps with the optimized lines,

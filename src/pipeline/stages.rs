@@ -366,8 +366,9 @@ pub(super) fn rasterize(
 }
 
 /// Stage 4: with method `optimized`, the feature-aware optimization of the
-/// Bresenham lines ([`crate::optimize`]), the locked frames' lines fixed;
-/// any other method passes through.
+/// Bresenham lines ([`crate::optimize`]), the locked frames' lines fixed,
+/// then the faults of the structure check it left repaired in every other
+/// frame ([`crate::raster::legalize`]); any other method passes through.
 pub(super) fn optimize(
     input: &TweenInput,
     prepared: &Prepared,

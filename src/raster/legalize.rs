@@ -46,14 +46,30 @@
 //! its lines (the jaggies of `E_qj`, eq. 4), then the fewest staircase
 //! "L" corners of all lines, then the earliest kind above,
 //! then the nearest to the polyline, then line and path order: the result
-//! depends on the frame only. A fault
-//! no edit lowers is left. Lines that repeat a pixel (a fold) are cut first
+//! depends on the frame only. A fault no edit lowers is left (and tried
+//! again after the next edit). Lines that repeat a pixel (a fold) are cut first
 //! by [`super::bresenham::collapse_folds`]. A frame without faults is left
 //! byte for byte, so rigid tweens without them are unchanged.
 //!
-//! Measured (`cargo run --release --example line_invariants --
-//! /work/shared/sprites`, method `optimized`, 161 frames per motion):
-//! turn 8 → 0, nod 8 → 0, grow 0 → 0, squash 11 → 0 failing frames.
+//! It runs after the optimizer and its corner cut ([`crate::pipeline`],
+//! stage 4) on every frame of method `optimized` that is not locked, so
+//! that only the frames the optimizer left faulty change: run on the
+//! initial raster instead, it repaired the same faults (27 → 5 frames)
+//! but in many more frames than the optimizer would have, and the
+//! optimizer then settled elsewhere (30° turn jaggies 413 → 415–433
+//! in the variants tried, and the rigid Bresenham goldens changed).
+//!
+//! Measured on the 23 shared sprites, method `optimized`, 161 frames per
+//! motion (`cargo run --release --example line_invariants --
+//! /work/shared/sprites`, and the line under each table of `pixtween
+//! quality`): failing frames turn 8 → 0, nod 8 → 2, grow 0 → 0, squash
+//! 11 → 2. Left: blocks whose every pixel is a junction's or a frozen
+//! line's (`cr_book` nod, `gk_lilwiz` squash), three junctions in one
+//! 2×2 block whose free pixel has nowhere to go (`tx_car_side` squash)
+//! and a line through a neighbouring junction that no edit frees
+//! (`tx_car_side` nod). The rest of the report: turn L corners / jaggies
+//! 1933 / 413 → 1932 / 412, nod 1993 / 323 → 1985 / 324, outline flicker
+//! and shimmer within 0.01, broken outlines 0 → 0.
 
 use std::collections::{BTreeSet, HashMap};
 
@@ -235,10 +251,7 @@ pub fn legalize(
     let mut stuck: Vec<Fault> = Vec::new();
     // Each edit lowers the number of faults and every fault is tried at
     // most once between two edits, so this ends.
-    loop {
-        let Some(&fault) = current.iter().find(|f| !stuck.contains(f)) else {
-            break;
-        };
+    while let Some(&fault) = current.iter().find(|f| !stuck.contains(f)) {
         let mut holders: HashMap<Pixel, usize> = HashMap::new();
         for l in lines.iter() {
             for p in &l.pixels {
