@@ -39,7 +39,9 @@
 //!   4. **Attachments** ([`attach`]): an open line end that touches a dark
 //!      area in the source (an eye, a visor) is joined again to that area's
 //!      moved pixel by a Bresenham segment in the area's colour, since the
-//!      fill moves the area and the rasterizer the line.
+//!      fill moves the area and the rasterizer the line (under
+//!      `"deformation": "stretch"` only as far as the two must be joined,
+//!      [`attach::draw_attachments`]).
 //! * **`downsample`** (§5.1 (ii)): the same steps with the thinned
 //!   lines of [`crate::raster::downsample`].
 //! * **`optimized`** (§4): the same steps with the optimized lines,
@@ -125,6 +127,9 @@ pub struct Fill<'a> {
     pub shown: Option<&'a Sprite>,
     /// From [`connect::Connect::new`]: the frame's last repair.
     pub connect: Option<&'a connect::Connect>,
+    /// Under `"deformation": "stretch"`: the attachments are drawn only as
+    /// far as they must ([`draw_attachments`]).
+    pub shortest_attachments: bool,
 }
 
 /// One frame to fill (canvas coordinates).
@@ -159,6 +164,7 @@ impl Fill<'_> {
             f.lines,
             self.attachments,
             f.attachment_targets,
+            self.shortest_attachments,
         );
         if let Some(c) = self.connect {
             c.keep_lines_whole(&mut img, f.lines, &|v| self.shown_colour(v));

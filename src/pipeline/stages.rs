@@ -366,8 +366,9 @@ pub(super) fn rasterize(
 }
 
 /// Stage 4: with method `optimized`, the feature-aware optimization of the
-/// Bresenham lines ([`crate::optimize`]), the locked frames' lines fixed;
-/// any other method passes through.
+/// Bresenham lines ([`crate::optimize`]), the locked frames' lines fixed,
+/// then the faults of the structure check it left repaired in every other
+/// frame ([`crate::raster::legalize`]); any other method passes through.
 pub(super) fn optimize(
     input: &TweenInput,
     prepared: &Prepared,
@@ -397,6 +398,16 @@ pub(super) fn optimize(
     )?;
     if options.keep_reach {
         trim_corners(&mut optimized, prepared, fixed);
+    }
+    for (n, f) in optimized.frames.iter_mut().enumerate() {
+        if !matches!(fixed.get(n), Some(Some(_))) {
+            crate::raster::legalize::legalize(
+                &mut f.lines,
+                &prepared.features,
+                &mut f.junctions,
+                &f.references,
+            );
+        }
     }
     timings.optimize = ms(t);
     Ok(Rasterized::Optimized {
@@ -456,6 +467,7 @@ pub(super) fn fill(
         details: &details,
         shown: colours,
         connect: None,
+        shortest_attachments: input.deformation == Deformation::Stretch,
     };
     let connect = crate::fill::connect::Connect::new(&input.source, &prepared.features, &|c| {
         fill.shown_colour(c)
