@@ -3,14 +3,18 @@
 //! quality report's 30° turn and nod: whole-sprite blinks split by what the
 //! pixel is in the three frames (on a near-black outline line, on a line the
 //! structure pass added in another colour, or fill only), and the added
-//! lines' own broken pieces and L corners (their colours as the outline).
+//! lines' own broken pieces and L corners (their colours as the outline),
+//! and the quality report's outline flicker (blinks of the outline mask)
+//! on a pixel of an optimizer line in one of the three frames or elsewhere.
 //!
 //! `… -- --work`: the optimizer's line evaluations on the demo tween, the
 //! forward pass and the refinement sweeps apart (a deterministic measure of
 //! work), and the sequence objective after each.
 //!
-//! `… -- SPRITE.png OUT.png`: the turn's frames side by side, 6×, every
-//! blinking pixel of an in-between frame marked by a magenta frame.
+//! `… -- SPRITE.png OUT.png [FIRST LAST]`: the turn's frames (all, or
+//! `FIRST..=LAST`) side by side, 6×, every blinking pixel of an in-between
+//! frame marked by a magenta frame; `BLINKS_CROP="X Y W H"` shows only
+//! that box, 10×.
 //!
 //! `… -- --variants DIR OUT_DIR`: every sprite of `DIR` flipped left to
 //! right and recoloured (R, G, B → G, B, R on every opaque colour, so a
@@ -20,6 +24,7 @@
 
 #![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 use pixtween::geom::Pixel;
+use pixtween::lines::FeatureSource;
 use pixtween::pipeline::{Method, no_progress, tween};
 use pixtween::quality::{Outline, count_sequence, nod_input, turn_input};
 use pixtween::raster::{Rgba, Sprite, is_opaque};
@@ -42,6 +47,10 @@ struct Run {
     still: [usize; 6],
     /// Blinks removed, the energy they cost, energy rejections.
     cost: (usize, f64, usize),
+    /// The quality report's outline flicker (blinks of the outline mask):
+    /// on a pixel of an optimizer line in one of the three frames, and
+    /// elsewhere (dark fill).
+    flicker: [usize; 2],
 }
 
 fn run(sprite: &Sprite, turn: bool) -> Run {
@@ -71,8 +80,9 @@ fn run(sprite: &Sprite, turn: bool) -> Run {
     added_colours.dedup();
     let frames: Vec<Sprite> = t.frames.into_iter().map(|f| f.image).collect();
     let (w, h) = (frames[0].width() as i32, frames[0].height() as i32);
+    let outline = Outline::of_source(sprite, &FeatureSource::Auto).unwrap();
     let seq = t.lines.unwrap();
-    let kind = seq
+    let kind: Vec<Vec<u8>> = seq
         .frames
         .iter()
         .map(|f| {
@@ -88,12 +98,26 @@ fn run(sprite: &Sprite, turn: bool) -> Run {
             k
         })
         .collect();
+    let dark: Vec<Vec<bool>> = frames
+        .iter()
+        .map(|f| f.pixels().iter().map(|c| outline.is_dark(*c)).collect())
+        .collect();
+    let mut flicker = [0; 2];
+    for n in 1..frames.len() - 1 {
+        for i in 0..dark[n].len() {
+            if dark[n - 1][i] == dark[n + 1][i] && dark[n][i] != dark[n - 1][i] {
+                let line = (n - 1..=n + 1).any(|k| kind[k][i] > 0);
+                flicker[usize::from(!line)] += 1;
+            }
+        }
+    }
     Run {
         frames,
         kind,
         added_colours,
         still,
         cost,
+        flicker,
     }
 }
 
@@ -131,6 +155,7 @@ fn report(dir: &std::path::Path) {
         let (mut broken, mut corners) = (0, 0);
         let mut still = [0usize; 6];
         let mut cost = (0usize, 0f64, 0usize);
+        let mut flicker = [0usize; 2];
         println!("{}", if turn { "turn" } else { "nod" });
         for f in &files {
             let s = read(f);
@@ -157,19 +182,23 @@ fn report(dir: &std::path::Path) {
             cost.2 += r.cost.2;
             broken += b;
             corners += l;
+            flicker[0] += r.flicker[0];
+            flicker[1] += r.flicker[1];
             println!(
-                "  {:28} blinks fill {:4} outline-line {:4} added-line {:4}; added lines: broken {:3} L {:4}",
+                "  {:28} blinks fill {:4} outline-line {:4} added-line {:4}; added lines: broken {:3} L {:4}; flicker line {:4} fill {:4}",
                 f.file_name().unwrap().to_string_lossy(),
                 by[0],
                 by[1],
                 by[2],
                 b,
-                l
+                l,
+                r.flicker[0],
+                r.flicker[1]
             );
         }
         println!(
-            "  total blinks fill {} outline-line {} added-line {}; added lines: broken {} L {}",
-            total[0], total[1], total[2], broken, corners
+            "  total blinks fill {} outline-line {} added-line {}; added lines: broken {} L {}; outline flicker on lines {} elsewhere {}",
+            total[0], total[1], total[2], broken, corners, flicker[0], flicker[1]
         );
         println!(
             "  stillness step: line-mask blinks {} -> {}, {} moves; rejected: illegal {}, reach {}, shape {}",
@@ -185,21 +214,37 @@ fn report(dir: &std::path::Path) {
     }
 }
 
-fn sheet(sprite: &std::path::Path, out: &std::path::Path) {
+fn sheet(sprite: &std::path::Path, out: &std::path::Path, frames: Option<(usize, usize)>) {
     let s = read(sprite);
     let r = run(&s, true);
     let (_, masks) = blinks(&r);
-    let z = 6;
-    let (w, h) = (r.frames[0].width() as i32, r.frames[0].height() as i32);
-    let n = r.frames.len() as i32;
+    if let Ok(dir) = std::env::var("BLINKS_FRAMES") {
+        for (k, f) in r.frames.iter().enumerate() {
+            let p = std::path::Path::new(&dir).join(format!("{k}.png"));
+            pixtween::raster::io::write_png_atomic(&p, f).unwrap();
+        }
+    }
+    let (fw, fh) = (r.frames[0].width() as i32, r.frames[0].height() as i32);
+    // `BLINKS_CROP="X Y W H"`: only that box of each frame, 10×.
+    let crop: Option<Vec<i32>> = std::env::var("BLINKS_CROP")
+        .ok()
+        .map(|c| c.split_whitespace().map(|v| v.parse().unwrap()).collect());
+    let (x0, y0, w, h, z) = match crop.as_deref() {
+        Some(&[x, y, w, h]) => (x, y, w.min(fw - x), h.min(fh - y), 10),
+        _ => (0, 0, fw, fh, 6),
+    };
+    let (k0, k1) = frames.unwrap_or((0, r.frames.len() - 1));
+    let k1 = k1.min(r.frames.len() - 1);
+    let n = (k1 + 1).saturating_sub(k0) as i32;
     let mut img = Sprite::new(((w * z + 4) * n) as u32, (h * z) as u32);
     for p in img.positions().collect::<Vec<_>>() {
         img.set(p, [230, 230, 230, 255]);
     }
-    for k in 0..n {
+    for j in 0..n {
+        let k = j + k0 as i32;
         for y in 0..h {
             for x in 0..w {
-                let i = (y * w + x) as usize;
+                let i = ((y + y0) * fw + x + x0) as usize;
                 let c = r.frames[k as usize].pixels()[i];
                 let c = if is_opaque(c) {
                     c
@@ -209,9 +254,10 @@ fn sheet(sprite: &std::path::Path, out: &std::path::Path) {
                 let mark = masks[k as usize][i];
                 for dy in 0..z {
                     for dx in 0..z {
-                        let edge = dx == 0 || dy == 0 || dx == z - 1 || dy == z - 1;
+                        let t = z / 6;
+                        let edge = dx <= t || dy <= t || dx >= z - 1 - t || dy >= z - 1 - t;
                         let v = if mark && edge { [255, 0, 255, 255] } else { c };
-                        img.set(Pixel::new(k * (w * z + 4) + x * z + dx, y * z + dy), v);
+                        img.set(Pixel::new(j * (w * z + 4) + x * z + dx, y * z + dy), v);
                     }
                 }
             }
@@ -266,10 +312,21 @@ fn main() {
             );
         }
         2 => report(std::path::Path::new(&a[1])),
-        3 => sheet(std::path::Path::new(&a[1]), std::path::Path::new(&a[2])),
+        3 => sheet(
+            std::path::Path::new(&a[1]),
+            std::path::Path::new(&a[2]),
+            None,
+        ),
+        5 => sheet(
+            std::path::Path::new(&a[1]),
+            std::path::Path::new(&a[2]),
+            Some((a[3].parse().unwrap(), a[4].parse().unwrap())),
+        ),
         4 if a[1] == "--variants" => {
             variants(std::path::Path::new(&a[2]), std::path::Path::new(&a[3]))
         }
-        _ => panic!("usage: blinks DIR | blinks SPRITE.png OUT.png | blinks --variants DIR OUT"),
+        _ => panic!(
+            "usage: blinks DIR | blinks SPRITE.png OUT.png [FIRST LAST] | blinks --variants DIR OUT"
+        ),
     }
 }

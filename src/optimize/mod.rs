@@ -58,7 +58,8 @@
 //! **Stillness step** (issue 15). After the sweeps, [`stillness`] takes
 //! out one-frame blinks of the lines that the objective barely sees: a
 //! line's stretch in an in-between frame is replaced by the stretch its
-//! two neighbours agree on, when that removes blinks of the line mask, keeps
+//! two neighbours agree on, or a line's free end is held where the frame
+//! before drew it, when that removes blinks of the line mask, keeps
 //! the line legal and near its reference, adds no L corner or jaggy, and
 //! lowers `Σ_n E(s_n) + W_STILL · blinks` ([`Trace::stillness`]).
 //!
@@ -369,8 +370,15 @@ fn run(
     // lines stay legal (a descent on the objective plus a price per blink,
     // see its doc).
     let is_locked: Vec<bool> = (0..out.frames.len()).map(|n| fixed(n).is_some()).collect();
-    let (still, changed) =
-        stillness::settle(&mut out, sequence, &refs, &topology, options, &is_locked);
+    let attached = stillness::attached_ends(features);
+    let (still, changed) = stillness::settle(
+        &mut out,
+        sequence,
+        &refs,
+        (&topology, &attached),
+        options,
+        &is_locked,
+    );
     trace.stillness = Box::new(still);
     trace.stillness.energy_before = trace.sequence_energy.last().copied().unwrap_or(0.0);
     for (n, lines) in changed.iter().enumerate() {

@@ -32,6 +32,30 @@
 //! - it adds no L corner to the frame's line pixels around the change and
 //!   no non-monotonic span triplet (eq. 4's jaggies) to the line.
 //!
+//! **Holds.** Most blinks left after the agreed stretches are not a line
+//! stepping aside and back but a line *passing*: a line that moves about
+//! one pixel a frame covers each pixel for one frame only (counted over
+//! the 23 shared sprites' turn before holds: of the line-mask blinks no
+//! candidate touched, about 1 400 were pixels a line took for one frame,
+//! 1 180 of them with the same line one pixel away in both neighbours,
+//! and half of those on a line's fixed pixels, its free ends and tips).
+//! Such a line has no shared pixel on both sides of its end, and its end
+//! is fixed, so no agreed stretch reaches it. A *hold* draws the line's
+//! end as the frame before drew it: from a free end (no junction) to a
+//! pixel the line shares with the same line in frame `n − 1`, the stretch
+//! is replaced by that frame's, end and tips included; a line without
+//! junctions may take that frame's whole path. Junction pixels never
+//! move, nor does an end the fill joins to a dark area of the source
+//! ([`attached_ends`], [`crate::fill::attach`]: its segment to the area
+//! would follow the end; holding those ends added L corners in the
+//! frames, 1933 → 1937 on the turn). Every held pixel lies within
+//! [`HOLD_REACH`] of this frame's reference (no neighbour exception), and
+//! a hold passes the same legality, shape, blink and price rules as a
+//! stretch. Only the frame before donates: working forward, a line that
+//! moves a pixel a frame is then drawn on twos (held, moved two pixels,
+//! held), where holding towards either neighbour gave 0, 0, 3, 3, …
+//! jumps.
+//!
 //! The best candidate of a line (most blinks removed, then fewest pixels
 //! changed, then the first found) is applied until none is left. Working
 //! in frame order, a stretch copied into frame `n` agrees with frame
@@ -69,6 +93,17 @@
 //! (`examples/blinks`, line-mask blinks removed on the turn of the 23
 //! sprites, reach 1.0): 0.05 → 270, 0.2 → 339, 0.5 → 352, unpriced 356;
 //! the mean cost is 0.03–0.07 of eq. 6 a blink.
+//!
+//! With holds (`pixtween quality --selout`; turn flicker / shimmer, L
+//! corners, jaggies; then the nod): before 2.73 / 2.21, 1933 L, 413 J,
+//! nod 0.65 / 0.79, 1993 L, 323 J. Holds within 1.5 px whatever the end:
+//! 2.51 / 2.13, 1937 L, 414 J; attached ends kept (holds within 1.5 px)
+//! 2.58 / 2.15, 1933 L, 412 J, nod 0.62 / 0.78, but on the unseen
+//! variants (`/tmp/s5/variants`) turn jaggies 405 → 409; within 1.0 px
+//! (kept) 2.62 / 2.18, 1933 L, 413 J, nod 0.63 / 0.79, 1993 L, 322 J; on
+//! the variants turn 2.88 / 2.18 → 2.74 / 2.13, 1977 L (same), 405 → 406
+//! J, nod 0.80 / 0.91 → 0.76 / 0.89. Line-mask blinks of the turn
+//! (`examples/blinks`): 3213 before the step, 2495 after it without holds.
 
 use crate::geom::{Pixel, distance_to_polyline};
 use crate::optimize::corners::is_l_corner;
@@ -78,7 +113,7 @@ use crate::raster::{FrameLines, LineSequence};
 use super::frame::{TRANSPLANT_REACH, replaceable_stretch, shared_pixels};
 use super::metrics::{LineReference, TemporalRef, line_energy};
 use super::operators::{Ctx, Grid};
-use super::topology::{LineState, Topology};
+use super::topology::{LineState, LineTopology, Topology};
 
 /// What the stillness step did.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -210,7 +245,7 @@ pub fn settle(
     out: &mut LineSequence,
     initial: &LineSequence,
     refs: &[Vec<LineReference>],
-    topology: &Topology,
+    (topology, attached): (&Topology, &[[bool; 2]]),
     options: &super::Options,
     locked: &[bool],
 ) -> (StillnessTrace, Vec<Vec<bool>>) {
@@ -240,7 +275,7 @@ pub fn settle(
             (n, &initial.frames[n], prev, next),
             (&refs[n], &refs[n + 1]),
             frame,
-            (topology, options),
+            (topology, attached, options),
             (&mut masks, &mut trace),
             &mut changed[n],
         );
@@ -254,7 +289,7 @@ fn settle_frame(
     (n, initial, prev, next): (usize, &FrameLines, &FrameLines, &FrameLines),
     (refs, refs_next): (&[LineReference], &[LineReference]),
     frame: &mut FrameLines,
-    (topology, options): (&Topology, &super::Options),
+    (topology, attached, options): (&Topology, &[[bool; 2]], &super::Options),
     (masks, trace): (&mut [Grid], &mut StillnessTrace),
     changed: &mut [bool],
 ) {
@@ -312,7 +347,17 @@ fn settle_frame(
         for _ in 0..32 {
             let mut cands = Vec::new();
             for (d, donor) in donors.iter().enumerate() {
-                stretches(&state.pixels, &state.fixed, d, donor, &mut cands);
+                let mut st = Vec::new();
+                stretches(&state.pixels, &state.fixed, d, donor, &mut st);
+                cands.extend(
+                    st.iter()
+                        .map(|st| build(&state.pixels, &state.fixed, donor, st)),
+                );
+            }
+            let stretch_count = cands.len();
+            if let Some(donor) = prev.lines.get(m).map(|l| l.pixels.as_slice()) {
+                let ends = attached.get(m).copied().unwrap_or_default();
+                holds(&state, topo, ends, donor, &mut cands);
             }
             let base = sorted(&state.pixels);
             let ctx = Ctx {
@@ -327,15 +372,20 @@ fn settle_frame(
             // Paths already scored (the same stretch from both neighbours
             // is scored once).
             let mut seen: Vec<Vec<Pixel>> = Vec::new();
-            for st in cands {
-                let donor = donors[st.donor];
-                let stretch = &donor[st.a + 1..st.b];
-                let touched = touched_by(&state.pixels, &base, &st, stretch);
+            for (c, (new, fixed, from, to)) in cands.into_iter().enumerate() {
+                let hold = c >= stretch_count;
+                let stretch = &new[from..to];
+                let after = sorted(&new);
+                let touched = symmetric_difference(&base, &after);
                 let gain = {
                     let b0 = blinks_near(masks, n, &touched, |_| 0);
                     // A touched pixel leaves the line (-1) or joins it (+1).
                     let b1 = blinks_near(masks, n, &touched, |p| {
-                        if stretch.contains(&p) { 1 } else { -1 }
+                        if after.binary_search(&p).is_ok() {
+                            1
+                        } else {
+                            -1
+                        }
                     });
                     b0.saturating_sub(b1)
                 };
@@ -348,6 +398,9 @@ fn settle_frame(
                 let near = stretch.iter().all(|p| {
                     let q = p.center();
                     let d = distance_to_polyline(q, reference);
+                    if hold {
+                        return d <= HOLD_REACH;
+                    }
                     d <= TRANSPLANT_REACH
                         || [prev, next]
                             .iter()
@@ -358,11 +411,15 @@ fn settle_frame(
                     trace.rejected_reach += 1;
                     continue;
                 }
-                let (new, fixed, from, to) = build(&state.pixels, &state.fixed, donor, &st);
                 if seen.contains(&new) {
                     continue;
                 }
                 seen.push(new.clone());
+                // A hold never makes the path hold a pixel twice more.
+                if hold && new.len() - after.len() > state.pixels.len() - base.len() {
+                    trace.rejected_illegal += 1;
+                    continue;
+                }
                 if !(from..to).all(|k| ctx.new_pixel_ok(&new, k, new[k])) {
                     trace.rejected_illegal += 1;
                     continue;
@@ -423,6 +480,23 @@ fn settle_frame(
             frame.lines[m].pixels = state.pixels;
         }
     }
+}
+
+/// How far from this frame's reference a held pixel may lie (module doc,
+/// "Holds").
+pub const HOLD_REACH: f64 = 1.0;
+
+/// Which ends of each line (first, last) the fill joins to a dark area of
+/// the source ([`crate::fill::attach`]): a hold never moves such an end,
+/// since the fill's segment to the area would follow it.
+pub fn attached_ends(features: &crate::lines::FeatureSet) -> Vec<[bool; 2]> {
+    let mut out = vec![[false; 2]; features.lines.len()];
+    for a in crate::fill::attach::attachments(features) {
+        if let Some(e) = out.get_mut(a.line) {
+            e[usize::from(a.at_end)] = true;
+        }
+    }
+    out
 }
 
 /// The best candidate so far of a line (see [`settle_frame`]).
@@ -508,19 +582,87 @@ fn stretches(path: &[Pixel], fixed: &[bool], d: usize, donor: &[Pixel], out: &mu
     }
 }
 
-/// The pixels a stretch changes: those it drops (free pixels of the path,
-/// held once, not in the new stretch) and those it adds (not on the path).
-/// `base` is the path's pixels, sorted.
-fn touched_by(path: &[Pixel], base: &[Pixel], st: &Stretch, stretch: &[Pixel]) -> Vec<Pixel> {
-    let mut out: Vec<Pixel> = path[st.i0 + 1..st.j0]
+/// The pixels a candidate changes: those of the path's pixels `before`
+/// not in the new path's `after`, and those of `after` not in `before`
+/// (both sorted, without repeats), sorted.
+fn symmetric_difference(before: &[Pixel], after: &[Pixel]) -> Vec<Pixel> {
+    let mut out: Vec<Pixel> = before
         .iter()
-        .filter(|p| !stretch.contains(p) && path.iter().filter(|q| q == p).count() == 1)
-        .chain(stretch.iter().filter(|p| base.binary_search(p).is_err()))
+        .filter(|p| after.binary_search(p).is_err())
+        .chain(after.iter().filter(|p| before.binary_search(p).is_err()))
         .copied()
         .collect();
     out.sort_unstable();
-    out.dedup();
     out
+}
+
+/// Hold candidates of a line (module doc, "Holds"): where the line ends
+/// freely, its stretch from that end to a pixel it shares with `donor`
+/// (the same line in the frame before), and all of a line without
+/// junctions, replaced by the donor's, ends and tips included (junction
+/// pixels never move). Each is `(new path, new fixed flags, new pixels'
+/// range)`, as [`build`] gives.
+fn holds(
+    state: &LineState,
+    topo: &LineTopology,
+    attached: [bool; 2],
+    donor: &[Pixel],
+    out: &mut Vec<(Vec<Pixel>, Vec<bool>, usize, usize)>,
+) {
+    let path = &state.pixels;
+    let (n, d) = (path.len(), donor.len());
+    if n < 2 || d < 2 || path == donor {
+        return;
+    }
+    let junction = |p: &Pixel| state.junction_pixels.contains(p);
+    if state.junction_pixels.is_empty() && d <= 2 * n + 4 && attached == [false; 2] {
+        let mut fixed = vec![false; d];
+        if !state.closed {
+            fixed[0] = true;
+            fixed[d - 1] = true;
+        }
+        out.push((donor.to_vec(), fixed, 0, d));
+    }
+    if state.closed {
+        return;
+    }
+    let hits = shared_pixels(path, donor);
+    if topo.start_junction.is_none() && !attached[0] {
+        // The prefix up to the first junction pixel may go.
+        let limit = path.iter().position(junction).unwrap_or(n);
+        for &(i0, a) in hits.iter().filter(|h| h.0 < limit && h.0 > 0 && h.1 > 0) {
+            if a > 2 * i0 + 4 || path[..i0] == donor[..a] {
+                continue;
+            }
+            let mut new = donor[..a].to_vec();
+            new.extend_from_slice(&path[i0..]);
+            let mut f = vec![false; a];
+            f[0] = true;
+            f.extend_from_slice(&state.fixed[i0..]);
+            out.push((new, f, 0, a));
+        }
+    }
+    if topo.end_junction.is_none() && !attached[1] {
+        let limit = path.iter().rposition(junction).map_or(0, |k| k + 1);
+        for &(j0, b) in hits
+            .iter()
+            .filter(|h| h.0 >= limit && h.0 + 1 < n && h.1 + 1 < d)
+        {
+            let (tail, dtail) = (n - 1 - j0, d - 1 - b);
+            if dtail > 2 * tail + 4 || path[j0 + 1..] == donor[b + 1..] {
+                continue;
+            }
+            let mut new = path[..=j0].to_vec();
+            let from = new.len();
+            new.extend_from_slice(&donor[b + 1..]);
+            let mut f = state.fixed[..=j0].to_vec();
+            f.extend(std::iter::repeat_n(false, dtail));
+            if let Some(last) = f.last_mut() {
+                *last = true;
+            }
+            out.push((new, f, from, from + dtail));
+        }
+    }
 }
 
 /// The path with the stretch applied, its fixed flags, and the new
@@ -563,6 +705,92 @@ mod tests {
         }
     }
 
+    fn free_line() -> Topology {
+        Topology {
+            lines: vec![LineTopology {
+                closed: false,
+                start_junction: None,
+                end_junction: None,
+                through_junctions: vec![],
+                source_pixels: vec![],
+            }],
+            junction_count: 0,
+        }
+    }
+
+    #[test]
+    fn a_free_end_that_steps_aside_for_one_frame_is_held() {
+        let straight: Vec<(i32, i32)> = (0..9).map(|x| (x, 0)).collect();
+        // The last two pixels, the free end among them, step down for one
+        // frame: no agreed stretch can take that out (the end is fixed).
+        let mut bent = straight.clone();
+        bent[7] = (7, 1);
+        bent[8] = (8, 1);
+        let sequence = LineSequence {
+            frames: vec![frame(&straight), frame(&bent), frame(&straight)],
+        };
+        let refs: Vec<Vec<LineReference>> = sequence
+            .frames
+            .iter()
+            .map(super::super::frame::references)
+            .collect();
+        let topology = free_line();
+        assert_eq!(line_blinks(&sequence), 4);
+        let mut out = sequence.clone();
+        let (trace, changed) = settle(
+            &mut out,
+            &sequence,
+            &refs,
+            (&topology, &[]),
+            &super::super::Options::default(),
+            &[],
+        );
+        assert_eq!(out.frames[1], sequence.frames[0], "{trace:?}");
+        assert_eq!(changed[1], vec![true]);
+        assert_eq!((trace.blinks_before, trace.blinks_after), (4, 0));
+        assert!(trace.objective_after() < trace.objective_before());
+        // An end the fill joins to a dark area is never held.
+        let mut kept = sequence.clone();
+        let (t, _) = settle(
+            &mut kept,
+            &sequence,
+            &refs,
+            (&topology, &[[false, true]]),
+            &super::super::Options::default(),
+            &[],
+        );
+        assert_eq!((t.moves, kept), (0, sequence));
+    }
+
+    #[test]
+    fn a_hold_stays_within_its_reach() {
+        // The frame before lies two pixels off this frame's reference: no
+        // hold, whatever the blinks.
+        let line = |y: i32| -> Vec<(i32, i32)> { (0..9).map(|x| (x, y)).collect() };
+        let mut frames = vec![frame(&line(0)), frame(&line(2)), frame(&line(4))];
+        for (f, y) in frames.iter_mut().zip([0.0, 2.0, 4.0]) {
+            f.references = vec![vec![Point::new(0.0, y), Point::new(8.0, y)]];
+        }
+        let sequence = LineSequence { frames };
+        let refs: Vec<Vec<LineReference>> = sequence
+            .frames
+            .iter()
+            .map(super::super::frame::references)
+            .collect();
+        let mut out = sequence.clone();
+        let (t, _) = settle(
+            &mut out,
+            &sequence,
+            &refs,
+            (&free_line(), &[]),
+            &super::super::Options::default(),
+            &[],
+        );
+        assert_eq!((t.moves, out), (0, sequence));
+        assert_eq!(t.blinks_before, 9);
+        assert!(t.rejected_reach > 0 && t.evaluations == 0, "{t:?}");
+    }
+
     #[test]
     fn a_one_frame_step_is_taken_out_and_the_ends_stay() {
         let straight: Vec<(i32, i32)> = (0..9).map(|x| (x, 0)).collect();
@@ -602,7 +830,7 @@ mod tests {
             &mut out,
             &sequence,
             &refs,
-            &topology,
+            (&topology, &[]),
             &super::super::Options::default(),
             &[],
         );
@@ -625,7 +853,7 @@ mod tests {
             &mut locked,
             &sequence,
             &refs,
-            &topology,
+            (&topology, &[]),
             &super::super::Options::default(),
             &[false, true, false],
         );
