@@ -104,6 +104,32 @@
 //! the variants turn 2.88 / 2.18 → 2.74 / 2.13, 1977 L (same), 405 → 406
 //! J, nod 0.80 / 0.91 → 0.76 / 0.89. Line-mask blinks of the turn
 //! (`examples/blinks`): 3213 before the step, 2495 after it without holds.
+//!
+//! **Group holds.** A line that runs junction to junction has no free end
+//! to hold. After the lines of frame `n` are settled, each
+//! junction-connected group (the lines that share a junction, directly or
+//! through others of the group, [`junction_groups`]) may be drawn whole as
+//! frame `n − 1` drew it, its junction pixels with it. It is taken when
+//! every held pixel of every line lies within [`GROUP_REACH`] of that
+//! line's reference in this frame; no end the fill joins to a dark area
+//! moves; no held pixel lies on another line of the frame and none
+//! touches one the group did not touch before; the frame passes
+//! [`super::topology::check_invariants`]; no line of the group gets more
+//! jaggies and the pixels around the change no more L corners; blinks
+//! fall; and the price rule holds for the group's share of the objective
+//! (the sum of its lines' shares). Measured (`pixtween quality
+//! --selout`, optimized, turn L / J / flicker / shimmer): shared sprites
+//! 1933 / 412 / 2.67 / 2.06 → 1933 / 412 / 2.64 / 2.06, nod unchanged
+//! (1986 / 320 / 0.68 / 0.73); variants (`/tmp/s5/variants`) 1979 / 410 /
+//! 2.82 / 2.05 → 1978 / 410 / 2.81 / 2.04, nod unchanged. The gain is
+//! small because the reach rejects most groups: in a 30° turn over six
+//! steps a point `r` px from the centre moves about `0.09 r` px a frame,
+//! so a whole group away from the centre does not stay within 1 px of the
+//! next frame's reference (of the group holds with a blink to remove on
+//! the 23 shared sprites, all sections, 78 failed the reach, 3 the
+//! legality, 2 the shape rules, 5 were taken). A reach of 1.5 px for
+//! groups took 25 and left the turn at 2.64 (grow 10.29 → 10.01,
+//! squash 4.10 → 4.07): kept at 1.0, the reach of the free-end holds.
 
 use crate::geom::{Pixel, distance_to_polyline};
 use crate::optimize::corners::is_l_corner;
@@ -143,6 +169,8 @@ pub struct StillnessTrace {
     /// higher: the step descends on [`StillnessTrace::objective_after`]).
     pub energy_before: f64,
     pub energy_after: f64,
+    /// Of the moves, group holds (module doc, "Group holds").
+    pub group_holds: usize,
 }
 
 impl StillnessTrace {
@@ -480,11 +508,265 @@ fn settle_frame(
             frame.lines[m].pixels = state.pixels;
         }
     }
+    group_holds(
+        (n, initial, prev, next),
+        (refs, refs_next),
+        frame,
+        (topology, attached, options),
+        (&mut grid, masks, trace),
+        changed,
+    );
+}
+
+/// The lines of each junction-connected group (module doc, "Group
+/// holds"): lines that share a junction, directly or through other lines
+/// of the group, in line order; groups in order of their first line.
+/// Lines without junctions form no group.
+fn junction_groups(topology: &Topology) -> Vec<Vec<usize>> {
+    let count = topology.lines.len();
+    let mut group: Vec<usize> = (0..count).collect();
+    fn root(group: &mut [usize], mut m: usize) -> usize {
+        while group[m] != m {
+            group[m] = group[group[m]];
+            m = group[m];
+        }
+        m
+    }
+    let mut by_junction: Vec<Option<usize>> = vec![None; topology.junction_count];
+    for (m, topo) in topology.lines.iter().enumerate() {
+        for j in topo.junctions() {
+            let Some(slot) = by_junction.get_mut(j) else {
+                continue;
+            };
+            match *slot {
+                None => *slot = Some(m),
+                Some(first) => {
+                    let (a, b) = (root(&mut group, first), root(&mut group, m));
+                    group[a.max(b)] = a.min(b);
+                }
+            }
+        }
+    }
+    let mut out: Vec<Vec<usize>> = Vec::new();
+    let mut index: Vec<Option<usize>> = vec![None; count];
+    for m in 0..count {
+        if topology.lines[m].junctions().next().is_none() {
+            continue;
+        }
+        let r = root(&mut group, m);
+        match index[r] {
+            Some(g) => out[g].push(m),
+            None => {
+                index[r] = Some(out.len());
+                out.push(vec![m]);
+            }
+        }
+    }
+    out
+}
+
+/// Group holds on frame `n` (module doc, "Group holds"): each
+/// junction-connected group of lines, with its junction pixels, drawn as
+/// frame `n − 1` drew it, when that passes the reach, legality, shape,
+/// blink and price rules against the frame's other lines.
+fn group_holds(
+    (n, initial, prev, next): (usize, &FrameLines, &FrameLines, &FrameLines),
+    (refs, refs_next): (&[LineReference], &[LineReference]),
+    frame: &mut FrameLines,
+    (topology, attached, options): (&Topology, &[[bool; 2]], &super::Options),
+    (grid, masks, trace): (&mut Grid, &mut [Grid], &mut StillnessTrace),
+    changed: &mut [bool],
+) {
+    let count = frame
+        .lines
+        .len()
+        .min(initial.lines.len())
+        .min(prev.lines.len())
+        .min(topology.lines.len())
+        .min(initial.references.len())
+        .min(changed.len());
+    let w = &options.weights;
+    for group in junction_groups(topology) {
+        if group.iter().any(|&m| m >= count) {
+            continue;
+        }
+        let junctions: Vec<usize> = {
+            let mut j: Vec<usize> = group
+                .iter()
+                .flat_map(|&m| topology.lines[m].junctions())
+                .collect();
+            j.sort_unstable();
+            j.dedup();
+            j
+        };
+        if junctions
+            .iter()
+            .any(|&j| j >= frame.junctions.len() || j >= prev.junctions.len())
+        {
+            continue;
+        }
+        let same = group
+            .iter()
+            .all(|&m| frame.lines[m].pixels == prev.lines[m].pixels);
+        if same {
+            continue;
+        }
+        let frozen = group.iter().any(|&m| {
+            let topo = &topology.lines[m];
+            LineState::new(topo, &initial.lines[m].pixels, &initial.junctions).frozen
+                || LineState::new(topo, &frame.lines[m].pixels, &frame.junctions).frozen
+        });
+        // An end the fill joins to a dark area stays where it is.
+        let ends_kept = group.iter().all(|&m| {
+            let (old, new) = (&frame.lines[m].pixels, &prev.lines[m].pixels);
+            let ends = attached.get(m).copied().unwrap_or_default();
+            (!ends[0] || old.first() == new.first()) && (!ends[1] || old.last() == new.last())
+        });
+        if frozen || !ends_kept {
+            continue;
+        }
+        // The group's pixels before and after, each line's counted once
+        // (a junction pixel once per line that holds it).
+        let collect = |f: &FrameLines| {
+            let mut v: Vec<Pixel> = group
+                .iter()
+                .flat_map(|&m| sorted(&f.lines[m].pixels))
+                .collect();
+            v.sort_unstable();
+            v
+        };
+        let (old_all, new_all) = (collect(frame), collect(prev));
+        let multiplicity = |v: &[Pixel], p: Pixel| {
+            let lo = v.partition_point(|q| *q < p);
+            let hi = v.partition_point(|q| *q <= p);
+            (hi - lo) as i32
+        };
+        let (mut old_set, mut new_set) = (old_all.clone(), new_all.clone());
+        old_set.dedup();
+        new_set.dedup();
+        let touched = symmetric_difference(&old_set, &new_set);
+        let gain = {
+            let b0 = blinks_near(masks, n, &touched, |_| 0);
+            let b1 = blinks_near(masks, n, &touched, |p| {
+                multiplicity(&new_all, p) - multiplicity(&old_all, p)
+            });
+            b0.saturating_sub(b1)
+        };
+        if gain == 0 {
+            continue;
+        }
+        let near = group.iter().all(|&m| {
+            let reference = &initial.references[m];
+            prev.lines[m]
+                .pixels
+                .iter()
+                .all(|p| distance_to_polyline(p.center(), reference) <= GROUP_REACH)
+        });
+        if !near {
+            trace.rejected_reach += 1;
+            continue;
+        }
+        // Other lines at a pixel, and next to the group: no new overlap, no
+        // new contact (the frame before drew the group legally against its
+        // own other lines, not against these).
+        let others = |p: Pixel| i32::from(grid.count(p)) - multiplicity(&old_all, p);
+        let contacts = |set: &[Pixel]| {
+            let mut c: Vec<Pixel> = set
+                .iter()
+                .flat_map(|p| (-1..=1).flat_map(move |dy| (-1..=1).map(move |dx| p.offset(dx, dy))))
+                .filter(|q| set.binary_search(q).is_err() && others(*q) > 0)
+                .collect();
+            c.sort_unstable();
+            c.dedup();
+            c
+        };
+        let old_contacts = contacts(&old_set);
+        let legal = new_set.iter().all(|&p| grid.contains(p) && others(p) <= 0)
+            && contacts(&new_set)
+                .iter()
+                .all(|q| old_contacts.binary_search(q).is_ok());
+        let mut candidate = frame.clone();
+        for &m in &group {
+            candidate.lines[m].pixels.clone_from(&prev.lines[m].pixels);
+        }
+        // Colours are the caller's (they follow the pixels later).
+        for l in &mut candidate.lines {
+            l.colours = vec![[0, 0, 0, 255]; l.pixels.len()];
+        }
+        for &j in &junctions {
+            candidate.junctions[j] = prev.junctions[j];
+        }
+        if !legal || super::topology::check_invariants(&candidate, topology).is_err() {
+            trace.rejected_illegal += 1;
+            continue;
+        }
+        let jaggier = group.iter().any(|&m| {
+            nonmonotonic_triplets(&prev.lines[m].pixels)
+                > nonmonotonic_triplets(&frame.lines[m].pixels)
+        });
+        // L corners among the line pixels around the change.
+        let mut around: Vec<Pixel> = touched
+            .iter()
+            .flat_map(|p| (-1..=1).flat_map(move |dy| (-1..=1).map(move |dx| p.offset(dx, dy))))
+            .collect();
+        around.sort_unstable();
+        around.dedup();
+        let before = |q: Pixel| grid.count(q) > 0;
+        let after = |q: Pixel| new_set.binary_search(&q).is_ok() || others(q) > 0;
+        let l_count =
+            |on: &dyn Fn(Pixel) -> bool| around.iter().filter(|&&p| is_l_corner(p, &on)).count();
+        if jaggier || l_count(&after) > l_count(&before) {
+            trace.rejected_shape += 1;
+            continue;
+        }
+        // The group's share of the sequence objective.
+        let share = |f: &FrameLines| -> Option<f64> {
+            let mut e = 0.0;
+            for &m in &group {
+                let (r, r_next) = (refs.get(m)?, refs_next.get(m)?);
+                let pixels = &f.lines[m].pixels;
+                let prev_ref = TemporalRef::new(&prev.lines[m].pixels);
+                e += line_energy(pixels, r, Some(&prev_ref), w);
+                if let Some(q) = next.lines.get(m) {
+                    e += line_energy(&q.pixels, r_next, Some(&TemporalRef::new(pixels)), w);
+                }
+            }
+            Some(e)
+        };
+        let (Some(e0), Some(e)) = (share(frame), share(&candidate)) else {
+            continue;
+        };
+        trace.evaluations += 1;
+        let decrease = W_STILL * gain as f64 - (e - e0);
+        if decrease <= super::frame::MIN_DECREASE {
+            trace.rejected_energy += 1;
+            continue;
+        }
+        trace.energy_added += e - e0;
+        trace.blinks_removed += gain;
+        trace.moves += 1;
+        trace.group_holds += 1;
+        for &m in &group {
+            grid.apply(&frame.lines[m].pixels, true);
+            masks[n].apply(&frame.lines[m].pixels, true);
+            grid.apply(&prev.lines[m].pixels, false);
+            masks[n].apply(&prev.lines[m].pixels, false);
+            frame.lines[m].pixels.clone_from(&prev.lines[m].pixels);
+            changed[m] = true;
+        }
+        for &j in &junctions {
+            frame.junctions[j] = prev.junctions[j];
+        }
+    }
 }
 
 /// How far from this frame's reference a held pixel may lie (module doc,
 /// "Holds").
 pub const HOLD_REACH: f64 = 1.0;
+
+/// How far from this frame's reference a pixel of a group hold may lie
+/// (module doc, "Group holds").
+pub const GROUP_REACH: f64 = 1.0;
 
 /// Which ends of each line (first, last) the fill joins to a dark area of
 /// the source ([`crate::fill::attach`]): a hold never moves such an end,
@@ -858,5 +1140,108 @@ mod tests {
             &[false, true, false],
         );
         assert_eq!((t.moves, locked), (0, sequence));
+    }
+
+    #[test]
+    fn a_junction_connected_group_that_steps_aside_for_one_frame_is_held() {
+        // Two lines meeting at a junction at (4, 0); in frame 1 both, with
+        // their junction, step one pixel down: no line has a shared pixel
+        // with frame 0, and the junction pixel never moves in a line's own
+        // hold, so only a hold of the whole group takes that out.
+        let group_frame = |y: i32, r: f64| FrameLines {
+            lines: [(0..=4), (4..=8)]
+                .into_iter()
+                .map(|xs| {
+                    let pixels: Vec<Pixel> = xs.map(|x| Pixel::new(x, y)).collect();
+                    RasterLine {
+                        colours: vec![[0, 0, 0, 255]; pixels.len()],
+                        pixels,
+                    }
+                })
+                .collect(),
+            references: vec![
+                vec![Point::new(0.0, r), Point::new(4.0, r)],
+                vec![Point::new(4.0, r), Point::new(8.0, r)],
+            ],
+            junctions: vec![Pixel::new(4, y)],
+        };
+        let line = |start, end| LineTopology {
+            closed: false,
+            start_junction: start,
+            end_junction: end,
+            through_junctions: vec![],
+            source_pixels: vec![],
+        };
+        let topology = Topology {
+            lines: vec![line(None, Some(0)), line(Some(0), None)],
+            junction_count: 1,
+        };
+        assert_eq!(junction_groups(&topology), vec![vec![0, 1]]);
+        let run = |r1: f64| {
+            let sequence = LineSequence {
+                frames: vec![group_frame(0, 0.0), group_frame(1, r1), group_frame(0, 0.0)],
+            };
+            for f in &sequence.frames {
+                assert_eq!(
+                    crate::optimize::topology::check_invariants(f, &topology),
+                    Ok(())
+                );
+            }
+            let refs: Vec<Vec<LineReference>> = sequence
+                .frames
+                .iter()
+                .map(super::super::frame::references)
+                .collect();
+            let mut out = sequence.clone();
+            let (trace, changed) = settle(
+                &mut out,
+                &sequence,
+                &refs,
+                (&topology, &[]),
+                &super::super::Options::default(),
+                &[],
+            );
+            (sequence, out, trace, changed)
+        };
+        let (sequence, out, trace, changed) = run(0.5);
+        assert_eq!(trace.blinks_before, 18);
+        assert_eq!(out.frames[1].junctions, vec![Pixel::new(4, 0)], "{trace:?}");
+        for m in 0..2 {
+            assert_eq!(
+                out.frames[1].lines[m].pixels,
+                sequence.frames[0].lines[m].pixels
+            );
+        }
+        assert_eq!(changed[1], vec![true, true]);
+        assert_eq!((trace.group_holds, trace.blinks_after), (1, 0));
+        assert!(trace.objective_after() < trace.objective_before());
+        // With this frame's reference half a pixel below the stepped
+        // pixels, frame 0's lie 1.5 px off it, beyond GROUP_REACH.
+        let (sequence, out, trace, _) = run(1.5);
+        assert_eq!(trace.group_holds, 0);
+        assert_eq!(out, sequence);
+        // An end the fill joins to a dark area keeps the group where it is.
+        let sequence = LineSequence {
+            frames: vec![
+                group_frame(0, 0.0),
+                group_frame(1, 0.5),
+                group_frame(0, 0.0),
+            ],
+        };
+        let refs: Vec<Vec<LineReference>> = sequence
+            .frames
+            .iter()
+            .map(super::super::frame::references)
+            .collect();
+        let mut kept = sequence.clone();
+        let (t, _) = settle(
+            &mut kept,
+            &sequence,
+            &refs,
+            (&topology, &[[true, false], [false, false]]),
+            &super::super::Options::default(),
+            &[],
+        );
+        assert_eq!((t.group_holds, kept), (0, sequence));
     }
 }
