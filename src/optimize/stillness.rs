@@ -130,6 +130,8 @@
 //! legality, 2 the shape rules, 5 were taken). A reach of 1.5 px for
 //! groups took 25 and left the turn at 2.64 (grow 10.29 → 10.01,
 //! squash 4.10 → 4.07): kept at 1.0, the reach of the free-end holds.
+//! Cost: `optimize::run` on `examples/opt_profile lined` 1 192.7 M → 1 193.6 M
+//! instructions (callgrind).
 
 use crate::geom::{Pixel, distance_to_polyline};
 use crate::optimize::corners::is_l_corner;
