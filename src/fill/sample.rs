@@ -13,7 +13,7 @@ use crate::geom::{Pixel, Point};
 use crate::lines::FeatureSet;
 use crate::raster::bresenham::RasterLine;
 use crate::raster::warp::Canvas;
-use crate::raster::{Sprite, TRANSPARENT};
+use crate::raster::{Rgba, Sprite, TRANSPARENT};
 
 /// The fill: for each canvas pixel mapped to the source point `p`, the colour
 /// of the nearest source pixel (within the 5×5 block around `p`) that is not a
@@ -27,32 +27,37 @@ pub fn fill_without_lines(
 ) -> Sprite {
     let pixels = map
         .iter()
-        .map(|m| {
-            let Some(p) = m else { return TRANSPARENT };
-            let c = p.to_pixel();
-            let mut best: Option<(f64, Pixel)> = None;
-            for r in 1..=2 {
-                for dy in -r..=r {
-                    for dx in -r..=r {
-                        let q = c.offset(dx, dy);
-                        if features.is_feature(q) {
-                            continue;
-                        }
-                        let d = (q.center() - *p).length_squared();
-                        if best.is_none_or(|(bd, _)| d < bd) {
-                            best = Some((d, q));
-                        }
-                    }
-                }
-                if best.is_some() {
-                    break;
-                }
-            }
-            best.map_or(TRANSPARENT, |(_, q)| source.get(q))
-        })
+        .map(|m| area_colour(source, features, *m))
         .collect();
     Sprite::from_pixels(canvas.width, canvas.height, pixels)
         .unwrap_or_else(|| Sprite::new(canvas.width, canvas.height))
+}
+
+/// One pixel of [`fill_without_lines`]: the colour of the non-line source
+/// pixel nearest to the source point `m` (searched within two pixels of
+/// it), transparent when there is none or the pixel is unmapped.
+pub fn area_colour(source: &Sprite, features: &FeatureSet, m: Option<Point>) -> Rgba {
+    let Some(p) = m else { return TRANSPARENT };
+    let c = p.to_pixel();
+    let mut best: Option<(f64, Pixel)> = None;
+    for r in 1..=2 {
+        for dy in -r..=r {
+            for dx in -r..=r {
+                let q = c.offset(dx, dy);
+                if features.is_feature(q) {
+                    continue;
+                }
+                let d = (q.center() - p).length_squared();
+                if best.is_none_or(|(bd, _)| d < bd) {
+                    best = Some((d, q));
+                }
+            }
+        }
+        if best.is_some() {
+            break;
+        }
+    }
+    best.map_or(TRANSPARENT, |(_, q)| source.get(q))
 }
 
 /// Draws rasterized lines over a filled frame (canvas coordinates).

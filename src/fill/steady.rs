@@ -53,6 +53,23 @@
 //!    that number is not further than before from the numbers frames
 //!    `n − 1` and `n + 1` have there: a detail is neither doubled nor
 //!    erased, but a dot only frame `n` shows is taken out.
+//! 6. with `"deformation": "stretch"` ([`Steady::keep_outline_blocks`],
+//!    issue 17), a group of held pixels that would complete a 2×2 block
+//!    of outline-coloured pixels frame `n` does not have without it is
+//!    refused ([`completes_block`]; the outline colours are those at or
+//!    below the features' threshold, or the source feature pixels'
+//!    colours). A block all four of whose pixels are dark in the frame's
+//!    line-free fill ([`super::sample::area_colour`]) is a grown dark
+//!    area's and is allowed, as [`crate::quality::outline_blocks`]
+//!    excuses it. Three dark pixels of the four are an L corner, which
+//!    the hold closed: refusing it leaves the L corner. Measured on the 23
+//!    shared sprites (`pixtween quality`, optimized, 2×2 outline blocks in
+//!    the worst frame, Σ; L corners Σ): grow 1.5× 11 → 8 blocks, L
+//!    corners 1545 → 1539; squash 1.3×0.7 10 → 10 (its blocks are not
+//!    the steady fill's: 10 with the steady fill off too). On for every
+//!    motion it took the rigid turn's L corners from 1933 to 1940 and the
+//!    nod's from 1986 to 1989 (blocks there are not measured), so rigid
+//!    motions are left as they were.
 //!
 //! On the 23 shared sprites (30° turn, 7 frames) rules 1–4 (rule 2 with
 //! 4-neighbours only, rule 4 for every colour) took the shimmer of
@@ -138,6 +155,10 @@ pub struct Steady {
     pub tolerance: f64,
     /// Hold the added lines' pixels like fill (module doc, "Added lines").
     pub hold_added_lines: bool,
+    /// Refuse a hold that completes a 2×2 block of outline-coloured pixels
+    /// outside a dark area (module doc, rule 6). On for
+    /// `"deformation": "stretch"`, off for rigid motions.
+    pub keep_outline_blocks: bool,
 }
 
 impl Default for Steady {
@@ -145,6 +166,7 @@ impl Default for Steady {
         Steady {
             tolerance: 0.99,
             hold_added_lines: true,
+            keep_outline_blocks: false,
         }
     }
 }
@@ -320,6 +342,11 @@ pub fn steady_blinks(
     let guarded =
         |c: Rgba| small.binary_search(&c).is_ok() || line_colours.binary_search(&c).is_ok();
     let is_small = |c: Rgba| small.binary_search(&c).is_ok();
+    let outline = outline_colours(source, features, key);
+    let is_dark = |c: Rgba| match features.threshold {
+        Some(t) => is_opaque(c) && c[0] <= t && c[1] <= t && c[2] <= t,
+        None => outline.binary_search(&c).is_ok(),
+    };
     for n in 1..n_frames - 1 {
         if !info[n].free {
             continue;
@@ -384,6 +411,7 @@ pub fn steady_blinks(
                     })
             })
             .collect();
+        let cur_map = info[n].map;
         let lines = added
             .iter()
             .any(|a| *a)
@@ -396,6 +424,19 @@ pub fn steady_blinks(
                 frames: (prev, next),
                 key,
                 small: &is_small,
+                dark: &is_dark,
+                area_dark: &|q: Pixel| {
+                    let m = cur_map.get(q.y.max(0) as usize * w as usize + q.x.max(0) as usize);
+                    q.x >= 0
+                        && q.y >= 0
+                        && (q.x as u32) < w
+                        && is_dark(key(super::sample::area_colour(
+                            source,
+                            features,
+                            m.copied().flatten(),
+                        )))
+                },
+                keep_blocks: settings.keep_outline_blocks,
             },
         );
     }
@@ -409,6 +450,13 @@ struct Around<'a> {
     key: &'a dyn Fn(Rgba) -> Rgba,
     /// The small colours (module doc, rule 5).
     small: &'a dyn Fn(Rgba) -> bool,
+    /// The outline colours (module doc, rule 6), as `key` gives them.
+    dark: &'a dyn Fn(Rgba) -> bool,
+    /// True for a pixel that is outline-coloured in the frame's line-free
+    /// fill ([`super::sample::area_colour`]): inside a dark area.
+    area_dark: &'a dyn Fn(Pixel) -> bool,
+    /// [`Steady::keep_outline_blocks`].
+    keep_blocks: bool,
 }
 
 /// Applies `changes` to `frame` in 8-connected groups, each group only
@@ -448,6 +496,9 @@ fn apply_keeping_lines(
                 }
             }
             k += 1;
+        }
+        if around.keep_blocks && completes_block(frame, &group, around) {
+            continue;
         }
         let on = |p: Pixel, before: bool| {
             frame
@@ -493,6 +544,37 @@ fn apply_keeping_lines(
             }
         }
     }
+}
+
+/// True when holding `group` in `frame` would complete a 2×2 block of
+/// outline-coloured pixels the frame does not have without it (module doc,
+/// rule 6; the blocks of [`crate::quality::dark_blocks`]): a block among
+/// those that hold a pixel of the group darkened by it.
+fn completes_block(frame: &Sprite, group: &[(Pixel, Rgba)], around: &Around<'_>) -> bool {
+    let (key, dark) = (around.key, around.dark);
+    let held = |q: Pixel| group.iter().find(|(p, _)| *p == q).map(|(_, a)| *a);
+    let dark_before = |q: Pixel| frame.index(q).is_some_and(|_| dark(key(frame.get(q))));
+    let dark_after = |q: Pixel| match held(q) {
+        Some(a) => dark(key(a)),
+        None => dark_before(q),
+    };
+    group.iter().any(|&(p, a)| {
+        if !dark(key(a)) || dark_before(p) {
+            return false;
+        }
+        [(-1, -1), (0, -1), (-1, 0), (0, 0)]
+            .iter()
+            .any(|&(dx, dy)| {
+                let corner = p.offset(dx, dy);
+                let quad = [
+                    corner,
+                    corner.offset(1, 0),
+                    corner.offset(0, 1),
+                    corner.offset(1, 1),
+                ];
+                quad.iter().all(|&q| dark_after(q)) && !quad.iter().all(|&q| (around.area_dark)(q))
+            })
+    })
 }
 
 /// True when holding `group` in `frame` keeps the small colours in place
@@ -628,6 +710,24 @@ fn guarded_colours(
     lines.sort_unstable();
     lines.dedup();
     (small, lines)
+}
+
+/// The colours (as `key` gives them) of the source's feature-line pixels,
+/// sorted: the outline colours of rule 6 when the features have no
+/// threshold (as [`crate::quality::Outline`] takes them).
+fn outline_colours(
+    source: &Sprite,
+    features: &FeatureSet,
+    key: &dyn Fn(Rgba) -> Rgba,
+) -> Vec<Rgba> {
+    let mut colours: Vec<Rgba> = source
+        .positions()
+        .filter(|p| features.is_feature(*p))
+        .map(|p| key(source.get(p)))
+        .collect();
+    colours.sort_unstable();
+    colours.dedup();
+    colours
 }
 
 /// How far around a group of held pixels [`apply_keeping_lines`] looks.
@@ -861,6 +961,50 @@ mod tests {
         frames.swap_remove(1)
     }
 
+    /// Issue 17: a 26×6 source, a 13×6 dark area `K` beside 13×6 of `B`
+    /// (no feature line: the dark area is too thick), and 3×3 frames whose
+    /// centre samples `(12.6, 2)` (so `K`, 0.6 away, is plausible there).
+    /// Frames `around` / `middle` / `around` are steadied with and without
+    /// rule 6.
+    fn steady_dark(around: &Sprite, middle: &Sprite, keep: bool) -> Sprite {
+        let rows: Vec<String> = (0..6)
+            .map(|_| format!("{}{}", "k".repeat(13), "b".repeat(13)))
+            .collect();
+        let rows: Vec<&str> = rows.iter().map(String::as_str).collect();
+        let s = Sprite::from_ascii(&rows, &[('k', K), ('b', B)]);
+        let f = extract(&s, &FeatureSource::Threshold(20)).unwrap_or_else(|e| panic!("{e}"));
+        assert!(f.feature_mask.iter().all(|m| !m), "no feature line");
+        let mut m = vec![None; 9];
+        m[4] = Some(Point::new(12.6, 2.0));
+        let info = [
+            frame(&m, &[], false),
+            frame(&m, &[], true),
+            frame(&m, &[], false),
+        ];
+        let settings = Steady {
+            keep_outline_blocks: keep,
+            ..Steady::default()
+        };
+        let mut frames = vec![around.clone(), middle.clone(), around.clone()];
+        steady_blinks(&mut frames, &info, (&s, &f), &settings, &same_colour);
+        frames.swap_remove(1)
+    }
+
+    #[test]
+    fn a_hold_that_completes_a_dark_block_is_refused() {
+        // The centre blinks from `K` to `B` for one frame; holding `K`
+        // would close the 2×2 block of `K` at the top left, which the
+        // middle frame does not have: refused under rule 6, held without.
+        let around = grid(&["kkb", "kkb", "bbb"]);
+        let middle = grid(&["kkb", "kbb", "bbb"]);
+        assert_eq!(steady_dark(&around, &middle, false), around);
+        assert_eq!(steady_dark(&around, &middle, true), middle);
+        // A hold of `K` that closes no block is made under rule 6 too.
+        let around = grid(&["kbb", "kkb", "bbb"]);
+        let middle = grid(&["kbb", "kbb", "bbb"]);
+        assert_eq!(steady_dark(&around, &middle, true), around);
+    }
+
     #[test]
     fn a_lone_blink_of_a_large_colour_is_held() {
         // Rule 4 guards only small and line colours: a lone `B` pixel of a
@@ -907,6 +1051,9 @@ mod tests {
                 frames: (&p, &q),
                 key: &same_colour,
                 small: &small,
+                dark: &|_| false,
+                area_dark: &|_| false,
+                keep_blocks: false,
             };
             let g: Vec<(Pixel, Rgba)> = group.iter().map(|&(x, c)| (Pixel::new(x, 0), c)).collect();
             let kept = pieces_kept(&mut f, &g, (0, 0, 6, 0), &around);

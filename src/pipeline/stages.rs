@@ -544,7 +544,10 @@ pub(super) fn fill(
                 &mut images,
                 &info,
                 (&input.source, &prepared.features),
-                &Steady::default(),
+                &Steady {
+                    keep_outline_blocks: input.deformation == Deformation::Stretch,
+                    ..Steady::default()
+                },
                 &shown,
             );
             // The steady fill can cut a line the repair had kept whole:
