@@ -178,7 +178,7 @@ fn main() {
             let mut again = 0;
             for fr in &frames {
                 let mut f2 = fr.clone();
-                again += con.keep_lines_whole(&mut f2, &[], &|c| c);
+                again += con.keep_lines_whole(&mut f2, &[], None, &|c| c);
             }
             // The repair with the metric's own colours (an oracle): how many
             // breaks its bridge and erase steps could mend if the engine
@@ -189,7 +189,7 @@ fn main() {
             let (mut mended, mut left) = (0, 0);
             for fr in &frames {
                 let mut f2 = fr.clone();
-                mended += oracle.keep_lines_whole(&mut f2, &[], &|c| c);
+                mended += oracle.keep_lines_whole(&mut f2, &[], None, &|c| c);
                 left += components(&f2, &on).len().saturating_sub(src_n);
             }
             println!("  oracle repair (metric colours): mended {mended}, left {left}");

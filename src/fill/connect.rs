@@ -52,6 +52,20 @@
 //! repair again after the steady fill ([`crate::fill::steady`]), which can
 //! cut a line the repair had joined.
 //!
+//! **A bridge joins only what the source joined.** Given the frame's
+//! inverse map, each frame piece has *origins*: the source pieces (of the
+//! same colour set) within one pixel of the source points its pixels map
+//! to. A bridge may touch only pieces that share an origin with the piece
+//! it grows from (or a piece with no origin, a stray of the fill), and none
+//! that does not. Without this the count alone decided, and the repair
+//! bridged the smallest piece to whatever lay beside it: on the squash of
+//! gk_mochi an eye was joined to the outline above it (regression test
+//! `an_eye_beside_the_outline_is_not_bridged_to_it`). With it (turn): black
+//! outlines flicker 2.64 → 2.62 per 100 px, shimmer 2.06 → 2.03, L 1933 →
+//! 1932; broken coloured lines sel-out 1 → 1, unseen 25 → 26, "every colour
+//! up to max channel 64" 4 → 11 (nod 4 → 9): those repairs had lowered the
+//! count by merging pieces the source kept apart.
+//!
 //! # Figures (23 shared sprites, `quality --selout`, 30° turn, `optimized`)
 //! Broken lines with the ring of [`crate::lines::structure`] and this
 //! repair: sel-out 48 → 16, unseen 133 → 50 (nod 21 → 4, 60 → 22); the
@@ -82,7 +96,7 @@
 //! lines are never touched, and a frame with no more pieces than the
 //! source (the rest pose, an integer translation) is left as it is.
 
-use crate::geom::Pixel;
+use crate::geom::{Pixel, Point};
 use crate::lines::FeatureSet;
 use crate::raster::bresenham::RasterLine;
 use crate::raster::{Rgba, Sprite, is_opaque};
@@ -191,6 +205,9 @@ pub struct Connect {
     /// Nested families of line-colour sets ([`Family`]): the darkness
     /// levels and the levels of relative darkness.
     pub families: Vec<Family>,
+    /// The source as its colours are shown: where a frame's pieces came
+    /// from (a bridge joins only pieces of one source piece).
+    pub shown_source: Option<Sprite>,
 }
 
 /// The highest darkness level whose pieces are kept ([`Family`]).
@@ -337,6 +354,51 @@ fn relative_levels(src: &Sprite) -> Vec<(Rgba, u8)> {
         .collect()
 }
 
+/// The 8-connected pieces of the pixels of `src` whose colour is one of
+/// `colours` (sorted), as a label per pixel (`usize::MAX`: none).
+fn source_labels(src: &Sprite, colours: &[Rgba]) -> Vec<usize> {
+    let mut label = vec![usize::MAX; src.pixels().len()];
+    for (k, piece) in pieces(src, colours, &|c| c).iter().enumerate() {
+        for p in piece {
+            if let Some(i) = src.index(*p) {
+                label[i] = k;
+            }
+        }
+    }
+    label
+}
+
+/// The source pieces (`labels` of [`source_labels`]) a frame piece came
+/// from: for each of its pixels, the labelled source pixels within one
+/// pixel of the source point it maps to; sorted, distinct.
+fn origins_of(
+    piece: &[Pixel],
+    img: &Sprite,
+    map: &[Option<Point>],
+    src: &Sprite,
+    labels: &[usize],
+) -> Vec<usize> {
+    let mut out = Vec::new();
+    for p in piece {
+        let Some(Some(q)) = img.index(*p).and_then(|i| map.get(i)) else {
+            continue;
+        };
+        let c = q.to_pixel();
+        for dy in -1..=1 {
+            for dx in -1..=1 {
+                if let Some(i) = src.index(Pixel::new(c.x + dx, c.y + dy))
+                    && labels[i] != usize::MAX
+                {
+                    out.push(labels[i]);
+                }
+            }
+        }
+    }
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
 impl Connect {
     pub fn new(source: &Sprite, features: &FeatureSet, shown: &dyn Fn(Rgba) -> Rgba) -> Connect {
         let colours = line_colours(source, features, shown);
@@ -380,6 +442,7 @@ impl Connect {
             detail_colours,
             detail_sizes,
             families,
+            shown_source: Some(shown_src),
         }
     }
 
@@ -389,6 +452,7 @@ impl Connect {
         &self,
         img: &mut Sprite,
         lines: &[RasterLine],
+        map: Option<&[Option<Point>]>,
         shown: &dyn Fn(Rgba) -> Rgba,
     ) -> usize {
         if self.colours.is_empty() && self.families.is_empty() {
@@ -402,14 +466,26 @@ impl Connect {
                 }
             }
         }
-        let mut done = self.repair(img, (&self.colours, self.source_pieces), &[], &drawn, shown);
+        let mut done = self.repair(
+            img,
+            (&self.colours, self.source_pieces),
+            &[],
+            (&drawn, map),
+            shown,
+        );
         for f in &self.families {
             let mut counts = f.pieces(img, shown);
             for &(t, source) in &f.source {
                 if counts[usize::from(t)] <= source {
                     continue;
                 }
-                let n = self.repair(img, (&f.colours(t), source), &self.colours, &drawn, shown);
+                let n = self.repair(
+                    img,
+                    (&f.colours(t), source),
+                    &self.colours,
+                    (&drawn, map),
+                    shown,
+                );
                 if n > 0 {
                     done += n;
                     counts = f.pieces(img, shown);
@@ -437,10 +513,14 @@ impl Connect {
         img: &mut Sprite,
         (colours, source_pieces): (&[Rgba], usize),
         avoid: &[Rgba],
-        drawn: &[bool],
+        (drawn, map): (&[bool], Option<&[Option<Point>]>),
         shown: &dyn Fn(Rgba) -> Rgba,
     ) -> usize {
         let is_line = |c: Rgba| is_opaque(c) && colours.binary_search(&c).is_ok();
+        let labels = self
+            .shown_source
+            .as_ref()
+            .map(|src| source_labels(src, colours));
         let is_detail = |c: Rgba| self.detail_colours.binary_search(&c).is_ok();
         let mut done = 0;
         while done < MAX_REPAIRS {
@@ -465,6 +545,19 @@ impl Connect {
                     owner[(p.y * w + p.x) as usize]
                 }
             };
+            let origins: Vec<Vec<usize>> = match (map, &labels, &self.shown_source) {
+                (Some(m), Some(l), Some(src)) => ps
+                    .iter()
+                    .map(|piece| origins_of(piece, img, m, src, l))
+                    .collect(),
+                _ => vec![Vec::new(); ps.len()],
+            };
+            // Pieces `a` and `b` may be joined: they came from one source
+            // piece, or one of them comes from none (a stray of the fill).
+            let joinable = |a: usize, b: usize| {
+                let (oa, ob) = (&origins[a], &origins[b]);
+                oa.is_empty() || ob.is_empty() || oa.iter().any(|o| ob.binary_search(o).is_ok())
+            };
             let mut repaired = false;
             for (k, piece) in ps.iter().enumerate() {
                 // 1. A bridge pixel: opaque first, then transparent.
@@ -487,10 +580,13 @@ impl Connect {
                         {
                             continue;
                         }
-                        if g.neighbours8()
-                            .iter()
-                            .any(|r| owner_at(*r) != usize::MAX && owner_at(*r) != k)
-                            && !(guarded && adds_l_corner(img, g, avoid, shown))
+                        if g.neighbours8().iter().any(|r| {
+                            let o = owner_at(*r);
+                            o != usize::MAX && o != k && joinable(k, o)
+                        }) && !g.neighbours8().iter().any(|r| {
+                            let o = owner_at(*r);
+                            o != usize::MAX && o != k && !joinable(k, o)
+                        }) && !(guarded && adds_l_corner(img, g, avoid, shown))
                         {
                             bridge = Some((opaque, g, img.get(*p)));
                             if opaque {
@@ -592,7 +688,7 @@ mod tests {
             &[('d', D), ('g', G)],
         );
         assert_eq!(pieces(&frame, &c.colours, &|c| c).len(), 2);
-        assert_eq!(c.keep_lines_whole(&mut frame, &[], &|c| c), 1);
+        assert_eq!(c.keep_lines_whole(&mut frame, &[], None, &|c| c), 1);
         assert_eq!(pieces(&frame, &c.colours, &|c| c).len(), 1);
         let changed: Vec<Pixel> = frame
             .positions()
@@ -601,6 +697,69 @@ mod tests {
         assert_eq!(changed.len(), 1, "{:?}", rows(&frame));
         assert_eq!(changed[0].y, 2);
         assert!(matches!(changed[0].x, 0 | 1 | 5 | 6), "{changed:?}");
+    }
+
+    /// Regression (found by eye on the squash of gk_mochi, frame 6): with
+    /// a line cut elsewhere, the repair bridged the smallest piece, an eye,
+    /// to the outline above it. A bridge joins only pieces that came from
+    /// one source piece.
+    #[test]
+    fn an_eye_beside_the_outline_is_not_bridged_to_it() {
+        let pal = [('d', D), ('g', G)];
+        let s = Sprite::from_ascii(
+            &[
+                "ddddddddd",
+                "dgggggggd",
+                "dgggggggd",
+                "dgggdgggd",
+                "dgggdgggd",
+                "dgggggggd",
+                "ddddddddd",
+            ],
+            &pal,
+        );
+        let f = extract(&s, &FeatureSource::Auto).unwrap_or_else(|e| panic!("{e}"));
+        let c = Connect::new(&s, &f, &|c| c);
+        assert_eq!(c.source_pieces, 2);
+        // The eye moved up a row (one green pixel from the outline), and
+        // the outline is cut on both sides.
+        let mut frame = Sprite::from_ascii(
+            &[
+                "ddddddddd",
+                "dgggggggd",
+                "ggggdgggg",
+                "dgggdgggd",
+                "dgggggggd",
+                "dgggggggd",
+                "ddddddddd",
+            ],
+            &pal,
+        );
+        // The eye's pixels map to the source eye, the rest to themselves.
+        let map: Vec<Option<Point>> = frame
+            .positions()
+            .map(|p| {
+                let y = if p.x == 4 && matches!(p.y, 2 | 3) {
+                    p.y + 1
+                } else {
+                    p.y
+                };
+                Some(Point::new(f64::from(p.x), f64::from(y)))
+            })
+            .collect();
+        assert_eq!(pieces(&frame, &c.colours, &|c| c).len(), 3);
+        let mut without = frame.clone();
+        c.keep_lines_whole(&mut without, &[], None, &|c| c);
+        // Without the map the eye is bridged to the outline above it.
+        assert_ne!(rows(&without)[1], "dgggggggd", "{:?}", rows(&without));
+        c.keep_lines_whole(&mut frame, &[], Some(&map), &|c| c);
+        assert_eq!(rows(&frame)[1], "dgggggggd", "{:?}", rows(&frame));
+        assert_eq!(
+            pieces(&frame, &c.colours, &|c| c).len(),
+            2,
+            "{:?}",
+            rows(&frame)
+        );
     }
 
     #[test]
@@ -622,7 +781,7 @@ mod tests {
         let c = Connect::new(&s, &f, &|c| c);
         let mut frame = s.clone();
         frame.set(Pixel::new(4, 3), D);
-        assert_eq!(c.keep_lines_whole(&mut frame, &[], &|c| c), 1);
+        assert_eq!(c.keep_lines_whole(&mut frame, &[], None, &|c| c), 1);
         assert_eq!(rows(&frame), rows(&s));
         // A stray on a drawn line is the line's: kept.
         let mut frame = s.clone();
@@ -631,7 +790,7 @@ mod tests {
             pixels: vec![Pixel::new(4, 3)],
             colours: vec![D],
         };
-        assert_eq!(c.keep_lines_whole(&mut frame, &[line], &|c| c), 0);
+        assert_eq!(c.keep_lines_whole(&mut frame, &[line], None, &|c| c), 0);
         assert_eq!(frame.get(Pixel::new(4, 3)), D);
     }
 
@@ -682,7 +841,7 @@ mod tests {
             &pal,
         );
         assert_eq!(pieces(&frame, &[B], &|c| c).len(), 2);
-        assert_eq!(c.keep_lines_whole(&mut frame, &[], &|c| c), 1);
+        assert_eq!(c.keep_lines_whole(&mut frame, &[], None, &|c| c), 1);
         assert_eq!(pieces(&frame, &[B], &|c| c).len(), 1);
         let changed = frame
             .positions()
@@ -707,7 +866,7 @@ mod tests {
         let f = extract(&s, &FeatureSource::Auto).unwrap_or_else(|e| panic!("{e}"));
         let c = Connect::new(&s, &f, &|c| c);
         let mut frame = s.clone();
-        assert_eq!(c.keep_lines_whole(&mut frame, &[], &|c| c), 0);
+        assert_eq!(c.keep_lines_whole(&mut frame, &[], None, &|c| c), 0);
         assert_eq!(frame, s);
     }
 }

@@ -167,7 +167,7 @@ impl Fill<'_> {
             self.shortest_attachments,
         );
         if let Some(c) = self.connect {
-            c.keep_lines_whole(&mut img, f.lines, &|v| self.shown_colour(v));
+            c.keep_lines_whole(&mut img, f.lines, Some(f.map), &|v| self.shown_colour(v));
         }
         img
     }

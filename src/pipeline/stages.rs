@@ -554,7 +554,7 @@ pub(super) fn fill(
             // the repair again (issue 16).
             for (img, f) in images.iter_mut().zip(&info) {
                 if f.free {
-                    connect.keep_lines_whole(img, f.lines, &|v| fill.shown_colour(v));
+                    connect.keep_lines_whole(img, f.lines, Some(f.map), &|v| fill.shown_colour(v));
                 }
             }
             Filled {
