@@ -107,21 +107,14 @@ fn dedupe_anchors(mesh: &Mesh, anchors: &[usize]) -> Result<(Vec<usize>, Vec<usi
 fn vertex_components(mesh: &Mesh) -> (Vec<Option<usize>>, usize) {
     let n = mesh.vertices.len();
     let mut parent: Vec<usize> = (0..n).collect();
-    fn find(parent: &mut [usize], mut v: usize) -> usize {
-        while parent[v] != v {
-            parent[v] = parent[parent[v]];
-            v = parent[v];
-        }
-        v
-    }
     let mut used = vec![false; n];
     for tri in &mesh.triangles {
         for &v in tri {
             used[v] = true;
         }
         for e in 0..2 {
-            let a = find(&mut parent, tri[e]);
-            let b = find(&mut parent, tri[e + 1]);
+            let a = crate::geom::union_root(&mut parent, tri[e]);
+            let b = crate::geom::union_root(&mut parent, tri[e + 1]);
             if a != b {
                 parent[a.max(b)] = a.min(b);
             }
@@ -134,7 +127,7 @@ fn vertex_components(mesh: &Mesh) -> (Vec<Option<usize>>, usize) {
         if !used[v] {
             continue;
         }
-        let r = find(&mut parent, v);
+        let r = crate::geom::union_root(&mut parent, v);
         if id_of_root[r] == usize::MAX {
             id_of_root[r] = count;
             count += 1;

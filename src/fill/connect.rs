@@ -285,13 +285,6 @@ impl Family {
             }
         }
         let mut parent: Vec<usize> = (0..n).collect();
-        fn root(parent: &mut [usize], mut i: usize) -> usize {
-            while parent[i] != i {
-                parent[i] = parent[parent[i]];
-                i = parent[i];
-            }
-            i
-        }
         let (w, h) = (img.width() as i32, img.height() as i32);
         let mut count = 0usize;
         let mut out = Vec::with_capacity(top + 1);
@@ -308,7 +301,10 @@ impl Family {
                     if level[j] > t {
                         continue;
                     }
-                    let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+                    let (a, b) = (
+                        crate::geom::union_root(&mut parent, i),
+                        crate::geom::union_root(&mut parent, j),
+                    );
                     if a != b {
                         parent[a] = b;
                         count -= 1;

@@ -644,13 +644,18 @@ fn colour_pieces(
     let (x0, y0) = (x0.max(0), y0.max(0));
     let x1 = x1.min(frame.width() as i32 - 1);
     let y1 = y1.min(frame.height() as i32 - 1);
+    window_pieces((x0, y0, x1, y1), |p| key(frame.get(p)) == colour)
+}
+
+/// The 8-connected pieces of the pixels `at` accepts inside `window`
+/// (inclusive; pixels outside it are never visited).
+fn window_pieces((x0, y0, x1, y1): (i32, i32, i32, i32), at: impl Fn(Pixel) -> bool) -> usize {
     if x1 < x0 || y1 < y0 {
         return 0;
     }
+    let inside = |p: Pixel| p.x >= x0 && p.y >= y0 && p.x <= x1 && p.y <= y1;
     let w = (x1 - x0 + 1) as usize;
     let slot = |p: Pixel| (p.y - y0) as usize * w + (p.x - x0) as usize;
-    let at =
-        |p: Pixel| p.x >= x0 && p.y >= y0 && p.x <= x1 && p.y <= y1 && key(frame.get(p)) == colour;
     let mut seen = vec![false; w * (y1 - y0 + 1) as usize];
     let mut pieces = 0;
     let mut stack = Vec::new();
@@ -665,7 +670,7 @@ fn colour_pieces(
             stack.push(p);
             while let Some(q) = stack.pop() {
                 for r in q.neighbours8() {
-                    if at(r) && !seen[slot(r)] {
+                    if inside(r) && !seen[slot(r)] && at(r) {
                         seen[slot(r)] = true;
                         stack.push(r);
                     }
@@ -743,11 +748,7 @@ fn window_counts(
 ) -> (usize, usize) {
     let inside = |p: Pixel| p.x >= x0 && p.y >= y0 && p.x <= x1 && p.y <= y1;
     let at = |p: Pixel| inside(p) && frame.index(p).is_some_and(|i| line[i]);
-    let (w, h) = ((x1 - x0 + 1) as usize, (y1 - y0 + 1) as usize);
-    let mut seen = vec![false; w * h];
-    let slot = |p: Pixel| (p.y - y0) as usize * w + (p.x - x0) as usize;
-    let (mut pieces, mut corners) = (0, 0);
-    let mut stack = Vec::new();
+    let mut corners = 0;
     for y in y0..=y1 {
         for x in x0..=x1 {
             let p = Pixel::new(x, y);
@@ -762,23 +763,9 @@ fn window_counts(
             {
                 corners += 1;
             }
-            if seen[slot(p)] {
-                continue;
-            }
-            pieces += 1;
-            seen[slot(p)] = true;
-            stack.push(p);
-            while let Some(q) = stack.pop() {
-                for r in q.neighbours8() {
-                    if at(r) && !seen[slot(r)] {
-                        seen[slot(r)] = true;
-                        stack.push(r);
-                    }
-                }
-            }
         }
     }
-    (pieces, corners)
+    (window_pieces((x0, y0, x1, y1), at), corners)
 }
 
 #[cfg(test)]

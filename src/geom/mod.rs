@@ -308,6 +308,18 @@ pub fn centroid(points: &[Point]) -> Option<Point> {
     Some((sum / points.len() as f64).to_point())
 }
 
+/// The root of `i` in a union-find forest (`parent[k] == k` at a root),
+/// halving the path on the way: every union-find of the crate (mesh
+/// components, line graphs, pieces of line colours, junction groups) uses
+/// this one.
+pub fn union_root(parent: &mut [usize], mut i: usize) -> usize {
+    while parent[i] != i {
+        parent[i] = parent[parent[i]];
+        i = parent[i];
+    }
+    i
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

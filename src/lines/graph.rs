@@ -245,14 +245,6 @@ fn tangent(seg: &Segment, side: usize) -> (i64, i64) {
     (i64::from(b.x - a.x), i64::from(b.y - a.y))
 }
 
-fn find(parent: &mut [usize], mut i: usize) -> usize {
-    while parent[i] != i {
-        parent[i] = parent[parent[i]];
-        i = parent[i];
-    }
-    i
-}
-
 /// Merges segments that continue each other at junctions (module docs).
 pub fn merge(junctions: &[Pixel], segments: &[Segment]) -> Vec<Chain> {
     // Ends at junctions, grouped by junction: (junction index, end id = seg*2+side).
@@ -305,7 +297,10 @@ pub fn merge(junctions: &[Pixel], segments: &[Segment]) -> Vec<Chain> {
         if partner[ea].is_some() || partner[eb].is_some() {
             continue;
         }
-        let (ra, rb) = (find(&mut parent, ea / 2), find(&mut parent, eb / 2));
+        let (ra, rb) = (
+            crate::geom::union_root(&mut parent, ea / 2),
+            crate::geom::union_root(&mut parent, eb / 2),
+        );
         if ra == rb {
             continue;
         }

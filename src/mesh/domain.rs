@@ -178,14 +178,6 @@ fn components8(g: &Grid) -> (Vec<usize>, usize) {
     (label, count)
 }
 
-fn find(parent: &mut [usize], mut i: usize) -> usize {
-    while parent[i] != i {
-        parent[i] = parent[parent[i]];
-        i = parent[i];
-    }
-    i
-}
-
 /// Joins the 8-connected components of `g` with 2-pixel-wide raster bridges
 /// along a minimum spanning tree of (near-)closest-pixel distances.
 ///
@@ -275,7 +267,10 @@ fn bridge_components(g: &mut Grid) {
     edges.sort_unstable();
     let mut parent: Vec<usize> = (0..count).collect();
     for (_, la, lb, a, b) in edges {
-        let (ra, rb) = (find(&mut parent, la), find(&mut parent, lb));
+        let (ra, rb) = (
+            crate::geom::union_root(&mut parent, la),
+            crate::geom::union_root(&mut parent, lb),
+        );
         if ra == rb {
             continue;
         }

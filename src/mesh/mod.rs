@@ -167,13 +167,6 @@ impl Mesh {
         }
         undirected.sort_unstable();
         let mut parent: Vec<usize> = (0..self.triangles.len()).collect();
-        fn find(p: &mut [usize], mut i: usize) -> usize {
-            while p[i] != i {
-                p[i] = p[p[i]];
-                i = p[i];
-            }
-            i
-        }
         for w in undirected.windows(3) {
             if (w[0].0, w[0].1) == (w[2].0, w[2].1) {
                 return Err(format!(
@@ -184,12 +177,15 @@ impl Mesh {
         }
         for w in undirected.windows(2) {
             if (w[0].0, w[0].1) == (w[1].0, w[1].1) {
-                let (ra, rb) = (find(&mut parent, w[0].2), find(&mut parent, w[1].2));
+                let (ra, rb) = (
+                    crate::geom::union_root(&mut parent, w[0].2),
+                    crate::geom::union_root(&mut parent, w[1].2),
+                );
                 parent[ra.max(rb)] = ra.min(rb);
             }
         }
         let roots = (0..parent.len())
-            .filter(|&t| find(&mut parent, t) == t)
+            .filter(|&t| crate::geom::union_root(&mut parent, t) == t)
             .count();
         if roots != 1 {
             return Err(format!("mesh has {roots} edge-connected pieces"));

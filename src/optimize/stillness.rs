@@ -527,13 +527,6 @@ fn settle_frame(
 fn junction_groups(topology: &Topology) -> Vec<Vec<usize>> {
     let count = topology.lines.len();
     let mut group: Vec<usize> = (0..count).collect();
-    fn root(group: &mut [usize], mut m: usize) -> usize {
-        while group[m] != m {
-            group[m] = group[group[m]];
-            m = group[m];
-        }
-        m
-    }
     let mut by_junction: Vec<Option<usize>> = vec![None; topology.junction_count];
     for (m, topo) in topology.lines.iter().enumerate() {
         for j in topo.junctions() {
@@ -543,7 +536,10 @@ fn junction_groups(topology: &Topology) -> Vec<Vec<usize>> {
             match *slot {
                 None => *slot = Some(m),
                 Some(first) => {
-                    let (a, b) = (root(&mut group, first), root(&mut group, m));
+                    let (a, b) = (
+                        crate::geom::union_root(&mut group, first),
+                        crate::geom::union_root(&mut group, m),
+                    );
                     group[a.max(b)] = a.min(b);
                 }
             }
@@ -555,7 +551,7 @@ fn junction_groups(topology: &Topology) -> Vec<Vec<usize>> {
         if topology.lines[m].junctions().next().is_none() {
             continue;
         }
-        let r = root(&mut group, m);
+        let r = crate::geom::union_root(&mut group, m);
         match index[r] {
             Some(g) => out[g].push(m),
             None => {
@@ -1002,6 +998,30 @@ mod tests {
         }
     }
 
+    /// [`settle`] on a copy of `sequence` (no frame locked, default
+    /// options), the references taken from the sequence itself.
+    fn settled(
+        sequence: &LineSequence,
+        topology: &Topology,
+        attached: &[[bool; 2]],
+    ) -> (LineSequence, StillnessTrace, Vec<Vec<bool>>) {
+        let refs: Vec<Vec<LineReference>> = sequence
+            .frames
+            .iter()
+            .map(super::super::frame::references)
+            .collect();
+        let mut out = sequence.clone();
+        let (trace, changed) = settle(
+            &mut out,
+            sequence,
+            &refs,
+            (topology, attached),
+            &super::super::Options::default(),
+            &[],
+        );
+        (out, trace, changed)
+    }
+
     #[test]
     fn a_free_end_that_steps_aside_for_one_frame_is_held() {
         let straight: Vec<(i32, i32)> = (0..9).map(|x| (x, 0)).collect();
@@ -1013,36 +1033,15 @@ mod tests {
         let sequence = LineSequence {
             frames: vec![frame(&straight), frame(&bent), frame(&straight)],
         };
-        let refs: Vec<Vec<LineReference>> = sequence
-            .frames
-            .iter()
-            .map(super::super::frame::references)
-            .collect();
         let topology = free_line();
         assert_eq!(line_blinks(&sequence), 4);
-        let mut out = sequence.clone();
-        let (trace, changed) = settle(
-            &mut out,
-            &sequence,
-            &refs,
-            (&topology, &[]),
-            &super::super::Options::default(),
-            &[],
-        );
+        let (out, trace, changed) = settled(&sequence, &topology, &[]);
         assert_eq!(out.frames[1], sequence.frames[0], "{trace:?}");
         assert_eq!(changed[1], vec![true]);
         assert_eq!((trace.blinks_before, trace.blinks_after), (4, 0));
         assert!(trace.objective_after() < trace.objective_before());
         // An end the fill joins to a dark area is never held.
-        let mut kept = sequence.clone();
-        let (t, _) = settle(
-            &mut kept,
-            &sequence,
-            &refs,
-            (&topology, &[[false, true]]),
-            &super::super::Options::default(),
-            &[],
-        );
+        let (kept, t, _) = settled(&sequence, &topology, &[[false, true]]);
         assert_eq!((t.moves, kept), (0, sequence));
     }
 
@@ -1056,20 +1055,7 @@ mod tests {
             f.references = vec![vec![Point::new(0.0, y), Point::new(8.0, y)]];
         }
         let sequence = LineSequence { frames };
-        let refs: Vec<Vec<LineReference>> = sequence
-            .frames
-            .iter()
-            .map(super::super::frame::references)
-            .collect();
-        let mut out = sequence.clone();
-        let (t, _) = settle(
-            &mut out,
-            &sequence,
-            &refs,
-            (&free_line(), &[]),
-            &super::super::Options::default(),
-            &[],
-        );
+        let (out, t, _) = settled(&sequence, &free_line(), &[]);
         assert_eq!((t.moves, out), (0, sequence));
         assert_eq!(t.blinks_before, 9);
         assert!(t.rejected_reach > 0 && t.evaluations == 0, "{t:?}");
@@ -1189,20 +1175,7 @@ mod tests {
                     Ok(())
                 );
             }
-            let refs: Vec<Vec<LineReference>> = sequence
-                .frames
-                .iter()
-                .map(super::super::frame::references)
-                .collect();
-            let mut out = sequence.clone();
-            let (trace, changed) = settle(
-                &mut out,
-                &sequence,
-                &refs,
-                (&topology, &[]),
-                &super::super::Options::default(),
-                &[],
-            );
+            let (out, trace, changed) = settled(&sequence, &topology, &[]);
             (sequence, out, trace, changed)
         };
         let (sequence, out, trace, changed) = run(0.5);
@@ -1230,20 +1203,7 @@ mod tests {
                 group_frame(0, 0.0),
             ],
         };
-        let refs: Vec<Vec<LineReference>> = sequence
-            .frames
-            .iter()
-            .map(super::super::frame::references)
-            .collect();
-        let mut kept = sequence.clone();
-        let (t, _) = settle(
-            &mut kept,
-            &sequence,
-            &refs,
-            (&topology, &[[true, false], [false, false]]),
-            &super::super::Options::default(),
-            &[],
-        );
+        let (kept, t, _) = settled(&sequence, &topology, &[[true, false], [false, false]]);
         assert_eq!((t.group_holds, kept), (0, sequence));
     }
 }

@@ -156,13 +156,6 @@ pub fn is_simple(in_set: impl Fn(Pixel) -> bool, p: Pixel) -> bool {
     // when 8-adjacent, background cells when 4-adjacent; only background
     // groups holding an edge cell (4-adjacent to p) count.
     let mut parent = [0usize, 1, 2, 3, 4, 5, 6, 7];
-    fn find(parent: &mut [usize; 8], mut i: usize) -> usize {
-        while parent[i] != i {
-            parent[i] = parent[parent[i]];
-            i = parent[i];
-        }
-        i
-    }
     let cells: [(i32, i32); 8] = RING;
     for a in 0..8 {
         for b in a + 1..8 {
@@ -172,7 +165,10 @@ pub fn is_simple(in_set: impl Fn(Pixel) -> bool, p: Pixel) -> bool {
             let fg_adj = n[a] && n[b] && cheb == 1;
             let bg_adj = !n[a] && !n[b] && manh == 1;
             if fg_adj || bg_adj {
-                let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+                let (ra, rb) = (
+                    crate::geom::union_root(&mut parent, a),
+                    crate::geom::union_root(&mut parent, b),
+                );
                 parent[ra] = rb;
             }
         }
@@ -180,7 +176,7 @@ pub fn is_simple(in_set: impl Fn(Pixel) -> bool, p: Pixel) -> bool {
     let mut fg_roots = [false; 8];
     let mut bg_roots = [false; 8];
     for (i, &set) in n.iter().enumerate() {
-        let r = find(&mut parent, i);
+        let r = crate::geom::union_root(&mut parent, i);
         if set {
             fg_roots[r] = true;
         } else if i % 2 == 1 {
