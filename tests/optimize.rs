@@ -474,6 +474,7 @@ fn legality_refuses_overlap_contact_blocks_and_folds() {
         junctions: &[],
         closed: false,
         shared: None,
+        leash: None,
     };
     let mut out = Vec::new();
     let ok = |op: Op, out: &mut Vec<Pixel>| {
@@ -498,6 +499,7 @@ fn legality_refuses_overlap_contact_blocks_and_folds() {
         junctions: &[],
         closed: false,
         shared: None,
+        leash: None,
     };
     // (0, 3) is adjacent to (0, 2) and (1, 3): inserting it makes the
     // block (0..1, 2..3).
@@ -516,6 +518,7 @@ fn legality_refuses_overlap_contact_blocks_and_folds() {
         junctions: &[],
         closed: false,
         shared: None,
+        leash: None,
     };
     let new = Op::Shift(4, Pixel::new(2, 1)).apply(&hook, &mut out);
     assert!(!ctx3.op_ok(&out, &new), "fold accepted: {out:?}");
@@ -539,6 +542,7 @@ fn legality_refuses_overlap_contact_blocks_and_folds() {
         junctions: &[],
         closed: false,
         shared: None,
+        leash: None,
     };
     // (1, 5) -> (1, 4), (2, 5): (1, 4) touches (0, 4) and (2, 5), fine, but
     // (2, 5) touches (1, 5)? gone; it touches (2, 6) and (1, 4): thin.

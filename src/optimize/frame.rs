@@ -326,6 +326,7 @@ pub fn greedy_line(
             junctions: &state.junction_pixels,
             closed: state.closed,
             shared: None,
+            leash: None,
         };
         if let Some(r) = &mut rings {
             r.fill(&ctx, &state.pixels, &ops);
@@ -511,6 +512,7 @@ fn path_ok(state: &LineState, grid: &Grid, baseline: &[Pixel]) -> bool {
         junctions: &state.junction_pixels,
         closed: state.closed,
         shared: None,
+        leash: None,
     };
     state
         .pixels
@@ -876,6 +878,7 @@ fn repair_width<'a>(
                 junctions: &s.junction_pixels,
                 closed: s.closed,
                 shared: None,
+                leash: None,
             };
             candidates(&s.pixels, &s.fixed, s.closed, &mut ops);
             let before = s.pixels.iter().filter(|p| in_block(**p)).count();
@@ -981,6 +984,7 @@ fn try_move<'a>(
             junctions: &s.junction_pixels,
             closed: s.closed,
             shared: Some(to),
+            leash: None,
         };
         // New pixels, and the vacated junction pixel if a re-route kept it.
         let ok = s
@@ -1181,6 +1185,7 @@ fn transplant_pass<'a>(
                 junctions: &states[m].junction_pixels,
                 closed: states[m].closed,
                 shared: None,
+                leash: None,
             };
             let mut best: Option<(f64, Vec<Pixel>, Vec<bool>)> = None;
             let mut cands = Vec::new();

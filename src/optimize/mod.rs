@@ -212,6 +212,7 @@
 
 pub mod corners;
 pub mod frame;
+pub mod leash;
 pub mod metrics;
 pub mod operators;
 pub mod stillness;

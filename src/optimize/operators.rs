@@ -40,7 +40,10 @@
 //! 4. it completes no 2×2 block of line pixels, counting all lines — the
 //!    lines stay one pixel wide;
 //! 5. it is not itself redundant: its path neighbours do not touch each
-//!    other (except near a junction).
+//!    other (except near a junction);
+//! 6. it lies on the line's leash ([`super::leash`]): within 1.5 px of the
+//!    line's reference, or next to its initial rasterization — a line does
+//!    not lag behind its reference over a slow tween.
 //!
 //! Rules 2 and 5 keep a line *thin*, as pixel artists draw it: no new pixel
 //! could be deleted without breaking the line. This matters because eq. 2
@@ -489,6 +492,9 @@ pub struct Ctx<'a> {
     /// the lines that meet there, so rule 2 and the overlap half of rule 3
     /// do not apply to it (the caller checks it separately).
     pub shared: Option<Pixel>,
+    /// Rule 6: the pixels this line may take ([`super::leash`]); `None`
+    /// leaves the line unleashed.
+    pub leash: Option<&'a super::leash::Leash>,
 }
 
 impl Ctx<'_> {
@@ -526,6 +532,10 @@ impl Ctx<'_> {
             return false;
         }
         let shared = self.shared == Some(q);
+        // Rule 6: the line stays on its leash.
+        if !shared && self.leash.is_some_and(|l| !l.allows(q)) {
+            return false;
+        }
         // Rule 5: q itself is not redundant (its path neighbours touch).
         if !shared {
             let at = |i: isize| -> Option<Pixel> {
@@ -878,6 +888,7 @@ mod tests {
                 junctions: &junctions,
                 closed,
                 shared,
+                leash: None,
             };
             let mut ops = Vec::new();
             candidates(&path, &fixed, closed, &mut ops);
@@ -917,6 +928,7 @@ mod tests {
                 junctions: &junctions,
                 closed,
                 shared,
+                leash: None,
             };
             let mut own = OwnIndex::new(&grid);
             own.set_path(&path);

@@ -396,6 +396,7 @@ fn settle_frame(
                 junctions: &state.junction_pixels,
                 closed: state.closed,
                 shared: None,
+                leash: Some(&r.leash),
             };
             let old_jaggies = nonmonotonic_triplets(&state.pixels);
             let mut best: Option<Best> = None;
@@ -1059,6 +1060,48 @@ mod tests {
         assert_eq!((t.moves, out), (0, sequence));
         assert_eq!(t.blinks_before, 9);
         assert!(t.rejected_reach > 0 && t.evaluations == 0, "{t:?}");
+    }
+
+    #[test]
+    fn an_agreed_stretch_far_from_this_frames_reference_is_refused() {
+        // Regression (a real sprite's knob, 12-frame turn): neighbours that
+        // already lag 3 px behind their references agree on a stretch 2.8 px
+        // from this frame's reference. The stretch is nearer this frame's
+        // reference than theirs, which the neighbour rule allows, but it is
+        // off this frame's leash (`super::super::leash`): refused, so a lag
+        // cannot pass on from frame to frame.
+        let straight: Vec<(i32, i32)> = (0..13).map(|x| (x, 0)).collect();
+        let bump: Vec<(i32, i32)> = vec![
+            (0, 0),
+            (1, 0),
+            (2, 0),
+            (3, 1),
+            (4, 2),
+            (5, 3),
+            (6, 3),
+            (7, 3),
+            (8, 2),
+            (9, 1),
+            (10, 0),
+            (11, 0),
+            (12, 0),
+        ];
+        let bump_ref = vec![
+            Point::new(0.0, 0.0),
+            Point::new(2.0, 0.0),
+            Point::new(5.0, 3.0),
+            Point::new(7.0, 3.0),
+            Point::new(10.0, 0.0),
+            Point::new(12.0, 0.0),
+        ];
+        let lagging = vec![Point::new(0.0, -3.0), Point::new(12.0, -3.0)];
+        let mut frames = vec![frame(&straight), frame(&bump), frame(&straight)];
+        frames[0].references = vec![lagging.clone()];
+        frames[1].references = vec![bump_ref];
+        frames[2].references = vec![lagging];
+        let sequence = LineSequence { frames };
+        let (out, t, _) = settled(&sequence, &free_line(), &[]);
+        assert_eq!(out.frames[1], sequence.frames[1], "{t:?}");
     }
 
     #[test]

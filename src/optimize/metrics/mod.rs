@@ -82,6 +82,9 @@ pub struct LineReference {
     pub spiky: SpikyRef,
     /// `Span(l)` of eq. 4: the number of spans of the initial line.
     pub initial_spans: usize,
+    /// The pixels a new pixel of the line may take (not a metric: a
+    /// legality rule of the operators, [`crate::optimize::leash`]).
+    pub leash: crate::optimize::leash::Leash,
 }
 
 impl LineReference {
@@ -93,6 +96,7 @@ impl LineReference {
             coverage: CoverageRef::new(reference),
             spiky: SpikyRef::new(reference),
             initial_spans: span_iter::SpanIter::new(initial).count(),
+            leash: crate::optimize::leash::Leash::new(reference, initial),
         }
     }
 }
