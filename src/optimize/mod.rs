@@ -58,7 +58,8 @@
 //! **Stillness step** (issue 15). After the sweeps, [`stillness`] takes
 //! out one-frame blinks of the lines that the objective barely sees: a
 //! line's stretch in an in-between frame is replaced by the stretch its
-//! two neighbours agree on, or a line's free end is held where the frame
+//! two neighbours agree on, or a line's free end, or a stretch of it
+//! between pixels that moved (its junctions), is held where the frame
 //! before drew it, when that removes blinks of the line mask, keeps
 //! the line legal and near its reference, adds no L corner or jaggy, and
 //! lowers `Σ_n E(s_n) + W_STILL · blinks` ([`Trace::stillness`]).

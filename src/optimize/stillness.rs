@@ -132,9 +132,51 @@
 //! squash 4.10 → 4.07): kept at 1.0, the reach of the free-end holds.
 //! Cost: `optimize::run` on `examples/opt_profile lined` 1 192.7 M → 1 193.6 M
 //! instructions (callgrind).
+//!
+//! **Partial holds.** The group holds fail because a group is held whole;
+//! the line between two junctions that moved a pixel can still keep its
+//! place. A *splice* ([`splices`]) replaces the path's pixels strictly
+//! between positions `i < j` by a stretch `a..=b` of the same line in
+//! frame `n − 1`, where the donor's first pixel lies on or next to (8-
+//! adjacent) `path[i]` and its last on or next to `path[j]`: the kept
+//! pixels, junctions and tips included, stay where this frame put them,
+//! and the held stretch joins them with a one-pixel step. Where the line
+//! ends freely (no junction, not attached) the donor's end may come with
+//! it, joined next to the kept part (the holds above join only at a
+//! shared pixel). Joins are tried within [`SPLICE_SLACK`] positions of the
+//! ends of each run of free path pixels that frame `n − 1` lacks, every
+//! donor pixel lies within [`HOLD_REACH`] of this frame's reference, the
+//! donor stretch is at most twice as long as the stretch it replaces plus
+//! 4, and a splice passes the same legality, shape, blink and price rules
+//! as a hold (rules 2 and 5 on the new pixels keep the joins thin: a new
+//! pixel touching a kept pixel other than its path neighbour is
+//! rejected), and one more shape rule: it adds no one-pixel extremum (a
+//! spike or notch a pixel wide, [`PathExtrema`] on either axis). Blinks
+//! are counted from the pixels a splice drops and draws before its path
+//! is built.
+//!
+//! Measured (`pixtween quality --selout`, optimized; L / J / flicker /
+//! shimmer): turn 1932 / 413 / 2.62 / 2.03 → 1912 / 408 / 2.27 / 1.84,
+//! nod 1985 / 321 / 0.66 / 0.72 → 1972 / 317 / 0.58 / 0.69; on the
+//! variants (`/tmp/s5/variants`) turn 1977 / 406 / 2.77 / 2.04 → 1942 /
+//! 397 / 2.39 / 1.86, nod 2022 / 319 / 0.80 / 0.87 → 2008 / 310 / 0.62 /
+//! 0.74; grow and squash L / J on the shared sprites 1539 / 360 → 1533 /
+//! 362 and 1487 / 266 → 1484 / 271, on the variants 1538 / 379 → 1533 /
+//! 368 and 1475 / 260 → 1474 / 257; frames failing
+//! [`super::topology::check_invariants`] unchanged (turn 0 shared, 6 on
+//! the variants; nod 2 and 4). Without the spike rule the turn went to 2.19 /
+//! 1.78 (1907 L, 411 J; variants 2.32 / 1.82), but part of that was
+//! one-pixel spikes drawn for a frame (seen on the demo's golden frame 6);
+//! with no new extremum of any width 2.28 / 1.86 (1908 L, 411 J; variants
+//! 2.39 / 1.86). Line-mask blinks of the turn (`examples/blinks`, 23
+//! shared sprites): 2408 → 2156, nod 711 → 622. Cost: `optimize::run` on
+//! `examples/opt_profile lined` 1 194.8 M → 1 317.8 M instructions
+//! (callgrind; 1 457.3 M when every splice's path was built before its
+//! blinks were counted).
 
 use crate::geom::{Pixel, distance_to_polyline};
 use crate::optimize::corners::is_l_corner;
+use crate::optimize::metrics::extrema::{Axis, PathExtrema};
 use crate::optimize::metrics::jaggy::nonmonotonic_triplets;
 use crate::raster::{FrameLines, LineSequence};
 
@@ -385,9 +427,23 @@ fn settle_frame(
                 );
             }
             let stretch_count = cands.len();
+            let mut splice_from = usize::MAX;
             if let Some(donor) = prev.lines.get(m).map(|l| l.pixels.as_slice()) {
                 let ends = attached.get(m).copied().unwrap_or_default();
                 holds(&state, topo, ends, donor, &mut cands);
+                splice_from = cands.len();
+                // A splice's blinks removed, from the pixels it removes and
+                // adds (no path built for those that remove none).
+                let masks_now: &[Grid] = masks;
+                let gain = |removed: &[Pixel], added: &[Pixel]| {
+                    let (gone, new) = differences(removed, added);
+                    let b0 = blinks_near(masks_now, n, &gone, |_| 0)
+                        + blinks_near(masks_now, n, &new, |_| 0);
+                    let b1 = blinks_near(masks_now, n, &gone, |_| -1)
+                        + blinks_near(masks_now, n, &new, |_| 1);
+                    b0.saturating_sub(b1)
+                };
+                splices(&state, (topo, ends), (donor, reference), &gain, &mut cands);
             }
             let base = sorted(&state.pixels);
             let ctx = Ctx {
@@ -398,6 +454,7 @@ fn settle_frame(
                 shared: None,
             };
             let old_jaggies = nonmonotonic_triplets(&state.pixels);
+            let old_extrema = extrema(&state.pixels);
             let mut best: Option<Best> = None;
             // Paths already scored (the same stretch from both neighbours
             // is scored once).
@@ -455,6 +512,7 @@ fn settle_frame(
                     continue;
                 }
                 if nonmonotonic_triplets(&new) > old_jaggies
+                    || (c >= splice_from && extrema(&new) > old_extrema)
                     || l_corners_after(&grid, &base, &new, &touched)
                 {
                     trace.rejected_shape += 1;
@@ -945,6 +1003,220 @@ fn holds(
     }
 }
 
+/// Partial-hold candidates of a line (module doc, "Partial holds"): a
+/// stretch of `donor` (the same line in the frame before) spliced into the
+/// path where its ends lie next to (or on) pixels the path keeps, so a line
+/// that moved a pixel away keeps its place between pixels that did move
+/// (its junctions, or a stretch that had to follow the reference). Only
+/// donor stretches within [`HOLD_REACH`] of `reference` (this frame's) are
+/// offered, and only joins near the ends of the runs of free path pixels
+/// the donor lacks ([`SPLICE_SLACK`]). A free end that the fill does not
+/// join to a dark area may take the donor's end with it. Each is `(new
+/// path, new fixed flags, new pixels' range)`, as [`build`] gives.
+///
+/// `gain(removed, added)` is the blinks a splice removes, from the path
+/// pixels it drops and the donor pixels it draws: only splices that remove
+/// some are built.
+fn splices(
+    state: &LineState,
+    (topo, attached): (&LineTopology, [bool; 2]),
+    (donor, reference): (&[Pixel], &[crate::geom::Point]),
+    gain: &dyn Fn(&[Pixel], &[Pixel]) -> usize,
+    out: &mut Vec<(Vec<Pixel>, Vec<bool>, usize, usize)>,
+) {
+    let path = &state.pixels;
+    let (n, d) = (path.len(), donor.len());
+    if n < 2 || d < 2 || path == donor {
+        return;
+    }
+    let in_donor = {
+        let sorted_donor = sorted(donor);
+        move |p: &Pixel| sorted_donor.binary_search(p).is_ok()
+    };
+    // Donor pixels within reach, as a prefix count: a stretch a..=b is in
+    // reach when no pixel of it is out.
+    let mut out_before = vec![0usize; d + 1];
+    for (k, q) in donor.iter().enumerate() {
+        let far = distance_to_polyline(q.center(), reference) > HOLD_REACH;
+        out_before[k + 1] = out_before[k] + usize::from(far);
+    }
+    let in_reach = |a: usize, b: usize| out_before[b + 1] == out_before[a];
+    let mut fixed_before = vec![0usize; n + 1];
+    for k in 0..n {
+        fixed_before[k + 1] = fixed_before[k] + usize::from(state.fixed[k]);
+    }
+    // The runs of free path pixels the donor lacks; joins are tried within
+    // SPLICE_SLACK of their ends.
+    let mut starts: Vec<usize> = Vec::new();
+    let mut ends: Vec<usize> = Vec::new();
+    let mut k = 0;
+    while k < n {
+        if state.fixed[k] || in_donor(&path[k]) {
+            k += 1;
+            continue;
+        }
+        let s = k;
+        while k < n && !state.fixed[k] && !in_donor(&path[k]) {
+            k += 1;
+        }
+        let e = k - 1;
+        starts.extend(s.saturating_sub(SPLICE_SLACK + 1)..=(s + SPLICE_SLACK - 1).min(e));
+        ends.extend(e.saturating_sub(SPLICE_SLACK - 1).max(s)..=(e + SPLICE_SLACK + 1).min(n - 1));
+    }
+    if starts.is_empty() {
+        return;
+    }
+    starts.sort_unstable();
+    starts.dedup();
+    ends.sort_unstable();
+    ends.dedup();
+    let joins = |i: usize| -> Vec<usize> {
+        (0..d)
+            .filter(|&a| donor[a].chebyshev(path[i]) <= 1)
+            .collect()
+    };
+    let start_joins: Vec<(usize, Vec<usize>)> = starts.iter().map(|&i| (i, joins(i))).collect();
+    let end_joins: Vec<(usize, Vec<usize>)> = ends.iter().map(|&j| (j, joins(j))).collect();
+    // Donor positions a..=b between joins at path pixels i and j, the join
+    // pixels themselves left out where the path already holds them.
+    let inner = |i: usize, a: usize, j: usize, b: usize| -> Option<(usize, usize)> {
+        let a1 = a + usize::from(donor[a] == path[i]);
+        let b1 = if donor[b] == path[j] {
+            b.checked_sub(1)?
+        } else {
+            b
+        };
+        (a1 <= b1).then_some((a1, b1))
+    };
+    for (i, sa) in &start_joins {
+        for (j, sb) in &end_joins {
+            let (i, j) = (*i, *j);
+            if j <= i || fixed_before[j] > fixed_before[i + 1] {
+                continue;
+            }
+            for &a in sa {
+                for &b in sb.iter().filter(|&&b| b >= a) {
+                    if donor[a] == path[i] && donor[b] == path[j] {
+                        // An agreed stretch: [`stretches`] offers it.
+                        continue;
+                    }
+                    let Some((a1, b1)) = inner(i, a, j, b) else {
+                        continue;
+                    };
+                    let len = b1 - a1 + 1;
+                    if len > 2 * (j - i - 1) + 4
+                        || !in_reach(a1, b1)
+                        || gain(&path[i + 1..j], &donor[a1..=b1]) == 0
+                    {
+                        continue;
+                    }
+                    let mut new = path[..=i].to_vec();
+                    new.extend_from_slice(&donor[a1..=b1]);
+                    new.extend_from_slice(&path[j..]);
+                    let mut f = state.fixed[..=i].to_vec();
+                    f.extend(std::iter::repeat_n(false, len));
+                    f.extend_from_slice(&state.fixed[j..]);
+                    out.push((new, f, i + 1, i + 1 + len));
+                }
+            }
+        }
+    }
+    if state.closed {
+        return;
+    }
+    let junction = |p: &Pixel| state.junction_pixels.contains(p);
+    // A free end: the donor's end and the stretch up to a join.
+    if topo.start_junction.is_none() && !attached[0] {
+        let limit = path.iter().position(junction).unwrap_or(n);
+        for (j, sb) in end_joins.iter().filter(|(j, _)| *j > 0 && *j < limit) {
+            let j = *j;
+            for &b in sb {
+                let b1 = if donor[b] == path[j] {
+                    b.checked_sub(1)
+                } else {
+                    Some(b)
+                };
+                let Some(b1) = b1 else { continue };
+                if donor[b] == path[j]
+                    || b1 + 1 > 2 * j + 4
+                    || !in_reach(0, b1)
+                    || gain(&path[..j], &donor[..=b1]) == 0
+                {
+                    // A shared join is a hold ([`holds`]).
+                    continue;
+                }
+                let mut new = donor[..=b1].to_vec();
+                new.extend_from_slice(&path[j..]);
+                let mut f = vec![false; b1 + 1];
+                f[0] = true;
+                f.extend_from_slice(&state.fixed[j..]);
+                out.push((new, f, 0, b1 + 1));
+            }
+        }
+    }
+    if topo.end_junction.is_none() && !attached[1] {
+        let limit = path.iter().rposition(junction).map_or(0, |k| k + 1);
+        for (i, sa) in start_joins
+            .iter()
+            .filter(|(i, _)| *i >= limit && *i + 1 < n)
+        {
+            let i = *i;
+            for &a in sa {
+                if donor[a] == path[i]
+                    || d - a > 2 * (n - 1 - i) + 4
+                    || !in_reach(a, d - 1)
+                    || gain(&path[i + 1..], &donor[a..]) == 0
+                {
+                    continue;
+                }
+                let mut new = path[..=i].to_vec();
+                let from = new.len();
+                new.extend_from_slice(&donor[a..]);
+                let mut f = state.fixed[..=i].to_vec();
+                f.extend(std::iter::repeat_n(false, d - a));
+                if let Some(last) = f.last_mut() {
+                    *last = true;
+                }
+                out.push((new, f, from, from + d - a));
+            }
+        }
+    }
+}
+
+/// The one-pixel extrema of a path on both axes, spikes and notches a
+/// pixel wide (a splice adds none: its joins must not make one).
+fn extrema(path: &[Pixel]) -> usize {
+    Axis::BOTH
+        .iter()
+        .map(|&axis| {
+            PathExtrema::new(path, axis)
+                .filter(|e| e.first == e.last)
+                .count()
+        })
+        .sum()
+}
+
+/// The pixels of `removed` not in `added`, and those of `added` not in
+/// `removed`, each sorted without repeats.
+fn differences(removed: &[Pixel], added: &[Pixel]) -> (Vec<Pixel>, Vec<Pixel>) {
+    let (r, a) = (sorted(removed), sorted(added));
+    let gone = r
+        .iter()
+        .filter(|p| a.binary_search(p).is_err())
+        .copied()
+        .collect();
+    let new = a
+        .iter()
+        .filter(|p| r.binary_search(p).is_err())
+        .copied()
+        .collect();
+    (gone, new)
+}
+
+/// How far (path positions) from the ends of a run of changed pixels a
+/// partial hold's joins are tried ([`splices`]).
+pub const SPLICE_SLACK: usize = 2;
+
 /// The path with the stretch applied, its fixed flags, and the new
 /// pixels' range in it.
 fn build(
@@ -1040,9 +1312,13 @@ mod tests {
         assert_eq!(changed[1], vec![true]);
         assert_eq!((trace.blinks_before, trace.blinks_after), (4, 0));
         assert!(trace.objective_after() < trace.objective_before());
-        // An end the fill joins to a dark area is never held.
+        // An end the fill joins to a dark area is never held: it stays
+        // where it is, and the pixel before it is held (a partial hold).
         let (kept, t, _) = settled(&sequence, &topology, &[[false, true]]);
-        assert_eq!((t.moves, kept), (0, sequence));
+        let mut end_kept = straight.clone();
+        end_kept[8] = (8, 1);
+        assert_eq!(kept.frames[1], frame(&end_kept), "{t:?}");
+        assert_eq!((t.blinks_before, t.blinks_after), (4, 2));
     }
 
     #[test]
@@ -1204,6 +1480,129 @@ mod tests {
             ],
         };
         let (kept, t, _) = settled(&sequence, &topology, &[[true, false], [false, false]]);
-        assert_eq!((t.group_holds, kept), (0, sequence));
+        assert_eq!(t.group_holds, 0);
+        assert_eq!(kept.frames[1].junctions, sequence.frames[1].junctions);
+        assert_eq!(kept.frames[1].lines[0].pixels[0], Pixel::new(0, 1));
+    }
+
+    #[test]
+    fn a_line_between_junctions_keeps_its_place_when_a_junction_moves() {
+        // One line from junction 0 to junction 1. In frame 1 junction 0
+        // steps one pixel down and the line with it, all but its other
+        // junction: no pixel but (8, 0) is shared with frame 0, so no agreed
+        // stretch; no free end, so no hold; and the group hold would move
+        // junction 0 back to (0, 0), 1.34 px off this frame's reference
+        // (beyond GROUP_REACH). A partial hold keeps junction 0 where it is
+        // and joins frame 0's stretch to it diagonally.
+        let row = |y: i32| -> Vec<Pixel> { (0..9).map(|x| Pixel::new(x, y)).collect() };
+        let lines = |pixels: Vec<Pixel>| {
+            vec![RasterLine {
+                colours: vec![[0, 0, 0, 255]; pixels.len()],
+                pixels,
+            }]
+        };
+        let straight = FrameLines {
+            lines: lines(row(0)),
+            references: vec![vec![Point::new(0.0, 0.0), Point::new(8.0, 0.0)]],
+            junctions: vec![Pixel::new(0, 0), Pixel::new(8, 0)],
+        };
+        let mut moved = row(1);
+        moved[8] = Pixel::new(8, 0);
+        let middle = FrameLines {
+            lines: lines(moved),
+            references: vec![vec![
+                Point::new(0.0, 1.5),
+                Point::new(2.0, 0.5),
+                Point::new(8.0, 0.5),
+            ]],
+            junctions: vec![Pixel::new(0, 1), Pixel::new(8, 0)],
+        };
+        let topology = Topology {
+            lines: vec![LineTopology {
+                closed: false,
+                start_junction: Some(0),
+                end_junction: Some(1),
+                through_junctions: vec![],
+                source_pixels: vec![],
+            }],
+            junction_count: 2,
+        };
+        let sequence = LineSequence {
+            frames: vec![straight.clone(), middle, straight],
+        };
+        for f in &sequence.frames {
+            assert_eq!(
+                crate::optimize::topology::check_invariants(f, &topology),
+                Ok(())
+            );
+        }
+        assert_eq!(line_blinks(&sequence), 16);
+        let (out, trace, changed) = settled(&sequence, &topology, &[]);
+        let mut held = row(0);
+        held[0] = Pixel::new(0, 1);
+        assert_eq!(out.frames[1].lines[0].pixels, held, "{trace:?}");
+        assert_eq!(out.frames[1].junctions, sequence.frames[1].junctions);
+        assert_eq!(changed[1], vec![true]);
+        assert_eq!(trace.group_holds, 0);
+        // Only the junction's own two pixels still blink.
+        assert_eq!((trace.blinks_before, trace.blinks_after), (16, 2));
+        assert_eq!(line_blinks(&out), 2);
+        assert!(trace.objective_after() < trace.objective_before());
+        assert_eq!(
+            crate::optimize::topology::check_invariants(&out.frames[1], &topology),
+            Ok(())
+        );
+        // With this frame's reference a pixel lower, frame 0's stretch lies
+        // beyond HOLD_REACH: nothing moves.
+        let mut far = sequence.clone();
+        for p in &mut far.frames[1].references[0] {
+            p.y += 1.0;
+        }
+        let (kept, t, _) = settled(&far, &topology, &[]);
+        assert_eq!((t.moves, kept), (0, far));
+    }
+
+    #[test]
+    fn a_partial_hold_never_makes_a_one_pixel_spike() {
+        // A three-pixel line between two junctions that step down for one
+        // frame: holding its middle pixel where frame 0 drew it would
+        // remove two blinks but leave a spike (0, 1), (1, 0), (2, 1).
+        let lines = |y: i32| {
+            let pixels: Vec<Pixel> = (0..3).map(|x| Pixel::new(x, y)).collect();
+            vec![RasterLine {
+                colours: vec![[0, 0, 0, 255]; pixels.len()],
+                pixels,
+            }]
+        };
+        let at = |y: i32, reference: Vec<Point>| FrameLines {
+            lines: lines(y),
+            references: vec![reference],
+            junctions: vec![Pixel::new(0, y), Pixel::new(2, y)],
+        };
+        let flat = vec![Point::new(0.0, 0.0), Point::new(2.0, 0.0)];
+        // Frame 0's junctions lie 1.06 px off this reference (no group
+        // hold), its middle pixel 0.5 px.
+        let peak = vec![
+            Point::new(0.0, 1.5),
+            Point::new(1.0, 0.5),
+            Point::new(2.0, 1.5),
+        ];
+        let topology = Topology {
+            lines: vec![LineTopology {
+                closed: false,
+                start_junction: Some(0),
+                end_junction: Some(1),
+                through_junctions: vec![],
+                source_pixels: vec![],
+            }],
+            junction_count: 2,
+        };
+        let sequence = LineSequence {
+            frames: vec![at(0, flat.clone()), at(1, peak), at(0, flat)],
+        };
+        assert_eq!(line_blinks(&sequence), 6);
+        let (out, t, _) = settled(&sequence, &topology, &[]);
+        assert_eq!((t.moves, out), (0, sequence), "{t:?}");
+        assert_eq!(t.rejected_shape, 3);
     }
 }
