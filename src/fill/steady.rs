@@ -70,6 +70,40 @@
 //!    motion it took the rigid turn's L corners from 1933 to 1940 and the
 //!    nod's from 1986 to 1989 (blocks there are not measured), so rigid
 //!    motions are left as they were.
+//! 7. *a little beyond the tolerance* ([`Steady::reach`], 1.25): a pixel
+//!    whose `A` fails rule 3 is held all the same when `A` lies within the
+//!    reach of its source point, that point is no pixel centre (an exact
+//!    copy stays exact), neither `A` nor `B` is a small colour or an
+//!    outline colour, `B` stays beside the pixel (another pixel among the
+//!    8 around it, neither a line pixel nor held, keeps `B`, as rule 4
+//!    asks of the guarded colours) and, when `A` or `B` is a line colour,
+//!    that colour's pixels in the 5×5 window around the pixel fall into no
+//!    more 8-connected pieces and gain no L corner ([`shape_kept`]). Most
+//!    blinks rule 3 refused (a diagnostic count on the shared sprites'
+//!    turn: 108 of 131 in five sprites) had `A` between 1.0 and 1.2
+//!    source pixels away: the sample sits on the middle of a one-pixel
+//!    band of `B` (a shading stroke, the edge of a band), whose
+//!    neighbours are a whole pixel off, so the band's edge steps across
+//!    the pixel for one frame. Measured with `pixtween quality --selout`
+//!    (optimized; turn / nod / grow / squash shimmer; small details lost
+//!    per frame on the black, sel-out and unseen turn): before,
+//!    2.03 / 0.72 / 2.59 / 1.93, 2.40 / 3.56 / 3.37; the reach 1.25 for
+//!    every colour (`B` staying beside): 1.93 / 0.66 / 2.40 / 1.84, but
+//!    2.43 details lost and 4 more L corners on the black turn; outline
+//!    colours left out: 1.93, L corners as before, 2.43 details lost; small
+//!    and line colours left out too: 2.02 (the gain is in the added lines'
+//!    colours, the structure pass's shading strokes, where they lie in the
+//!    fill); small and outline colours left out (line colours held):
+//!    1.96 / 0.68 / 2.41 / 1.85, details 2.40 / 3.56 / 3.37, but 4 more L
+//!    corners of the unseen sel-out lines and one more outline blink on
+//!    the squash; with the line colours' shape kept (kept):
+//!    **1.98 / 0.69 / 2.47 / 1.89**, details 2.40 / 3.56 / 3.37, outline
+//!    flicker, L corners, broken lines and 2×2 blocks as before, but for
+//!    the 4 L corners of the unseen sel-out lines (2203 → 2207, with every
+//!    reach tried). Without `B` staying beside (large colours): 1.92, not
+//!    worth a stroke erased. On the sprites not tuned on (the 23 mirrored
+//!    and recoloured): 2.04 / 0.87 / 2.35 / 1.72 → **2.00 / 0.85 / 2.25 /
+//!    1.71**, details 2.22 / 3.30 / 3.54 as before.
 //!
 //! On the 23 shared sprites (30° turn, 7 frames) rules 1–4 (rule 2 with
 //! 4-neighbours only, rule 4 for every colour) took the shimmer of
@@ -153,6 +187,11 @@ pub struct Steady {
     /// fell from 3.99 to 2.48, 2.33 and 2.17 per in-between frame per 100
     /// pixels at 0.8, 0.9 and 0.99).
     pub tolerance: f64,
+    /// How far (source pixels) a held colour may be under rule 7 (module
+    /// doc): beyond [`Steady::tolerance`], for a pixel whose sample is no
+    /// pixel centre and whose blink colour stays beside it. At or below the
+    /// tolerance rule 7 is off.
+    pub reach: f64,
     /// Hold the added lines' pixels like fill (module doc, "Added lines").
     pub hold_added_lines: bool,
     /// Refuse a hold that completes a 2×2 block of outline-coloured pixels
@@ -165,6 +204,7 @@ impl Default for Steady {
     fn default() -> Self {
         Steady {
             tolerance: 0.99,
+            reach: 1.25,
             hold_added_lines: true,
             keep_outline_blocks: false,
         }
@@ -234,6 +274,12 @@ fn plausible_off(
         }
     }
     false
+}
+
+/// True when `p` is a pixel centre (to rounding): a sample of an exact
+/// copy (the rest pose, an integer translation), which rule 7 leaves alone.
+fn at_centre(p: Point) -> bool {
+    (p.to_pixel().center() - p).length_squared() < 1e-12
 }
 
 /// Which feature lines the fill holds like fill (module doc, "Added
@@ -347,6 +393,8 @@ pub fn steady_blinks(
         Some(t) => is_opaque(c) && c[0] <= t && c[1] <= t && c[2] <= t,
         None => outline.binary_search(&c).is_ok(),
     };
+    // Rule 7 leaves the small colours and the outline colours alone.
+    let outer = |c: Rgba| is_small(c) || is_dark(c);
     for n in 1..n_frames - 1 {
         if !info[n].free {
             continue;
@@ -355,6 +403,8 @@ pub fn steady_blinks(
         let (current, after) = rest.split_at_mut(1);
         let (prev, cur, next) = (&before[n - 1], &mut current[0], &after[0]);
         let mut changes: Vec<(Pixel, Rgba)> = Vec::new();
+        // The pixels held under rule 7 only.
+        let mut far = vec![false; cur.pixels().len()];
         for p in cur.positions() {
             let Some(i) = cur.index(p) else { continue };
             let a = key(prev.pixels()[i]);
@@ -383,6 +433,15 @@ pub fn steady_blinks(
             let sample = info[n].map.get(i).copied().flatten();
             if plausible_off(source, &excluded, (sample, a), settings.tolerance, key) {
                 changes.push((p, prev.pixels()[i]));
+            } else if settings.reach > settings.tolerance
+                && sample.is_some_and(|q| !at_centre(q))
+                && !outer(a)
+                && !outer(key(cur.pixels()[i]))
+                && plausible_off(source, &excluded, (sample, a), settings.reach, key)
+            {
+                // Rule 7: within the reach, when `B` stays beside.
+                far[i] = true;
+                changes.push((p, prev.pixels()[i]));
             }
         }
         // Rule 4: a pixel keeps its blink colour `B`, when `B` is a small
@@ -401,14 +460,21 @@ pub fn steady_blinks(
         };
         let accepted: Vec<(Pixel, Rgba)> = changes
             .into_iter()
-            .filter(|(p, _)| {
-                let b = key(cur.get(*p));
-                !guarded(b)
+            .filter(|&(p, a)| {
+                let b = key(cur.get(p));
+                let far = cur.index(p).is_some_and(|i| far[i]);
+                let kept = (!guarded(b) && !far)
                     || p.neighbours8().into_iter().any(|q| {
                         cur.index(q).is_some_and(|j| {
                             !changing[j] && !masks[n][j] && key(cur.pixels()[j]) == b
                         })
-                    })
+                    });
+                // Rule 7: a line colour keeps its pieces and gains no L
+                // corner around the pixel.
+                kept && (!far
+                    || [key(a), b]
+                        .iter()
+                        .all(|&c| !guarded(c) || shape_kept(cur, (p, key(a)), c, key)))
             })
             .collect();
         let cur_map = info[n].map;
@@ -735,6 +801,48 @@ fn outline_colours(
     colours
 }
 
+/// True when `p` taking colour `a` (as `key` gives it) leaves the pixels
+/// of `colour` in the 5×5 window around `p` in no more 8-connected pieces
+/// and with no more L corners than before (module doc, rule 7).
+fn shape_kept(
+    frame: &Sprite,
+    (p, a): (Pixel, Rgba),
+    colour: Rgba,
+    key: &dyn Fn(Rgba) -> Rgba,
+) -> bool {
+    let window = (p.x - 2, p.y - 2, p.x + 2, p.y + 2);
+    let count = |held: bool| {
+        let shows = |q: Pixel| {
+            frame.index(q).is_some()
+                && if held && q == p {
+                    a == colour
+                } else {
+                    key(frame.get(q)) == colour
+                }
+        };
+        let (x0, y0, x1, y1) = window;
+        let at = |q: Pixel| q.x >= x0 && q.y >= y0 && q.x <= x1 && q.y <= y1 && shows(q);
+        let mut corners = 0;
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let q = Pixel::new(x, y);
+                if at(q)
+                    && [(1, 1), (1, -1), (-1, 1), (-1, -1)]
+                        .iter()
+                        .any(|&(dx, dy)| {
+                            at(q.offset(dx, 0)) && at(q.offset(0, dy)) && !at(q.offset(dx, dy))
+                        })
+                {
+                    corners += 1;
+                }
+            }
+        }
+        (window_pieces(window, at), corners)
+    };
+    let (before, after) = (count(false), count(true));
+    after.0 <= before.0 && after.1 <= before.1
+}
+
 /// How far around a group of held pixels [`apply_keeping_lines`] looks.
 pub const GUARD_MARGIN: i32 = 2;
 
@@ -999,6 +1107,89 @@ mod tests {
         let around = grid(&["aaa", "aaa", "aaa"]);
         let middle = grid(&["aaa", "aba", "aaa"]);
         assert_eq!(steady_middle(&around, &middle, &[]), around);
+    }
+
+    /// Frames `around` / `middle` / `around` on `source`, the middle one
+    /// free, its centre sampling `sample`, steadied with `settings`.
+    fn steady_sampled(
+        (s, f): (&Sprite, &FeatureSet),
+        (around, middle): (&Sprite, &Sprite),
+        sample: Point,
+        settings: &Steady,
+    ) -> Sprite {
+        let mut m = vec![None; 9];
+        m[4] = Some(sample);
+        let info = [
+            frame(&m, &[], false),
+            frame(&m, &[], true),
+            frame(&m, &[], false),
+        ];
+        let mut frames = vec![around.clone(), middle.clone(), around.clone()];
+        steady_blinks(&mut frames, &info, (s, f), settings, &same_colour);
+        frames.swap_remove(1)
+    }
+
+    #[test]
+    fn a_colour_just_beyond_the_tolerance_is_held_while_the_blink_colour_stays_beside() {
+        // Rule 7. The centre samples (13.1, 0) of `large_source`: `B`
+        // (pixel 13) is 0.1 away, `A` (pixel 12) 1.1, beyond the tolerance
+        // 0.99 and within the reach 1.25.
+        let (s, f) = large_source();
+        let held = |around: &Sprite, middle: &Sprite, x: f64, settings: &Steady| {
+            steady_sampled((&s, &f), (around, middle), Point::new(x, 0.0), settings)
+        };
+        let on = Steady::default();
+        // The A|B edge steps into the centre for one frame, `B` stays in
+        // the column beside it: held.
+        let around = grid(&["aab", "aab", "aab"]);
+        let middle = grid(&["aab", "abb", "aab"]);
+        assert_eq!(held(&around, &middle, 13.1, &on), around);
+        // Rule 7 off (the reach at the tolerance): kept.
+        let off = Steady {
+            reach: 0.99,
+            ..Steady::default()
+        };
+        assert_eq!(held(&around, &middle, 13.1, &off), middle);
+        // A lone `B` (no pixel beside keeps it: a stroke passing): kept.
+        let plain = grid(&["aaa", "aaa", "aaa"]);
+        let lone = grid(&["aaa", "aba", "aaa"]);
+        assert_eq!(held(&plain, &lone, 13.1, &on), lone);
+        // `A` 1.3 away is beyond the reach: kept.
+        assert_eq!(held(&around, &middle, 13.3, &on), middle);
+        // A sample on a pixel centre (an exact copy) is left as it is,
+        // however wide the reach.
+        let wide = Steady {
+            reach: 1.5,
+            ..Steady::default()
+        };
+        assert_eq!(held(&around, &middle, 13.0, &wide), middle);
+        assert_eq!(held(&around, &middle, 13.3, &wide), around);
+    }
+
+    #[test]
+    fn rule_seven_leaves_outline_colours_alone() {
+        // As above with a dark `K` area in place of `A`: `K` 1.1 away is
+        // an outline colour, never held from beyond the tolerance.
+        let rows: Vec<String> = (0..6)
+            .map(|_| format!("{}{}", "k".repeat(13), "b".repeat(13)))
+            .collect();
+        let rows: Vec<&str> = rows.iter().map(String::as_str).collect();
+        let s = Sprite::from_ascii(&rows, &[('k', K), ('b', B)]);
+        let f = extract(&s, &FeatureSource::Threshold(20)).unwrap_or_else(|e| panic!("{e}"));
+        assert!(f.feature_mask.iter().all(|m| !m), "no feature line");
+        let around = grid(&["kkb", "kkb", "kkb"]);
+        let middle = grid(&["kkb", "kbb", "kkb"]);
+        let at = |x: f64| {
+            steady_sampled(
+                (&s, &f),
+                (&around, &middle),
+                Point::new(x, 2.0),
+                &Steady::default(),
+            )
+        };
+        assert_eq!(at(13.1), middle);
+        // Within the tolerance it is held as before (rules 1–4).
+        assert_eq!(at(12.6), around);
     }
 
     #[test]
