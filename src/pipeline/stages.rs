@@ -509,10 +509,31 @@ pub(super) fn fill(
             trace: None,
         },
         Rasterized::Optimized {
-            lines,
+            mut lines,
             initial,
             trace,
         } => {
+            // The moved lines keep the runs of their initial raster in the
+            // line colours used by at most a dozen source pixels (issue 16).
+            let small: Vec<crate::raster::Rgba> = (connect.detail_colours.iter())
+                .filter(|c| connect.colours.binary_search(c).is_ok())
+                .copied()
+                .collect();
+            for (n, (f, first)) in lines.frames.iter_mut().zip(&initial.frames).enumerate() {
+                if matches!(fixed.get(n), Some(Some(_))) {
+                    continue;
+                }
+                let lines = f.lines.iter_mut().zip(&first.lines);
+                for ((l, r), feature) in lines.zip(&prepared.features.lines) {
+                    l.colours = crate::raster::bresenham::keep_colour_runs(
+                        l,
+                        r,
+                        feature.closed,
+                        &|c| fill.shown_colour(c),
+                        &|c| small.binary_search(&c).is_ok(),
+                    );
+                }
+            }
             let drawn = |n: usize| {
                 let first = initial.frames.get(n);
                 match (fixed.get(n), first) {

@@ -12,6 +12,30 @@
 //! Colours: a line pixel takes the colour of the source line pixel it came
 //! from (outlines may use several dark colours). The pixels between the
 //! lines are not coloured here: that is the fill stage ([`crate::fill`]).
+//!
+//! **Colour runs kept (issue 16).** With method `optimized` the optimizer
+//! moves line pixels, and each moved pixel took the colour of the nearest
+//! pixel of the line's initial raster ([`crate::optimize::recolour`]); a
+//! run of a colour one or two pixels long (a rare shade of a sel-out
+//! outline, a buckle drawn into a line) could vanish or split.
+//! [`keep_colour_runs`], run by the fill stage on every optimized line
+//! ([`crate::pipeline`]), gives back each run of a *rare line colour* (a
+//! line colour of [`crate::fill::connect::line_colours`] used by at most
+//! [`crate::fill::details::MAX_PIXELS`] source pixels) at least one pixel,
+//! in one piece and in its order along the line, on the lines that lost
+//! one; every other line keeps its colours.
+//!
+//! Measured (`pixtween quality DIR --selout`, `optimized`, small details
+//! lost per frame, turn; nod in brackets), shared sprites: black outline
+//! 2.40 → 2.33 (2.14 → 2.04), sel-out 3.56 → 3.33 (2.73 → 2.56), unseen
+//! 3.37 → 3.12 (2.86 → 2.65); variants not tuned on (`/tmp/s5/variants`):
+//! 2.22 → 2.07 (1.89 → 1.81), 3.30 → 2.99 (2.74 → 2.53), 3.54 → 3.25
+//! (2.60 → 2.42). L corners, jaggies and shimmer of the black-outline
+//! motions unchanged, flicker ±1. Keeping the runs of *every* colour used by
+//! at most a dozen pixels (not only line colours) gained more (2.40 →
+//! 2.21, sel-out 3.07, unseen 2.92; variants 1.97, 2.82, 3.07) but put
+//! fill colours into outlines: black-outline flicker +3 on the turn of
+//! both sets (rejected).
 
 use super::image::{Rgba, Sprite};
 use crate::geom::{Pixel, Point};
@@ -352,9 +376,270 @@ pub fn collapse_folds(lines: &mut [RasterLine], features: &FeatureSet, junctions
     }
 }
 
+/// Squared pixel distance charged for every kept colour run of the
+/// reference that [`keep_colour_runs`] leaves without a pixel: larger than
+/// any distance in a sprite, so such a run is dropped only when the line
+/// has fewer pixels than the reference has kept runs.
+const RUN_SKIP_COST: i64 = 1 << 40;
+
+/// The colours of a line redrawn on `pixels` (in path order) from its
+/// `reference` raster (the same line before it was moved, in the colours
+/// of the source pixels it came from), keeping the line's colour runs
+/// (issue 16). The reference is cut into maximal runs of one colour as
+/// `shown` (the identity except in a layered run, whose values stand for
+/// colours, [`crate::pipeline::layers`]); each pixel is given one run, in
+/// the reference's order, so every run stays one run; each run whose
+/// colour `keep` accepts gets at least one pixel (while there are pixels
+/// enough). Among such colourings the one that puts the pixels nearest to
+/// their runs (the sum of squared distances to the run's nearest pixel)
+/// wins: a monotone alignment of pixels to runs by dynamic programming,
+/// O(pixels × runs). A pixel takes the value of its run's reference pixel
+/// nearest to it (first on ties). So a one-pixel eye or buckle drawn into
+/// a line survives the optimizer's moves: nearest-pixel colouring
+/// ([`crate::optimize::recolour`]) dropped a short run wherever no moved
+/// pixel had one of its pixels as nearest. A line whose colours already
+/// hold every kept run of the reference, each once (as many runs of each
+/// kept colour as the reference has), keeps its colours as they are.
+///
+/// `closed`: the line is a loop, aligned from its pixel nearest to the
+/// reference's first pixel (first on ties), so that the loop's first and
+/// last runs meet where the reference's do.
+pub fn keep_colour_runs(
+    line: &RasterLine,
+    reference: &RasterLine,
+    closed: bool,
+    shown: &dyn Fn(Rgba) -> Rgba,
+    keep: &dyn Fn(Rgba) -> bool,
+) -> Vec<Rgba> {
+    let pixels = &line.pixels;
+    let m = pixels.len();
+    // (shown colour, first, end) along the reference.
+    let mut runs: Vec<(Rgba, usize, usize)> = Vec::new();
+    for (k, c) in reference.colours.iter().enumerate() {
+        let c = shown(*c);
+        match runs.last_mut() {
+            Some(r) if r.0 == c => r.2 = k + 1,
+            _ => runs.push((c, k, k + 1)),
+        }
+    }
+    let r = runs.len();
+    if m == 0 || r == 0 || reference.pixels.len() != reference.colours.len() {
+        return line.colours.clone();
+    }
+    // Only a line that lost or split a kept run is coloured again: every
+    // other line keeps its colours exactly (no new flicker).
+    let mut wanted: Vec<Rgba> = runs.iter().map(|run| run.0).filter(|c| keep(*c)).collect();
+    wanted.sort_unstable();
+    wanted.dedup();
+    let intact = line.colours.len() == m
+        && wanted.iter().all(|c| {
+            run_count(&reference.colours, closed, shown, *c)
+                == run_count(&line.colours, closed, shown, *c)
+        });
+    if intact {
+        return line.colours.clone();
+    }
+    let d2 = |a: Pixel, b: Pixel| {
+        let (dx, dy) = (i64::from(a.x - b.x), i64::from(a.y - b.y));
+        dx * dx + dy * dy
+    };
+    // The reference pixel of run k nearest to p: (distance², index).
+    let nearest_in = |p: Pixel, k: usize| {
+        let (_, a, b) = runs[k];
+        let mut best = (i64::MAX, a);
+        for (i, q) in reference.pixels.iter().enumerate().take(b).skip(a) {
+            let d = d2(p, *q);
+            if d < best.0 {
+                best = (d, i);
+            }
+        }
+        best
+    };
+    let start = match (closed, reference.pixels.first()) {
+        (true, Some(&first)) => {
+            let mut best = 0;
+            for (j, p) in pixels.iter().enumerate() {
+                if d2(*p, first) < d2(pixels[best], first) {
+                    best = j;
+                }
+            }
+            best
+        }
+        _ => 0,
+    };
+    let order: Vec<usize> = (0..m).map(|j| (start + j) % m).collect();
+    let skip: Vec<i64> = runs
+        .iter()
+        .map(|run| if keep(run.0) { RUN_SKIP_COST } else { 0 })
+        .collect();
+    // skipped(a, b): the charge for leaving runs a..b without a pixel.
+    let mut prefix = vec![0i64; r + 1];
+    for k in 0..r {
+        prefix[k + 1] = prefix[k].saturating_add(skip[k]);
+    }
+    let skipped = |a: usize, b: usize| prefix[b] - prefix[a];
+    // best[j][k]: the least cost of pixels 0..=j with pixel j in run k;
+    // from[j][k]: the run of pixel j - 1 on that path.
+    let mut best = vec![vec![i64::MAX; r]; m];
+    let mut from = vec![vec![0usize; r]; m];
+    for k in 0..r {
+        best[0][k] = nearest_in(pixels[order[0]], k)
+            .0
+            .saturating_add(skipped(0, k));
+    }
+    for j in 1..m {
+        // The cheapest earlier run k' < k, with the runs between charged:
+        // best[j-1][k'] - prefix[k'+1] is the part that does not depend
+        // on k, so its running minimum serves every k.
+        let mut lower: Option<(i64, usize)> = None;
+        for k in 0..r {
+            let mut choice = (best[j - 1][k], k);
+            if let Some((v, kk)) = lower {
+                let c = v.saturating_add(prefix[k]);
+                if c < choice.0 {
+                    choice = (c, kk);
+                }
+            }
+            best[j][k] = choice.0.saturating_add(nearest_in(pixels[order[j]], k).0);
+            from[j][k] = choice.1;
+            let here = best[j - 1][k].saturating_sub(prefix[k + 1]);
+            if lower.is_none_or(|(v, _)| here < v) {
+                lower = Some((here, k));
+            }
+        }
+    }
+    let mut k = 0;
+    let mut total = i64::MAX;
+    for (kk, v) in best[m - 1].iter().enumerate() {
+        let v = v.saturating_add(skipped(kk + 1, r));
+        if v < total {
+            total = v;
+            k = kk;
+        }
+    }
+    let mut colours = vec![crate::raster::TRANSPARENT; m];
+    for j in (0..m).rev() {
+        let p = pixels[order[j]];
+        colours[order[j]] = reference.colours[nearest_in(p, k).1];
+        if j > 0 {
+            k = from[j][k];
+        }
+    }
+    colours
+}
+
+/// How many maximal runs of colour `c` (as `shown`) `colours` holds along
+/// a line; on a loop (`closed`) a run through the end and the start is one.
+fn run_count(colours: &[Rgba], closed: bool, shown: &dyn Fn(Rgba) -> Rgba, c: Rgba) -> usize {
+    let is = |i: usize| shown(colours[i]) == c;
+    let n = colours.len();
+    let starts = (0..n).filter(|&i| is(i) && (i == 0 || !is(i - 1))).count();
+    if closed && n > 1 && is(0) && is(n - 1) && starts > 1 {
+        starts - 1
+    } else {
+        starts
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const K: Rgba = [0, 0, 0, 255];
+    const R: Rgba = [200, 30, 30, 255];
+
+    fn px(v: &[(i32, i32)]) -> Vec<Pixel> {
+        v.iter().map(|&(x, y)| Pixel::new(x, y)).collect()
+    }
+
+    fn moved(pixels: Vec<Pixel>, initial: &RasterLine) -> RasterLine {
+        crate::optimize::recolour(pixels, initial)
+    }
+
+    #[test]
+    fn a_one_pixel_run_the_nearest_colouring_drops_is_kept() {
+        // A line with a one-pixel red run at its start, moved down and
+        // right by one: every moved pixel is nearer a black pixel.
+        let initial = RasterLine {
+            pixels: px(&[(0, 0), (1, 0), (2, 0), (3, 0), (4, 0)]),
+            colours: vec![R, K, K, K, K],
+        };
+        let line = moved(px(&[(1, 1), (2, 1), (3, 1), (4, 1)]), &initial);
+        assert_eq!(line.colours, vec![K; 4], "nearest drops the red run");
+        let kept = keep_colour_runs(&line, &initial, false, &|c| c, &|_| true);
+        assert_eq!(kept, vec![R, K, K, K]);
+        // A run whose colour is not kept may go.
+        let free = keep_colour_runs(&line, &initial, false, &|c| c, &|c| c != R);
+        assert_eq!(free, vec![K; 4]);
+    }
+
+    #[test]
+    fn a_run_in_the_middle_stays_one_run_in_order() {
+        // Black, two reds, black, moved into a shorter diagonal: the reds
+        // get the pixel nearest them and stay between the blacks.
+        let initial = RasterLine {
+            pixels: px(&[(0, 0), (1, 0), (2, 0), (3, 0), (4, 0), (5, 0), (6, 0)]),
+            colours: vec![K, K, K, R, R, K, K],
+        };
+        let line = RasterLine {
+            pixels: px(&[(0, 0), (1, 1), (2, 2), (3, 2), (4, 1), (5, 1), (6, 0)]),
+            colours: vec![K, K, R, K, R, K, K],
+        };
+        // Split in two by a black pixel: coloured again.
+        let kept = keep_colour_runs(&line, &initial, false, &|c| c, &|_| true);
+        assert_eq!(kept, vec![K, K, K, R, R, K, K]);
+    }
+
+    #[test]
+    fn a_line_that_kept_its_runs_keeps_its_colours() {
+        let initial = RasterLine {
+            pixels: px(&[(0, 0), (1, 0), (2, 0), (3, 0), (4, 0)]),
+            colours: vec![R, K, K, K, K],
+        };
+        let line = moved(px(&[(0, 1), (1, 1), (2, 2), (3, 1), (4, 1)]), &initial);
+        assert_eq!(line.colours, vec![R, K, K, K, K]);
+        assert_eq!(
+            keep_colour_runs(&line, &initial, false, &|c| c, &|_| true),
+            line.colours
+        );
+        // Even where the alignment would place the kept run otherwise.
+        let odd = RasterLine {
+            pixels: line.pixels.clone(),
+            colours: vec![K, K, R, K, K],
+        };
+        assert_eq!(
+            keep_colour_runs(&odd, &initial, false, &|c| c, &|c| c == R),
+            odd.colours
+        );
+    }
+
+    #[test]
+    fn a_loop_keeps_the_run_through_its_start() {
+        // A 3×3 ring whose red run goes through the end and the start of
+        // the path, redrawn all black from another start pixel.
+        let ring = [
+            (0, 0),
+            (1, 0),
+            (2, 0),
+            (2, 1),
+            (2, 2),
+            (1, 2),
+            (0, 2),
+            (0, 1),
+        ];
+        let initial = RasterLine {
+            pixels: px(&ring),
+            colours: vec![R, K, K, K, K, K, K, R],
+        };
+        assert_eq!(run_count(&initial.colours, true, &|c| c, R), 1);
+        let rotated: Vec<(i32, i32)> = (0..8).map(|i| ring[(i + 4) % 8]).collect();
+        let line = RasterLine {
+            pixels: px(&rotated),
+            colours: vec![K; 8],
+        };
+        let kept = keep_colour_runs(&line, &initial, true, &|c| c, &|_| true);
+        assert_eq!(kept, vec![K, K, K, R, R, K, K, K]);
+    }
 
     #[test]
     fn regression_two_junctions_rounding_onto_one_pixel_are_kept_apart() {
