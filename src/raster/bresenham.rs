@@ -482,8 +482,8 @@ pub fn keep_colour_runs(
     // from[j][k]: the run of pixel j - 1 on that path.
     let mut best = vec![vec![i64::MAX; r]; m];
     let mut from = vec![vec![0usize; r]; m];
-    for k in 0..r {
-        best[0][k] = nearest_in(pixels[order[0]], k)
+    for (k, b) in best[0].iter_mut().enumerate() {
+        *b = nearest_in(pixels[order[0]], k)
             .0
             .saturating_add(skipped(0, k));
     }
