@@ -30,8 +30,9 @@
 //! 2.40 → 2.33 (2.14 → 2.04), sel-out 3.56 → 3.33 (2.73 → 2.56), unseen
 //! 3.37 → 3.12 (2.86 → 2.65); variants not tuned on (`/tmp/s5/variants`):
 //! 2.22 → 2.07 (1.89 → 1.81), 3.30 → 2.99 (2.74 → 2.53), 3.54 → 3.25
-//! (2.60 → 2.42). L corners, jaggies and shimmer of the black-outline
-//! motions unchanged, flicker ±1. Keeping the runs of *every* colour used by
+//! (2.60 → 2.42). Black-outline motions: L corners and jaggies unchanged,
+//! flicker ±1, shimmer per 100 px turn 2.03 → 2.04 (variants 2.04 = 2.04,
+//! nod 0.72 = 0.72, variants 0.87 → 0.86). Keeping the runs of *every* colour used by
 //! at most a dozen pixels (not only line colours) gained more (2.40 →
 //! 2.21, sel-out 3.07, unseen 2.92; variants 1.97, 2.82, 3.07) but put
 //! fill colours into outlines: black-outline flicker +3 on the turn of
