@@ -491,3 +491,78 @@ fn a_line_end_joins_a_grown_dark_area_by_the_shortest_way() {
     want.set(Pixel::new(2, 2), D);
     assert_eq!(short, want);
 }
+
+/// A block of outline pixels in `img` not inside a dark area of `sample`
+/// (as `quality::outline_blocks` counts them).
+fn blocks_of(img: &Sprite, sample: &Sprite, dark: impl Fn([u8; 4]) -> bool + Copy) -> usize {
+    pixtween::quality::outline_blocks(img, sample, dark)
+}
+
+/// Issue 17: a line drawn along the edge of a grown dark area (the line's
+/// end ran two pixels under it: `cr_elephant`'s foot, `cr_hog`'s snout in
+/// the shared sprites) makes a 2×2 block of outline colours; the thinning
+/// (`fill::attach::thin_beside_areas`) cuts the line's end back by two
+/// pixels, so that it meets the area at the area's corner column, as in
+/// the source, rather than painting the grown area's pixels over. Exact,
+/// and the outline stays one 8-connected piece.
+#[test]
+fn a_line_end_along_a_grown_dark_area_is_cut_back() {
+    use pixtween::fill::attach::thin_beside_areas;
+    use pixtween::raster::bresenham::RasterLine;
+    const D: [u8; 4] = [10, 10, 10, 255];
+    // The source: one open line (the frame's line is its deformed copy).
+    let source = Sprite::from_ascii(&["o#######o"], &[('#', K), ('o', O)]);
+    let features =
+        pixtween::lines::extract(&source, &pixtween::lines::FeatureSource::Threshold(40)).unwrap();
+    assert_eq!(features.lines.len(), 1);
+    assert!(!features.lines[0].closed && features.lines[0].start_junction.is_none());
+    let frame = Sprite::from_ascii(
+        &[
+            "oooooooo..",
+            "ooooDDDD..",
+            "ooooDDDD..",
+            "#######...",
+            "..........",
+        ],
+        &[('#', K), ('o', O), ('D', D)],
+    );
+    let sample = Sprite::from_ascii(
+        &[
+            "oooooooo..",
+            "ooooDDDD..",
+            "ooooDDDD..",
+            "..........",
+            "..........",
+        ],
+        &[('o', O), ('D', D)],
+    );
+    let line = RasterLine {
+        pixels: (0..=6).map(|x| pixtween::geom::Pixel::new(x, 3)).collect(),
+        colours: vec![K; 7],
+    };
+    let dark = |c: [u8; 4]| c[3] > 0 && c[0] <= 40 && c[1] <= 40 && c[2] <= 40;
+    assert_eq!(blocks_of(&frame, &sample, dark), 2);
+    let map = vec![None; (frame.width() * frame.height()) as usize];
+    let mut img = frame.clone();
+    let changed = thin_beside_areas(
+        &mut img,
+        &sample,
+        (&source, &features),
+        std::slice::from_ref(&line),
+        &map,
+        &|c| c,
+    );
+    let want = Sprite::from_ascii(
+        &[
+            "oooooooo..",
+            "ooooDDDD..",
+            "ooooDDDD..",
+            "#####.....",
+            "..........",
+        ],
+        &[('#', K), ('o', O), ('D', D)],
+    );
+    assert_eq!((&img, changed), (&want, 2));
+    assert_eq!(blocks_of(&want, &sample, dark), 0);
+    assert_eq!(dark_components(&want, dark), 1);
+}

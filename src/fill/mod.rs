@@ -41,7 +41,8 @@
 //!      moved pixel by a Bresenham segment in the area's colour, since the
 //!      fill moves the area and the rasterizer the line (under
 //!      `"deformation": "stretch"` only as far as the two must be joined,
-//!      [`attach::draw_attachments`]).
+//!      [`attach::draw_attachments`], and then the 2×2 blocks a line makes
+//!      beside a grown dark area thinned, [`attach::thin_beside_areas`]).
 //! * **`downsample`** (§5.1 (ii)): the same steps with the thinned
 //!   lines of [`crate::raster::downsample`].
 //! * **`optimized`** (§4): the same steps with the optimized lines,
@@ -153,6 +154,8 @@ impl Fill<'_> {
     /// `initial` lines), the attachments drawn.
     pub fn frame(&self, f: &FrameFill<'_>) -> Sprite {
         let mut img = fill_without_lines(self.source, self.features, f.map, self.canvas);
+        // Under stretch the line-free fill is kept for the thinning.
+        let sample = self.shortest_attachments.then(|| img.clone());
         draw_lines(&mut img, f.lines);
         if let Some(initial) = f.initial {
             settle_vacated(&mut img, initial, f.lines);
@@ -166,6 +169,16 @@ impl Fill<'_> {
             f.attachment_targets,
             self.shortest_attachments,
         );
+        if let Some(sample) = &sample {
+            attach::thin_beside_areas(
+                &mut img,
+                sample,
+                (self.source, self.features),
+                f.lines,
+                f.map,
+                &|v| self.shown_colour(v),
+            );
+        }
         if let Some(c) = self.connect {
             c.keep_lines_whole(&mut img, f.lines, Some(f.map), &|v| self.shown_colour(v));
         }
