@@ -99,15 +99,21 @@ pub fn dark_components(img: &Sprite, is_dark: impl Fn(Rgba) -> bool) -> usize {
 /// breaking the line: pixel artists avoid it, because it thickens the line.
 pub fn l_corners(img: &Sprite, is_dark: impl Fn(Rgba) -> bool) -> usize {
     let mask = dark_mask(img, &is_dark);
-    img.positions()
-        .filter(|p| at(&mask, img, *p))
+    l_corners_of(img.positions(), |p| at(&mask, img, p))
+}
+
+/// The staircase "L" corners of [`l_corners`] among `pixels`, where `on`
+/// says which pixels are outline (the pixels not in `pixels` are counted
+/// only as neighbours). Shared with [`crate::raster::legalize`], which
+/// counts them on a frame's line pixels.
+pub fn l_corners_of(pixels: impl Iterator<Item = Pixel>, on: impl Fn(Pixel) -> bool) -> usize {
+    pixels
+        .filter(|p| on(*p))
         .filter(|p| {
             [(1, 1), (1, -1), (-1, 1), (-1, -1)]
                 .iter()
                 .any(|&(dx, dy)| {
-                    at(&mask, img, p.offset(dx, 0))
-                        && at(&mask, img, p.offset(0, dy))
-                        && !at(&mask, img, p.offset(dx, dy))
+                    on(p.offset(dx, 0)) && on(p.offset(0, dy)) && !on(p.offset(dx, dy))
                 })
         })
         .count()

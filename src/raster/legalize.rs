@@ -171,24 +171,15 @@ fn line_ok(pixels: &[Pixel], feature: &crate::lines::FeatureLine, junctions: &[P
     true
 }
 
-/// Staircase "L" corner pixels of all lines together (as
-/// [`crate::quality::l_corners`] counts them on a frame's outline).
+/// Staircase "L" corner pixels of all lines together
+/// ([`crate::quality::l_corners_of`], as the report counts them on a
+/// frame's outline).
 fn l_corners(lines: &[RasterLine]) -> usize {
     let all: BTreeSet<Pixel> = lines
         .iter()
         .flat_map(|l| l.pixels.iter().copied())
         .collect();
-    all.iter()
-        .filter(|p| {
-            [(1, 1), (1, -1), (-1, 1), (-1, -1)]
-                .iter()
-                .any(|&(dx, dy)| {
-                    all.contains(&p.offset(dx, 0))
-                        && all.contains(&p.offset(0, dy))
-                        && !all.contains(&p.offset(dx, dy))
-                })
-        })
-        .count()
+    crate::quality::l_corners_of(all.iter().copied(), |p| all.contains(&p))
 }
 
 /// A candidate edit: new pixels and colours of some lines, maybe a
