@@ -46,7 +46,10 @@
 //! level with more pieces than the source is repaired. Guards: a bridge in
 //! a detector line colour must add no L corner to those lines (as
 //! [`crate::quality::l_corners`] counts them; without it, black outlines
-//! got +13 L corners on the turn), and no repair grows a small detail or
+//! got +13 L corners on the turn) nor complete a 2×2 block of them (the
+//! line two pixels wide: cr_butterfly's squash had one; with the guard the
+//! squash's 2×2 outline blocks went 2 → 1 on the shared sprites and on the
+//! variants, rigid turn unchanged), and no repair grows a small detail or
 //! loses one ([`crate::fill::details::lost_of`]: without it, details lost
 //! per frame on black outlines rose 2.43 → 2.69). The pipeline runs the
 //! repair again after the steady fill ([`crate::fill::steady`]), which can
@@ -187,6 +190,24 @@ fn adds_l_corner(img: &Sprite, g: Pixel, of: &[Rgba], shown: &dyn Fn(Rgba) -> Rg
     };
     let before = corners(&base);
     corners(&|q: Pixel| q == g || base(q)) > before
+}
+
+/// True when making `g` a pixel of the colours `of` (sorted) completes a
+/// 2×2 block of `of` pixels: the line would be two pixels wide there.
+fn completes_block(img: &Sprite, g: Pixel, of: &[Rgba], shown: &dyn Fn(Rgba) -> Rgba) -> bool {
+    let on = |q: Pixel| {
+        img.index(q).is_some_and(|i| {
+            let c = shown(img.pixels()[i]);
+            is_opaque(c) && of.binary_search(&c).is_ok()
+        })
+    };
+    [(-1, -1), (0, -1), (-1, 0), (0, 0)].iter().any(|&(x, y)| {
+        let c = g.offset(x, y);
+        [(0, 0), (1, 0), (0, 1), (1, 1)]
+            .iter()
+            .map(|&(dx, dy)| c.offset(dx, dy))
+            .all(|q| q == g || on(q))
+    })
 }
 
 /// Source-side data of the repair, computed once per tween.
@@ -582,7 +603,9 @@ impl Connect {
                         }) && !g.neighbours8().iter().any(|r| {
                             let o = owner_at(*r);
                             o != usize::MAX && o != k && !joinable(k, o)
-                        }) && !(guarded && adds_l_corner(img, g, avoid, shown))
+                        }) && !(guarded
+                            && (adds_l_corner(img, g, avoid, shown)
+                                || completes_block(img, g, avoid, shown)))
                         {
                             bridge = Some((opaque, g, img.get(*p)));
                             if opaque {
@@ -854,6 +877,19 @@ mod tests {
         assert!(adds_l_corner(&s, Pixel::new(1, 1), &k, &|c| c));
         // (2, 1) continues the line diagonally.
         assert!(!adds_l_corner(&s, Pixel::new(2, 1), &k, &|c| c));
+    }
+
+    #[test]
+    fn a_bridge_that_makes_a_two_pixel_wide_line_is_seen() {
+        let k = [[0, 0, 0, 255]];
+        let mut s = Sprite::new(3, 3);
+        for p in [(0, 0), (1, 0), (0, 1)] {
+            s.set(Pixel::new(p.0, p.1), k[0]);
+        }
+        // (1, 1) closes the square of (0, 0), (1, 0), (0, 1).
+        assert!(completes_block(&s, Pixel::new(1, 1), &k, &|c| c));
+        assert!(!completes_block(&s, Pixel::new(2, 1), &k, &|c| c));
+        assert!(!completes_block(&s, Pixel::new(2, 2), &k, &|c| c));
     }
 
     #[test]
