@@ -534,10 +534,9 @@ impl Connect {
         shown: &dyn Fn(Rgba) -> Rgba,
     ) -> usize {
         let is_line = |c: Rgba| is_opaque(c) && colours.binary_search(&c).is_ok();
-        let labels = self
-            .shown_source
-            .as_ref()
-            .map(|src| source_labels(src, colours));
+        // The source's pieces, labelled only once a repair is needed (most
+        // calls find the frame whole and return at the first count).
+        let mut labels: Option<Option<Vec<usize>>> = None;
         let is_detail = |c: Rgba| self.detail_colours.binary_search(&c).is_ok();
         let mut done = 0;
         while done < MAX_REPAIRS {
@@ -546,6 +545,11 @@ impl Connect {
                 break;
             }
             ps.sort_by_key(Vec::len);
+            let labels = labels.get_or_insert_with(|| {
+                self.shown_source
+                    .as_ref()
+                    .map(|src| source_labels(src, colours))
+            });
             let mut owner = vec![usize::MAX; img.pixels().len()];
             for (k, piece) in ps.iter().enumerate() {
                 for p in piece {
@@ -562,7 +566,7 @@ impl Connect {
                     owner[(p.y * w + p.x) as usize]
                 }
             };
-            let origins: Vec<Vec<usize>> = match (map, &labels, &self.shown_source) {
+            let origins: Vec<Vec<usize>> = match (map, &*labels, &self.shown_source) {
                 (Some(m), Some(l), Some(src)) => ps
                     .iter()
                     .map(|piece| origins_of(piece, img, m, src, l))
