@@ -511,15 +511,5 @@ fn simple_dark(p: Pixel, dark: &dyn Fn(Pixel) -> bool) -> bool {
 /// them) among `p` and its 8-neighbours: the only pixels whose count a
 /// change of `p` can change.
 fn corners_around(p: Pixel, dark: &dyn Fn(Pixel) -> bool) -> usize {
-    std::iter::once(p)
-        .chain(p.neighbours8())
-        .filter(|q| dark(*q))
-        .filter(|q| {
-            [(1, 1), (1, -1), (-1, 1), (-1, -1)]
-                .iter()
-                .any(|&(dx, dy)| {
-                    dark(q.offset(dx, 0)) && dark(q.offset(0, dy)) && !dark(q.offset(dx, dy))
-                })
-        })
-        .count()
+    crate::quality::l_corners_of(std::iter::once(p).chain(p.neighbours8()), dark)
 }

@@ -172,21 +172,7 @@ fn adds_l_corner(img: &Sprite, g: Pixel, of: &[Rgba], shown: &dyn Fn(Rgba) -> Rg
         })
     };
     let corners = |on: &dyn Fn(Pixel) -> bool| {
-        let mut n = 0;
-        for dy in -1..=1 {
-            for dx in -1..=1 {
-                let p = g.offset(dx, dy);
-                n += usize::from(
-                    on(p)
-                        && [(1, 1), (1, -1), (-1, 1), (-1, -1)]
-                            .iter()
-                            .any(|&(ax, ay)| {
-                                on(p.offset(ax, 0)) && on(p.offset(0, ay)) && !on(p.offset(ax, ay))
-                            }),
-                );
-            }
-        }
-        n
+        crate::quality::l_corners_of(std::iter::once(g).chain(g.neighbours8()), on)
     };
     let before = corners(&base);
     corners(&|q: Pixel| q == g || base(q)) > before
